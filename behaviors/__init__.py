@@ -1,0 +1,32 @@
+"""Behaviour characteristics (BCs): ``episode → 1-D float array`` of fixed length, by name.
+
+Names resolve through the ``evoes.behaviors`` entry-point group (the package registers its
+built-ins there); ``register_behavior`` adds one from code.
+"""
+
+from typing import Callable
+
+import numpy as np
+
+from evoes.episode import Episode
+from evoes.registry import Registry
+
+BEHAVIORS = Registry("evoes.behaviors", "behaviour")
+
+
+def register_behavior(name: str, fn: Callable[[Episode], np.ndarray], *, overwrite: bool = False):
+    if not callable(fn):
+        raise TypeError(f"behaviour {name!r} must be callable, got {fn!r}")
+    return BEHAVIORS.register(name, fn, overwrite=overwrite)
+
+
+def get_behavior(name_or_fn: str | Callable) -> Callable[[Episode], np.ndarray]:
+    """The extractor for a registered name, or the callable itself."""
+    if callable(name_or_fn):
+        return name_or_fn
+    if isinstance(name_or_fn, str):
+        return BEHAVIORS.get(name_or_fn)
+    raise TypeError(f"a behaviour is a registered name or a callable of an episode, got {name_or_fn!r}")
+
+
+__all__ = ["Episode", "BEHAVIORS", "register_behavior", "get_behavior"]

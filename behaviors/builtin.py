@@ -1,0 +1,34 @@
+"""Built-in behaviour characteristics: functions of a finished episode."""
+
+import numpy as np
+
+from evoes.episode import Episode
+
+
+def _position(episode: Episode, axis: int, key: str) -> float:
+    if key in episode.info:
+        return float(episode.info[key])
+    data = getattr(episode.env, "data", None)
+    if data is None:
+        raise ValueError(f"cannot read {key}: the env's info has no {key!r} and the env has no MuJoCo data")
+    return float(data.qpos[axis])
+
+
+def final_obs(episode: Episode) -> np.ndarray:
+    """The last observation, flattened."""
+    return np.asarray(episode.observation, dtype=np.float64).ravel()
+
+
+def final_x(episode: Episode) -> np.ndarray:
+    """The final x position (info ``x_position``, else MuJoCo ``qpos[0]``): HalfCheetah's BC."""
+    return np.array([_position(episode, 0, "x_position")])
+
+
+def final_xy(episode: Episode) -> np.ndarray:
+    """The final (x, y) position: Ant's and the mazes' BC."""
+    return np.array([_position(episode, 0, "x_position"), _position(episode, 1, "y_position")])
+
+
+def episode_return(episode: Episode) -> np.ndarray:
+    """The undiscounted sum of rewards."""
+    return np.array([episode.total_return], dtype=np.float64)

@@ -1,0 +1,1 @@
+"""Benchmarks and paper-reproduction experiments for evoes (not installed with the package)."""

@@ -1,0 +1,28 @@
+"""List and run the named experiments: ``python -m benchmarks list`` / ``python -m benchmarks run NAME``."""
+
+import argparse
+import importlib
+import sys
+
+EXPERIMENTS = {
+    "interference": ("benchmarks.interference", "S1: MaxVar and MaxEnt on the interference pattern"),
+}
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the experiments")
+    run = sub.add_parser("run", help="run one experiment; other options go to it")
+    run.add_argument("name", choices=sorted(EXPERIMENTS))
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "list":
+        for name, (_, description) in EXPERIMENTS.items():
+            print(f"{name:14s} {description}")
+        return 0
+    return importlib.import_module(EXPERIMENTS[args.name][0]).main(rest)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,89 @@
+"""S1: MaxVar and MaxEnt on the interference pattern converge to x = 5π/2, where perturbations
+change the BC the most (Tables S1, S2; Figure S1).
+
+    python -m benchmarks.interference [--out results/interference]
+"""
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from benchmarks.common import command_line, emit, machine
+from evoes import MaxEnt, MaxVar, Trainer
+from evoes.envs import MOST_SENSITIVE_X, interference
+
+ENV = "evoes/InterferencePattern-v0"
+TOLERANCE = 0.25
+
+
+def variants(scale: float = 1.0) -> dict:
+    """The paper's hyperparameters (Tables S1, S2) and the generations each variant runs."""
+    return {
+        "maxvar": (MaxVar(population_size=500, sigma=0.5, lr=0.05), int(1000 * scale)),
+        "maxent": (MaxEnt(population_size=500, sigma=0.5, lr=0.01, kernel_std=1.0), int(3000 * scale)),
+    }
+
+
+def train(strategy, generations: int, seed: int = 0, start: float = 1.0) -> tuple[list[float], float]:
+    """Train from x = ``start``; return the mean after each generation and the seconds taken."""
+    trainer = Trainer(strategy, ENV, init_params=[start], seed=seed, workers=0, block_size=strategy.population_size)
+    means = []
+    began = time.perf_counter()
+    trainer.fit(generations, progress=False, callback=lambda t, _: means.append(float(t.population.mean.detach()[0])))
+    return means, time.perf_counter() - began
+
+
+def plot(curves: dict, path: str) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 1 + len(curves), figsize=(5 * (1 + len(curves)), 3.6))
+    x = np.linspace(0, 15, 3000)
+    axes[0].plot(x, interference(x), lw=0.6)
+    axes[0].axvline(MOST_SENSITIVE_X, ls="--", c="k")
+    axes[0].set(title="(a) f(x) = 5 sin(x/5) sin(20x)", xlabel="x", ylabel="BC f(x)")
+    for ax, (name, means) in zip(axes[1:], curves.items()):
+        ax.plot(np.arange(1, len(means) + 1), means)
+        ax.axhline(MOST_SENSITIVE_X, ls="--", c="k", label="5π/2 ≈ 7.854")
+        ax.set(title=f"({chr(ord('b') + list(curves).index(name))}) {name}", xlabel="generation", ylabel="population mean x")
+        ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(out: str = "results/interference", seed: int = 0, scale: float = 1.0) -> dict:
+    os.makedirs(out, exist_ok=True)
+    curves, summary = {}, {"experiment": "interference", "target": MOST_SENSITIVE_X, "tolerance": TOLERANCE, "seed": seed}
+    for name, (strategy, generations) in variants(scale).items():
+        means, seconds = train(strategy, generations, seed)
+        curves[name] = means
+        summary[name] = {
+            "final_mean": means[-1],
+            "error": abs(means[-1] - MOST_SENSITIVE_X),
+            "converged": abs(means[-1] - MOST_SENSITIVE_X) <= TOLERANCE,
+            "generations": generations,
+            "seconds": round(seconds, 2),
+            "ms_per_generation": round(1000 * seconds / max(generations, 1), 3),
+        }
+    path = os.path.join(out, "interference.png")
+    plot(curves, path)
+    summary.update(plot=os.path.abspath(path), command=command_line(), machine=machine())
+    return summary
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="results/interference")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)")
+    args = parser.parse_args(argv)
+    summary = run(args.out, args.seed, args.scale)
+    emit(summary)
+    print(f"plot written to {summary['plot']}")
+    return 0 if all(summary[name]["converged"] for name in ("maxvar", "maxent")) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

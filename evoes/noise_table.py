@@ -1,0 +1,58 @@
+"""A shared table of Gaussian noise: perturbations are described by an offset into it."""
+
+import numpy as np
+
+
+class NoiseTable:
+    """``size`` standard-normal float32 values generated from ``seed``.
+
+    A perturbation of dimension d is the slice ``table[index : index + d]`` (times a sign), as in
+    Salimans et al.: every process that knows (seed, size) rebuilds the same table, so only
+    integers travel between the driver and the workers.
+    """
+
+    def __init__(self, size: int, seed: int):
+        if size < 1:
+            raise ValueError(f"noise table size must be positive, got {size}")
+        self.size = int(size)
+        self.seed = int(seed)
+        self.values = np.random.default_rng(self.seed).standard_normal(self.size, dtype=np.float32)
+
+    def max_index(self, dim: int) -> int:
+        if dim > self.size:
+            raise ValueError(f"noise table of {self.size} values is smaller than the {dim} parameters")
+        return self.size - dim + 1
+
+    def get(self, index: int, dim: int) -> np.ndarray:
+        return self.values[index : index + dim]
+
+    def block(self, indices: np.ndarray, signs: np.ndarray, dim: int) -> np.ndarray:
+        """Stacked perturbations, shape (len(indices), dim), float32."""
+        out = np.empty((len(indices), dim), dtype=np.float32)
+        for row, (index, sign) in enumerate(zip(indices, signs)):
+            np.multiply(self.values[index : index + dim], sign, out=out[row])
+        return out
+
+    def weighted_sum(self, indices: np.ndarray, weights: np.ndarray, dim: int) -> np.ndarray:
+        """Σᵢ wᵢ · table[indᵢ : indᵢ + d] in float64, visiting each distinct offset once."""
+        unique, inverse = np.unique(indices, return_inverse=True)
+        coefficients = np.zeros(len(unique), dtype=np.float64)
+        np.add.at(coefficients, inverse, weights)
+        total = np.zeros(dim, dtype=np.float64)
+        for index, coefficient in zip(unique, coefficients):
+            if coefficient != 0.0:
+                total += coefficient * self.values[index : index + dim]
+        return total
+
+    def squared_norms(self, indices: np.ndarray, dim: int) -> np.ndarray:
+        """‖table[indᵢ : indᵢ + d]‖² for each index, in float64, from a prefix sum."""
+        if not hasattr(self, "_prefix"):
+            self._prefix = np.concatenate([[0.0], np.cumsum(self.values.astype(np.float64) ** 2)])
+        indices = np.asarray(indices, dtype=np.int64)
+        return self._prefix[indices + dim] - self._prefix[indices]
+
+    def __getstate__(self):
+        return {"size": self.size, "seed": self.seed}
+
+    def __setstate__(self, state):
+        self.__init__(state["size"], state["seed"])

@@ -1,0 +1,74 @@
+"""Multi-layer perceptron policies, evaluated for a whole block of parameter vectors at once."""
+
+import numpy as np
+import torch
+
+from evoes.policies.base import Policy
+
+
+def normc(rng: np.random.Generator, fan_in: int, fan_out: int, std: float) -> np.ndarray:
+    """Salimans et al.'s normalised-columns initialisation: each output unit's weights have norm ``std``."""
+    w = rng.standard_normal((fan_in, fan_out))
+    return (w * std / np.sqrt(np.square(w).sum(axis=0, keepdims=True))).astype(np.float32)
+
+
+class MLPPolicy(Policy):
+    """tanh MLP with ``hidden`` layers (default 2×256, the paper's), normc init, zero biases.
+
+    Parameters are laid out layer by layer as (W of shape (in, out), b). ``forward`` views a block
+    of B parameter vectors as stacked weights and runs one batched matmul per layer.
+    """
+
+    def __init__(self, observation_space, action_space, hidden=(256, 256), init_std=(1.0, 0.01)):
+        super().__init__(observation_space, action_space)
+        self.hidden = tuple(int(h) for h in hidden)
+        self.init_std = tuple(float(s) for s in init_std)
+        self.sizes = (self.obs_dim, *self.hidden, self.action_dim)
+        self._layers = []
+        offset = 0
+        for fan_in, fan_out in zip(self.sizes[:-1], self.sizes[1:]):
+            self._layers.append((offset, fan_in, fan_out))
+            offset += fan_in * fan_out + fan_out
+        self._num_params = offset
+
+    @property
+    def num_params(self) -> int:
+        return self._num_params
+
+    def initial_params(self, rng: np.random.Generator) -> np.ndarray:
+        hidden_std, output_std = self.init_std
+        pieces = []
+        for i, (_, fan_in, fan_out) in enumerate(self._layers):
+            std = output_std if i == len(self._layers) - 1 else hidden_std
+            pieces += [normc(rng, fan_in, fan_out, std).ravel(), np.zeros(fan_out, dtype=np.float32)]
+        return np.concatenate(pieces)
+
+    def forward(self, params):
+        params = torch.from_numpy(np.ascontiguousarray(params, dtype=np.float32))
+        block = params.shape[0]
+        layers = [
+            (
+                params[:, offset : offset + fan_in * fan_out].view(block, fan_in, fan_out),
+                params[:, offset + fan_in * fan_out : offset + fan_in * fan_out + fan_out].unsqueeze(1),
+            )
+            for offset, fan_in, fan_out in self._layers
+        ]
+        last = len(layers) - 1
+
+        def run(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                x = torch.from_numpy(np.asarray(obs, dtype=np.float32)).unsqueeze(1)
+                for i, (w, b) in enumerate(layers):
+                    x = torch.baddbmm(b, x, w)
+                    if i != last:
+                        x = torch.tanh(x)
+                return x.squeeze(1).numpy()
+
+        return run
+
+
+class LinearPolicy(MLPPolicy):
+    """A linear map from observations to actions (no hidden layer), zero-initialised output."""
+
+    def __init__(self, observation_space, action_space, init_std=0.01):
+        super().__init__(observation_space, action_space, hidden=(), init_std=(1.0, init_std))

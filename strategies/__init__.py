@@ -1,0 +1,25 @@
+"""Strategies: hyperparameters plus a loss written with ``evoes.expectation``.
+
+Names resolve through the ``evoes.strategies`` entry-point group, where the package registers
+``standard``, ``maxvar`` and ``maxent`` and a third-party package can add its own.
+"""
+
+from evoes.registry import Registry
+from evoes.strategies.base import Outcome, Strategy
+from evoes.strategies.maxent import MaxEnt
+from evoes.strategies.maxvar import MaxVar
+from evoes.strategies.standard_es import StandardES
+
+STRATEGIES = Registry("evoes.strategies", "strategy")
+
+
+def get_strategy(name: str, **hyperparameters) -> Strategy:
+    """The strategy registered as ``name``, built with ``hyperparameters``."""
+    return STRATEGIES.get(name)(**hyperparameters)
+
+
+def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
+    return STRATEGIES.register(name, cls, overwrite=overwrite)
+
+
+__all__ = ["Strategy", "Outcome", "StandardES", "MaxVar", "MaxEnt", "get_strategy", "register_strategy", "STRATEGIES"]

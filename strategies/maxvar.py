@@ -1,0 +1,26 @@
+"""MaxVar Evolvability ES: maximise the variance of normalised behaviour (eq. 1, 19)."""
+
+import torch
+
+from evoes.expectation import expectation
+from evoes.normalize import get_normalizer
+from evoes.strategies.base import Outcome, Strategy
+
+
+class MaxVar(Strategy):
+    """J(θ) = Σⱼ E_z[(B̂ⱼ(z))²] with B̂ the BCs normalised over the generation (zero mean).
+
+    ``bc_normalizer``: ``"whiten"`` (the paper: zero mean, unit std per dimension) or ``"rank"``
+    (per-dimension centred ranks, as in the authors' code).
+    """
+
+    name = "maxvar"
+
+    def __init__(self, *, bc_normalizer: str = "whiten", **kwargs):
+        get_normalizer(bc_normalizer)
+        super().__init__(**kwargs)
+        self.bc_normalizer = bc_normalizer
+
+    def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
+        b = get_normalizer(self.bc_normalizer)(outcome.bc)
+        return -expectation((b**2).sum(dim=1), log_prob)

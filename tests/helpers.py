@@ -1,0 +1,27 @@
+"""Tiny Gymnasium envs for tests (importable by worker processes)."""
+
+import gymnasium as gym
+import numpy as np
+
+
+class QuadraticEnv(gym.Env):
+    """One step; the reward is -‖action - target‖², so Standard ES should find ``target``."""
+
+    def __init__(self, target=(1.5, -0.5)):
+        self.target = np.asarray(target, dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-10.0, 10.0, shape=self.target.shape, dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action):
+        reward = -float(np.sum((np.asarray(action) - self.target) ** 2))
+        return np.array([reward], dtype=np.float32), reward, True, False, {}
+
+
+class TupleActionEnv(QuadraticEnv):
+    def __init__(self):
+        super().__init__()
+        self.action_space = gym.spaces.Tuple((gym.spaces.Discrete(2), gym.spaces.Discrete(3)))

@@ -1,0 +1,52 @@
+"""The Gaussian population's log_prob and its streamed gradient agree with a dense computation."""
+
+import numpy as np
+import pytest
+import torch
+from torch.distributions import Normal
+
+from evoes import IsotropicGaussian, NoiseTable
+
+
+def make(dim=5, sigma=0.3, mirrored=True):
+    return IsotropicGaussian(torch.linspace(-1, 1, dim), sigma, NoiseTable(10_000, seed=3), mirrored=mirrored)
+
+
+@pytest.mark.parametrize("mirrored", [True, False])
+def test_log_prob_and_gradient_match_dense(mirrored):
+    population = make(mirrored=mirrored)
+    samples = population.sample(40, np.random.default_rng(0))
+    z = torch.from_numpy(population.parameters_of(samples)).double()
+    weights = torch.randn(40, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+
+    log_prob = population.log_prob(samples)
+    (weights * log_prob).sum().backward()
+
+    theta = population.mean.detach().double().requires_grad_(True)
+    dense = Normal(theta, population.sigma).log_prob(z).sum(-1)
+    (weights * dense).sum().backward()
+    assert torch.allclose(log_prob, dense.detach(), rtol=1e-5, atol=1e-4)  # z is float32
+    assert torch.allclose(population.mean.grad.double(), theta.grad, rtol=1e-4, atol=1e-5)
+
+
+def test_mirrored_samples_come_in_antithetic_pairs():
+    population = make()
+    samples = population.sample(10, np.random.default_rng(0))
+    z = population.parameters_of(samples)
+    mean = population.mean.detach().numpy()
+    assert np.allclose(z[0::2] - mean, -(z[1::2] - mean), atol=1e-6)
+    assert len(set(samples.noise_index[0::2])) == 5
+
+
+def test_odd_population_with_mirroring_is_refused():
+    with pytest.raises(ValueError, match="even population"):
+        make().sample(7, np.random.default_rng(0))
+
+
+def test_noise_table_rebuilds_identically_and_rejects_small_tables():
+    a, b = NoiseTable(1000, 7), NoiseTable(1000, 7)
+    assert np.array_equal(a.values, b.values)
+    with pytest.raises(ValueError, match="smaller than"):
+        IsotropicGaussian(torch.zeros(2000), 0.1, a)
+    with pytest.raises(ValueError, match="sigma must be positive"):
+        IsotropicGaussian(torch.zeros(5), 0.0, a)

@@ -1,0 +1,170 @@
+"""The training loop: climbing, history, determinism, save/load, and clear errors on bad input."""
+
+import json
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, register_behavior
+from evoes.behaviors import BEHAVIORS
+from helpers import QuadraticEnv, TupleActionEnv
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def small(strategy_cls=MaxVar, **kwargs):
+    return strategy_cls(**{"population_size": 20, "sigma": 0.5, "lr": 0.05, **kwargs})
+
+
+def strip(history):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in history]
+
+
+def test_standard_es_climbs_a_quadratic():
+    trainer = Trainer(StandardES(population_size=50, sigma=0.2, lr=0.05), QuadraticEnv(), policy="constant", workers=0)
+    history = trainer.fit(150, progress=False)
+    assert history[-1]["fitness_mean"] > history[0]["fitness_mean"]
+    assert np.allclose(trainer.population.mean.detach().numpy(), [1.5, -0.5], atol=0.1)
+
+
+def test_history_records_each_generation():
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0)
+    history = trainer.fit(3, progress=False)
+    assert [r["generation"] for r in history] == [0, 1, 2] and trainer.history is history
+    record = history[-1]
+    for key in ("bc_mean", "bc_std", "fitness_max", "fitness_mean", "env_steps", "seconds"):
+        assert key in record
+    assert len(record["bc_mean"]) == len(record["bc_std"]) == 1
+    assert record["env_steps"] == 20 and 0 < record["seconds"] < 60
+    trainer.fit(2, progress=False)
+    assert [r["generation"] for r in trainer.history] == [0, 1, 2, 3, 4]
+    assert trainer.population.mean.shape == (1,)
+
+
+def test_same_seed_same_run_and_different_seed_differs():
+    runs = [Trainer(small(MaxEnt), ENV, init_params=[1.0], seed=s, workers=0).fit(5, progress=False) for s in (3, 3, 4)]
+    assert strip(runs[0]) == strip(runs[1])
+    assert strip(runs[0]) != strip(runs[2])
+
+
+def test_worker_count_does_not_change_the_run():
+    results = []
+    for workers in (0, 1, 2):
+        with Trainer(small(MaxEnt, population_size=40), ENV, init_params=[1.0], seed=9, workers=workers, block_size=4) as t:
+            t.fit(3, progress=False)
+            results.append((strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy()))
+    for history, mean, bc in results[1:]:
+        assert history == results[0][0]
+        assert torch.equal(mean, results[0][1])
+        assert np.array_equal(bc, results[0][2])
+
+
+@pytest.mark.parametrize("strategy_cls", [MaxVar, MaxEnt, StandardES])
+def test_save_load_resume_is_bit_identical(tmp_path, strategy_cls):
+    straight = Trainer(small(strategy_cls), ENV, init_params=[1.0], seed=1, workers=0)
+    straight.fit(4, progress=False)
+
+    first = Trainer(small(strategy_cls), ENV, init_params=[1.0], seed=1, workers=0)
+    first.fit(2, progress=False)
+    path = tmp_path / "run.pt"
+    first.save(path)
+    resumed = Trainer.load(path, workers=0)
+    resumed.fit(2, progress=False)
+
+    assert torch.equal(resumed.population.mean, straight.population.mean)
+    assert strip(resumed.history) == strip(straight.history)
+    assert resumed.generation == 4
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+def test_log_dir_and_checkpoint_path(tmp_path):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0)
+    trainer.fit(3, progress=False, log_dir=tmp_path / "log", checkpoint_path=tmp_path / "ck.pt", checkpoint_every=2)
+    lines = (tmp_path / "log" / "history.jsonl").read_text().splitlines()
+    assert [json.loads(line)["generation"] for line in lines] == [0, 1, 2]
+    assert Trainer.load(tmp_path / "ck.pt").generation == 3
+
+
+def test_failed_save_keeps_the_old_checkpoint(tmp_path, monkeypatch):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0)
+    trainer.fit(1, progress=False)
+    path = tmp_path / "ck.pt"
+    trainer.save(path)
+    before = path.read_bytes()
+
+    import evoes.checkpoint
+
+    def broken_fsync(fd):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(evoes.checkpoint.os, "fsync", broken_fsync)
+    trainer.fit(1, progress=False)
+    with pytest.raises(OSError, match="disk full"):
+        trainer.save(path)
+    assert path.read_bytes() == before
+    assert os.listdir(tmp_path) == ["ck.pt"]
+
+
+def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path):
+    state = {"poison": False}
+
+    def fragile(episode):
+        value = float(episode.observation[0])
+        return [float("nan") if state["poison"] and value > 0 else value]
+
+    trainer = Trainer(small(), ENV, behavior=fragile, init_params=[1.0], workers=0)
+    path = tmp_path / "ck.pt"
+    trainer.fit(2, progress=False, checkpoint_path=path)
+    before = path.read_bytes()
+    state["poison"] = True
+    with pytest.raises(EvaluationError, match=r"generation 2: behaviour of sample \d+ is not finite") as info:
+        trainer.fit(2, progress=False, checkpoint_path=path)
+    assert info.value.generation == 2 and info.value.sample is not None
+    assert path.read_bytes() == before
+
+
+def test_non_finite_fitness_is_reported():
+    trainer = Trainer(small(StandardES, fitness=lambda episode: float("inf")), ENV, init_params=[1.0], workers=0)
+    with pytest.raises(EvaluationError, match="generation 0: fitness of sample 0 is not finite"):
+        trainer.fit(1, progress=False)
+
+
+def test_custom_behavior_registered_by_name():
+    register_behavior("test-doubled", lambda episode: 2 * np.asarray(episode.observation, dtype=float))
+    try:
+        trainer = Trainer(small(), ENV, behavior="test-doubled", init_params=[1.0], workers=0)
+        trainer.fit(1, progress=False)
+        assert np.allclose(trainer.last_result.bc, 2 * np.asarray(trainer.last_result.fitness)[:, None], atol=1e-5)
+    finally:
+        BEHAVIORS._items.pop("test-doubled")
+
+
+@pytest.mark.parametrize(
+    "kwargs,error,message",
+    [
+        ({"behavior": "no-such-behaviour"}, ValueError, "unknown behaviour 'no-such-behaviour'"),
+        ({"init_params": [1.0, 2.0]}, ValueError, "init_params has 2 values"),
+        ({"seed": -1}, ValueError, "seed must be"),
+        ({"policy": "transformer"}, ValueError, "unknown policy"),
+        ({"horizon": 0}, ValueError, "horizon must be"),
+    ],
+)
+def test_bad_trainer_arguments(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        Trainer(small(), ENV, workers=0, **kwargs)
+
+
+def test_bad_strategy_env_and_action_space():
+    with pytest.raises(ValueError, match="unknown strategy 'maxfun'"):
+        Trainer("maxfun", ENV)
+    with pytest.raises(ValueError, match="unknown env id 'NoSuchEnv-v9'"):
+        Trainer(small(), "NoSuchEnv-v9")
+    with pytest.raises(TypeError, match="Box and Discrete action spaces, got Tuple"):
+        Trainer(small(), TupleActionEnv(), policy="constant", workers=0)
+    with pytest.raises(ValueError, match="generations must be"):
+        Trainer(small(), ENV, workers=0).fit(-1)
+    with pytest.raises(ValueError, match="env instance is evaluated in this process"):
+        Trainer(small(), gym.make(ENV), workers=2)
