@@ -6,6 +6,7 @@ import sys
 
 EXPERIMENTS = {
     "interference": ("benchmarks.interference", "S1: MaxVar and MaxEnt on the interference pattern"),
+    "throughput": ("benchmarks.throughput", "policy-steps/s on HalfCheetah-v5 against the physics ceiling and a naive loop"),
 }
 
 

@@ -1,23 +1,22 @@
-"""Gymnasium envs and presets for the paper's tasks; importing this registers them."""
+"""Gymnasium envs, wrappers and presets for the paper's tasks; importing this registers them."""
 
 import gymnasium as gym
 
 from evoes.envs.interference_pattern import MOST_SENSITIVE_X, InterferencePatternEnv, interference
 from evoes.envs.presets import PRESETS, Preset, preset_for
+from evoes.envs.wrappers import GoalPositionInfo, make_maze
 
 
 def register_envs() -> None:
-    if "evoes/InterferencePattern-v0" not in gym.registry:
-        gym.register(
-            id="evoes/InterferencePattern-v0",
-            entry_point="evoes.envs.interference_pattern:InterferencePatternEnv",
-            max_episode_steps=1,
-        )
-
-
-register_envs()
-
-__all__ = ["make_env", "InterferencePatternEnv", "interference", "MOST_SENSITIVE_X", "PRESETS", "Preset", "preset_for", "register_envs"]
+    """Register every preset id with Gymnasium (idempotent)."""
+    for env_id, preset in PRESETS.items():
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point=preset.entry_point,
+                max_episode_steps=preset.max_episode_steps,
+                kwargs=dict(preset.kwargs),
+            )
 
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
@@ -26,3 +25,19 @@ def make_env(env_id: str, **kwargs) -> gym.Env:
     if isinstance(env.observation_space, gym.spaces.Dict):
         env = gym.wrappers.FlattenObservation(env)
     return env
+
+
+register_envs()
+
+__all__ = [
+    "make_env",
+    "register_envs",
+    "InterferencePatternEnv",
+    "interference",
+    "MOST_SENSITIVE_X",
+    "GoalPositionInfo",
+    "make_maze",
+    "PRESETS",
+    "Preset",
+    "preset_for",
+]

@@ -1,12 +1,30 @@
-"""Defaults evoes uses for registered tasks: which behaviour, policy and horizon."""
+"""The paper's tasks as registered Gymnasium ids, with the behaviour, policy and horizon evoes uses.
 
-from dataclasses import dataclass
+==============================  ==================================================  ==========
+id                              what                                                behaviour
+==============================  ==================================================  ==========
+evoes/InterferencePattern-v0    S1: one step, the action is x, BC f(x)              final_obs
+evoes/HalfCheetah-v5            2-D locomotion: HalfCheetah-v5, position in inputs  final_x
+evoes/Ant-v5                    3-D locomotion: Ant-v5, position in inputs, no      final_xy
+                                contact forces; falls terminate the episode
+evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
+evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
+==============================  ==================================================  ==========
+
+Locomotion runs 1,000 steps, as in the paper; an early termination ends the episode there and
+its BC is the position at termination.
+"""
+
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
 class Preset:
-    """How evoes runs an env id when the user does not say otherwise."""
+    """How evoes registers and runs one task when the user does not say otherwise."""
 
+    entry_point: str
+    kwargs: dict = field(default_factory=dict)
+    max_episode_steps: int | None = None
     behavior: str = "final_obs"
     policy: str = "mlp"
     horizon: int | None = None
@@ -15,10 +33,37 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     "evoes/InterferencePattern-v0": Preset(
+        entry_point="evoes.envs.interference_pattern:InterferencePatternEnv",
         behavior="final_obs",
         policy="constant",
         horizon=1,
         description="S1: x is the action (constant policy), the BC is f(x) = 5 sin(x/5) sin(20x).",
+    ),
+    "evoes/HalfCheetah-v5": Preset(
+        entry_point="gymnasium.envs.mujoco.half_cheetah_v5:HalfCheetahEnv",
+        kwargs={"exclude_current_positions_from_observation": False},
+        max_episode_steps=1000,
+        behavior="final_x",
+        description="2-D locomotion (5.1): BC final x; inputs include the position.",
+    ),
+    "evoes/Ant-v5": Preset(
+        entry_point="gymnasium.envs.mujoco.ant_v5:AntEnv",
+        kwargs={"exclude_current_positions_from_observation": False, "include_cfrc_ext_in_observation": False},
+        max_episode_steps=1000,
+        behavior="final_xy",
+        description="3-D locomotion (5.2): BC final (x, y); inputs include the position, no contact forces.",
+    ),
+    "evoes/PointMaze-v0": Preset(
+        entry_point="evoes.envs.wrappers:make_maze",
+        kwargs={"maze_id": "PointMaze_UMaze-v3"},
+        behavior="final_xy",
+        description="PointMaze_UMaze-v3 with Dict observations flattened; BC final (x, y).",
+    ),
+    "evoes/AntMaze-v0": Preset(
+        entry_point="evoes.envs.wrappers:make_maze",
+        kwargs={"maze_id": "AntMaze_UMaze-v5"},
+        behavior="final_xy",
+        description="AntMaze_UMaze-v5 with Dict observations flattened; BC final (x, y).",
     ),
 }
 

@@ -45,11 +45,10 @@ class NoiseTable:
         return total
 
     def squared_norms(self, indices: np.ndarray, dim: int) -> np.ndarray:
-        """‖table[indᵢ : indᵢ + d]‖² for each index, in float64, from a prefix sum."""
-        if not hasattr(self, "_prefix"):
-            self._prefix = np.concatenate([[0.0], np.cumsum(self.values.astype(np.float64) ** 2)])
-        indices = np.asarray(indices, dtype=np.int64)
-        return self._prefix[indices + dim] - self._prefix[indices]
+        """‖table[indᵢ : indᵢ + d]‖² for each index, in float64, visiting each distinct offset once."""
+        unique, inverse = np.unique(np.asarray(indices, dtype=np.int64), return_inverse=True)
+        norms = np.array([np.dot(self.values[i : i + dim], self.values[i : i + dim]) for i in unique], dtype=np.float64)
+        return norms[inverse]
 
     def __getstate__(self):
         return {"size": self.size, "seed": self.seed}

@@ -26,7 +26,7 @@ class WorkerSpec:
     noise_size: int
     noise_seed: int
     horizon: int | None = None
-    block_size: int = 16
+    block_size: int = 8
 
 
 @dataclass
@@ -79,20 +79,14 @@ def _flat(observation) -> np.ndarray:
     return np.asarray(observation, dtype=np.float32).reshape(-1)
 
 
-def _as_vector(value, name: str, generation: int, sample: int) -> np.ndarray:
+def _as_vector(value, where: str, generation: int, sample: int) -> np.ndarray:
     try:
         vector = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
-        raise EvaluationError(
-            f"behaviour {name!r} returned {value!r} for sample {sample} at generation {generation}: not numeric",
-            generation=generation,
-            sample=sample,
-        ) from error
+        raise EvaluationError(f"{where} returned {value!r}: not numeric", generation=generation, sample=sample) from error
     if vector.ndim > 1:
         raise EvaluationError(
-            f"behaviour {name!r} must return a 1-D array, got shape {vector.shape} for sample {sample} at generation {generation}",
-            generation=generation,
-            sample=sample,
+            f"{where} must return a 1-D array, got shape {vector.shape}", generation=generation, sample=sample
         )
     return vector.reshape(-1)
 
@@ -197,8 +191,8 @@ class RolloutWorker:
             value = self._extract(spec.fitness, spec.fitness_name, episode, request.generation, sample)
             if value.shape != (1,):
                 raise EvaluationError(
-                    f"fitness {spec.fitness_name!r} must be a scalar, got shape {value.shape} for sample {sample} "
-                    f"at generation {request.generation}",
+                    f"env {spec.env_name}: fitness {spec.fitness_name!r} must be a scalar, got shape {value.shape} "
+                    f"at generation {request.generation}, sample {sample}",
                     generation=request.generation,
                     sample=sample,
                 )
@@ -208,23 +202,22 @@ class RolloutWorker:
                 moments[sample] = (int(counts[k]), mean, np.maximum(squares[k] / counts[k] - mean**2, 0.0))
         dims = {v.shape for v in bcs}
         if len(dims) > 1:
+            first = next(k for k, v in enumerate(bcs) if v.shape != bcs[0].shape)
             raise EvaluationError(
-                f"behaviour {spec.behavior_name!r} returned arrays of different shapes {sorted(dims)} "
-                f"at generation {request.generation}",
+                f"env {spec.env_name}: behaviour {spec.behavior_name!r} returned shape {bcs[first].shape} for sample "
+                f"{int(index[first])} but {bcs[0].shape} for sample {int(index[0])} at generation {request.generation}; "
+                f"a behaviour must have a fixed length",
                 generation=request.generation,
+                sample=int(index[first]),
             )
         return EvaluationResult(np.stack(bcs), fitness, lengths, moments)
 
-    @staticmethod
-    def _extract(fn, name, episode, generation, sample) -> np.ndarray:
+    def _extract(self, fn, name, episode, generation, sample) -> np.ndarray:
+        where = f"env {self.spec.env_name}: behaviour {name!r} at generation {generation}, sample {sample}"
         try:
             value = fn(episode)
         except EvaluationError:
             raise
         except Exception as error:
-            raise EvaluationError(
-                f"behaviour {name!r} raised {type(error).__name__} for sample {sample} at generation {generation}: {error}",
-                generation=generation,
-                sample=sample,
-            ) from error
-        return _as_vector(value, name, generation, sample)
+            raise EvaluationError(f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample) from error
+        return _as_vector(value, where, generation, sample)

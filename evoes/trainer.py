@@ -53,7 +53,7 @@ class Trainer:
         obs_probability: float = 0.01,
         obs_clip: float = 5.0,
         noise_table_size: int | None = None,
-        block_size: int = 16,
+        block_size: int = 8,
     ):
         self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(self.strategy, Strategy):

@@ -25,3 +25,27 @@ class TupleActionEnv(QuadraticEnv):
     def __init__(self):
         super().__init__()
         self.action_space = gym.spaces.Tuple((gym.spaces.Discrete(2), gym.spaces.Discrete(3)))
+
+
+class FaultyEnv(gym.Env):
+    """A short continuous-control episode that goes wrong at ``fault_step`` for every sample:
+    ``fault="nan"`` returns a NaN observation, ``fault="raise"`` raises in ``step``."""
+
+    def __init__(self, fault="nan", fault_step=3):
+        self.fault, self.fault_step = fault, fault_step
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.normal(size=3).astype(np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        if self.t == self.fault_step and self.fault == "raise":
+            raise RuntimeError("simulator exploded")
+        obs = self.np_random.normal(size=3).astype(np.float32)
+        if self.t == self.fault_step and self.fault == "nan":
+            obs[1] = np.nan
+        return obs, float(np.sum(action)), False, self.t >= 10, {}

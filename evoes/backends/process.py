@@ -1,6 +1,8 @@
 """Evaluation on all cores of one machine: one worker process per core, each with its own envs."""
 
+import contextlib
 import multiprocessing as mp
+import os
 import traceback
 
 import cloudpickle
@@ -9,6 +11,19 @@ import numpy as np
 from evoes.backends.base import Backend
 from evoes.errors import EvaluationError
 from evoes.rollout import EvaluationResult, RolloutWorker
+
+
+def peak_rss() -> int:
+    """This process's peak resident memory in bytes (VmHWM: unlike ru_maxrss, not inherited
+    from the parent across fork and exec)."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _worker_main(connection, spec_bytes: bytes) -> None:
@@ -23,9 +38,14 @@ def _worker_main(connection, spec_bytes: bytes) -> None:
             message = connection.recv()
             if message is None:
                 break
-            request, rows = message
+            command, payload = message
             try:
-                connection.send(("ok", worker.evaluate(request, rows)))
+                if command == "evaluate":
+                    connection.send(("ok", worker.evaluate(*payload)))
+                elif command == "peak_rss":
+                    connection.send(("ok", peak_rss()))
+                else:
+                    raise ValueError(f"unknown worker command {command!r}")
             except Exception as error:
                 connection.send(("error", _describe(error)))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
@@ -38,6 +58,21 @@ def _worker_main(connection, spec_bytes: bytes) -> None:
     finally:
         if worker is not None:
             worker.close()
+
+
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Spawned workers inherit this environment: one BLAS/OpenMP thread each, one worker per core."""
+    saved = {key: os.environ.get(key) for key in THREAD_VARIABLES}
+    os.environ.update({key: "1" for key in THREAD_VARIABLES})
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def _describe(error: Exception) -> dict:
@@ -75,13 +110,14 @@ class ProcessBackend(Backend):
         payload = cloudpickle.dumps(spec)
         self.processes, self.connections = [], []
         try:
-            for _ in range(workers):
-                parent, child = context.Pipe()
-                process = context.Process(target=_worker_main, args=(child, payload), daemon=True)
-                process.start()
-                child.close()
-                self.processes.append(process)
-                self.connections.append(parent)
+            with _single_threaded_children():
+                for _ in range(workers):
+                    parent, child = context.Pipe()
+                    process = context.Process(target=_worker_main, args=(child, payload), daemon=True)
+                    process.start()
+                    child.close()
+                    self.processes.append(process)
+                    self.connections.append(parent)
             for i, connection in enumerate(self.connections):
                 status, report = self._receive(connection, i)
                 if status == "error":
@@ -101,7 +137,7 @@ class ProcessBackend(Backend):
         shares = np.array_split(np.arange(len(all_blocks)), len(self.processes))
         jobs = [(c, [all_blocks[j] for j in share]) for c, share in zip(self.connections, shares) if len(share)]
         for connection, rows in jobs:
-            connection.send((request, rows))
+            connection.send(("evaluate", (request, rows)))
         parts, first_error = [], None
         for i, (connection, _) in enumerate(jobs):
             status, payload = self._receive(connection, i)
@@ -111,6 +147,12 @@ class ProcessBackend(Backend):
         if first_error is not None:
             _raise(*first_error)
         return EvaluationResult.concat(parts)
+
+    def peak_rss(self) -> list[int]:
+        """Each worker's peak resident memory, in bytes."""
+        for connection in self.connections:
+            connection.send(("peak_rss", None))
+        return [self._receive(connection, i)[1] for i, connection in enumerate(self.connections)]
 
     def close(self):
         for connection in self.connections:

@@ -1,7 +1,6 @@
 """Multi-layer perceptron policies, evaluated for a whole block of parameter vectors at once."""
 
 import numpy as np
-import torch
 
 from evoes.policies.base import Policy
 
@@ -16,7 +15,8 @@ class MLPPolicy(Policy):
     """tanh MLP with ``hidden`` layers (default 2×256, the paper's), normc init, zero biases.
 
     Parameters are laid out layer by layer as (W of shape (in, out), b). ``forward`` views a block
-    of B parameter vectors as stacked weights and runs one batched matmul per layer.
+    of B parameter vectors as stacked float32 weights and runs one batched matmul per layer
+    (numpy's stacked matmul: about twice as fast as torch's batched GEMV for one-row inputs).
     """
 
     def __init__(self, observation_space, action_space, hidden=(256, 256), init_std=(1.0, 0.01)):
@@ -44,25 +44,25 @@ class MLPPolicy(Policy):
         return np.concatenate(pieces)
 
     def forward(self, params):
-        params = torch.from_numpy(np.ascontiguousarray(params, dtype=np.float32))
+        params = np.ascontiguousarray(params, dtype=np.float32)
         block = params.shape[0]
         layers = [
             (
-                params[:, offset : offset + fan_in * fan_out].view(block, fan_in, fan_out),
-                params[:, offset + fan_in * fan_out : offset + fan_in * fan_out + fan_out].unsqueeze(1),
+                params[:, offset : offset + fan_in * fan_out].reshape(block, fan_in, fan_out),
+                params[:, offset + fan_in * fan_out : offset + fan_in * fan_out + fan_out].reshape(block, 1, fan_out),
             )
             for offset, fan_in, fan_out in self._layers
         ]
         last = len(layers) - 1
 
         def run(obs: np.ndarray) -> np.ndarray:
-            with torch.no_grad():
-                x = torch.from_numpy(np.asarray(obs, dtype=np.float32)).unsqueeze(1)
-                for i, (w, b) in enumerate(layers):
-                    x = torch.baddbmm(b, x, w)
-                    if i != last:
-                        x = torch.tanh(x)
-                return x.squeeze(1).numpy()
+            x = np.asarray(obs, dtype=np.float32).reshape(block, 1, -1)
+            for i, (w, b) in enumerate(layers):
+                x = np.matmul(x, w)
+                x += b
+                if i != last:
+                    np.tanh(x, out=x)
+            return x.reshape(block, -1)
 
         return run
 
