@@ -8,10 +8,10 @@ through the nested-expectation operator ``evoes.expectation``.
 from evoes.errors import EvaluationError
 from evoes.expectation import expectation, likelihood_ratio
 from evoes.noise_table import NoiseTable
-from evoes.populations import IsotropicGaussian, Population, Samples
+from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
 from evoes.trainer import Trainer
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
-from evoes.strategies import MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
+from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -21,6 +21,7 @@ __all__ = [
     "NoiseTable",
     "Population",
     "IsotropicGaussian",
+    "GaussianMixture",
     "Samples",
     "Trainer",
     "EvaluationError",
@@ -28,6 +29,8 @@ __all__ = [
     "StandardES",
     "MaxVar",
     "MaxEnt",
+    "GMM",
+    "GMMSplit",
     "get_strategy",
     "register_strategy",
     "get_behavior",

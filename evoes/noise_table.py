@@ -50,6 +50,13 @@ class NoiseTable:
         norms = np.array([np.dot(self.values[i : i + dim], self.values[i : i + dim]) for i in unique], dtype=np.float64)
         return norms[inverse]
 
+    def dots(self, indices: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+        """table[indᵢ : indᵢ + d] · v_k for each index and each row of ``vectors`` (K, d): (N, K) float64."""
+        dim = vectors.shape[1]
+        unique, inverse = np.unique(np.asarray(indices, dtype=np.int64), return_inverse=True)
+        products = np.array([vectors @ self.values[i : i + dim] for i in unique], dtype=np.float64).reshape(len(unique), -1)
+        return products[inverse]
+
     def __getstate__(self):
         return {"size": self.size, "seed": self.seed}
 

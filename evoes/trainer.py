@@ -24,6 +24,23 @@ from evoes.rollout import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 CHECKPOINT_FORMAT = 1
+_RESTORING = object()
+
+
+def _source(source) -> dict:
+    """The mean, σ, policy and observation statistics of a trained uni-modal population:
+    a ``Trainer`` or the path of its checkpoint."""
+    if isinstance(source, Trainer):
+        population, policy, obs, sigma = source.population.state_dict(), source.policy, source.obs_stats.state_dict(), source.population.sigma
+    elif isinstance(source, (str, os.PathLike)):
+        state = checkpoint.load(source)
+        population, policy, obs = state["population"], cloudpickle.loads(state["policy"]), state["obs_stats"]
+        sigma = cloudpickle.loads(state["strategy"]).sigma
+    else:
+        raise TypeError(f"init_from must be a Trainer or a checkpoint path, got {source!r}")
+    if "mean" not in population:
+        raise ValueError("init_from must be a uni-modal (Gaussian) population, not a mixture")
+    return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs}
 
 
 class Trainer:
@@ -33,7 +50,9 @@ class Trainer:
     process) or a factory. ``policy`` is ``"mlp"``, ``"linear"``, ``"constant"``, a ``Policy`` or
     a factory of (observation_space, action_space); ``behavior`` a registered name or a callable
     of an ``Episode``. Both default to the env's preset, else an MLP and the final observation.
-    ``init_params`` (flat) sets the initial mean. ``workers`` processes evaluate the population
+    ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
+    checkpoint path) starts from that population's mean, policy and observation statistics, for
+    fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
     (default: one per core; 0 evaluates in this process). The same ``seed`` gives the same run,
     whatever the number of workers.
     """
@@ -47,6 +66,7 @@ class Trainer:
         behavior: str | Callable | None = None,
         seed: int = 0,
         init_params=None,
+        init_from=None,
         workers: int | None = None,
         horizon: int | None = None,
         env_kwargs: dict | None = None,
@@ -68,6 +88,15 @@ class Trainer:
             raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
         self.seed = int(seed)
         self.env_kwargs = dict(env_kwargs or {})
+        source = None
+        if init_from is not _RESTORING:
+            if init_from is not None and init_params is not None:
+                raise ValueError("pass init_params or init_from, not both")
+            if init_from is None and self.strategy.requires_source:
+                raise ValueError(f"{type(self.strategy).__name__} starts from a trained population: pass init_from=")
+            source = _source(init_from) if init_from is not None else None
+            if source is not None and policy is None:
+                policy = source["policy"]
         self._env_instance, self._env_factory, self.env_id = self._resolve_env(env)
         probe = self._env_instance or self._env_factory()
         try:
@@ -92,10 +121,23 @@ class Trainer:
         num_params = self.policy.num_params
         size = noise_table_size or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
         self.noise = NoiseTable(size, int(seeds[1].generate_state(1)[0]))
-        init = self._initial_params(init_params, np.random.default_rng(seeds[2]))
-        self.population = self.strategy.make_population(init, self.noise)
+        if source is not None:
+            init = source["mean"]
+            if init.numel() != num_params:
+                raise ValueError(f"init_from has {init.numel()} parameters but the policy has {num_params}")
+        else:
+            init = self._initial_params(init_params, np.random.default_rng(seeds[2]))
+        self.population = self.strategy.make_population(
+            init,
+            self.noise,
+            initializer=self._fresh_params,
+            rng=np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(7,))),
+            source_sigma=source["sigma"] if source else None,
+        )
         self.optimizer = self.strategy.make_optimizer(self.population.parameters())
         self.obs_stats = ObservationStatistics((self.policy.obs_dim,), obs_probability, obs_clip)
+        if source is not None:
+            self.obs_stats.load_state_dict(source["obs_stats"])
         self.history: list[dict] = []
         self.generation = 0
         self.last_result = None
@@ -124,6 +166,11 @@ class Trainer:
         if not torch.isfinite(init).all():
             raise ValueError("init_params contains NaN or infinite values")
         return init
+
+    def _fresh_params(self, k: int) -> torch.Tensor:
+        """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k)))
+        return torch.from_numpy(self.policy.initial_params(rng))
 
     def _spec(self) -> WorkerSpec:
         return WorkerSpec(
@@ -244,6 +291,18 @@ class Trainer:
             "env_steps": int(result.length.sum()),
             "seconds": time.perf_counter() - start,
         }
+        if getattr(self.population, "components", 1) > 1:
+            record["components"] = [
+                {
+                    "component": k,
+                    "count": int(mask.sum()),
+                    "bc_mean": result.bc[mask].mean(axis=0).tolist() if mask.any() else None,
+                    "bc_std": result.bc[mask].std(axis=0).tolist() if mask.any() else None,
+                    "fitness_max": float(result.fitness[mask].max()) if mask.any() else None,
+                }
+                for k in range(self.population.components)
+                for mask in [samples.component == k]
+            ]
         self.history.append(record)
         return record
 
@@ -308,6 +367,7 @@ class Trainer:
             raise ValueError(f"{path} was trained on an env without an id: pass env= to Trainer.load")
         behavior = state["behavior"]
         kwargs = dict(
+            init_from=_RESTORING,
             policy=cloudpickle.loads(state["policy"]),
             behavior=behavior if isinstance(behavior, str) else cloudpickle.loads(behavior),
             seed=state["seed"],

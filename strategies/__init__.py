@@ -1,11 +1,12 @@
 """Strategies: hyperparameters plus a loss written with ``evoes.expectation``.
 
 Names resolve through the ``evoes.strategies`` entry-point group, where the package registers
-``standard``, ``maxvar`` and ``maxent`` and a third-party package can add its own.
+``standard``, ``maxvar``, ``maxent``, ``gmm`` and ``gmm-split`` and a third-party package can add its own.
 """
 
 from evoes.registry import Registry
 from evoes.strategies.base import Outcome, Strategy
+from evoes.strategies.gmm import GMM, GMMSplit
 from evoes.strategies.maxent import MaxEnt
 from evoes.strategies.maxvar import MaxVar
 from evoes.strategies.standard_es import StandardES
@@ -22,4 +23,4 @@ def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
     return STRATEGIES.register(name, cls, overwrite=overwrite)
 
 
-__all__ = ["Strategy", "Outcome", "StandardES", "MaxVar", "MaxEnt", "get_strategy", "register_strategy", "STRATEGIES"]
+__all__ = ["Strategy", "Outcome", "GMM", "GMMSplit", "StandardES", "MaxVar", "MaxEnt", "get_strategy", "register_strategy", "STRATEGIES"]

@@ -63,8 +63,13 @@ class Strategy:
         self.optimizer = optimizer
         self.fitness = fitness
 
-    def make_population(self, init_mean: torch.Tensor, noise):
-        """The search distribution this strategy trains, centred on ``init_mean``."""
+    requires_source = False
+
+    def make_population(self, init_mean: torch.Tensor, noise, *, initializer=None, rng=None, source_sigma=None):
+        """The search distribution this strategy trains, centred on ``init_mean``.
+
+        Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
+        ``rng`` and the σ of the population they start from, if any."""
         from evoes.populations import IsotropicGaussian
 
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)

@@ -50,3 +50,25 @@ def test_noise_table_rebuilds_identically_and_rejects_small_tables():
         IsotropicGaussian(torch.zeros(2000), 0.1, a)
     with pytest.raises(ValueError, match="sigma must be positive"):
         IsotropicGaussian(torch.zeros(5), 0.0, a)
+
+
+@pytest.mark.parametrize("mirrored", [True, False])
+def test_mixture_log_density_and_gradient_match_dense(mirrored):
+    from evoes.populations import GaussianMixture
+
+    means = torch.tensor([[0.0, 0.0, 0.0], [0.4, -0.3, 0.2], [-0.2, 0.1, 0.5]])
+    population = GaussianMixture(means, 0.3, NoiseTable(10_000, seed=4), mirrored=mirrored)
+    samples = population.sample(60, np.random.default_rng(2))
+    assert set(samples.component) == {0, 1, 2}
+    z = torch.from_numpy(population.parameters_of(samples)).double()
+    weights = torch.randn(60, dtype=torch.float64, generator=torch.Generator().manual_seed(3))
+
+    log_prob = population.log_prob(samples)
+    (weights * log_prob).sum().backward()
+
+    dense_means = means.double().requires_grad_(True)
+    per_component = Normal(dense_means[None, :, :], 0.3).log_prob(z[:, None, :]).sum(-1)  # (N, K)
+    dense = torch.logsumexp(per_component - np.log(3), dim=1)
+    (weights * dense).sum().backward()
+    assert torch.allclose(log_prob, dense.detach(), atol=1e-4)
+    assert torch.allclose(population.means.grad.double(), dense_means.grad, rtol=1e-4, atol=1e-4)

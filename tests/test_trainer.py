@@ -168,3 +168,63 @@ def test_bad_strategy_env_and_action_space():
         Trainer(small(), ENV, workers=0).fit(-1)
     with pytest.raises(ValueError, match="env instance is evaluated in this process"):
         Trainer(small(), gym.make(ENV), workers=2)
+
+
+def test_gmm_strategies_are_registered_and_validate():
+    from evoes import GMM, GMMSplit, get_strategy
+
+    assert isinstance(get_strategy("gmm", base="maxent", population_size=10), GMM)
+    assert isinstance(get_strategy("gmm-split"), GMMSplit)
+    with pytest.raises(ValueError, match="components must be"):
+        GMM(components=0)
+    with pytest.raises(ValueError, match="pass init_from"):
+        Trainer(GMMSplit(), ENV, workers=0)
+
+
+def test_vanilla_gmm_initialises_components_separately_and_reports_them():
+    from evoes import GMM
+
+    trainer = Trainer(GMM(base="maxvar", components=3, population_size=40, sigma=0.05), QuadraticEnv(), policy="linear", workers=0)
+    means = trainer.population.means.detach()
+    assert means.shape == (3, trainer.policy.num_params)
+    assert not torch.equal(means[0], means[1]) and not torch.equal(means[1], means[2])
+    record = trainer.fit(2, progress=False)[-1]
+    assert [c["component"] for c in record["components"]] == [0, 1, 2]
+    assert sum(c["count"] for c in record["components"]) == 40
+
+
+def test_gmm_split_seeds_components_from_samples_of_the_source(tmp_path):
+    from evoes import GMMSplit
+
+    source = Trainer(MaxVar(population_size=20, sigma=0.3, lr=0.05), ENV, init_params=[7.0], workers=0)
+    source.fit(2, progress=False)
+    source.save(tmp_path / "source.pt")
+    split = Trainer(GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1), ENV, init_from=tmp_path / "source.pt", workers=0)
+    means = split.population.means.detach()
+    centre = source.population.mean.detach()
+    assert not torch.equal(means[0], means[1])
+    assert torch.all((means - centre).abs() < 5 * 0.3)  # samples of N(θ, σ_source²)
+    again = Trainer(GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1), ENV, init_from=source, workers=0)
+    assert torch.equal(again.population.means, split.population.means)  # seeded
+    split.fit(3, progress=False)
+    path = tmp_path / "split.pt"
+    split.save(path)
+    resumed = Trainer.load(path, workers=0)
+    split.fit(2, progress=False)
+    resumed.fit(2, progress=False)
+    assert torch.equal(resumed.population.means, split.population.means)
+
+
+def test_adaptation_from_a_checkpoint_keeps_policy_and_observation_statistics(tmp_path):
+    pretrained = Trainer(MaxEnt(population_size=8, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0)
+    pretrained.fit(2, progress=False)
+    pretrained.save(tmp_path / "pre.pt")
+    adapt = Trainer(StandardES(population_size=8, sigma=0.05, fitness="final_x"), "evoes/HalfCheetah-v5", horizon=10,
+                    init_from=tmp_path / "pre.pt", workers=0)
+    assert torch.equal(adapt.population.mean, pretrained.population.mean)
+    assert np.array_equal(adapt.obs_stats.snapshot()[0], pretrained.obs_stats.snapshot()[0])
+    assert adapt.policy.num_params == pretrained.policy.num_params
+    record = adapt.fit(1, progress=False)[-1]
+    assert record["fitness_mean"] == pytest.approx(record["bc_mean"][0])
+    with pytest.raises(ValueError, match="init_params or init_from"):
+        Trainer(StandardES(population_size=8), "evoes/HalfCheetah-v5", init_from=pretrained, init_params=np.zeros(3), workers=0)

@@ -2,5 +2,6 @@
 
 from evoes.populations.base import Population, Samples
 from evoes.populations.gaussian import IsotropicGaussian
+from evoes.populations.mixture import GaussianMixture
 
-__all__ = ["Population", "Samples", "IsotropicGaussian"]
+__all__ = ["Population", "Samples", "IsotropicGaussian", "GaussianMixture"]
