@@ -30,3 +30,20 @@ def make_maze(maze_id: str, **kwargs) -> gym.Env:
     gym.register_envs(gymnasium_robotics)
     env = gym.make(maze_id, **kwargs)
     return gym.wrappers.FlattenObservation(GoalPositionInfo(env))
+
+
+class ForwardProgressReward(gym.Wrapper):
+    """Reward = the step's progress along +x (info ``x_position``), so an episode's return is its
+    final x minus its initial x: the fast-adaptation task of the paper's 5.3 for reward-based
+    learners such as PPO."""
+
+    def reset(self, **kwargs):
+        observation, info = self.env.reset(**kwargs)
+        self._x = float(info.get("x_position", self.env.unwrapped.data.qpos[0]))
+        return observation, info
+
+    def step(self, action):
+        observation, _, terminated, truncated, info = self.env.step(action)
+        x = float(info.get("x_position", self.env.unwrapped.data.qpos[0]))
+        reward, self._x = x - self._x, x
+        return observation, reward, terminated, truncated, info

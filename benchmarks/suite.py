@@ -1,0 +1,149 @@
+"""What the paper's experiments share: scales, resumable seeded runs, statistics and figures."""
+
+import json
+import os
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
+from evoes import Trainer
+
+
+@dataclass(frozen=True)
+class Scale:
+    """One experiment's size. ``distance`` is d (1-D) or r (2-D) of the summary statistics."""
+
+    population: int
+    sigma: float
+    lr: float
+    l2: float
+    horizon: int
+    generations: int
+    seeds: int
+    distance: float
+    adapt_generations: int = 20
+    kernel_std: float = 1.0
+    workers: int | None = None
+
+
+PAPER = dict(population=10_000, sigma=0.02, lr=0.01, l2=0.05, horizon=1000, generations=100, seeds=6, adapt_generations=20)
+
+
+def choose_scale(scales: dict, name: str, **overrides) -> Scale:
+    if name not in scales:
+        raise SystemExit(f"unknown scale {name!r}; choose from {sorted(scales)}")
+    return replace(scales[name], **{k: v for k, v in overrides.items() if v is not None})
+
+
+def run_dir(out: str, *parts) -> str:
+    path = os.path.join(out, *[str(p) for p in parts])
+    os.makedirs(path, exist_ok=True)
+    return path
+
+
+def train(make_trainer, generations: int, directory: str, workers: int | None = None) -> Trainer:
+    """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
+
+    Writes ``checkpoint.pt`` after every generation, ``history.jsonl`` and each generation's
+    per-sample BCs (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps.
+    """
+    path = os.path.join(directory, "checkpoint.pt")
+    kwargs = {} if workers is None else {"workers": workers}
+    trainer = Trainer.load(path, **kwargs) if os.path.exists(path) else make_trainer()
+    with open(os.path.join(directory, "history.jsonl"), "w") as handle:
+        handle.writelines(json.dumps(record) + "\n" for record in trainer.history)
+    os.makedirs(os.path.join(directory, "bcs"), exist_ok=True)
+
+    def keep_bcs(t, record):
+        np.savez_compressed(
+            os.path.join(directory, "bcs", f"gen_{record['generation']:04d}.npz"),
+            bc=t.last_result.bc.astype(np.float32),
+            component=t.last_samples.component.astype(np.int8),
+        )
+        with open(os.path.join(directory, "history.jsonl"), "a") as handle:
+            handle.write(json.dumps(record) + "\n")
+
+    remaining = generations - trainer.generation
+    if remaining > 0:
+        trainer.fit(remaining, progress=False, checkpoint_path=path, callback=keep_bcs)
+    trainer.close()
+    return trainer
+
+
+def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    files = sorted(f for f in os.listdir(os.path.join(directory, "bcs")) if f.endswith(".npz"))
+    data = [np.load(os.path.join(directory, "bcs", f)) for f in files]
+    return [d["bc"] for d in data], [d["component"] for d in data]
+
+
+def load_history(directory: str) -> list[dict]:
+    with open(os.path.join(directory, "history.jsonl")) as handle:
+        return [json.loads(line) for line in handle if line.strip()]
+
+
+# -- statistics --------------------------------------------------------------------------------
+def max_distance(bc: np.ndarray) -> float:
+    """The farthest any sample ended from the origin."""
+    return float(np.linalg.norm(bc, axis=1).max())
+
+
+def one_d_shares(bc: np.ndarray, d: float) -> dict:
+    x = bc[:, 0]
+    return {"share_beyond_plus_d": float(np.mean(x > d)), "share_beyond_minus_d": float(np.mean(x < -d)), "d": d}
+
+
+def two_d_coverage(bc: np.ndarray, r: float, sectors: int = 16) -> dict:
+    """Angular coverage: the share of ``sectors`` direction sectors holding a sample beyond radius r;
+    interior: the share of samples within r/2 of the origin (degenerate, hardly-moving policies)."""
+    radius = np.linalg.norm(bc[:, :2], axis=1)
+    angle = np.arctan2(bc[:, 1], bc[:, 0])
+    sector = ((angle + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
+    covered = np.unique(sector[radius > r])
+    return {"angular_coverage": len(covered) / sectors, "interior_share": float(np.mean(radius < r / 2)), "r": r}
+
+
+def band(curves: list[list[float]]) -> dict:
+    """Median and range over seeds, generation by generation."""
+    length = min(len(c) for c in curves)
+    values = np.array([c[:length] for c in curves])
+    return {"median": np.median(values, 0).tolist(), "min": values.min(0).tolist(), "max": values.max(0).tolist()}
+
+
+# -- figures -------------------------------------------------------------------------------------
+def heatmap_1d(ax, bcs: list[np.ndarray], bins: int = 60, limit: float | None = None, title: str = ""):
+    """Generations along x, final-x histogram along y, as in figure 1."""
+    values = np.concatenate([b[:, 0] for b in bcs])
+    limit = limit or float(np.abs(values).max() or 1.0)
+    edges = np.linspace(-limit, limit, bins + 1)
+    image = np.stack([np.histogram(b[:, 0], edges)[0] / len(b) for b in bcs], axis=1)
+    ax.imshow(image, origin="lower", aspect="auto", extent=(0, len(bcs), -limit, limit), cmap="magma")
+    ax.set(title=title, xlabel="generation", ylabel="final x")
+
+
+def heatmap_2d(ax, bc: np.ndarray, limit: float, title: str = "", bins: int = 50):
+    ax.hist2d(bc[:, 0], bc[:, 1], bins=bins, range=[[-limit, limit], [-limit, limit]], cmap="magma")
+    ax.set(title=title, xlabel="final x", ylabel="final y", aspect="equal")
+
+
+def curves(ax, bands: dict, xlabel="generation", ylabel="max final distance", title=""):
+    for name, b in bands.items():
+        x = np.arange(len(b["median"]))
+        ax.plot(x, b["median"], label=name)
+        ax.fill_between(x, b["min"], b["max"], alpha=0.25)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.legend()
+
+
+def save(fig, out: str, name: str) -> str:
+    path = os.path.abspath(os.path.join(out, name))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def describe(scale: Scale) -> dict:
+    return asdict(scale)

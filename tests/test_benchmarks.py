@@ -1,0 +1,85 @@
+"""Each experiment's smoke run at a tiny scale, and the resumable runs they are made of."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from benchmarks import __main__ as cli
+from benchmarks import adaptation, ant, cheetah, gmm, suite
+from evoes import MaxVar, Trainer
+
+
+def test_cli_lists_every_experiment(capsys):
+    assert cli.main(["list"]) == 0
+    listed = capsys.readouterr().out
+    for name in ("interference", "cheetah", "ant", "adaptation", "gmm", "throughput"):
+        assert name in listed
+
+
+def test_interrupted_run_resumes_to_the_same_result(tmp_path):
+    make = lambda: Trainer(MaxVar(population_size=8, sigma=0.5, lr=0.05), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"))
+    suite.train(make, 2, suite.run_dir(tmp_path, "resumed"))
+    resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"))
+    assert resumed.population.mean.tolist() == straight.population.mean.tolist()
+    assert [r["generation"] for r in suite.load_history(tmp_path / "resumed")] == [0, 1, 2, 3]
+    bcs, _ = suite.load_bcs(tmp_path / "resumed")
+    assert len(bcs) == 4 and bcs[0].shape == (8, 1)
+
+
+def test_statistics():
+    bc = np.array([[3.0, 0.0], [-3.0, 0.0], [0.0, 3.0], [0.1, 0.1]])
+    coverage = suite.two_d_coverage(bc, r=1.0)
+    assert coverage["angular_coverage"] == 3 / 16 and coverage["interior_share"] == 0.25
+    shares = suite.one_d_shares(bc, d=1.0)
+    assert shares["share_beyond_plus_d"] == 0.25 and shares["share_beyond_minus_d"] == 0.25
+    band = suite.band([[1, 2, 3], [3, 2, 1], [2, 2, 2]])
+    assert band["median"] == [2, 2, 2] and band["min"] == [1, 2, 1] and band["max"] == [3, 2, 3]
+
+
+def _check_summary(capsys, out, keys):
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    summary = json.loads(lines[-1])
+    for key in keys:
+        assert key in summary
+    for plot in summary["plots"]:
+        assert os.path.getsize(plot) > 1000
+    return summary
+
+
+def test_cheetah_smoke(tmp_path, capsys):
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path)]) == 0
+    summary = _check_summary(capsys, tmp_path, ["strategies", "scale"])
+    assert set(summary["strategies"]) == {"standard", "maxvar", "maxent"}
+    assert "share_beyond_minus_d" in summary["strategies"]["maxent"]
+
+
+@pytest.fixture(scope="module")
+def ant_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ant")
+    assert ant.main(["--scale", "tiny", "--out", str(out)]) == 0
+    return out
+
+
+def test_ant_smoke(ant_runs):
+    assert (ant_runs / "heatmaps.png").exists() and (ant_runs / "maxent" / "seed0" / "checkpoint.pt").exists()
+    bcs, _ = suite.load_bcs(ant_runs / "maxent" / "seed0")
+    assert bcs[-1].shape == (8, 2)
+
+
+def test_adaptation_smoke_reuses_pretrained_populations(ant_runs, tmp_path, capsys):
+    assert adaptation.main(["--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]) == 0
+    summary = _check_summary(capsys, tmp_path, ["starts", "caption", "target_x"])
+    assert set(summary["starts"]) == {"maxvar", "maxent", "random", "ppo"}
+    assert summary["starts"]["ppo"]["env_steps"] == summary["starts"]["random"]["env_steps"]
+    assert not (tmp_path / "pretrain").exists()
+
+
+def test_gmm_smoke(ant_runs, tmp_path, capsys):
+    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]) == 0
+    summary = _check_summary(capsys, tmp_path, ["variants"])
+    assert set(summary["variants"]["maxent"]) == {"one", "vanilla", "split"}
+    _, components = suite.load_bcs(tmp_path / "split" / "maxent" / "seed0")
+    assert set(components[-1]) <= {0, 1}
