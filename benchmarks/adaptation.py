@@ -8,7 +8,6 @@ Pre-trained populations are taken from ``--pretrained`` (the ``ant`` experiment'
 their checkpoints are there, and trained otherwise.
 """
 
-import argparse
 import multiprocessing as mp
 import os
 
@@ -166,15 +165,7 @@ def figures(runs, max_x, steps, ppo_curves, target, out) -> list[str]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run adaptation", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scale", default="default", choices=sorted(SCALES))
-    parser.add_argument("--seeds", type=int)
-    parser.add_argument("--workers", type=int)
-    parser.add_argument("--pretrained", default="results/ant")
-    parser.add_argument("--out", default="results/adaptation")
-    args = parser.parse_args(argv)
-    scale = suite.choose_scale(SCALES, args.scale, seeds=args.seeds, workers=args.workers)
+    scale, args = suite.parse("adaptation", SCALES, argv, __doc__, pretrained=True)
     emit(run(scale, args.out, args.pretrained))
     return 0
 

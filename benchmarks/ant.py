@@ -15,7 +15,7 @@ SCALES = {
 
 
 def main(argv=None) -> int:
-    return main_for("ant", ENV, True, SCALES, argv)
+    return main_for("ant", ENV, True, SCALES, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ SCALES = {
 
 
 def main(argv=None) -> int:
-    return main_for("cheetah", ENV, False, SCALES, argv)
+    return main_for("cheetah", ENV, False, SCALES, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ split of the trained single component into two, evolved for 20 more generations.
 The single-component runs are taken from ``--pretrained`` (the ``ant`` experiment) when there.
 """
 
-import argparse
 import os
 
 import numpy as np
@@ -81,15 +80,7 @@ def figure(finals: dict, out: str) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run gmm", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scale", default="default", choices=sorted(SCALES))
-    parser.add_argument("--seeds", type=int)
-    parser.add_argument("--workers", type=int)
-    parser.add_argument("--pretrained", default="results/ant")
-    parser.add_argument("--out", default="results/gmm")
-    args = parser.parse_args(argv)
-    scale = suite.choose_scale(SCALES, args.scale, seeds=args.seeds, workers=args.workers)
+    scale, args = suite.parse("gmm", SCALES, argv, __doc__, pretrained=True)
     emit(run(scale, args.out, args.pretrained))
     return 0
 

@@ -1,6 +1,5 @@
 """Figures 1, 2 and S2: Standard ES, MaxVar and MaxEnt on HalfCheetah (final x) and Ant (final x, y)."""
 
-import argparse
 import os
 
 import numpy as np
@@ -87,14 +86,7 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str) ->
             "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(), "machine": suite.machine()}
 
 
-def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None) -> int:
-    parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}")
-    parser.add_argument("--scale", default="default", choices=sorted(scales))
-    parser.add_argument("--seeds", type=int)
-    parser.add_argument("--generations", type=int)
-    parser.add_argument("--workers", type=int)
-    parser.add_argument("--out", default=f"results/{experiment}")
-    args = parser.parse_args(argv)
-    scale = suite.choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers)
+def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None) -> int:
+    scale, args = suite.parse(experiment, scales, argv, doc)
     emit(run(experiment, env, two_d, scale, args.out))
     return 0

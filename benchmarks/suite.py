@@ -36,6 +36,24 @@ def choose_scale(scales: dict, name: str, **overrides) -> Scale:
     return replace(scales[name], **{k: v for k, v in overrides.items() if v is not None})
 
 
+def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: bool = False):
+    """The options every experiment takes; returns (scale, arguments)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scale", default="default", choices=sorted(scales))
+    parser.add_argument("--seeds", type=int)
+    parser.add_argument("--generations", type=int)
+    parser.add_argument("--workers", type=int)
+    parser.add_argument("--out", default=f"results/{experiment}")
+    if pretrained:
+        parser.add_argument("--pretrained", default="results/ant", help="where the ant experiment's runs are")
+    args = parser.parse_args(argv)
+    scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers)
+    return scale, args
+
+
 def run_dir(out: str, *parts) -> str:
     path = os.path.join(out, *[str(p) for p in parts])
     os.makedirs(path, exist_ok=True)
