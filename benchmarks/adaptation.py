@@ -16,7 +16,6 @@ import numpy as np
 from benchmarks import suite
 from benchmarks.ant import ENV
 from benchmarks.ant import SCALES as ANT_SCALES
-from benchmarks.common import emit
 from benchmarks.locomotion import make_strategy
 from evoes import StandardES, Trainer
 
@@ -166,8 +165,7 @@ def figures(runs, max_x, steps, ppo_curves, target, out) -> list[str]:
 
 def main(argv=None) -> int:
     scale, args = suite.parse("adaptation", SCALES, argv, __doc__, pretrained=True)
-    emit(run(scale, args.out, args.pretrained))
-    return 0
+    return suite.finish(run(scale, args.out, args.pretrained))
 
 
 if __name__ == "__main__":

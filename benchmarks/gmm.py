@@ -14,7 +14,6 @@ import numpy as np
 from benchmarks import suite
 from benchmarks.adaptation import SCALES, pretrained
 from benchmarks.ant import ENV
-from benchmarks.common import emit
 from evoes import GMM, GMMSplit, Trainer
 
 BASES = ("maxvar", "maxent")
@@ -81,8 +80,7 @@ def figure(finals: dict, out: str) -> str:
 
 def main(argv=None) -> int:
     scale, args = suite.parse("gmm", SCALES, argv, __doc__, pretrained=True)
-    emit(run(scale, args.out, args.pretrained))
-    return 0
+    return suite.finish(run(scale, args.out, args.pretrained))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,6 @@ import os
 import numpy as np
 
 from benchmarks import suite
-from benchmarks.common import emit
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
 
 STRATEGIES = ("standard", "maxvar", "maxent")
@@ -88,5 +87,4 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str) ->
 
 def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None) -> int:
     scale, args = suite.parse(experiment, scales, argv, doc)
-    emit(run(experiment, env, two_d, scale, args.out))
-    return 0
+    return suite.finish(run(experiment, env, two_d, scale, args.out))

@@ -163,5 +163,15 @@ def save(fig, out: str, name: str) -> str:
     return path
 
 
+def finish(summary: dict) -> int:
+    """Print the summary as one JSON line and keep it as ``summary.json`` in the output folder."""
+    from benchmarks.common import emit
+
+    with open(os.path.join(summary["out"], "summary.json"), "w") as handle:
+        json.dump(summary, handle, indent=1)
+    emit(summary)
+    return 0
+
+
 def describe(scale: Scale) -> dict:
     return asdict(scale)
