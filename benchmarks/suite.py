@@ -45,12 +45,15 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--scale", default="default", choices=sorted(scales))
     parser.add_argument("--seeds", type=int)
     parser.add_argument("--generations", type=int)
+    parser.add_argument("--population", type=int)
+    parser.add_argument("--horizon", type=int)
     parser.add_argument("--workers", type=int)
     parser.add_argument("--out", default=f"results/{experiment}")
     if pretrained:
         parser.add_argument("--pretrained", default="results/ant", help="where the ant experiment's runs are")
     args = parser.parse_args(argv)
-    scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers)
+    scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
+                         population=args.population, horizon=args.horizon)
     return scale, args
 
 
