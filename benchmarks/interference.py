@@ -5,6 +5,7 @@ change the BC the most (Tables S1, S2; Figure S1).
 """
 
 import argparse
+import json
 import os
 import time
 
@@ -80,6 +81,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)")
     args = parser.parse_args(argv)
     summary = run(args.out, args.seed, args.scale)
+    with open(os.path.join(args.out, "summary.json"), "w") as handle:
+        json.dump(summary, handle, indent=1)
     emit(summary)
     print(f"plot written to {summary['plot']}")
     return 0 if all(summary[name]["converged"] for name in ("maxvar", "maxent")) else 1
