@@ -8,8 +8,10 @@ Pre-trained populations are taken from ``--pretrained`` (the ``ant`` experiment'
 their checkpoints are there, and trained otherwise.
 """
 
+import json
 import multiprocessing as mp
 import os
+from dataclasses import replace
 
 import numpy as np
 
@@ -19,7 +21,8 @@ from benchmarks.ant import SCALES as ANT_SCALES
 from benchmarks.locomotion import make_strategy
 from evoes import StandardES, Trainer
 
-SCALES = {name: scale for name, scale in ANT_SCALES.items()}
+SCALES = dict(ANT_SCALES)
+SCALES["default"] = replace(ANT_SCALES["default"], distance=5.0)  # the target final x during adaptation
 SCALES["tiny"] = suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1,
                              distance=0.05, adapt_generations=2, workers=0)
 STARTS = ("maxvar", "maxent", "random")
@@ -87,6 +90,29 @@ def ppo(args) -> list[tuple[int, float]]:
     return curve
 
 
+def ppo_baselines(jobs: list[tuple], out: str, parallel: bool) -> list:
+    """PPO curves per job, kept in ``ppo/seedK.json`` so a rerun with the same budget reuses them."""
+    paths = [os.path.join(suite.run_dir(out, "ppo"), f"seed{job[1]}.json") for job in jobs]
+    cached = {}
+    for path, job in zip(paths, jobs):
+        if os.path.exists(path):
+            with open(path) as handle:
+                saved = json.load(handle)
+            if saved["job"] == list(job):
+                cached[path] = [tuple(point) for point in saved["curve"]]
+    todo = [(path, job) for path, job in zip(paths, jobs) if path not in cached]
+    if todo and parallel:
+        with mp.get_context("spawn").Pool(min(len(todo), os.cpu_count() or 1)) as pool:
+            results = pool.map(ppo, [job for _, job in todo])
+    else:
+        results = [ppo(job) for _, job in todo]
+    for (path, job), curve in zip(todo, results):
+        with open(path, "w") as handle:
+            json.dump({"job": list(job), "curve": curve}, handle)
+        cached[path] = curve
+    return [cached[path] for path in paths]
+
+
 def first_reaching(values: list[float], target: float):
     hits = [i for i, v in enumerate(values) if v >= target]
     return hits[0] if hits else None
@@ -99,12 +125,7 @@ def run(scale: suite.Scale, out: str, source: str, ppo_seeds: int | None = None)
     steps = {start: [np.cumsum([r["env_steps"] for r in h]).tolist() for h in hs] for start, hs in histories.items()}
     budget = int(np.mean([s[-1] for s in steps["random"]]))
     seeds = range(ppo_seeds if ppo_seeds is not None else scale.seeds)
-    jobs = [(budget, seed, scale.horizon, 10) for seed in seeds]
-    if scale.workers == 0:
-        ppo_curves = [ppo(job) for job in jobs]
-    else:
-        with mp.get_context("spawn").Pool(min(len(jobs), os.cpu_count() or 1)) as pool:
-            ppo_curves = pool.map(ppo, jobs)
+    ppo_curves = ppo_baselines([(budget, seed, scale.horizon, 10) for seed in seeds], out, parallel=scale.workers != 0)
 
     target = scale.distance
     summary = {}
@@ -132,12 +153,15 @@ def run(scale: suite.Scale, out: str, source: str, ppo_seeds: int | None = None)
 def figures(runs, max_x, steps, ppo_curves, target, out) -> list[str]:
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    fig, (by_generation, ax) = plt.subplots(1, 2, figsize=(12, 4.4))
     for start in STARTS:
         band = suite.band(max_x[start])
         x = np.median([s[: len(band["median"])] for s in steps[start]], axis=0)
         ax.plot(x, band["median"], label=f"Standard ES from {start}")
         ax.fill_between(x, band["min"], band["max"], alpha=0.25)
+    suite.curves(by_generation, {f"from {start}": suite.band(max_x[start]) for start in STARTS}, ylabel="max final x over the population",
+                 title="Ant: Standard ES towards +x (median, range over seeds)")
+    by_generation.axhline(target, color="grey", lw=0.8, ls=":")
     length = min(len(c) for c in ppo_curves)
     px = [ppo_curves[0][i][0] for i in range(length)]
     py = np.array([[c[i][1] for i in range(length)] for c in ppo_curves])
@@ -145,7 +169,7 @@ def figures(runs, max_x, steps, ppo_curves, target, out) -> list[str]:
     ax.fill_between(px, py.min(0), py.max(0), color="k", alpha=0.1)
     ax.axhline(target, color="grey", lw=0.8, ls=":")
     ax.set(xlabel="environment steps during adaptation", ylabel="max final x over the population",
-           title="Ant: adaptation towards +x (median, range over seeds)")
+           title="by environment steps, with PPO from scratch")
     ax.legend(fontsize=8)
     fig.text(0.01, 0.005, CAPTION, fontsize=7)
     paths = [suite.save(fig, out, "adaptation_curves.png")]
