@@ -8,7 +8,7 @@ from benchmarks.locomotion import main_for
 
 ENV = "evoes/Ant-v5"
 SCALES = {
-    "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=200, generations=25, seeds=3, distance=1.0),
+    "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=200, generations=25, seeds=3, distance=2.0),
     "paper": suite.Scale(**suite.PAPER, distance=10.0),
     "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1, distance=0.05, workers=0),
 }
