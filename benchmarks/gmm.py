@@ -12,10 +12,13 @@ import os
 import numpy as np
 
 from benchmarks import suite
-from benchmarks.adaptation import SCALES, pretrained
+from benchmarks import adaptation
+from benchmarks.adaptation import pretrained
 from benchmarks.ant import ENV
+from benchmarks.ant import SCALES as ANT_SCALES
 from evoes import GMM, GMMSplit, Trainer
 
+SCALES = {**ANT_SCALES, "tiny": adaptation.SCALES["tiny"]}  # the ant runs' sizes and radius r
 BASES = ("maxvar", "maxent")
 COMPONENTS = 2
 
