@@ -3,7 +3,8 @@
     python -m benchmarks.throughput [--populations 128 1024] [--workers N] [--block-size 8]
 
 All three are measured in the same run, on the same number of processes:
-- evoes: one full ``fit`` generation (evaluation and update) after a warm-up generation;
+- evoes: full ``fit`` generations (evaluation and update) after a warm-up generation, at least
+  256 episodes' worth, so that small populations are not timed on one short generation;
 - ceiling: the same number of HalfCheetah-v5 steps with constant actions and no policy, at most
   8 envs per process stepped in turn;
 - naive: each policy its own episode, a batch-1 torch forward per step.
@@ -88,7 +89,7 @@ def spread(worker, population: int, workers: int, extra=()) -> float:
     return population * HORIZON / max(seconds)
 
 
-def evoes_generation(population: int, workers: int, block_size: int) -> dict:
+def evoes_generations(population: int, generations: int, workers: int, block_size: int) -> dict:
     from evoes import MaxVar, Trainer
     from evoes.backends.process import peak_rss
 
@@ -96,13 +97,14 @@ def evoes_generation(population: int, workers: int, block_size: int) -> dict:
     with Trainer(strategy, ENV, workers=workers, block_size=block_size, seed=0) as trainer:
         trainer.fit(1, progress=False)
         start = time.perf_counter()
-        record = trainer.fit(1, progress=False)[-1]
+        records = trainer.fit(generations, progress=False)[-generations:]
         seconds = time.perf_counter() - start
         worker_rss = max(trainer.backend.peak_rss())
         params = trainer.policy.num_params
     return {
-        "evoes_steps_per_s": record["env_steps"] / seconds,
-        "seconds_per_generation": seconds,
+        "generations_timed": generations,
+        "evoes_steps_per_s": sum(r["env_steps"] for r in records) / seconds,
+        "seconds_per_generation": seconds / generations,
         "policy_params": params,
         "driver_peak_rss_mb": peak_rss() / 2**20,
         "worker_peak_rss_mb": worker_rss / 2**20,
@@ -110,11 +112,13 @@ def evoes_generation(population: int, workers: int, block_size: int) -> dict:
 
 
 def measure(population: int, workers: int, block_size: int) -> dict:
+    """Each of the three runs the same number of steps: at least 256 episodes of 1,000 steps."""
+    generations = max(1, 256 // population)
     result = {"benchmark": "throughput", "env": "HalfCheetah-v5", "policy": "mlp 2x256 tanh", "horizon": HORIZON,
               "population": population, "workers": workers, "block_size": block_size}
-    result.update(evoes_generation(population, workers, block_size))
-    result["ceiling_steps_per_s"] = spread(ceiling_worker, population, workers)
-    result["naive_steps_per_s"] = spread(naive_worker, population, workers, (0.02,))
+    result.update(evoes_generations(population, generations, workers, block_size))
+    result["ceiling_steps_per_s"] = spread(ceiling_worker, population * generations, workers)
+    result["naive_steps_per_s"] = spread(naive_worker, population * generations, workers, (0.02,))
     result["ratio_vs_ceiling"] = result["evoes_steps_per_s"] / result["ceiling_steps_per_s"]
     result["ratio_vs_naive"] = result["evoes_steps_per_s"] / result["naive_steps_per_s"]
     result["targets"] = TARGETS
