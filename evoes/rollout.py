@@ -123,6 +123,11 @@ class RolloutWorker:
             message += f": {type(error).__name__}: {error}"
         raise EvaluationError(message, generation=request.generation, sample=sample) from error
 
+    def _check_finite(self, obs, rows, request, index) -> None:
+        if not np.isfinite(obs[rows]).all():
+            bad = rows[~np.isfinite(obs[rows]).all(axis=1)][0]
+            self._fail("returned a non-finite observation", request, int(index[bad]))
+
     def _run_block(self, request: EvaluationRequest, index: np.ndarray) -> EvaluationResult:
         spec, policy = self.spec, self.spec.policy
         b = len(index)
@@ -149,9 +154,7 @@ class RolloutWorker:
         t = 0
         while alive.any() and (horizon is None or t < horizon):
             live = np.flatnonzero(alive)
-            if not np.isfinite(obs[live]).all():
-                bad = live[~np.isfinite(obs[live]).all(axis=1)][0]
-                self._fail("returned a non-finite observation", request, int(index[bad]))
+            self._check_finite(obs, live, request, index)
             if record.any():
                 rec = live[record[live]]
                 sums[rec] += obs[rec]
@@ -174,6 +177,7 @@ class RolloutWorker:
                     alive[k] = False
                     terminated[k] = bool(term)
             t += 1
+        self._check_finite(obs, np.arange(b), request, index)
 
         bcs, fitness, moments = [], np.zeros(b), {}
         for k in range(b):

@@ -180,3 +180,9 @@ def test_behaviour_of_wrong_shape_is_named(behavior, pattern):
 def test_unknown_behaviour_name_fails_before_training():
     with pytest.raises(ValueError, match="unknown behaviour 'final_z'"):
         Trainer(MaxVar(population_size=8), CHEETAH, behavior="final_z", workers=2)
+
+
+def test_non_finite_final_observation_is_caught():
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.1), lambda: FaultyEnv("nan", fault_step=10), workers=0)
+    with pytest.raises(EvaluationError, match="non-finite observation at generation 0, sample 0"):
+        trainer.fit(1, progress=False)
