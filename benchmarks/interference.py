@@ -5,13 +5,13 @@ change the BC the most (Tables S1, S2; Figure S1).
 """
 
 import argparse
-import json
 import os
 import time
 
 import numpy as np
 
-from benchmarks.common import command_line, emit, machine
+from benchmarks import suite
+from benchmarks.common import command_line, machine
 from evoes import MaxEnt, MaxVar, Trainer
 from evoes.envs import MOST_SENSITIVE_X, interference
 
@@ -70,7 +70,7 @@ def run(out: str = "results/interference", seed: int = 0, scale: float = 1.0) ->
         }
     path = os.path.join(out, "interference.png")
     plot(curves, path)
-    summary.update(plot=os.path.abspath(path), command=command_line(), machine=machine())
+    summary.update(plot=os.path.abspath(path), out=os.path.abspath(out), command=command_line(), machine=machine())
     return summary
 
 
@@ -81,9 +81,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)")
     args = parser.parse_args(argv)
     summary = run(args.out, args.seed, args.scale)
-    with open(os.path.join(args.out, "summary.json"), "w") as handle:
-        json.dump(summary, handle, indent=1)
-    emit(summary)
+    suite.finish(summary)
     print(f"plot written to {summary['plot']}")
     return 0 if all(summary[name]["converged"] for name in ("maxvar", "maxent")) else 1
 

@@ -21,7 +21,7 @@ class _MixtureLogProb(torch.autograd.Function):
     def forward(ctx, means, population, samples):
         sigma, d, k = population.sigma, means.shape[1], means.shape[0]
         centers = means.detach().double()
-        dots = torch.from_numpy(population.noise.dots(samples.noise_index, centers.numpy().astype(np.float32)))
+        dots = torch.from_numpy(population.noise.dots(samples.noise_index, population.centers()))
         squared = torch.from_numpy(population.noise.squared_norms(samples.noise_index, d))
         sign = torch.from_numpy(samples.sign.astype(np.float64))
         own = torch.from_numpy(samples.component)
