@@ -12,7 +12,10 @@ evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened  
 ==============================  ==================================================  ==========
 
 Locomotion runs 1,000 steps, as in the paper; an early termination ends the episode there and
-its BC is the position at termination.
+its BC is the position at termination. ``Trainer.fit()`` with no budget trains a preset's
+``generations``: the paper's 100 for locomotion, the S1 runs' 1,000 (MaxVar) and 3,000 (MaxEnt)
+for the interference pattern, which is evaluated in the driver's process by default (a one-step
+rollout costs less than sending it to a worker).
 """
 
 from dataclasses import dataclass, field
@@ -29,6 +32,14 @@ class Preset:
     policy: str = "mlp"
     horizon: int | None = None
     description: str = ""
+    #: ``fit()``'s default budget: the paper's generations, per strategy name where they differ.
+    generations: int = 100
+    strategy_generations: dict = field(default_factory=dict)
+    #: Worker processes by default (None: one per core); 0 where a rollout costs less than the transfer.
+    workers: int | None = None
+
+    def default_generations(self, strategy_name: str) -> int:
+        return self.strategy_generations.get(strategy_name, self.generations)
 
 
 PRESETS: dict[str, Preset] = {
@@ -38,6 +49,9 @@ PRESETS: dict[str, Preset] = {
         policy="constant",
         horizon=1,
         description="S1: x is the action (constant policy), the BC is f(x) = 5 sin(x/5) sin(20x).",
+        generations=1000,
+        strategy_generations={"maxvar": 1000, "maxent": 3000},
+        workers=0,
     ),
     "evoes/HalfCheetah-v5": Preset(
         entry_point="gymnasium.envs.mujoco.half_cheetah_v5:HalfCheetahEnv",

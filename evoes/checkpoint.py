@@ -1,23 +1,166 @@
-"""Atomic checkpoint files: a save never leaves a half-written file behind."""
+"""Checkpoints as data: a JSON description plus tensors in one safetensors file, with a checksum.
 
-import io
+Opening a checkpoint never runs code from it. Strategies, policies and behaviours are saved by
+their registered names and constructor arguments, and rebuilt from the registries on load; the
+arrays (population, Adam moments, observation statistics, a strategy's state) are tensors in the
+safetensors container, the rest is JSON. A SHA-256 over the description, the tensor table and the
+tensor bytes is checked before anything is rebuilt, so a flipped bit is refused, never loaded.
+
+Objects that are not registered can be kept only with ``allow_pickle=True`` at save, and such a
+file opens only with ``allow_pickle=True`` at load: pickles run code.
+"""
+
+import functools
+import hashlib
+import inspect
+import json
 import os
-import tempfile
+import secrets
+import struct
 
+import cloudpickle
+import numpy as np
 import torch
+from safetensors.torch import load as load_tensors
+from safetensors.torch import save as save_tensors
+
+FORMAT = "evoes-checkpoint"
+VERSION = 2
+TEMP_SUFFIX = ".evoes-tmp"
+HEADER_LIMIT = 100 * 2**20
+#: Fields of the description every checkpoint must carry, and their JSON types.
+REQUIRED = {
+    "format": str, "version": int, "evoes_version": str, "strategy": dict, "policy": dict, "behavior": dict,
+    "fitness": dict, "env": dict, "seed": int, "horizon": (int, type(None)), "block_size": int, "noise": dict,
+    "observation": dict, "generation": int, "history": list, "budget": (dict, type(None)), "state": dict,
+}
+STATE = ("population", "optimizer", "rng", "obs_stats", "strategy_state")
+PICKLE_HINT = "only if you trust where it came from, open it with allow_pickle=True (pickles can run any code)"
 
 
-def save_atomic(state: dict, path: str | os.PathLike) -> None:
-    """Write ``state`` with ``torch.save`` to a temporary file beside ``path``, then rename it over."""
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=os.path.basename(path) + ".", suffix=".tmp")
+class CheckpointError(ValueError):
+    """A file that is not a loadable evoes checkpoint; the message names the path and the problem."""
+
+    def __init__(self, path, problem: str):
+        super().__init__(f"{os.fspath(path)}: {problem}")
+        self.path = os.fspath(path)
+
+
+# -- the container ---------------------------------------------------------------------------------
+def _digest(description: str, table: dict, data: bytes) -> str:
+    h = hashlib.sha256()
+    h.update(description.encode())
+    h.update(json.dumps(table, sort_keys=True).encode())
+    h.update(data)
+    return h.hexdigest()
+
+
+def _split(blob: bytes) -> tuple[dict, dict, bytes]:
+    """(metadata, tensor table, data region) of a safetensors byte string."""
+    if len(blob) < 8:
+        raise ValueError("too short for a safetensors header")
+    (size,) = struct.unpack("<Q", blob[:8])
+    if size > min(HEADER_LIMIT, len(blob) - 8):
+        raise ValueError("its header is longer than the file")
+    header = json.loads(blob[8 : 8 + size].decode("utf-8"))
+    if not isinstance(header, dict):
+        raise ValueError("its header is not a JSON object")
+    metadata = header.pop("__metadata__", None)
+    return metadata if isinstance(metadata, dict) else {}, header, blob[8 + size :]
+
+
+def _pack(description: dict, tensors: dict) -> bytes:
+    text = json.dumps(description)
+    tensors = {name: t.detach().cpu().contiguous().clone() for name, t in tensors.items()}
+    metadata = {"format": FORMAT, "description": text}
+    _, table, data = _split(save_tensors(tensors, metadata=metadata))
+    metadata["sha256"] = _digest(text, table, data)
+    return save_tensors(tensors, metadata=metadata)
+
+
+def _looks_pickled(head: bytes, size: int) -> bool:
+    """A ``torch.save`` zip archive, or a raw pickle (protocol 2-5) whose first bytes could not be
+    a safetensors header length (one longer than the file)."""
+    if head[:4] == b"PK\x03\x04":
+        return True
+    return len(head) >= 8 and head[0] == 0x80 and 2 <= head[1] <= 5 and struct.unpack("<Q", head[:8])[0] > size - 8
+
+
+def _unpack(path, blob: bytes) -> tuple[dict, dict]:
+    if not blob:
+        raise CheckpointError(path, "the file is empty")
+    if _looks_pickled(blob[:8], len(blob)):
+        raise _legacy(path)
+    try:
+        metadata, table, data = _split(blob)
+    except (ValueError, UnicodeDecodeError) as error:
+        raise CheckpointError(path, f"not an evoes checkpoint, or a truncated or corrupted one ({error})") from None
+    if metadata.get("format") != FORMAT:
+        raise CheckpointError(path, "not an evoes checkpoint (a safetensors file without evoes metadata), or a corrupted one")
+    text, checksum = metadata.get("description"), metadata.get("sha256")
+    if not isinstance(text, str) or not isinstance(checksum, str):
+        raise CheckpointError(path, "corrupted: its description or checksum is missing")
+    if _digest(text, table, data) != checksum:
+        raise CheckpointError(path, "corrupted: the checksum does not match its contents (a changed bit, a truncated or altered file)")
+    try:
+        description = json.loads(text)
+        tensors = load_tensors(blob)
+    except Exception as error:  # the checksum matched, so the writer itself was wrong
+        raise CheckpointError(path, f"unreadable contents ({error})") from None
+    if not isinstance(description, dict):
+        raise CheckpointError(path, "its description is not a JSON object")
+    return description, tensors
+
+
+def _legacy(path) -> "CheckpointError":
+    return CheckpointError(
+        path,
+        "a checkpoint of evoes' earlier pickled format (torch.save); opening it could run code, so it is refused. "
+        f"{PICKLE_HINT[0].upper() + PICKLE_HINT[1:]}, then save it again to convert it",
+    )
+
+
+# -- files -----------------------------------------------------------------------------------------
+def check_path(path) -> str:
+    """Fail now, not after the first generation, on a checkpoint path that cannot be written."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"checkpoint_path must be a path, got {path!r}")
+    path = os.path.abspath(os.fspath(path))
+    if os.path.isdir(path):
+        raise ValueError(f"checkpoint_path {path} is a directory; name a file inside it")
+    parent = os.path.dirname(path)
+    existing = parent
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise ValueError(f"checkpoint_path {path} lies under {existing}, which is a file, not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise ValueError(f"checkpoint_path {path} is not writable")
+    return path
+
+
+def _remove_leftovers(path: str) -> None:
+    """Temporary files of earlier saves to ``path`` that were killed before their rename."""
+    directory, name = os.path.split(path)
+    for entry in os.listdir(directory):
+        if entry.startswith(f".{name}.") and entry.endswith(TEMP_SUFFIX):
+            try:
+                os.unlink(os.path.join(directory, entry))
+            except FileNotFoundError:
+                pass
+
+
+def write(path, description: dict, tensors: dict) -> None:
+    """Write atomically: a temporary file beside ``path`` (mode from the umask), fsync, rename."""
+    path = check_path(path)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    blob = _pack(description, tensors)
+    _remove_leftovers(path)
+    tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.{secrets.token_hex(4)}{TEMP_SUFFIX}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as handle:
-            handle.write(buffer.getvalue())
+            handle.write(blob)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
@@ -27,8 +170,325 @@ def save_atomic(state: dict, path: str | os.PathLike) -> None:
         raise
 
 
-def load(path: str | os.PathLike) -> dict:
-    """Read a checkpoint written by ``save_atomic`` (it holds pickled strategy and policy objects)."""
+def read(path) -> tuple[dict, dict]:
+    """The description and tensors of a checkpoint, checked: never unpickles anything."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"a checkpoint path must be a str or os.PathLike, got {path!r}")
     if not os.path.exists(path):
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    return torch.load(path, map_location="cpu", weights_only=False)
+        raise FileNotFoundError(f"no checkpoint at {os.fspath(path)}")
+    if os.path.isdir(path):
+        raise CheckpointError(path, "a directory, not a checkpoint file")
+    with open(path, "rb") as handle:
+        blob = handle.read()
+    description, tensors = _unpack(path, blob)
+    if description.get("format") != FORMAT:
+        raise CheckpointError(path, "not an evoes checkpoint")
+    if description.get("version") != VERSION:
+        raise CheckpointError(path, f"checkpoint format version {description.get('version')!r}; this evoes reads version {VERSION}")
+    for field, kind in REQUIRED.items():
+        if field not in description:
+            raise CheckpointError(path, f"the field {field!r} is missing")
+        if isinstance(description[field], bool) or not isinstance(description[field], kind):
+            raise CheckpointError(path, f"the field {field!r} has the wrong type ({type(description[field]).__name__})")
+    for field in STATE:
+        if field not in description["state"]:
+            raise CheckpointError(path, f"the field 'state.{field}' is missing")
+    return description, tensors
+
+
+# -- data trees: JSON with tagged tensors, tuples, non-string keys and (if allowed) pickles -----------
+class _Encoder:
+    def __init__(self, allow_pickle: bool):
+        self.allow_pickle = allow_pickle
+        self.tensors: dict[str, torch.Tensor] = {}
+        self.pickled: list[str] = []
+
+    def tensor(self, where: str, value: torch.Tensor) -> str:
+        key = f"{where}#{len(self.tensors)}"
+        self.tensors[key] = value
+        return key
+
+    def pickle(self, where: str, value, hint: str):
+        if not self.allow_pickle:
+            raise ValueError(f"cannot save {where}: {hint}; or save with allow_pickle=True (loading it then needs allow_pickle=True too)")
+        self.pickled.append(where)
+        blob = np.frombuffer(cloudpickle.dumps(value), dtype=np.uint8).copy()
+        return {"__pickle__": self.tensor(where, torch.from_numpy(blob))}
+
+    def __call__(self, value, where: str):
+        if value is None or isinstance(value, (bool, str)):
+            return value
+        if isinstance(value, (int, float)) and type(value) in (int, float, np.float64):
+            return float(value) if isinstance(value, np.float64) else value
+        if isinstance(value, torch.Tensor):
+            return {"__tensor__": self.tensor(where, value)}
+        if isinstance(value, (np.ndarray, np.generic)):
+            array = np.asarray(value)
+            if array.dtype == object:
+                return self.pickle(where, value, "an array of Python objects is not data")
+            return {"__array__": self.tensor(where, torch.from_numpy(np.ascontiguousarray(array).reshape(array.shape).copy())),
+                    "scalar": isinstance(value, np.generic)}
+        if isinstance(value, tuple):
+            return {"__tuple__": [self(v, f"{where}[{i}]") for i, v in enumerate(value)]}
+        if isinstance(value, list):
+            return [self(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, dict):
+            if all(isinstance(k, str) and not k.startswith("__") for k in value):
+                return {k: self(v, f"{where}.{k}") for k, v in value.items()}
+            if all(isinstance(k, (str, int, float, bool, type(None))) for k in value):
+                return {"__items__": [[k, self(v, f"{where}[{k!r}]")] for k, v in value.items()]}
+        name = behavior_name(value) if callable(value) else None
+        if name is not None:
+            return {"__behavior__": name}
+        return self.pickle(where, value, f"a {type(value).__name__} is not data" +
+                           ("; register it with evoes.register_behavior(name, fn) and pass its name" if callable(value) else ""))
+
+
+def _decode(value, tensors: dict, where: str = "description"):
+    if isinstance(value, list):
+        return [_decode(v, tensors, where) for v in value]
+    if not isinstance(value, dict):
+        return value
+    if "__tensor__" in value or "__array__" in value:
+        key = value.get("__tensor__", value.get("__array__"))
+        if key not in tensors:
+            raise ValueError(f"the tensor {key!r} is missing")
+        tensor = tensors[key]
+        if "__tensor__" in value:
+            return tensor
+        array = tensor.numpy()
+        return array[()] if value.get("scalar") else array
+    if "__tuple__" in value:
+        return tuple(_decode(v, tensors, where) for v in value["__tuple__"])
+    if "__items__" in value:
+        return {k: _decode(v, tensors, where) for k, v in value["__items__"]}
+    if "__behavior__" in value:
+        from evoes.behaviors import get_behavior
+
+        return get_behavior(value["__behavior__"])
+    if "__pickle__" in value:
+        return cloudpickle.loads(tensors[value["__pickle__"]].numpy().tobytes())
+    return {k: _decode(v, tensors, where) for k, v in value.items()}
+
+
+def _pickles(value) -> bool:
+    if isinstance(value, list):
+        return any(_pickles(v) for v in value)
+    if isinstance(value, dict):
+        return "__pickle__" in value or any(_pickles(v) for v in value.values())
+    return False
+
+
+# -- registered names ----------------------------------------------------------------------------
+def _registered_name(registry, obj, preferred: str | None = None) -> str | None:
+    if preferred and preferred in registry._items and registry._items[preferred] is obj:
+        return preferred
+    for name, item in registry._items.items():
+        if item is obj:
+            return name
+    target = f"{getattr(obj, '__module__', '')}:{getattr(obj, '__qualname__', '')}"
+    for name, entry in registry._discover().items():
+        if entry.value == target and registry.get(name) is obj:
+            return name
+    return None
+
+
+def behavior_name(fn) -> str | None:
+    from evoes.behaviors import BEHAVIORS
+
+    return fn if isinstance(fn, str) else _registered_name(BEHAVIORS, fn, getattr(fn, "__name__", None))
+
+
+def constructor_arguments(obj, skip=()) -> dict:
+    """The values of ``obj``'s constructor arguments, read from its attributes of the same names
+    (following ``**kwargs`` to the base classes); a nested strategy carries the forwarded ones."""
+    own_names, forwarded_names = [], []
+    target = own_names
+    for cls in type(obj).__mro__:
+        init = cls.__dict__.get("__init__")
+        if init is None or cls is object:
+            continue
+        params = list(inspect.signature(init).parameters.values())[1:]
+        target += [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in skip]
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
+        target = forwarded_names
+    own = {n: getattr(obj, n) for n in dict.fromkeys(own_names) if hasattr(obj, n)}
+    from evoes.strategies import Strategy
+
+    if any(isinstance(v, Strategy) for v in own.values()):
+        return own
+    return {**own, **{n: getattr(obj, n) for n in dict.fromkeys(forwarded_names) if hasattr(obj, n) and n not in own}}
+
+
+def _same(a, b) -> bool:
+    from evoes.strategies import Strategy
+
+    if isinstance(a, Strategy) or isinstance(b, Strategy):
+        return type(a) is type(b) and _same(dict(vars(a)), dict(vars(b)))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    if isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
+        return isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor) and torch.equal(a, b)
+    return a is b or a == b
+
+
+def describe_strategy(strategy, data: _Encoder) -> dict:
+    from evoes.strategies import STRATEGIES, Strategy
+
+    name = _registered_name(STRATEGIES, type(strategy), getattr(type(strategy), "name", None))
+    if name is None:
+        return {"pickled": data.pickle("strategy", strategy, f"the strategy {type(strategy).__name__} is not registered: call "
+                                       f"evoes.register_strategy('my-name', {type(strategy).__name__}) before saving and loading, "
+                                       "or declare it in the 'evoes.strategies' entry-point group of your package")}
+    arguments = {k: ({"__strategy__": describe_strategy(v, data)} if isinstance(v, Strategy) else data(v, f"strategy.{k}"))
+                 for k, v in constructor_arguments(strategy).items()}
+    described = {"name": name, "hyperparameters": arguments}
+    try:
+        rebuilt = build_strategy(_decode(described, data.tensors))
+    except Exception as error:
+        rebuilt = error
+    if not _same(rebuilt, strategy):
+        return {"pickled": data.pickle("strategy", strategy, f"the strategy {type(strategy).__name__} is not rebuilt by its "
+                                       "constructor from the attributes of the same names (give it attributes named as its "
+                                       "constructor's arguments)")}
+    return described
+
+
+def build_strategy(described: dict):
+    from evoes.strategies import STRATEGIES
+
+    if "pickled" in described:
+        return described["pickled"]
+    arguments = {k: (build_strategy(v["__strategy__"]) if isinstance(v, dict) and "__strategy__" in v else v)
+                 for k, v in described["hyperparameters"].items()}
+    return STRATEGIES.get(described["name"])(**arguments)
+
+
+def describe_policy(policy, data: _Encoder) -> dict:
+    from evoes.policies import POLICIES
+
+    name = _registered_name(POLICIES, type(policy))
+    hint = (f"the policy {type(policy).__name__} is not registered: call evoes.register_policy('my-name', "
+            f"{type(policy).__name__}) before saving and loading, or declare it in the 'evoes.policies' entry-point group")
+    if name is None:
+        return {"pickled": data.pickle("policy", policy, hint)}
+    arguments = policy.arguments()
+    try:
+        rebuilt = type(policy)(policy.observation_space, policy.action_space, **arguments)
+        same = rebuilt.num_params == policy.num_params and _same(rebuilt.arguments(), arguments)
+    except Exception:
+        same = False
+    if not same:
+        return {"pickled": data.pickle("policy", policy, f"the policy {type(policy).__name__}'s arguments() do not rebuild it")}
+    return {"name": name, "arguments": {k: data(v, f"policy.{k}") for k, v in arguments.items()}}
+
+
+def build_policy(described: dict):
+    """A factory of (observation_space, action_space), as ``make_policy`` takes it."""
+    from evoes.policies import POLICIES
+
+    if "pickled" in described:
+        return described["pickled"]
+    return functools.partial(POLICIES.get(described["name"]), **described["arguments"])
+
+
+def describe_behavior(behavior, data: _Encoder, role: str) -> dict:
+    name = behavior_name(behavior)
+    if name is not None:
+        return {"name": name}
+    return {"pickled": data.pickle(role, behavior, f"the {role} {getattr(behavior, '__name__', behavior)!r} is not registered: "
+                                   "call evoes.register_behavior('my-name', fn) and pass the name")}
+
+
+# -- a trainer's state ------------------------------------------------------------------------------
+def save(state: dict, path, *, allow_pickle: bool = False) -> None:
+    """Save ``Trainer.state_dict()``: objects by registered name, arrays as tensors, the rest JSON."""
+    write(path, *encode(state, allow_pickle=allow_pickle))
+
+
+def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
+    """The (description, tensors) of ``Trainer.state_dict()``; raises if it cannot be saved."""
+    from evoes import __version__
+
+    data = _Encoder(allow_pickle)
+    description = {
+        "format": FORMAT,
+        "version": VERSION,
+        "evoes_version": __version__,
+        "strategy": describe_strategy(state["strategy"], data),
+        "policy": describe_policy(state["policy"], data),
+        "behavior": describe_behavior(state["behavior"], data, "behaviour"),
+        "fitness": describe_behavior(state["fitness"], data, "fitness"),
+        "env": {"id": state["env_id"], "kwargs": data(state["env_kwargs"], "env_kwargs")},
+        "population_sigma": state["population_sigma"],
+    }
+    for key in ("seed", "horizon", "block_size", "noise", "observation", "generation", "bc_dim"):
+        description[key] = data(state[key], key)
+    description["history"] = data(state["history"], "history")
+    description["budget"] = data(state["budget"], "budget")
+    description["state"] = {key: data(state[key], key) for key in STATE}
+    description["pickled"] = list(data.pickled)
+    return description, data.tensors
+
+
+def load(path, *, allow_pickle: bool = False) -> dict:
+    """Read a checkpoint into the form of ``Trainer.state_dict()`` (the policy as a factory of the
+    spaces). Pickled parts are refused before anything is unpickled unless ``allow_pickle``."""
+    try:
+        with open(path, "rb") as handle:
+            legacy = _looks_pickled(handle.read(8), os.fstat(handle.fileno()).st_size)
+    except (OSError, TypeError):
+        legacy = False
+    if legacy:
+        if not allow_pickle:
+            raise _legacy(path)
+        return _load_legacy(path)
+    description, tensors = read(path)
+    pickled = description.get("pickled") or []
+    if (pickled or _pickles(description)) and not allow_pickle:
+        raise CheckpointError(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
+                                    f"allow_pickle=True; {PICKLE_HINT}")
+    try:
+        state = {
+            "strategy": build_strategy(_decode(description["strategy"], tensors)),
+            "policy": build_policy(_decode(description["policy"], tensors)),
+            "behavior": _behavior(_decode(description["behavior"], tensors)),
+            "fitness": _behavior(_decode(description["fitness"], tensors)),
+            "env_id": description["env"].get("id"),
+            "env_kwargs": _decode(description["env"].get("kwargs", {}), tensors),
+            "population_sigma": description.get("population_sigma"),
+            **{key: _decode(description.get(key), tensors) for key in
+               ("seed", "horizon", "block_size", "noise", "observation", "generation", "bc_dim", "history", "budget")},
+            **{key: _decode(description["state"][key], tensors) for key in STATE},
+        }
+    except CheckpointError:
+        raise
+    except Exception as error:
+        raise CheckpointError(path, f"cannot rebuild it ({type(error).__name__}: {error})") from None
+    return state
+
+
+def _behavior(described: dict):
+    if "pickled" in described:
+        return described["pickled"]
+    return described["name"]
+
+
+def _load_legacy(path) -> dict:
+    """evoes' first format: ``torch.save`` of a dict with cloudpickled objects (trusted by the caller)."""
+    old = torch.load(path, map_location="cpu", weights_only=False)
+    loads = lambda v: cloudpickle.loads(v) if isinstance(v, bytes) else v  # noqa: E731
+    strategy = loads(old["strategy"])
+    return {
+        "strategy": strategy, "policy": loads(old["policy"]), "behavior": loads(old["behavior"]),
+        "fitness": strategy.fitness or "episode_return", "env_id": old["env_id"], "env_kwargs": old["env_kwargs"],
+        "population_sigma": strategy.sigma, "seed": old["seed"], "horizon": old["horizon"], "block_size": old["block_size"],
+        "noise": old["noise"], "observation": old["obs_settings"], "generation": old["generation"], "bc_dim": old["bc_dim"],
+        "history": old["history"], "budget": None, "population": old["population"], "optimizer": old["optimizer"],
+        "rng": old["rng"], "obs_stats": old["obs_stats"], "strategy_state": {},
+    }

@@ -1,13 +1,9 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
-import functools
-import json
 import os
 import time
 from typing import Callable
 
-import cloudpickle
-import gymnasium as gym
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -15,15 +11,16 @@ from tqdm.auto import tqdm
 from evoes import checkpoint
 from evoes.backends import ProcessBackend, SerialBackend
 from evoes.behaviors import get_behavior
-from evoes.envs import make_env, preset_for
+from evoes.budget import Budget
+from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError
+from evoes.metrics import MetricsWriter, generation_record
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.rollout import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
-CHECKPOINT_FORMAT = 1
 _RESTORING = object()
 
 
@@ -33,9 +30,13 @@ def _source(source) -> dict:
     if isinstance(source, Trainer):
         population, policy, obs, sigma = source.population.state_dict(), source.policy, source.obs_stats.state_dict(), source.population.sigma
     elif isinstance(source, (str, os.PathLike)):
-        state = checkpoint.load(source)
-        population, policy, obs = state["population"], cloudpickle.loads(state["policy"]), state["obs_stats"]
-        sigma = cloudpickle.loads(state["strategy"]).sigma
+        try:
+            state = checkpoint.load(source)
+        except checkpoint.CheckpointError as error:
+            if "allow_pickle" not in str(error):
+                raise
+            raise checkpoint.CheckpointError(source, f"{str(error).split(': ', 1)[1]}: pass init_from=Trainer.load(path, allow_pickle=True)") from None
+        population, policy, obs, sigma = state["population"], state["policy"], state["obs_stats"], state["population_sigma"]
     else:
         raise TypeError(f"init_from must be a Trainer or a checkpoint path, got {source!r}")
     if "mean" not in population:
@@ -97,11 +98,12 @@ class Trainer:
             source = _source(init_from) if init_from is not None else None
             if source is not None and policy is None:
                 policy = source["policy"]
-        self._env_instance, self._env_factory, self.env_id = self._resolve_env(env)
-        probe = self._env_instance or self._env_factory()
+        resolved = resolve_env(env, self.env_kwargs)
+        self._env_instance, self._env_factory, self.env_id = resolved.instance, resolved.factory, resolved.env_id
+        self.preset = preset = resolved.preset
+        probe = resolved.probe()
         try:
-            self.env_name = self.env_id or type(probe.unwrapped).__name__
-            preset = preset_for(self.env_id)
+            self.env_name = resolved.name(probe)
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
         finally:
             if self._env_instance is None:
@@ -111,6 +113,8 @@ class Trainer:
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
         self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
+        if workers is None and preset is not None and preset.workers is not None:
+            workers = preset.workers
         self.workers = (0 if self._env_instance is not None else os.cpu_count() or 1) if workers is None else workers
         if self._env_instance is not None and self.workers > 0:
             raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
@@ -141,22 +145,12 @@ class Trainer:
         self.history: list[dict] = []
         self.generation = 0
         self.last_result = None
+        self.budget: Budget | None = None
         self._bc_dim = None
         self._backend = None
         self._announced = False
 
     # -- construction helpers ---------------------------------------------------------------
-    def _resolve_env(self, env):
-        if isinstance(env, str):
-            if env not in gym.registry:
-                raise ValueError(f"unknown env id {env!r}: register it with gymnasium first")
-            return None, functools.partial(make_env, env, **self.env_kwargs), env
-        if isinstance(env, gym.Env):
-            return env, None, env.spec.id if env.spec is not None else None
-        if callable(env):
-            return None, env, None
-        raise TypeError(f"env must be a Gymnasium id, an env instance or a factory, got {env!r}")
-
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
             return torch.from_numpy(self.policy.initial_params(rng))
@@ -198,35 +192,62 @@ class Trainer:
         return self._backend
 
     # -- training ----------------------------------------------------------------------------
+    def default_generations(self) -> int:
+        """``fit()``'s budget when none is given: the preset's (the paper's), else 100 generations."""
+        return self.preset.default_generations(self.strategy.name) if self.preset is not None else 100
+
     def fit(
         self,
-        generations: int,
+        generations: int | None = None,
         *,
+        env_steps: int | None = None,
+        seconds: float | None = None,
+        stop: Callable[[dict], bool] | None = None,
         progress: bool = True,
         log_dir: str | os.PathLike | None = None,
         checkpoint_path: str | os.PathLike | None = None,
         checkpoint_every: int = 1,
         callback: Callable[["Trainer", dict], None] | None = None,
+        allow_pickle: bool = False,
     ) -> list[dict]:
-        """Run ``generations`` more generations and return the whole history.
+        """Train until a budget runs out and return the whole history.
 
-        With ``log_dir``, each generation's record is appended to ``log_dir/history.jsonl`` (and
-        to TensorBoard). With ``checkpoint_path``, the trainer is saved every ``checkpoint_every``
-        generations and at the end. ``callback(trainer, record)`` runs after each generation.
+        Budgets, counted from this call and checked after each generation (the first one reached
+        stops the run, and the last record's ``stopped_by`` names it): ``generations`` more
+        generations, ``env_steps`` policy-steps (as the records count them), ``seconds`` of wall
+        time, and ``stop(record) -> bool``, a criterion of your own. With no generations, env
+        steps or seconds, ``fit`` finishes the budget of an interrupted ``fit`` (one restored from
+        its checkpoint included), else trains ``default_generations()``.
+
+        With ``log_dir``, records go to ``log_dir/history.jsonl`` and TensorBoard. With
+        ``checkpoint_path``, the trainer is saved every ``checkpoint_every`` generations and at
+        the end (``allow_pickle`` as in ``save``); a path that cannot be written, or a trainer that
+        cannot be saved, fails before the first generation. ``callback(trainer, record)`` runs
+        after each generation.
         """
-        if isinstance(generations, bool) or not isinstance(generations, int) or generations < 0:
-            raise ValueError(f"generations must be a non-negative integer, got {generations!r}")
-        if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
+        budget = self._budget(generations, env_steps, seconds)
+        if stop is not None and not callable(stop):
+            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
+        if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) or checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
+        if checkpoint_path is not None:
+            checkpoint.check_path(checkpoint_path)
+            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, workers {self.workers}")
             self._announced = True
-        logger = _Logger(log_dir) if log_dir is not None else None
-        bar = tqdm(total=generations, disable=not progress, desc="generation", unit="gen")
+        self.budget = budget
+        logger = MetricsWriter(log_dir, self.history) if log_dir is not None else None
+        bar = tqdm(total=budget.remaining_generations(), disable=not progress, desc="generation", unit="gen")
         try:
-            for i in range(generations):
+            while budget.exhausted() is None:
+                began = time.perf_counter()
                 record = self.step()
+                budget.charge(record["env_steps"], time.perf_counter() - began)
+                reason = "stop" if stop is not None and stop(record) else budget.exhausted()
+                if reason is not None:
+                    budget.stopped_by = record["stopped_by"] = reason
                 if logger:
                     logger.write(record)
                 bar.update(1)
@@ -235,10 +256,12 @@ class Trainer:
                     bc_std=f"{np.mean(record['bc_std']):.3g}",
                     fitness_max=f"{record['fitness_max']:.3g}",
                 )
-                if checkpoint_path is not None and ((i + 1) % checkpoint_every == 0 or i + 1 == generations):
-                    self.save(checkpoint_path)
+                if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
+                    self.save(checkpoint_path, allow_pickle=allow_pickle)
                 if callback is not None:
                     callback(self, record)
+                if reason is not None:
+                    break
         except BaseException:
             self.close()
             raise
@@ -247,6 +270,13 @@ class Trainer:
             if logger:
                 logger.close()
         return self.history
+
+    def _budget(self, generations, env_steps, seconds) -> Budget:
+        if generations is None and env_steps is None and seconds is None:
+            if self.budget is not None and not self.budget.finished:
+                return self.budget
+            generations = self.default_generations()
+        return Budget.of(generations, env_steps, seconds)
 
     def step(self) -> dict:
         """One generation: sample, evaluate, update; returns its history record."""
@@ -273,38 +303,30 @@ class Trainer:
             raise EvaluationError(f"generation {g}: the {self.strategy.name} loss is not finite ({loss.item()})", generation=g)
         self.optimizer.zero_grad()
         loss.backward()
+        self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None])
         self.optimizer.step()
+        self._check_update(g, "population mean", [p.detach() for p in self.population.parameters()])
+        self.strategy.update(outcome)
         self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
 
         self.generation += 1
         self.last_samples, self.last_result = samples, result
-        record = {
-            "generation": g,
-            "bc_mean": result.bc.mean(axis=0).tolist(),
-            "bc_std": result.bc.std(axis=0).tolist(),
-            "bc_min": result.bc.min(axis=0).tolist(),
-            "bc_max": result.bc.max(axis=0).tolist(),
-            "fitness_max": float(result.fitness.max()),
-            "fitness_mean": float(result.fitness.mean()),
-            "loss": float(loss.item()),
-            "episode_length_mean": float(result.length.mean()),
-            "env_steps": int(result.length.sum()),
-            "seconds": time.perf_counter() - start,
-        }
-        if getattr(self.population, "components", 1) > 1:
-            record["components"] = [
-                {
-                    "component": k,
-                    "count": int(mask.sum()),
-                    "bc_mean": result.bc[mask].mean(axis=0).tolist() if mask.any() else None,
-                    "bc_std": result.bc[mask].std(axis=0).tolist() if mask.any() else None,
-                    "fitness_max": float(result.fitness[mask].max()) if mask.any() else None,
-                }
-                for k in range(self.population.components)
-                for mask in [samples.component == k]
-            ]
+        record = generation_record(
+            g, result, samples, getattr(self.population, "components", 1), loss.item(),
+            self.strategy.objective(outcome), time.perf_counter() - start,
+        )
         self.history.append(record)
         return record
+
+    def _check_update(self, g: int, what: str, tensors) -> None:
+        bad = sum(int((~torch.isfinite(t)).sum()) for t in tensors)
+        if bad:
+            size = sum(t.numel() for t in tensors)
+            raise EvaluationError(
+                f"generation {g}: the {self.strategy.name} update made the {what} non-finite ({bad} of {size} values; "
+                f"lr {self.strategy.lr} may be too large); nothing was saved over the last checkpoint",
+                generation=g,
+            )
 
     def _check(self, result, g: int) -> None:
         for name, values in (("behaviour", result.bc), ("fitness", result.fitness.reshape(-1, 1))):
@@ -326,64 +348,87 @@ class Trainer:
 
     # -- persistence -------------------------------------------------------------------------
     def state_dict(self) -> dict:
+        """The whole driver state: the strategy, policy and behaviour objects, settings, and the
+        population, optimizer, RNG, observation statistics, strategy state, history and budget."""
         return {
-            "format": CHECKPOINT_FORMAT,
             "strategy": self.strategy,
             "policy": self.policy,
             "behavior": self.behavior,
+            "fitness": self.fitness,
             "env_id": self.env_id,
-            "env_kwargs": self.env_kwargs,
+            "env_kwargs": dict(self.env_kwargs),
+            "population_sigma": self.population.sigma,
             "seed": self.seed,
             "horizon": self.horizon,
             "block_size": self.block_size,
             "noise": {"size": self.noise.size, "seed": self.noise.seed},
-            "obs_settings": {"probability": self.obs_stats.probability, "clip": self.obs_stats.clip},
+            "observation": {"probability": self.obs_stats.probability, "clip": self.obs_stats.clip},
             "population": self.population.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "rng": self.rng.bit_generator.state,
             "obs_stats": self.obs_stats.state_dict(),
+            "strategy_state": self.strategy.state_dict(),
             "history": list(self.history),
             "generation": self.generation,
             "bc_dim": self._bc_dim,
+            "budget": self.budget.state_dict() if self.budget is not None else None,
         }
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Save the whole driver state atomically; ``Trainer.load`` goes on bit for bit."""
-        state = self.state_dict()
-        state["strategy"] = cloudpickle.dumps(self.strategy)
-        state["policy"] = cloudpickle.dumps(self.policy)
-        state["behavior"] = self.behavior if isinstance(self.behavior, str) else cloudpickle.dumps(self.behavior)
-        checkpoint.save_atomic(state, path)
+    def save(self, path: str | os.PathLike, *, allow_pickle: bool = False) -> None:
+        """Save the whole driver state atomically; ``Trainer.load`` goes on bit for bit.
+
+        The file is data (see ``evoes.checkpoint``): strategies, policies and behaviours go by
+        their registered names. One that is not registered is refused with how to register it,
+        unless ``allow_pickle=True``; such a file then opens only with ``allow_pickle=True``."""
+        bad = [p for p in self.population.parameters() if not torch.isfinite(p).all()]
+        if bad:
+            raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")
+        checkpoint.save(self.state_dict(), path, allow_pickle=allow_pickle)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env=None, **overrides) -> "Trainer":
-        """Restore a saved trainer. ``env`` defaults to the saved env id; ``overrides`` (such as
-        ``workers``) are passed to the constructor."""
-        state = checkpoint.load(path)
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"{path} is not an evoes checkpoint of format {CHECKPOINT_FORMAT}")
+    def load(cls, path: str | os.PathLike, env=None, *, allow_pickle: bool = False, **overrides) -> "Trainer":
+        """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
+        for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
+        (such as ``workers``) are passed to the constructor."""
+        state = checkpoint.load(path, allow_pickle=allow_pickle)
         env = env if env is not None else state["env_id"]
         if env is None:
-            raise ValueError(f"{path} was trained on an env without an id: pass env= to Trainer.load")
-        behavior = state["behavior"]
+            raise ValueError(f"{os.fspath(path)} was trained on an env without an id: pass env= to Trainer.load")
         kwargs = dict(
             init_from=_RESTORING,
-            policy=cloudpickle.loads(state["policy"]),
-            behavior=behavior if isinstance(behavior, str) else cloudpickle.loads(behavior),
+            policy=state["policy"],
+            behavior=state["behavior"],
             seed=state["seed"],
             horizon=state["horizon"],
             env_kwargs=state["env_kwargs"],
-            obs_probability=state["obs_settings"]["probability"],
-            obs_clip=state["obs_settings"]["clip"],
+            obs_probability=state["observation"]["probability"],
+            obs_clip=state["observation"]["clip"],
             noise_table_size=state["noise"]["size"],
             block_size=state["block_size"],
         )
         kwargs.update(overrides)
-        trainer = cls(cloudpickle.loads(state["strategy"]), env, **kwargs)
-        trainer.load_state_dict(state)
+        trainer = cls(state["strategy"], env, **kwargs)
+        try:
+            trainer.load_state_dict(state)
+        except (ValueError, KeyError, TypeError, RuntimeError) as error:
+            raise checkpoint.CheckpointError(path, f"does not fit the trainer it describes ({error})") from None
         return trainer
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore what ``state_dict`` returned (the objects themselves are not replaced)."""
+        current = self.population.state_dict()
+        if set(state["population"]) != set(current):
+            raise ValueError(f"population state has {sorted(state['population'])}, this population {sorted(current)}")
+        for key, value in state["population"].items():
+            if not isinstance(value, torch.Tensor) or value.shape != current[key].shape:
+                shape = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
+                raise ValueError(f"population {key} has shape {shape}, the policy's {self.policy.num_params} parameters "
+                                 f"need {tuple(current[key].shape)}")
+            if not torch.isfinite(value).all():
+                raise ValueError(f"population {key} is not finite")
+        obs = state["obs_stats"]
+        if np.shape(obs["mean"]) != self.obs_stats.shape or np.shape(obs["var"]) != self.obs_stats.shape:
+            raise ValueError(f"observation statistics have shape {np.shape(obs['mean'])}, observations {self.obs_stats.shape}")
         if state["noise"]["seed"] != self.noise.seed or state["noise"]["size"] != self.noise.size:
             self.noise = NoiseTable(state["noise"]["size"], state["noise"]["seed"])
             self.population.noise = self.noise
@@ -391,10 +436,12 @@ class Trainer:
         self.population.load_state_dict(state["population"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rng.bit_generator.state = state["rng"]
-        self.obs_stats.load_state_dict(state["obs_stats"])
+        self.obs_stats.load_state_dict(obs)
+        self.strategy.load_state_dict(state.get("strategy_state") or {})
         self.history = list(state["history"])
         self.generation = state["generation"]
         self._bc_dim = state["bc_dim"]
+        self.budget = Budget.from_state(state["budget"]) if state.get("budget") else None
 
     # -- resources ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -414,32 +461,3 @@ class Trainer:
             self.close()
         except Exception:
             pass
-
-
-class _Logger:
-    """Appends history records to ``history.jsonl`` and, where TensorBoard is installed, its events."""
-
-    def __init__(self, log_dir):
-        os.makedirs(log_dir, exist_ok=True)
-        self.file = open(os.path.join(log_dir, "history.jsonl"), "a", buffering=1)
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            self.writer = SummaryWriter(log_dir)
-        except ImportError:
-            self.writer = None
-
-    def write(self, record: dict) -> None:
-        self.file.write(json.dumps(record) + "\n")
-        if self.writer is not None:
-            g = record["generation"]
-            for key in ("fitness_max", "fitness_mean", "loss", "env_steps", "seconds"):
-                self.writer.add_scalar(key, record[key], g)
-            for j, (m, s) in enumerate(zip(record["bc_mean"], record["bc_std"])):
-                self.writer.add_scalar(f"bc_mean/{j}", m, g)
-                self.writer.add_scalar(f"bc_std/{j}", s, g)
-
-    def close(self) -> None:
-        self.file.close()
-        if self.writer is not None:
-            self.writer.close()

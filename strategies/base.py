@@ -82,6 +82,26 @@ class Strategy:
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
+    @torch.no_grad()
+    def objective(self, outcome: Outcome) -> float:
+        """J on this generation's samples, as the paper defines it, for the logs (no surrogate).
+
+        By default the loss's forward value negated: ``expectation`` is the sample mean there, so
+        for a loss made of it that is the plain estimate of -J. Strategies whose loss normalises
+        away what J measures (MaxVar, Standard ES) override this."""
+        return -float(self.loss(outcome, torch.zeros(len(outcome.fitness), dtype=torch.float64)))
+
+    def update(self, outcome: Outcome) -> None:
+        """Called after each generation's optimizer step; a strategy with state (an archive) grows it here."""
+
+    def state_dict(self) -> dict:
+        """The strategy's own state (tensors, arrays, numbers), saved with the checkpoint."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state:
+            raise ValueError(f"{type(self).__name__} keeps no state, but was given {sorted(state)}")
+
     def hyperparameters(self) -> dict:
         return {
             key: (value if not callable(value) else getattr(value, "__name__", repr(value)))

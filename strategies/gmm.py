@@ -34,6 +34,18 @@ class GMM(Strategy):
     def loss(self, outcome, log_prob):
         return self.base.loss(outcome, log_prob)
 
+    def objective(self, outcome):
+        return self.base.objective(outcome)
+
+    def update(self, outcome):
+        self.base.update(outcome)
+
+    def state_dict(self):
+        return self.base.state_dict()
+
+    def load_state_dict(self, state):
+        self.base.load_state_dict(state)
+
     def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
         """Component 0 starts at ``init_mean``; the others at fresh random initialisations."""
         return torch.stack([init_mean] + [initializer(k) for k in range(1, self.components)])

@@ -24,3 +24,7 @@ class MaxVar(Strategy):
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)
         return -expectation((b**2).sum(dim=1), log_prob)
+
+    def objective(self, outcome: Outcome) -> float:
+        """Σⱼ Var_z[Bⱼ(z)] on the raw BCs (eq. 1): whitened BCs would always give D."""
+        return float(outcome.bc.var(dim=0, unbiased=False).sum())

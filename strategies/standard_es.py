@@ -19,3 +19,7 @@ class StandardES(Strategy):
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         ranked = centered_ranks(outcome.fitness)
         return -expectation(ranked, log_prob)
+
+    def objective(self, outcome: Outcome) -> float:
+        """E_z[f(z)]: the mean raw fitness (the ranks are only for the gradient)."""
+        return float(outcome.fitness.mean())

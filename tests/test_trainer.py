@@ -20,7 +20,8 @@ def small(strategy_cls=MaxVar, **kwargs):
 
 
 def strip(history):
-    return [{k: v for k, v in r.items() if k != "seconds"} for r in history]
+    """Records without wall times and without which budget ended each ``fit`` call."""
+    return [{k: v for k, v in r.items() if k not in ("seconds", "stopped_by")} for r in history]
 
 
 def test_standard_es_climbs_a_quadratic():
@@ -117,11 +118,11 @@ def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path
 
     trainer = Trainer(small(), ENV, behavior=fragile, init_params=[1.0], workers=0)
     path = tmp_path / "ck.pt"
-    trainer.fit(2, progress=False, checkpoint_path=path)
+    trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     before = path.read_bytes()
     state["poison"] = True
     with pytest.raises(EvaluationError, match=r"generation 2: behaviour of sample \d+ is not finite") as info:
-        trainer.fit(2, progress=False, checkpoint_path=path)
+        trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     assert info.value.generation == 2 and info.value.sample is not None
     assert path.read_bytes() == before
 

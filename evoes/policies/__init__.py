@@ -1,14 +1,31 @@
-"""Policies: flat parameter vectors with a batched forward pass."""
+"""Policies: flat parameter vectors with a batched forward pass.
+
+Names resolve through a registry filled by ``register_policy`` and the ``evoes.policies``
+entry-point group; checkpoints name a policy by it, with its constructor arguments.
+"""
 
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
 from evoes.policies.mlp import LinearPolicy, MLPPolicy
+from evoes.registry import Registry
 
-POLICIES = {"mlp": MLPPolicy, "linear": LinearPolicy, "constant": ConstantPolicy}
+POLICIES = Registry("evoes.policies", "policy")
+
+
+def register_policy(name: str, cls: type, *, overwrite: bool = False) -> type:
+    """Register a ``Policy`` class (built as ``cls(observation_space, action_space, **arguments)``)
+    by name, so that ``Trainer(policy=name)`` and checkpoints can name it."""
+    if not (isinstance(cls, type) and issubclass(cls, Policy)):
+        raise TypeError(f"policy {name!r} must be a Policy subclass, got {cls!r}")
+    return POLICIES.register(name, cls, overwrite=overwrite)
+
+
+for _name, _cls in {"mlp": MLPPolicy, "linear": LinearPolicy, "constant": ConstantPolicy}.items():
+    register_policy(_name, _cls)
 
 
 def make_policy(policy, observation_space, action_space) -> Policy:
-    """A ``Policy`` from a name (``mlp``, ``linear``, ``constant``), a class/factory or an instance."""
+    """A ``Policy`` from a registered name (``mlp``, ``linear``, ``constant``), a class/factory or an instance."""
     if isinstance(policy, Policy):
         if policy.observation_space.shape != observation_space.shape:
             raise ValueError(
@@ -19,11 +36,11 @@ def make_policy(policy, observation_space, action_space) -> Policy:
         return policy
     if isinstance(policy, str):
         if policy not in POLICIES:
-            raise ValueError(f"unknown policy {policy!r}; choose from {sorted(POLICIES)} or pass a Policy")
-        policy = POLICIES[policy]
+            raise ValueError(f"unknown policy {policy!r}; choose from {POLICIES.names()}, pass a Policy or register_policy one")
+        policy = POLICIES.get(policy)
     if callable(policy):
         return policy(observation_space, action_space)
     raise TypeError(f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}")
 
 
-__all__ = ["Policy", "ConstantPolicy", "MLPPolicy", "LinearPolicy", "POLICIES", "make_policy"]
+__all__ = ["Policy", "ConstantPolicy", "MLPPolicy", "LinearPolicy", "POLICIES", "make_policy", "register_policy"]

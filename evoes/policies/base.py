@@ -57,5 +57,12 @@ class Policy:
         low, high, shape = self._low, self._high, self._action_shape
         return lambda obs: np.clip(raw(obs), low, high).reshape((-1, *shape))
 
+    def arguments(self) -> dict:
+        """The constructor arguments besides the two spaces: what a checkpoint needs to rebuild it.
+        By default the attributes named as the constructor's parameters."""
+        from evoes.checkpoint import constructor_arguments
+
+        return constructor_arguments(self, skip=("observation_space", "action_space"))
+
     def describe(self) -> str:
         return f"{type(self).__name__}: {self.num_params:,} parameters"

@@ -72,3 +72,6 @@ class LinearPolicy(MLPPolicy):
 
     def __init__(self, observation_space, action_space, init_std=0.01):
         super().__init__(observation_space, action_space, hidden=(), init_std=(1.0, init_std))
+
+    def arguments(self) -> dict:
+        return {"init_std": self.init_std[1]}

@@ -1,0 +1,70 @@
+"""How long ``Trainer.fit`` trains: generations, env steps, wall time, a user's criterion.
+
+A budget counts from the ``fit`` call that sets it and is saved with the checkpoint along with
+what has been spent, so a trainer loaded from a checkpoint written during that call finishes it
+with ``fit()``. It is checked after each generation: a run can pass its env-step or time budget
+by up to one generation.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+LIMITS = ("generations", "env_steps", "seconds")
+
+
+def _positive(name: str, value, integer: bool):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'} or None, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be positive, got {value!r}")
+    if integer and value != int(value):
+        raise ValueError(f"{name} must be a whole number, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+@dataclass
+class Budget:
+    """Limits (``None``: no limit) and what has been spent against them."""
+
+    generations: int | None = None
+    env_steps: int | None = None
+    seconds: float | None = None
+    spent_generations: int = 0
+    spent_env_steps: int = 0
+    spent_seconds: float = 0.0
+    stopped_by: str | None = None
+
+    @classmethod
+    def of(cls, generations=None, env_steps=None, seconds=None) -> "Budget":
+        """A checked budget; ``generations`` must be an int, ``env_steps`` a whole number."""
+        if generations is not None and not isinstance(generations, int):
+            raise TypeError(f"generations must be an integer or None, got {generations!r}")
+        return cls(
+            generations=None if generations is None else _positive("generations", generations, True),
+            env_steps=None if env_steps is None else _positive("env_steps", env_steps, True),
+            seconds=None if seconds is None else _positive("seconds", seconds, False),
+        )
+
+    @property
+    def finished(self) -> bool:
+        return self.stopped_by is not None
+
+    def charge(self, env_steps: int, seconds: float) -> None:
+        self.spent_generations += 1
+        self.spent_env_steps += int(env_steps)
+        self.spent_seconds += float(seconds)
+
+    def exhausted(self) -> str | None:
+        """The first limit reached, if any."""
+        spent = {"generations": self.spent_generations, "env_steps": self.spent_env_steps, "seconds": self.spent_seconds}
+        return next((name for name in LIMITS if getattr(self, name) is not None and spent[name] >= getattr(self, name)), None)
+
+    def remaining_generations(self) -> int | None:
+        return None if self.generations is None else max(self.generations - self.spent_generations, 0)
+
+    def state_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_state(cls, state: dict) -> "Budget":
+        return cls(**state)
