@@ -13,17 +13,19 @@ import numpy as np
 from benchmarks import suite
 from benchmarks.common import command_line, machine
 from evoes import MaxEnt, MaxVar, Trainer
-from evoes.envs import MOST_SENSITIVE_X, interference
+from evoes.envs import MOST_SENSITIVE_X, PRESETS, interference
 
 ENV = "evoes/InterferencePattern-v0"
 TOLERANCE = 0.25
 
 
 def variants(scale: float = 1.0) -> dict:
-    """The paper's hyperparameters (Tables S1, S2) and the generations each variant runs."""
+    """The paper's hyperparameters (Tables S1, S2) and the generations each variant runs (the
+    preset's, which ``Trainer.fit()`` trains by default)."""
+    preset = PRESETS[ENV]
     return {
-        "maxvar": (MaxVar(population_size=500, sigma=0.5, lr=0.05), int(1000 * scale)),
-        "maxent": (MaxEnt(population_size=500, sigma=0.5, lr=0.01, kernel_std=1.0), int(3000 * scale)),
+        "maxvar": (MaxVar(population_size=500, sigma=0.5, lr=0.05), int(preset.default_generations("maxvar") * scale)),
+        "maxent": (MaxEnt(population_size=500, sigma=0.5, lr=0.01, kernel_std=1.0), int(preset.default_generations("maxent") * scale)),
     }
 
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
+from evoes.metrics import read_history
 
 
 @dataclass(frozen=True)
@@ -66,14 +67,13 @@ def run_dir(out: str, *parts) -> str:
 def train(make_trainer, generations: int, directory: str, workers: int | None = None) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
 
-    Writes ``checkpoint.pt`` after every generation, ``history.jsonl`` and each generation's
-    per-sample BCs (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps.
+    Writes ``checkpoint.pt`` after every generation, the trainer's log (``history.jsonl`` and
+    TensorBoard events, each generation once after a resume) and each generation's per-sample BCs
+    (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps.
     """
     path = os.path.join(directory, "checkpoint.pt")
     kwargs = {} if workers is None else {"workers": workers}
     trainer = Trainer.load(path, **kwargs) if os.path.exists(path) else make_trainer()
-    with open(os.path.join(directory, "history.jsonl"), "w") as handle:
-        handle.writelines(json.dumps(record) + "\n" for record in trainer.history)
     os.makedirs(os.path.join(directory, "bcs"), exist_ok=True)
 
     def keep_bcs(t, record):
@@ -82,12 +82,10 @@ def train(make_trainer, generations: int, directory: str, workers: int | None = 
             bc=t.last_result.bc.astype(np.float32),
             component=t.last_samples.component.astype(np.int8),
         )
-        with open(os.path.join(directory, "history.jsonl"), "a") as handle:
-            handle.write(json.dumps(record) + "\n")
 
     remaining = generations - trainer.generation
     if remaining > 0:
-        trainer.fit(remaining, progress=False, checkpoint_path=path, callback=keep_bcs)
+        trainer.fit(remaining, progress=False, log_dir=directory, checkpoint_path=path, callback=keep_bcs)
     trainer.close()
     return trainer
 
@@ -99,8 +97,7 @@ def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
 
 
 def load_history(directory: str) -> list[dict]:
-    with open(os.path.join(directory, "history.jsonl")) as handle:
-        return [json.loads(line) for line in handle if line.strip()]
+    return read_history(directory)
 
 
 # -- statistics --------------------------------------------------------------------------------

@@ -5,10 +5,12 @@ possible (Gajewski et al., "Evolvability ES"), plus Standard ES, trained with Py
 through the nested-expectation operator ``evoes.expectation``.
 """
 
+from evoes.checkpoint import CheckpointError
 from evoes.errors import EvaluationError
 from evoes.expectation import expectation, likelihood_ratio
 from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
+from evoes.policies import register_policy
 from evoes.trainer import Trainer
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
@@ -25,6 +27,8 @@ __all__ = [
     "Samples",
     "Trainer",
     "EvaluationError",
+    "CheckpointError",
+    "register_policy",
     "Strategy",
     "StandardES",
     "MaxVar",

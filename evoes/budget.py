@@ -7,7 +7,11 @@ by up to one generation.
 """
 
 import math
-from dataclasses import asdict, dataclass
+import time
+from dataclasses import asdict, dataclass, field
+
+#: Wall time, in seconds (a module attribute so tests can drive it).
+clock = time.perf_counter
 
 LIMITS = ("generations", "env_steps", "seconds")
 
@@ -33,6 +37,7 @@ class Budget:
     spent_env_steps: int = 0
     spent_seconds: float = 0.0
     stopped_by: str | None = None
+    _origin: float | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def of(cls, generations=None, env_steps=None, seconds=None) -> "Budget":
@@ -49,10 +54,17 @@ class Budget:
     def finished(self) -> bool:
         return self.stopped_by is not None
 
-    def charge(self, env_steps: int, seconds: float) -> None:
+    def start(self) -> None:
+        """Start (or go on) counting wall time: seconds already spent stay spent."""
+        self._origin = clock() - self.spent_seconds
+
+    def charge(self, env_steps: int) -> None:
+        """One more generation of ``env_steps``; the wall time since ``start`` (saves, logs and
+        callbacks included)."""
         self.spent_generations += 1
         self.spent_env_steps += int(env_steps)
-        self.spent_seconds += float(seconds)
+        if self._origin is not None:
+            self.spent_seconds = clock() - self._origin
 
     def exhausted(self) -> str | None:
         """The first limit reached, if any."""
@@ -63,8 +75,11 @@ class Budget:
         return None if self.generations is None else max(self.generations - self.spent_generations, 0)
 
     def state_dict(self) -> dict:
-        return asdict(self)
+        return {k: v for k, v in asdict(self).items() if not k.startswith("_")}
 
     @classmethod
     def from_state(cls, state: dict) -> "Budget":
+        unknown = set(state) - {f for f in cls.__dataclass_fields__ if not f.startswith("_")}
+        if unknown:
+            raise ValueError(f"unknown budget fields {sorted(unknown)}")
         return cls(**state)

@@ -204,7 +204,7 @@ class _Encoder:
         self.pickled: list[str] = []
 
     def tensor(self, where: str, value: torch.Tensor) -> str:
-        key = f"{where}#{len(self.tensors)}"
+        key = where if where not in self.tensors else f"{where}#{len(self.tensors)}"
         self.tensors[key] = value
         return key
 
@@ -240,8 +240,12 @@ class _Encoder:
         name = behavior_name(value) if callable(value) else None
         if name is not None:
             return {"__behavior__": name}
-        return self.pickle(where, value, f"a {type(value).__name__} is not data" +
-                           ("; register it with evoes.register_behavior(name, fn) and pass its name" if callable(value) else ""))
+        if callable(value):
+            hint = (f"the callable {getattr(value, '__name__', value)!r} is not registered: "
+                    "call evoes.register_behavior('my-name', fn) and pass the name")
+        else:
+            hint = f"a {type(value).__name__} is not data"
+        return self.pickle(where, value, hint)
 
 
 def _decode(value, tensors: dict, where: str = "description"):
@@ -325,7 +329,7 @@ def _same(a, b) -> bool:
     from evoes.strategies import Strategy
 
     if isinstance(a, Strategy) or isinstance(b, Strategy):
-        return type(a) is type(b) and _same(dict(vars(a)), dict(vars(b)))
+        return type(a) is type(b) and _same(constructor_arguments(a), constructor_arguments(b))
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
@@ -354,8 +358,8 @@ def describe_strategy(strategy, data: _Encoder) -> dict:
         rebuilt = error
     if not _same(rebuilt, strategy):
         return {"pickled": data.pickle("strategy", strategy, f"the strategy {type(strategy).__name__} is not rebuilt by its "
-                                       "constructor from the attributes of the same names (give it attributes named as its "
-                                       "constructor's arguments)")}
+                                       "constructor from its attributes named as the constructor's arguments (keep each "
+                                       "argument, as given, in an attribute of its name)")}
     return described
 
 

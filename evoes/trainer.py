@@ -240,11 +240,11 @@ class Trainer:
         self.budget = budget
         logger = MetricsWriter(log_dir, self.history) if log_dir is not None else None
         bar = tqdm(total=budget.remaining_generations(), disable=not progress, desc="generation", unit="gen")
+        budget.start()
         try:
             while budget.exhausted() is None:
-                began = time.perf_counter()
                 record = self.step()
-                budget.charge(record["env_steps"], time.perf_counter() - began)
+                budget.charge(record["env_steps"])
                 reason = "stop" if stop is not None and stop(record) else budget.exhausted()
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason

@@ -1,0 +1,349 @@
+"""Checkpoints are data: resumes are bit-exact, nothing is unpickled, damage is refused by name."""
+
+import json
+import os
+import pathlib
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from evoes import GMM, CheckpointError, EvaluationError, GMMSplit, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import checkpoint, register_behavior, register_policy, register_strategy
+from evoes.behaviors import BEHAVIORS
+from evoes.policies import POLICIES, ConstantPolicy
+from evoes.strategies import STRATEGIES
+from helpers import QuadraticEnv
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def strip(history):
+    return [{k: v for k, v in r.items() if k not in ("seconds", "stopped_by")} for r in history]
+
+
+def small(cls=MaxVar, **kwargs):
+    return cls(**{"population_size": 8, "sigma": 0.5, "lr": 0.05, **kwargs})
+
+
+def trained(tmp_path, generations=2, **kwargs) -> tuple[Trainer, pathlib.Path]:
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0, obs_probability=1.0, **kwargs)
+    trainer.fit(generations, progress=False)
+    path = tmp_path / "run.ckpt"
+    trainer.save(path)
+    return trainer, path
+
+
+def assert_same_state(a: Trainer, b: Trainer):
+    sa, sb = a.state_dict(), b.state_dict()
+    for key, value in sa["population"].items():
+        assert torch.equal(value, sb["population"][key])
+    for (ka, va), (kb, vb) in zip(sa["optimizer"]["state"].items(), sb["optimizer"]["state"].items()):
+        assert ka == kb and va.keys() == vb.keys() and all(torch.equal(va[k], vb[k]) for k in va)
+    assert sa["optimizer"]["param_groups"] == sb["optimizer"]["param_groups"]
+    assert sa["rng"] == sb["rng"]
+    assert all(np.array_equal(sa["obs_stats"][k], sb["obs_stats"][k]) for k in ("mean", "var"))
+    assert sa["obs_stats"]["count"] == sb["obs_stats"]["count"]
+    assert strip(sa["history"]) == strip(sb["history"])
+
+
+def make_gmm_split(tmp_path):
+    source = Trainer(small(MaxVar, sigma=0.3), ENV, init_params=[7.0], workers=0)
+    source.fit(1, progress=False)
+    return lambda: Trainer(small(GMMSplit, base="maxent", components=2, sigma=0.1), ENV, init_from=source, workers=0,
+                           obs_probability=1.0)
+
+
+MAKERS = {
+    "standard": lambda tmp: (lambda: Trainer(small(StandardES), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
+    "maxvar": lambda tmp: (lambda: Trainer(small(MaxVar), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
+    "maxent": lambda tmp: (lambda: Trainer(small(MaxEnt), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
+    "gmm": lambda tmp: (lambda: Trainer(GMM(base="maxvar", components=3, population_size=12, sigma=0.05), QuadraticEnv(),
+                                        policy="linear", workers=0, obs_probability=1.0)),
+    "gmm-split": make_gmm_split,
+}
+
+
+@pytest.mark.parametrize("name", list(MAKERS))
+def test_resume_is_bit_exact_for_every_strategy(tmp_path, name):
+    make = MAKERS[name](tmp_path)
+    straight = make()
+    straight.fit(4, progress=False)
+    first = make()
+    first.fit(2, progress=False)
+    path = tmp_path / "run.ckpt"
+    first.save(path)
+    env = QuadraticEnv() if name == "gmm" else None
+    resumed = Trainer.load(path, env=env, workers=0)
+    assert type(resumed.strategy) is type(straight.strategy) and repr(resumed.strategy) == repr(straight.strategy)
+    resumed.fit(2, progress=False)
+    assert_same_state(resumed, straight)
+    assert resumed.generation == 4
+
+
+def test_loading_unpickles_nothing(tmp_path, monkeypatch):
+    _, path = trained(tmp_path)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("something was unpickled")
+
+    import cloudpickle
+
+    for module, name in ((pickle, "loads"), (pickle, "load"), (cloudpickle, "loads"), (torch, "load")):
+        monkeypatch.setattr(module, name, refuse)
+    trainer = Trainer.load(path, workers=0)
+    assert trainer.generation == 2
+    Trainer(small(StandardES), ENV, init_from=path, workers=0)
+
+
+class WritesAFile:
+    """Unpickling this writes ``target``: what a malicious checkpoint would do."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def __call__(self, episode):
+        return np.asarray(episode.observation, dtype=float)
+
+    def __reduce__(self):
+        return (pathlib.Path.write_text, (pathlib.Path(self.target), "pwned"))
+
+
+def test_crafted_pickles_are_refused_before_anything_runs(tmp_path):
+    target = tmp_path / "pwned.txt"
+    legacy = tmp_path / "legacy.pt"
+    torch.save({"format": 1, "strategy": WritesAFile(target)}, legacy)
+    raw = tmp_path / "raw.pkl"
+    raw.write_bytes(pickle.dumps({"strategy": WritesAFile(target)}, protocol=4))
+    for path in (legacy, raw):
+        with pytest.raises(CheckpointError, match=f"{path}: a checkpoint of evoes' earlier pickled format.*allow_pickle=True"):
+            Trainer.load(path)
+        with pytest.raises(CheckpointError, match="pickled format"):
+            Trainer(small(StandardES), ENV, init_from=path, workers=0)
+
+    trainer = Trainer(small(), ENV, behavior=WritesAFile(target), init_params=[1.0], workers=0)
+    trainer.fit(1, progress=False)
+    opted_in = tmp_path / "opted-in.ckpt"
+    trainer.save(opted_in, allow_pickle=True)
+    with pytest.raises(CheckpointError, match=r"pickled objects \(behaviour\).*allow_pickle=True"):
+        Trainer.load(opted_in)
+    with pytest.raises(CheckpointError, match="init_from=Trainer.load"):
+        Trainer(small(StandardES), ENV, init_from=opted_in, workers=0)
+    assert not target.exists()
+    with pytest.raises(Exception):
+        Trainer.load(opted_in, allow_pickle=True)  # the payload runs, as it would for any pickle
+    assert target.read_text() == "pwned"
+
+
+def test_old_format_converts_when_trusted(tmp_path):
+    import cloudpickle
+
+    trainer, _ = trained(tmp_path)
+    state = trainer.state_dict()
+    old = {"format": 1, "strategy": cloudpickle.dumps(trainer.strategy), "policy": cloudpickle.dumps(trainer.policy),
+           "behavior": trainer.behavior, "env_id": ENV, "env_kwargs": {}, "seed": 0, "horizon": 1, "block_size": 8,
+           "noise": state["noise"], "obs_settings": state["observation"], "population": state["population"],
+           "optimizer": state["optimizer"], "rng": state["rng"], "obs_stats": state["obs_stats"], "history": state["history"],
+           "generation": 2, "bc_dim": 1}
+    torch.save(old, tmp_path / "old.pt")
+    converted = Trainer.load(tmp_path / "old.pt", allow_pickle=True, workers=0)
+    converted.save(tmp_path / "new.ckpt")
+    assert_same_state(Trainer.load(tmp_path / "new.ckpt", workers=0), trainer)
+
+
+def test_every_flipped_bit_and_zeroed_block_is_refused(tmp_path):
+    _, path = trained(tmp_path)
+    blob = path.read_bytes()
+    rng = np.random.default_rng(0)
+    damaged = tmp_path / "damaged.ckpt"
+    positions = rng.integers(0, len(blob), 300)
+    for position, bit in zip(positions, rng.integers(0, 8, len(positions))):
+        changed = bytearray(blob)
+        changed[position] ^= 1 << bit
+        damaged.write_bytes(bytes(changed))
+        with pytest.raises(CheckpointError, match=str(damaged)):
+            Trainer.load(damaged, workers=0)
+    for start in rng.integers(0, len(blob) - 64, 30):
+        changed = bytearray(blob)
+        if changed[start : start + 64] == bytes(64):
+            continue
+        changed[start : start + 64] = bytes(64)
+        damaged.write_bytes(bytes(changed))
+        with pytest.raises(CheckpointError, match=str(damaged)):
+            Trainer.load(damaged, workers=0)
+
+
+def test_files_that_are_not_checkpoints_get_one_clear_error(tmp_path):
+    _, path = trained(tmp_path)
+    blob = path.read_bytes()
+    cases = {
+        "empty": (b"", "the file is empty"),
+        "text": (b"hello, this is not a checkpoint\n" * 4, "not an evoes checkpoint"),
+        "json": (json.dumps({"format": "evoes-checkpoint"}).encode(), "not an evoes checkpoint"),
+    }
+    for cut in (7, 8, 100, len(blob) // 2, len(blob) - 1):
+        cases[f"truncated-{cut}"] = (blob[:cut], "")
+    from safetensors.torch import save as save_tensors
+
+    cases["safetensors"] = (save_tensors({"x": torch.zeros(3)}), "without evoes metadata")
+    for name, (content, message) in cases.items():
+        bad = tmp_path / f"{name}.ckpt"
+        bad.write_bytes(content)
+        with pytest.raises(CheckpointError, match=f"{bad}: .*{message}"):
+            Trainer.load(bad)
+    with pytest.raises(FileNotFoundError, match="no checkpoint at"):
+        Trainer.load(tmp_path / "missing.ckpt")
+    with pytest.raises(CheckpointError, match="a directory"):
+        Trainer.load(tmp_path)
+
+
+def test_missing_fields_and_wrong_sizes_are_named(tmp_path):
+    trainer, _ = trained(tmp_path)
+    for field in ("seed", "history", "state"):
+        description, tensors = checkpoint.encode(trainer.state_dict())
+        del description[field]
+        checkpoint.write(tmp_path / "missing.ckpt", description, tensors)
+        with pytest.raises(CheckpointError, match=f"missing.ckpt: the field '{field}' is missing"):
+            Trainer.load(tmp_path / "missing.ckpt")
+    description, tensors = checkpoint.encode(trainer.state_dict())
+    description["seed"] = "zero"
+    checkpoint.write(tmp_path / "typed.ckpt", description, tensors)
+    with pytest.raises(CheckpointError, match="typed.ckpt: the field 'seed' has the wrong type"):
+        Trainer.load(tmp_path / "typed.ckpt")
+
+    state = trainer.state_dict()
+    state["population"] = {"mean": torch.zeros(3)}
+    checkpoint.save(state, tmp_path / "wide.ckpt")
+    with pytest.raises(CheckpointError, match=r"wide.ckpt: .*population mean has shape \(3,\), the policy's 1 parameters need \(1,\)"):
+        Trainer.load(tmp_path / "wide.ckpt")
+    with pytest.raises(ValueError, match="init_from has 3 parameters but the policy has 1"):
+        Trainer(small(StandardES), ENV, init_from=tmp_path / "wide.ckpt", workers=0)
+
+
+class Archive(StandardES):
+    """Standard ES that keeps every generation's mean BC: a strategy with state."""
+
+    def __init__(self, *, keep: int = 100, **kwargs):
+        super().__init__(**kwargs)
+        self.keep = keep
+        self.archive = torch.zeros(0, 1, dtype=torch.float64)
+
+    def update(self, outcome):
+        self.archive = torch.cat([self.archive, outcome.bc.mean(0, keepdim=True)])[-self.keep :]
+
+    def state_dict(self):
+        return {"archive": self.archive.clone()}
+
+    def load_state_dict(self, state):
+        self.archive = state["archive"].clone()
+
+
+class Doubling(ConstantPolicy):
+    def __init__(self, observation_space, action_space, scale: float = 2.0):
+        super().__init__(observation_space, action_space)
+        self.scale = scale
+
+    def forward(self, params):
+        return lambda obs: self.scale * params
+
+
+def test_custom_strategy_policy_and_behaviour_are_saved_by_name(tmp_path):
+    def doubled(episode):
+        return 2 * np.asarray(episode.observation, dtype=float)
+
+    make = lambda: Trainer(Archive(keep=3, population_size=8, sigma=0.5, fitness=doubled), ENV, init_params=[1.0],  # noqa: E731
+                           policy=Doubling, behavior=doubled, workers=0)
+    trainer = make()
+    trainer.fit(2, progress=False)
+    with pytest.raises(ValueError, match=r"strategy Archive is not registered: call evoes.register_strategy\('my-name', Archive\)"):
+        trainer.save(tmp_path / "a.ckpt")
+    with pytest.raises(ValueError, match="strategy Archive is not registered"):
+        make().fit(1, progress=False, checkpoint_path=tmp_path / "a.ckpt")  # refused before the first generation
+    register_strategy("test-archive", Archive)
+    with pytest.raises(ValueError, match=r"strategy.fitness: the callable 'doubled' is not registered: call evoes.register_behavior"):
+        trainer.save(tmp_path / "a.ckpt")
+    register_behavior("test-doubled", doubled)
+    with pytest.raises(ValueError, match=r"policy Doubling is not registered: call evoes.register_policy"):
+        trainer.save(tmp_path / "a.ckpt")
+    register_policy("test-doubling", Doubling)
+    try:
+        straight = make()
+        straight.fit(4, progress=False)
+        trainer.save(tmp_path / "a.ckpt")
+        description, _ = checkpoint.read(tmp_path / "a.ckpt")
+        assert description["strategy"]["name"] == "test-archive" and description["policy"]["name"] == "test-doubling"
+        assert description["behavior"] == {"name": "test-doubled"} == description["fitness"]
+        assert description["strategy"]["hyperparameters"]["fitness"] == {"__behavior__": "test-doubled"}
+        resumed = Trainer.load(tmp_path / "a.ckpt", workers=0)
+        assert torch.equal(resumed.strategy.archive, trainer.strategy.archive) and resumed.policy.scale == 2.0
+        resumed.fit(2, progress=False)
+        assert_same_state(resumed, straight)
+        assert torch.equal(resumed.strategy.archive, straight.strategy.archive) and len(resumed.strategy.archive) == 3
+    finally:
+        STRATEGIES._items.pop("test-archive")
+        POLICIES._items.pop("test-doubling")
+        BEHAVIORS._items.pop("test-doubled")
+
+
+def test_allow_pickle_round_trip_must_be_repeated_at_load(tmp_path):
+    trainer = Trainer(small(), ENV, behavior=lambda episode: np.asarray(episode.observation, dtype=float) + 1,
+                      init_params=[1.0], workers=0)
+    trainer.fit(1, progress=False)
+    path = tmp_path / "pickled.ckpt"
+    with pytest.raises(ValueError, match="behaviour '<lambda>' is not registered.*or save with allow_pickle=True"):
+        trainer.save(path)
+    trainer.save(path, allow_pickle=True)
+    with pytest.raises(CheckpointError, match="pickled objects"):
+        Trainer.load(path)
+    resumed = Trainer.load(path, allow_pickle=True, workers=0)
+    trainer.fit(1, progress=False)
+    resumed.fit(1, progress=False)
+    assert_same_state(resumed, trainer)
+
+
+def test_saving_cleans_up_follows_the_umask_and_checks_the_path(tmp_path):
+    trainer, path = trained(tmp_path)
+    leftover = tmp_path / f".{path.name}.0badf00d{checkpoint.TEMP_SUFFIX}"
+    leftover.write_bytes(b"half a checkpoint")
+    other = tmp_path / ".other.ckpt.0badf00d.evoes-tmp"
+    other.write_bytes(b"another file's")
+    old = os.umask(0o027)
+    try:
+        trainer.save(path)
+        assert (path.stat().st_mode & 0o777) == 0o640
+        os.umask(0o002)
+        trainer.save(path)
+        assert (path.stat().st_mode & 0o777) == 0o664
+    finally:
+        os.umask(old)
+    assert not leftover.exists() and other.exists()
+
+    (tmp_path / "a-file").write_text("")
+    for bad, message in ((tmp_path, "is a directory"), (tmp_path / "a-file" / "ck.ckpt", "which is a file")):
+        fresh = Trainer(small(), ENV, init_params=[1.0], workers=0)
+        with pytest.raises(ValueError, match=message):
+            fresh.fit(2, progress=False, checkpoint_path=bad)
+        assert fresh.generation == 0
+
+
+class Reckless(StandardES):
+    """Standard ES with a loss scaled so that a large SGD step overflows float32."""
+
+    def loss(self, outcome, log_prob):
+        return 1e10 * super().loss(outcome, log_prob)
+
+
+def test_a_non_finite_update_raises_and_is_never_saved(tmp_path):
+    trainer = Trainer(small(Reckless, optimizer="sgd", lr=1e-3), ENV, init_params=[1.0], workers=0)
+    path = tmp_path / "good.ckpt"
+    trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
+    before = path.read_bytes()
+    trainer.optimizer.param_groups[0]["lr"] = 3e38
+    with pytest.raises(EvaluationError, match="generation 2: the standard update made the population mean non-finite") as info:
+        trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
+    assert info.value.generation == 2
+    with pytest.raises(ValueError, match="refusing to save.*not finite"):
+        trainer.save(path)
+    assert path.read_bytes() == before
+    assert Trainer.load(path, allow_pickle=True).generation == 2
