@@ -1,0 +1,74 @@
+"""What the logs say: each strategy's objective as the paper defines it, and logs that stay
+consistent across a resume (each generation once in history.jsonl, TensorBoard steps never back)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from evoes import GMM, MaxEnt, MaxVar, StandardES, Trainer
+from evoes.metrics import read_history
+from evoes.strategies import Outcome
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def outcome(n=30, d=2, seed=0):
+    rng = np.random.default_rng(seed)
+    return Outcome(torch.from_numpy(rng.normal(size=(n, d)) * [1.0, 3.0] + 2.0), torch.from_numpy(rng.normal(size=n)))
+
+
+def test_objectives_are_the_papers_on_the_bcs():
+    o = outcome()
+    bc, fitness = o.bc.numpy(), o.fitness.numpy()
+    assert StandardES().objective(o) == pytest.approx(fitness.mean())
+    assert MaxVar().objective(o) == pytest.approx(bc.var(axis=0).sum())  # eq. 1 on the raw BCs
+    b = (bc - bc.mean(0)) / bc.std(0)
+    squared = ((b[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+    entropy = -np.log(np.exp(-squared / 2).mean(1)).mean()  # eq. 3, Gaussian kernel of std 1
+    assert MaxEnt().objective(o) == pytest.approx(entropy)
+    assert MaxEnt(kernel="authors", kernel_std=2.0).objective(o) == pytest.approx(-np.log(np.exp(-squared / 4).mean(1)).mean())
+    assert GMM(base="maxvar").objective(o) == pytest.approx(MaxVar().objective(o))
+    assert GMM(base="maxent").objective(o) == pytest.approx(entropy)
+
+
+def test_each_record_carries_the_objective_and_it_moves_where_the_loss_does_not():
+    trainer = Trainer(MaxVar(population_size=20, sigma=0.5, lr=0.05), ENV, init_params=[1.0], workers=0)
+    history = trainer.fit(4, progress=False)
+    assert history[-1]["objective"] == pytest.approx(MaxVar().objective(Outcome(
+        torch.from_numpy(trainer.last_result.bc), torch.from_numpy(trainer.last_result.fitness))))
+    assert history[-1]["objective"] == pytest.approx(sum(s**2 for s in history[-1]["bc_std"]))
+    assert all(r["loss"] == pytest.approx(-1.0) for r in history) and len({r["objective"] for r in history}) == 4  # loss: -D
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    log, path = tmp_path / "log", tmp_path / "run.ckpt"
+    trainer = Trainer(MaxEnt(population_size=8, sigma=0.5), ENV, init_params=[1.0], workers=0)
+
+    def crash(t, record):
+        if record["generation"] == 2:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        trainer.fit(6, progress=False, log_dir=log, checkpoint_path=path, checkpoint_every=2, callback=crash)
+    assert [r["generation"] for r in read_history(log)] == [0, 1, 2]  # generation 2 is not in the checkpoint
+    resumed = Trainer.load(path, workers=0)
+    assert resumed.generation == 2
+    resumed.fit(progress=False, log_dir=log)
+    lines = (log / "history.jsonl").read_text().splitlines()
+    assert [json.loads(line)["generation"] for line in lines] == [0, 1, 2, 3, 4, 5]
+    assert [json.loads(line) for line in lines] == resumed.history
+
+    events = EventAccumulator(str(log))
+    events.Reload()
+    for tag in ("objective", "fitness_max", "bc_std/0"):
+        steps = [e.step for e in events.Scalars(tag)]
+        assert steps == [0, 1, 2, 3, 4, 5], tag
+    assert [e.value for e in events.Scalars("objective")] == pytest.approx([r["objective"] for r in resumed.history])
