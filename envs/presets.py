@@ -14,8 +14,8 @@ evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened  
 Locomotion runs 1,000 steps, as in the paper; an early termination ends the episode there and
 its BC is the position at termination. ``Trainer.fit()`` with no budget trains a preset's
 ``generations``: the paper's 100 for locomotion, the S1 runs' 1,000 (MaxVar) and 3,000 (MaxEnt)
-for the interference pattern, which is evaluated in the driver's process by default (a one-step
-rollout costs less than sending it to a worker).
+for the interference pattern, which starts from x = 1.0 (as the S1 runs do) and is evaluated in
+the driver's process by default (a one-step rollout costs less than sending it to a worker).
 """
 
 from dataclasses import dataclass, field
@@ -37,6 +37,8 @@ class Preset:
     strategy_generations: dict = field(default_factory=dict)
     #: Worker processes by default (None: one per core); 0 where a rollout costs less than the transfer.
     workers: int | None = None
+    #: The initial mean when neither ``init_params`` nor ``init_from`` is given (None: the policy's init).
+    init_params: tuple | None = None
 
     def default_generations(self, strategy_name: str) -> int:
         return self.strategy_generations.get(strategy_name, self.generations)
@@ -52,6 +54,7 @@ PRESETS: dict[str, Preset] = {
         generations=1000,
         strategy_generations={"maxvar": 1000, "maxent": 3000},
         workers=0,
+        init_params=(1.0,),
     ),
     "evoes/HalfCheetah-v5": Preset(
         entry_point="gymnasium.envs.mujoco.half_cheetah_v5:HalfCheetahEnv",

@@ -44,6 +44,11 @@ class CheckpointError(ValueError):
     def __init__(self, path, problem: str):
         super().__init__(f"{os.fspath(path)}: {problem}")
         self.path = os.fspath(path)
+        self.problem = problem
+
+
+class PickleRefused(CheckpointError):
+    """A checkpoint that holds pickles (or is one), opened without ``allow_pickle=True``."""
 
 
 # -- the container ---------------------------------------------------------------------------------
@@ -113,7 +118,7 @@ def _unpack(path, blob: bytes) -> tuple[dict, dict]:
 
 
 def _legacy(path) -> "CheckpointError":
-    return CheckpointError(
+    return PickleRefused(
         path,
         "a checkpoint of evoes' earlier pickled format (torch.save); opening it could run code, so it is refused. "
         f"{PICKLE_HINT[0].upper() + PICKLE_HINT[1:]}, then save it again to convert it",
@@ -455,7 +460,7 @@ def load(path, *, allow_pickle: bool = False) -> dict:
     description, tensors = read(path)
     pickled = description.get("pickled") or []
     if (pickled or _pickles(description)) and not allow_pickle:
-        raise CheckpointError(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
+        raise PickleRefused(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
                                     f"allow_pickle=True; {PICKLE_HINT}")
     try:
         state = {

@@ -32,10 +32,8 @@ def _source(source) -> dict:
     elif isinstance(source, (str, os.PathLike)):
         try:
             state = checkpoint.load(source)
-        except checkpoint.CheckpointError as error:
-            if "allow_pickle" not in str(error):
-                raise
-            raise checkpoint.CheckpointError(source, f"{str(error).split(': ', 1)[1]}: pass init_from=Trainer.load(path, allow_pickle=True)") from None
+        except checkpoint.PickleRefused as error:
+            raise checkpoint.PickleRefused(source, f"{error.problem}; for init_from, pass init_from=Trainer.load(path, allow_pickle=True)") from None
         population, policy, obs, sigma = state["population"], state["policy"], state["obs_stats"], state["population_sigma"]
     else:
         raise TypeError(f"init_from must be a Trainer or a checkpoint path, got {source!r}")
@@ -45,7 +43,7 @@ def _source(source) -> dict:
 
 
 class Trainer:
-    """Train a population with a strategy on a Gymnasium env: ``Trainer(strategy, env).fit(100)``.
+    """Train a population with a strategy on a Gymnasium env: ``Trainer(strategy, env).fit()``.
 
     ``env`` is a Gymnasium id (evoes presets included), an env instance (evaluated in this
     process) or a factory. ``policy`` is ``"mlp"``, ``"linear"``, ``"constant"``, a ``Policy`` or
@@ -130,6 +128,8 @@ class Trainer:
             if init.numel() != num_params:
                 raise ValueError(f"init_from has {init.numel()} parameters but the policy has {num_params}")
         else:
+            if init_params is None and preset is not None:
+                init_params = preset.init_params
             init = self._initial_params(init_params, np.random.default_rng(seeds[2]))
         self.population = self.strategy.make_population(
             init,
@@ -301,6 +301,7 @@ class Trainer:
         loss = self.strategy.loss(outcome, log_prob)
         if not torch.isfinite(loss):
             raise EvaluationError(f"generation {g}: the {self.strategy.name} loss is not finite ({loss.item()})", generation=g)
+        objective = self.strategy.objective(outcome)  # before update(): an archive must not see this generation yet
         self.optimizer.zero_grad()
         loss.backward()
         self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None])
@@ -312,8 +313,7 @@ class Trainer:
         self.generation += 1
         self.last_samples, self.last_result = samples, result
         record = generation_record(
-            g, result, samples, getattr(self.population, "components", 1), loss.item(),
-            self.strategy.objective(outcome), time.perf_counter() - start,
+            g, result, samples, getattr(self.population, "components", 1), loss.item(), objective, time.perf_counter() - start,
         )
         self.history.append(record)
         return record
