@@ -33,6 +33,7 @@ REQUIRED = {
     "format": str, "version": int, "evoes_version": str, "strategy": dict, "policy": dict, "behavior": dict,
     "fitness": dict, "env": dict, "seed": int, "horizon": (int, type(None)), "block_size": int, "noise": dict,
     "observation": dict, "generation": int, "history": list, "budget": (dict, type(None)), "state": dict,
+    "pickled": list,
 }
 STATE = ("population", "optimizer", "rng", "obs_stats", "strategy_state")
 PICKLE_HINT = "only if you trust where it came from, open it with allow_pickle=True (pickles can run any code)"
@@ -253,9 +254,9 @@ class _Encoder:
         return self.pickle(where, value, hint)
 
 
-def _decode(value, tensors: dict, where: str = "description"):
+def _decode(value, tensors: dict):
     if isinstance(value, list):
-        return [_decode(v, tensors, where) for v in value]
+        return [_decode(v, tensors) for v in value]
     if not isinstance(value, dict):
         return value
     if "__tensor__" in value or "__array__" in value:
@@ -268,16 +269,16 @@ def _decode(value, tensors: dict, where: str = "description"):
         array = tensor.numpy()
         return array[()] if value.get("scalar") else array
     if "__tuple__" in value:
-        return tuple(_decode(v, tensors, where) for v in value["__tuple__"])
+        return tuple(_decode(v, tensors) for v in value["__tuple__"])
     if "__items__" in value:
-        return {k: _decode(v, tensors, where) for k, v in value["__items__"]}
+        return {k: _decode(v, tensors) for k, v in value["__items__"]}
     if "__behavior__" in value:
         from evoes.behaviors import get_behavior
 
         return get_behavior(value["__behavior__"])
     if "__pickle__" in value:
         return cloudpickle.loads(tensors[value["__pickle__"]].numpy().tobytes())
-    return {k: _decode(v, tensors, where) for k, v in value.items()}
+    return {k: _decode(v, tensors) for k, v in value.items()}
 
 
 def _pickles(value) -> bool:
@@ -458,7 +459,7 @@ def load(path, *, allow_pickle: bool = False) -> dict:
             raise _legacy(path)
         return _load_legacy(path)
     description, tensors = read(path)
-    pickled = description.get("pickled") or []
+    pickled = description["pickled"]
     if (pickled or _pickles(description)) and not allow_pickle:
         raise PickleRefused(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
                                     f"allow_pickle=True; {PICKLE_HINT}")

@@ -39,7 +39,8 @@ def _source(source) -> dict:
         raise TypeError(f"init_from must be a Trainer or a checkpoint path, got {source!r}")
     if "mean" not in population:
         raise ValueError("init_from must be a uni-modal (Gaussian) population, not a mixture")
-    return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs}
+    name = f"init_from {os.fspath(source)}" if isinstance(source, (str, os.PathLike)) else "init_from"
+    return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs, "name": name}
 
 
 class Trainer:
@@ -126,7 +127,7 @@ class Trainer:
         if source is not None:
             init = source["mean"]
             if init.numel() != num_params:
-                raise ValueError(f"init_from has {init.numel()} parameters but the policy has {num_params}")
+                raise ValueError(f"{source['name']} has {init.numel()} parameters but the policy has {num_params}")
         else:
             if init_params is None and preset is not None:
                 init_params = preset.init_params

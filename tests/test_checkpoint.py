@@ -217,7 +217,7 @@ def test_missing_fields_and_wrong_sizes_are_named(tmp_path):
     checkpoint.save(state, tmp_path / "wide.ckpt")
     with pytest.raises(CheckpointError, match=r"wide.ckpt: .*population mean has shape \(3,\), the policy's 1 parameters need \(1,\)"):
         Trainer.load(tmp_path / "wide.ckpt")
-    with pytest.raises(ValueError, match="init_from has 3 parameters but the policy has 1"):
+    with pytest.raises(ValueError, match=r"init_from \S+wide.ckpt has 3 parameters but the policy has 1"):
         Trainer(small(StandardES), ENV, init_from=tmp_path / "wide.ckpt", workers=0)
 
 
