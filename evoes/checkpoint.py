@@ -1,7 +1,8 @@
 """Checkpoints as data: a JSON description plus tensors in one safetensors file, with a checksum.
 
 Opening a checkpoint never runs code from it. Strategies, policies and behaviours are saved by
-their registered names and constructor arguments, and rebuilt from the registries on load; the
+their registered names and constructor arguments (``evoes.registered``), and rebuilt from the
+registries on load; the
 arrays (population, Adam moments, observation statistics, a strategy's state) are tensors in the
 safetensors container, the rest is JSON. A SHA-256 over the description, the tensor table and the
 tensor bytes is checked before anything is rebuilt, so a flipped bit is refused, never loaded.
@@ -12,7 +13,6 @@ file opens only with ``allow_pickle=True`` at load: pickles run code.
 
 import functools
 import hashlib
-import inspect
 import json
 import os
 import secrets
@@ -23,6 +23,8 @@ import numpy as np
 import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
+
+from evoes.registered import Unregistered, behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 FORMAT = "evoes-checkpoint"
 VERSION = 2
@@ -243,15 +245,12 @@ class _Encoder:
                 return {k: self(v, f"{where}.{k}") for k, v in value.items()}
             if all(isinstance(k, (str, int, float, bool, type(None))) for k in value):
                 return {"__items__": [[k, self(v, f"{where}[{k!r}]")] for k, v in value.items()]}
-        name = behavior_name(value) if callable(value) else None
-        if name is not None:
-            return {"__behavior__": name}
         if callable(value):
-            hint = (f"the callable {getattr(value, '__name__', value)!r} is not registered: "
-                    "call evoes.register_behavior('my-name', fn) and pass the name")
-        else:
-            hint = f"a {type(value).__name__} is not data"
-        return self.pickle(where, value, hint)
+            try:
+                return {"__behavior__": behavior_spec(value, "callable")["name"]}
+            except Unregistered as error:
+                return self.pickle(where, value, str(error))
+        return self.pickle(where, value, f"a {type(value).__name__} is not data")
 
 
 def _decode(value, tensors: dict):
@@ -289,130 +288,16 @@ def _pickles(value) -> bool:
     return False
 
 
-# -- registered names ----------------------------------------------------------------------------
-def _registered_name(registry, obj, preferred: str | None = None) -> str | None:
-    if preferred and preferred in registry._items and registry._items[preferred] is obj:
-        return preferred
-    for name, item in registry._items.items():
-        if item is obj:
-            return name
-    target = f"{getattr(obj, '__module__', '')}:{getattr(obj, '__qualname__', '')}"
-    for name, entry in registry._discover().items():
-        if entry.value == target and registry.get(name) is obj:
-            return name
-    return None
-
-
-def behavior_name(fn) -> str | None:
-    from evoes.behaviors import BEHAVIORS
-
-    return fn if isinstance(fn, str) else _registered_name(BEHAVIORS, fn, getattr(fn, "__name__", None))
-
-
-def constructor_arguments(obj, skip=()) -> dict:
-    """The values of ``obj``'s constructor arguments, read from its attributes of the same names
-    (following ``**kwargs`` to the base classes); a nested strategy carries the forwarded ones."""
-    own_names, forwarded_names = [], []
-    target = own_names
-    for cls in type(obj).__mro__:
-        init = cls.__dict__.get("__init__")
-        if init is None or cls is object:
-            continue
-        params = list(inspect.signature(init).parameters.values())[1:]
-        target += [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in skip]
-        if not any(p.kind is p.VAR_KEYWORD for p in params):
-            break
-        target = forwarded_names
-    own = {n: getattr(obj, n) for n in dict.fromkeys(own_names) if hasattr(obj, n)}
-    from evoes.strategies import Strategy
-
-    if any(isinstance(v, Strategy) for v in own.values()):
-        return own
-    return {**own, **{n: getattr(obj, n) for n in dict.fromkeys(forwarded_names) if hasattr(obj, n) and n not in own}}
-
-
-def _same(a, b) -> bool:
-    from evoes.strategies import Strategy
-
-    if isinstance(a, Strategy) or isinstance(b, Strategy):
-        return type(a) is type(b) and _same(constructor_arguments(a), constructor_arguments(b))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return np.array_equal(a, b)
-    if isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
-        return isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor) and torch.equal(a, b)
-    return a is b or a == b
-
-
-def describe_strategy(strategy, data: _Encoder) -> dict:
-    from evoes.strategies import STRATEGIES, Strategy
-
-    name = _registered_name(STRATEGIES, type(strategy), getattr(type(strategy), "name", None))
-    if name is None:
-        return {"pickled": data.pickle("strategy", strategy, f"the strategy {type(strategy).__name__} is not registered: call "
-                                       f"evoes.register_strategy('my-name', {type(strategy).__name__}) before saving and loading, "
-                                       "or declare it in the 'evoes.strategies' entry-point group of your package")}
-    arguments = {k: ({"__strategy__": describe_strategy(v, data)} if isinstance(v, Strategy) else data(v, f"strategy.{k}"))
-                 for k, v in constructor_arguments(strategy).items()}
-    described = {"name": name, "hyperparameters": arguments}
+def _described(role: str, obj, spec, data: _Encoder):
+    """``spec(obj)`` encoded, or, if it cannot be named, the pickled object (when allowed)."""
     try:
-        rebuilt = build_strategy(_decode(described, data.tensors))
-    except Exception as error:
-        rebuilt = error
-    if not _same(rebuilt, strategy):
-        return {"pickled": data.pickle("strategy", strategy, f"the strategy {type(strategy).__name__} is not rebuilt by its "
-                                       "constructor from its attributes named as the constructor's arguments (keep each "
-                                       "argument, as given, in an attribute of its name)")}
-    return described
+        return data(spec(obj), role)
+    except Unregistered as error:
+        return {"pickled": data.pickle(role, obj, str(error))}
 
 
-def build_strategy(described: dict):
-    from evoes.strategies import STRATEGIES
-
-    if "pickled" in described:
-        return described["pickled"]
-    arguments = {k: (build_strategy(v["__strategy__"]) if isinstance(v, dict) and "__strategy__" in v else v)
-                 for k, v in described["hyperparameters"].items()}
-    return STRATEGIES.get(described["name"])(**arguments)
-
-
-def describe_policy(policy, data: _Encoder) -> dict:
-    from evoes.policies import POLICIES
-
-    name = _registered_name(POLICIES, type(policy))
-    hint = (f"the policy {type(policy).__name__} is not registered: call evoes.register_policy('my-name', "
-            f"{type(policy).__name__}) before saving and loading, or declare it in the 'evoes.policies' entry-point group")
-    if name is None:
-        return {"pickled": data.pickle("policy", policy, hint)}
-    arguments = policy.arguments()
-    try:
-        rebuilt = type(policy)(policy.observation_space, policy.action_space, **arguments)
-        same = rebuilt.num_params == policy.num_params and _same(rebuilt.arguments(), arguments)
-    except Exception:
-        same = False
-    if not same:
-        return {"pickled": data.pickle("policy", policy, f"the policy {type(policy).__name__}'s arguments() do not rebuild it")}
-    return {"name": name, "arguments": {k: data(v, f"policy.{k}") for k, v in arguments.items()}}
-
-
-def build_policy(described: dict):
-    """A factory of (observation_space, action_space), as ``make_policy`` takes it."""
-    from evoes.policies import POLICIES
-
-    if "pickled" in described:
-        return described["pickled"]
-    return functools.partial(POLICIES.get(described["name"]), **described["arguments"])
-
-
-def describe_behavior(behavior, data: _Encoder, role: str) -> dict:
-    name = behavior_name(behavior)
-    if name is not None:
-        return {"name": name}
-    return {"pickled": data.pickle(role, behavior, f"the {role} {getattr(behavior, '__name__', behavior)!r} is not registered: "
-                                   "call evoes.register_behavior('my-name', fn) and pass the name")}
+def _built(described: dict, build):
+    return described["pickled"] if "pickled" in described else build(described)
 
 
 # -- a trainer's state ------------------------------------------------------------------------------
@@ -430,10 +315,10 @@ def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
         "format": FORMAT,
         "version": VERSION,
         "evoes_version": __version__,
-        "strategy": describe_strategy(state["strategy"], data),
-        "policy": describe_policy(state["policy"], data),
-        "behavior": describe_behavior(state["behavior"], data, "behaviour"),
-        "fitness": describe_behavior(state["fitness"], data, "fitness"),
+        "strategy": _described("strategy", state["strategy"], strategy_spec, data),
+        "policy": _described("policy", state["policy"], policy_spec, data),
+        "behavior": _described("behaviour", state["behavior"], functools.partial(behavior_spec, role="behaviour"), data),
+        "fitness": _described("fitness", state["fitness"], functools.partial(behavior_spec, role="fitness"), data),
         "env": {"id": state["env_id"], "kwargs": data(state["env_kwargs"], "env_kwargs")},
         "population_sigma": state["population_sigma"],
     }
@@ -465,10 +350,10 @@ def load(path, *, allow_pickle: bool = False) -> dict:
                                     f"allow_pickle=True; {PICKLE_HINT}")
     try:
         state = {
-            "strategy": build_strategy(_decode(description["strategy"], tensors)),
-            "policy": build_policy(_decode(description["policy"], tensors)),
-            "behavior": _behavior(_decode(description["behavior"], tensors)),
-            "fitness": _behavior(_decode(description["fitness"], tensors)),
+            "strategy": _built(_decode(description["strategy"], tensors), build_strategy),
+            "policy": _built(_decode(description["policy"], tensors), build_policy),
+            "behavior": _built(_decode(description["behavior"], tensors), lambda d: d["name"]),
+            "fitness": _built(_decode(description["fitness"], tensors), lambda d: d["name"]),
             "env_id": description["env"].get("id"),
             "env_kwargs": _decode(description["env"].get("kwargs", {}), tensors),
             "population_sigma": description.get("population_sigma"),
@@ -481,12 +366,6 @@ def load(path, *, allow_pickle: bool = False) -> dict:
     except Exception as error:
         raise CheckpointError(path, f"cannot rebuild it ({type(error).__name__}: {error})") from None
     return state
-
-
-def _behavior(described: dict):
-    if "pickled" in described:
-        return described["pickled"]
-    return described["name"]
 
 
 def _load_legacy(path) -> dict:

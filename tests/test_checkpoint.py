@@ -261,7 +261,7 @@ def test_custom_strategy_policy_and_behaviour_are_saved_by_name(tmp_path):
     with pytest.raises(ValueError, match="strategy Archive is not registered"):
         make().fit(1, progress=False, checkpoint_path=tmp_path / "a.ckpt")  # refused before the first generation
     register_strategy("test-archive", Archive)
-    with pytest.raises(ValueError, match=r"strategy.fitness: the callable 'doubled' is not registered: call evoes.register_behavior"):
+    with pytest.raises(ValueError, match=r"strategy.hyperparameters.fitness: the callable 'doubled' is not registered: call evoes.register_behavior"):
         trainer.save(tmp_path / "a.ckpt")
     register_behavior("test-doubled", doubled)
     with pytest.raises(ValueError, match=r"policy Doubling is not registered: call evoes.register_policy"):

@@ -60,7 +60,7 @@ class Policy:
     def arguments(self) -> dict:
         """The constructor arguments besides the two spaces: what a checkpoint needs to rebuild it.
         By default the attributes named as the constructor's parameters."""
-        from evoes.checkpoint import constructor_arguments
+        from evoes.registered import constructor_arguments
 
         return constructor_arguments(self, skip=("observation_space", "action_space"))
 
