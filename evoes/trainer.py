@@ -320,11 +320,13 @@ class Trainer:
         return record
 
     def _check_update(self, g: int, what: str, tensors) -> None:
+        """Raise, naming the generation, if the gradient or the updated mean is not finite."""
         bad = sum(int((~torch.isfinite(t)).sum()) for t in tensors)
         if bad:
             size = sum(t.numel() for t in tensors)
+            happened = "the gradient is" if what == "gradient" else "the update made the population mean"
             raise EvaluationError(
-                f"generation {g}: the {self.strategy.name} update made the {what} non-finite ({bad} of {size} values; "
+                f"generation {g}: {happened} non-finite under {self.strategy.name} ({bad} of {size} values; "
                 f"lr {self.strategy.lr} may be too large); nothing was saved over the last checkpoint",
                 generation=g,
             )

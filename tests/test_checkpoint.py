@@ -340,10 +340,24 @@ def test_a_non_finite_update_raises_and_is_never_saved(tmp_path):
     trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     before = path.read_bytes()
     trainer.optimizer.param_groups[0]["lr"] = 3e38
-    with pytest.raises(EvaluationError, match="generation 2: the standard update made the population mean non-finite") as info:
+    with pytest.raises(EvaluationError, match="generation 2: the update made the population mean non-finite under standard") as info:
         trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     assert info.value.generation == 2
     with pytest.raises(ValueError, match="refusing to save.*not finite"):
         trainer.save(path)
     assert path.read_bytes() == before
     assert Trainer.load(path, allow_pickle=True).generation == 2
+
+
+class Overflowing(StandardES):
+    """A loss that is finite in float64 but whose gradient overflows the float32 mean."""
+
+    def loss(self, outcome, log_prob):
+        return 1e300 * super().loss(outcome, log_prob)
+
+
+def test_a_non_finite_gradient_raises_before_the_step():
+    trainer = Trainer(small(Overflowing), ENV, init_params=[1.0], workers=0)
+    with pytest.raises(EvaluationError, match="generation 0: the gradient is non-finite under standard"):
+        trainer.fit(1, progress=False)
+    assert trainer.population.mean.tolist() == [1.0]
