@@ -302,7 +302,7 @@ class Trainer:
         loss = self.strategy.loss(outcome, log_prob)
         if not torch.isfinite(loss):
             raise EvaluationError(f"generation {g}: the {self.strategy.name} loss is not finite ({loss.item()})", generation=g)
-        objective = self.strategy.objective(outcome)  # before update(): an archive must not see this generation yet
+        objective = self._objective(outcome, loss)
         self.optimizer.zero_grad()
         loss.backward()
         self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None])
@@ -318,6 +318,13 @@ class Trainer:
         )
         self.history.append(record)
         return record
+
+    def _objective(self, outcome: Outcome, loss: torch.Tensor) -> float:
+        """The strategy's objective, before ``update`` (an archive must not see this generation yet).
+        The default objective is the loss's forward value negated, bit for bit: no second pass."""
+        if type(self.strategy).objective is Strategy.objective:
+            return -loss.item()
+        return self.strategy.objective(outcome)
 
     def _check_update(self, g: int, what: str, tensors) -> None:
         """Raise, naming the generation, if the gradient or the updated mean is not finite."""

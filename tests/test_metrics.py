@@ -42,6 +42,13 @@ def test_each_record_carries_the_objective_and_it_moves_where_the_loss_does_not(
     assert all(r["loss"] == pytest.approx(-1.0) for r in history) and len({r["objective"] for r in history}) == 4  # loss: -D
 
 
+def test_recorded_maxent_objective_is_the_strategys_on_the_generation():
+    trainer = Trainer(MaxEnt(population_size=20, sigma=0.5), ENV, workers=0)
+    record = trainer.fit(2, progress=False)[-1]
+    last = Outcome(torch.from_numpy(trainer.last_result.bc), torch.from_numpy(trainer.last_result.fitness))
+    assert record["objective"] == trainer.strategy.objective(last) == -record["loss"]
+
+
 class Interrupt(Exception):
     pass
 
