@@ -11,6 +11,7 @@ EXPERIMENTS = {
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
     "throughput": ("benchmarks.throughput", "policy-steps/s on HalfCheetah-v5 against the physics ceiling and a naive loop"),
+    "memory": ("benchmarks.memory", "driver peak RSS of one update at population 10,000 (sample, log_prob, loss, backward, Adam)"),
 }
 
 

@@ -1,6 +1,7 @@
 """MaxEnt Evolvability ES: maximise a kernel-density entropy estimate of behaviour (eq. 3, 20)."""
 
 import torch
+from torch.utils.checkpoint import checkpoint
 
 from evoes.expectation import expectation
 from evoes.normalize import get_normalizer
@@ -14,9 +15,17 @@ class MaxEnt(Strategy):
 
     ``kernel="gaussian"`` is φ(Δ) = exp(-‖Δ‖² / (2·kernel_std²)), the paper's; ``"authors"`` is
     exp(-‖Δ‖² / kernel_std²), the authors' code. The j = i term is included in both.
+
+    The N×N kernel is never held whole: the inner expectation is computed for a block of rows z at
+    a time, at most ``block_entries`` kernel values, and each block is recomputed in the backward
+    pass instead of being kept (at N = 10,000: 524 rows, 42 MB, where a dense kernel is 800 MB).
+    Value and gradients are the dense form's; ``block_entries = None`` computes it dense. Blocks
+    of more than 32 MiB, glibc's largest mmap threshold, are mapped and unmapped whole; smaller
+    ones, freed and reallocated 20 times a generation, would fragment the heap instead.
     """
 
     name = "maxent"
+    block_entries: int | None = 5 * 2**20
 
     def __init__(self, *, kernel_std: float = 1.0, kernel: str = "gaussian", bc_normalizer: str = "whiten", **kwargs):
         if isinstance(kernel_std, bool) or not isinstance(kernel_std, (int, float)) or not kernel_std > 0:
@@ -29,12 +38,26 @@ class MaxEnt(Strategy):
         self.kernel = kernel
         self.bc_normalizer = bc_normalizer
 
-    def kernel_matrix(self, b: torch.Tensor) -> torch.Tensor:
-        squared = torch.cdist(b, b).square()
+    def kernel_matrix(self, b: torch.Tensor, others: torch.Tensor | None = None) -> torch.Tensor:
+        """φ(B̂(z') - B̂(z)) with z along the rows of ``b`` and z' along ``others`` (default: ``b``)."""
+        squared = torch.cdist(b, b if others is None else others).square()
         scale = 2 * self.kernel_std**2 if self.kernel == "gaussian" else self.kernel_std**2
         return torch.exp(-squared / scale)
 
+    def density(self, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
+        """The kernel-density estimate E_z'[φ(B̂(z') - B̂(z))] at each sample z (eq. 2), block by block."""
+        n = b.shape[0]
+        rows = n if self.block_entries is None else max(1, self.block_entries // n)
+        if rows >= n:
+            return self._density_at(b, b, log_prob)
+        return torch.cat([
+            checkpoint(self._density_at, b[start : start + rows], b, log_prob, use_reentrant=False, preserve_rng_state=False)
+            for start in range(0, n, rows)
+        ])
+
+    def _density_at(self, rows: torch.Tensor, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
+        return expectation(self.kernel_matrix(rows, b), log_prob, dim=1)  # over z′, along the columns
+
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)
-        density = expectation(self.kernel_matrix(b), log_prob, dim=1)
-        return expectation(torch.log(density), log_prob, dim=0)
+        return expectation(torch.log(self.density(b, log_prob)), log_prob, dim=0)
