@@ -63,7 +63,7 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
     rng = np.random.default_rng(0)
     outcomes = [Outcome(torch.from_numpy(rng.standard_normal((population, bc_dim))), torch.from_numpy(rng.standard_normal(population)))
                 for _ in range(updates)]
-    rss_before = _status("VmRSS")
+    rss_before, peak_before = _status("VmRSS"), _status("VmHWM")
     start = time.perf_counter()
     for outcome in outcomes:
         samples = trainer.population.sample(population, trainer.rng)
@@ -80,6 +80,7 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
         "policy_params": trainer.policy.num_params,
         "noise_table_mb": trainer.noise.size * 4 / 1e6,
         "rss_before_mb": rss_before / 1e6,
+        "peak_rss_before_mb": peak_before / 1e6,
         "peak_rss_mb": _status("VmHWM") / 1e6,
         "seconds_per_update": seconds,
     }

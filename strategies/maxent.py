@@ -18,10 +18,10 @@ class MaxEnt(Strategy):
 
     The N×N kernel is never held whole: the inner expectation is computed for a block of rows z at
     a time, at most ``block_entries`` kernel values, and each block is recomputed in the backward
-    pass instead of being kept (at N = 10,000: 524 rows, 42 MB, where a dense kernel is 800 MB).
-    Value and gradients are the dense form's; ``block_entries = None`` computes it dense. Blocks
-    of more than 32 MiB, glibc's largest mmap threshold, are mapped and unmapped whole; smaller
-    ones, freed and reallocated 20 times a generation, would fragment the heap instead.
+    pass instead of being kept (at N = 10,000: 20 blocks of 524 rows, 42 MB each, where one dense
+    kernel is 800 MB). Value and gradients are the dense form's; ``block_entries = None`` computes
+    it dense. Blocks are larger than 32 MiB, glibc's largest mmap threshold, so each is mapped and
+    unmapped whole: smaller ones, freed and allocated again block after block, fragment the heap.
     """
 
     name = "maxent"
@@ -40,9 +40,8 @@ class MaxEnt(Strategy):
 
     def kernel_matrix(self, b: torch.Tensor, others: torch.Tensor | None = None) -> torch.Tensor:
         """φ(B̂(z') - B̂(z)) with z along the rows of ``b`` and z' along ``others`` (default: ``b``)."""
-        squared = torch.cdist(b, b if others is None else others).square()
         scale = 2 * self.kernel_std**2 if self.kernel == "gaussian" else self.kernel_std**2
-        return torch.exp(-squared / scale)
+        return torch.cdist(b, b if others is None else others).square().div_(-scale).exp_()
 
     def density(self, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
         """The kernel-density estimate E_z'[φ(B̂(z') - B̂(z))] at each sample z (eq. 2), block by block."""
