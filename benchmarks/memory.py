@@ -5,7 +5,8 @@
 
 The update is what the trainer does after evaluation: ``population.sample``, ``population.log_prob``,
 ``strategy.loss`` on synthetic BCs and fitness (standard normal), ``backward`` and the Adam step,
-with the 72,198-parameter ``mlp`` of ``evoes/HalfCheetah-v5`` and the trainer's own noise table.
+with the 72,198-parameter ``mlp`` of ``evoes/HalfCheetah-v5`` and the trainer's own noise table:
+one warm-up update, then ``--updates`` timed ones; the peak covers them all.
 Each strategy runs in a fresh interpreter so that its peak RSS (VmHWM) is its own. The baseline,
 measured in the same run, is MaxEnt with its kernel computed dense (``block_entries = None``, the
 N×N form evoes used before), plus each process's RSS just before its update (imports, the noise
@@ -51,8 +52,19 @@ def _status(field: str) -> int:
     raise RuntimeError(f"{field} is not in /proc/self/status (Linux only)")
 
 
+def update(trainer, outcome) -> None:
+    """One generation's update, as ``Trainer.step`` runs it once the BCs are in."""
+    samples = trainer.population.sample(trainer.strategy.population_size, trainer.rng)
+    log_prob = trainer.population.log_prob(samples)
+    loss = trainer.strategy.loss(outcome, log_prob)
+    trainer.optimizer.zero_grad()
+    loss.backward()
+    trainer.optimizer.step()
+
+
 def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dict:
-    """In this process: build the trainer's driver state, then time ``updates`` updates on synthetic BCs."""
+    """In this process: build the trainer's driver state, then run one warm-up update and time
+    ``updates`` more, each on its own synthetic BCs."""
     import numpy as np
     import torch
 
@@ -62,16 +74,12 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
     trainer = Trainer(make_strategy(name, population), ENV, workers=0, seed=0)
     rng = np.random.default_rng(0)
     outcomes = [Outcome(torch.from_numpy(rng.standard_normal((population, bc_dim))), torch.from_numpy(rng.standard_normal(population)))
-                for _ in range(updates)]
+                for _ in range(updates + 1)]
     rss_before, peak_before = _status("VmRSS"), _status("VmHWM")
+    update(trainer, outcomes[0])
     start = time.perf_counter()
-    for outcome in outcomes:
-        samples = trainer.population.sample(population, trainer.rng)
-        log_prob = trainer.population.log_prob(samples)
-        loss = trainer.strategy.loss(outcome, log_prob)
-        trainer.optimizer.zero_grad()
-        loss.backward()
-        trainer.optimizer.step()
+    for outcome in outcomes[1:]:
+        update(trainer, outcome)
     seconds = (time.perf_counter() - start) / updates
     if not torch.isfinite(trainer.population.mean).all():
         raise RuntimeError(f"{name}: the update gave a non-finite mean")
@@ -101,7 +109,7 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--population", type=int, default=10_000)
     parser.add_argument("--bc-dim", type=int, default=1, help="BC dimensions (HalfCheetah's final x: 1)")
-    parser.add_argument("--updates", type=int, default=2, help="updates timed in each process")
+    parser.add_argument("--updates", type=int, default=2, help="updates timed in each process, after one warm-up")
     parser.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=STRATEGIES)
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

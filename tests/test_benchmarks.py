@@ -14,7 +14,7 @@ from evoes import MaxVar, Trainer
 def test_cli_lists_every_experiment(capsys):
     assert cli.main(["list"]) == 0
     listed = capsys.readouterr().out
-    for name in ("interference", "cheetah", "ant", "adaptation", "gmm", "throughput"):
+    for name in ("interference", "cheetah", "ant", "adaptation", "gmm", "throughput", "memory"):
         assert name in listed
 
 
