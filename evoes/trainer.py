@@ -15,6 +15,7 @@ from tqdm.auto import tqdm
 from evoes import checkpoint
 from evoes.backends import ProcessBackend, SerialBackend
 from evoes.behaviors import get_behavior
+from evoes.engines import choose_engine
 from evoes.envs import make_env, preset_for
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
@@ -54,7 +55,10 @@ class Trainer:
     checkpoint path) starts from that population's mean, policy and observation statistics, for
     fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
     (default: one per core; 0 evaluates in this process). The same ``seed`` gives the same run,
-    whatever the number of workers.
+    whatever the number of workers. ``engine`` steps each block of episodes: ``"gymnasium"``
+    (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs on
+    ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
+    ids it supports, else gymnasium); both give the same episodes.
     """
 
     def __init__(
@@ -74,6 +78,8 @@ class Trainer:
         obs_clip: float = 5.0,
         noise_table_size: int | None = None,
         block_size: int = 8,
+        engine: str = "auto",
+        engine_threads: int = 1,
     ):
         self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(self.strategy, Strategy):
@@ -86,6 +92,8 @@ class Trainer:
             raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
         if not isinstance(block_size, int) or block_size < 1:
             raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
+        if isinstance(engine_threads, bool) or not isinstance(engine_threads, int) or engine_threads < 1:
+            raise ValueError(f"engine_threads must be a positive integer, got {engine_threads!r}")
         self.seed = int(seed)
         self.env_kwargs = dict(env_kwargs or {})
         source = None
@@ -103,6 +111,7 @@ class Trainer:
             self.env_name = self.env_id or type(probe.unwrapped).__name__
             preset = preset_for(self.env_id)
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
+            self.engine = choose_engine(engine, probe, self.env_id, instance=self._env_instance is not None)
         finally:
             if self._env_instance is None:
                 probe.close()
@@ -115,6 +124,7 @@ class Trainer:
         if self._env_instance is not None and self.workers > 0:
             raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
         self.block_size = 1 if self._env_instance is not None else block_size
+        self.engine_threads = engine_threads
 
         seeds = np.random.SeedSequence(self.seed).spawn(3)
         self.rng = np.random.default_rng(seeds[0])
@@ -185,6 +195,8 @@ class Trainer:
             noise_seed=self.noise.seed,
             horizon=self.horizon,
             block_size=self.block_size,
+            engine=self.engine,
+            engine_threads=self.engine_threads,
         )
 
     @property
@@ -220,7 +232,7 @@ class Trainer:
             raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
-                       f"population {self.strategy.population_size}, workers {self.workers}")
+                       f"population {self.strategy.population_size}, workers {self.workers}, engine {self.engine}")
             self._announced = True
         logger = _Logger(log_dir) if log_dir is not None else None
         bar = tqdm(total=generations, disable=not progress, desc="generation", unit="gen")

@@ -1,0 +1,70 @@
+"""Engines: how one block of episodes is stepped. Backends decide where blocks run.
+
+``gymnasium`` steps any env through its own ``env.step``; ``mujoco`` steps gymnasium's MuJoCo
+locomotion envs (HalfCheetah, Ant, Hopper, Walker2d v5, so the evoes presets too) as one
+``mujoco.batch.Batch``, with the same observations, rewards and terminations. ``"auto"`` picks
+``mujoco`` for an env id it supports and ``gymnasium`` for everything else.
+"""
+
+import gymnasium as gym
+
+from evoes.engines.base import Engine, StateMoments
+from evoes.engines.gymnasium_engine import GymnasiumEngine
+from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
+from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
+from evoes.engines.mujoco_engine import MujocoEngine
+from evoes.rollout import WorkerSpec
+
+ENGINES = {"gymnasium": GymnasiumEngine, "mujoco": MujocoEngine}
+CHOICES = ("auto", *ENGINES)
+
+
+def make_engine(spec: WorkerSpec, envs: list | None = None) -> Engine:
+    """The engine ``spec.engine`` names; env instances are only for the gymnasium engine."""
+    if spec.engine not in ENGINES:
+        raise ValueError(f"unknown engine {spec.engine!r}; choose from {sorted(ENGINES)}")
+    if spec.engine == "gymnasium":
+        return GymnasiumEngine(spec, envs)
+    if envs:
+        raise ValueError("the mujoco engine builds its own simulations: pass an env id or factory, not env instances")
+    return MujocoEngine(spec, nthread=spec.engine_threads)
+
+
+def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False) -> str:
+    """The engine to run ``probe``'s env with: ``engine`` itself, or for ``"auto"`` mujoco where
+    the env comes from an id the mujoco engine supports. ``ValueError`` if ``"mujoco"`` cannot
+    reproduce the env, saying why."""
+    if engine not in CHOICES:
+        raise ValueError(f"engine must be one of {', '.join(map(repr, CHOICES))}, got {engine!r}")
+    if engine == "gymnasium":
+        return engine
+    if instance:
+        if engine == "mujoco":
+            raise ValueError("engine='mujoco' builds its own simulations from an env id or factory; "
+                             "an env instance is evaluated with engine='gymnasium'")
+        return "gymnasium"
+    if engine == "auto" and env_id is None:
+        return "gymnasium"
+    reason = unsupported_reason(probe)
+    if reason is None:
+        return "mujoco"
+    if engine == "mujoco":
+        raise ValueError(f"engine='mujoco' cannot run {env_id or 'this env'}: {reason}; use engine='gymnasium'")
+    return "gymnasium"
+
+
+__all__ = [
+    "Engine",
+    "GymnasiumEngine",
+    "MujocoEngine",
+    "MujocoBatchEnv",
+    "SimulationView",
+    "LocomotionTask",
+    "StateMoments",
+    "ENGINES",
+    "CHOICES",
+    "make_engine",
+    "choose_engine",
+    "task_for",
+    "unsupported_reason",
+]

@@ -1,0 +1,134 @@
+"""The engine interface: how one block of episodes is stepped, whatever backend runs the block."""
+
+import time
+
+import numpy as np
+
+from evoes.episode import Episode
+from evoes.errors import EvaluationError
+from evoes.rollout import Block, EvaluationResult, WorkerSpec
+
+
+def _as_vector(value, where: str, generation: int, sample: int) -> np.ndarray:
+    try:
+        vector = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise EvaluationError(f"{where} returned {value!r}: not numeric", generation=generation, sample=sample) from error
+    if vector.ndim > 1:
+        raise EvaluationError(
+            f"{where} must return a 1-D array, got shape {vector.shape}", generation=generation, sample=sample
+        )
+    return vector.reshape(-1)
+
+
+class StateMoments:
+    """Per-rollout sums of the states a recorded rollout visits, for the observation statistics."""
+
+    def __init__(self, record: np.ndarray, obs_dim: int):
+        self.record = np.asarray(record, dtype=bool).copy()
+        self.sums = np.zeros((len(record), obs_dim))
+        self.squares = np.zeros((len(record), obs_dim))
+        self.counts = np.zeros(len(record), dtype=np.int64)
+
+    def add(self, obs: np.ndarray, live: np.ndarray) -> None:
+        if self.record.any():
+            rec = live[self.record[live]]
+            self.sums[rec] += obs[rec]
+            self.squares[rec] += np.square(obs[rec], dtype=np.float64)
+            self.counts[rec] += 1
+
+    def of(self, k: int):
+        """Rollout k's (count, mean, var), or None if it recorded nothing."""
+        if not self.counts[k]:
+            return None
+        mean = self.sums[k] / self.counts[k]
+        return int(self.counts[k]), mean, np.maximum(self.squares[k] / self.counts[k] - mean**2, 0.0)
+
+
+class Engine:
+    """Steps one block of episodes in lockstep and returns the block's ``EvaluationResult``.
+
+    An engine never knows which backend runs it: a block's result depends only on the block,
+    so any backend at any worker count gives the same run. Subclasses implement ``run``; the
+    helpers here are what every engine shares: the policy's inputs, the errors that name the
+    env, generation and sample, and the behaviour and fitness of finished episodes.
+
+    ``timings`` accumulates the seconds spent stepping the envs (``physics``), in the policy
+    (input normalisation and forward) and in all of ``run`` (``total``), for the throughput
+    benchmark's split.
+    """
+
+    name = ""
+
+    def __init__(self, spec: WorkerSpec):
+        self.spec = spec
+        self.timings = {"physics": 0.0, "policy": 0.0, "total": 0.0}
+
+    def _time(self, physics: float, policy: float, start: float) -> None:
+        self.timings["physics"] += physics
+        self.timings["policy"] += policy
+        self.timings["total"] += time.perf_counter() - start
+
+    def run(self, block: Block) -> EvaluationResult:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def inputs(self, obs: np.ndarray, block: Block) -> np.ndarray:
+        if not self.spec.policy.uses_observations:
+            return obs
+        return np.clip((obs - block.obs_mean) / block.obs_std, -block.obs_clip, block.obs_clip)
+
+    def fail(self, what: str, block: Block, sample: int, error: Exception | None = None):
+        message = f"env {self.spec.env_name}: {what} at generation {block.generation}, sample {sample}"
+        if error is not None:
+            message += f": {type(error).__name__}: {error}"
+        raise EvaluationError(message, generation=block.generation, sample=sample) from error
+
+    def check_finite(self, obs: np.ndarray, rows: np.ndarray, block: Block) -> None:
+        if not np.isfinite(obs[rows]).all():
+            bad = rows[~np.isfinite(obs[rows]).all(axis=1)][0]
+            self.fail("returned a non-finite observation", block, int(block.index[bad]))
+
+    def finish(self, block: Block, episodes: list[Episode], moments: StateMoments) -> EvaluationResult:
+        """The block's behaviours, fitnesses, lengths and recorded state moments."""
+        spec = self.spec
+        bcs, fitness, lengths, result_moments = [], np.zeros(len(block)), np.zeros(len(block), dtype=np.int64), {}
+        for k, episode in enumerate(episodes):
+            sample = int(block.index[k])
+            bcs.append(self._extract(spec.behavior, spec.behavior_name, episode, block.generation, sample))
+            value = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample)
+            if value.shape != (1,):
+                raise EvaluationError(
+                    f"env {spec.env_name}: fitness {spec.fitness_name!r} must be a scalar, got shape {value.shape} "
+                    f"at generation {block.generation}, sample {sample}",
+                    generation=block.generation,
+                    sample=sample,
+                )
+            fitness[k] = value[0]
+            lengths[k] = episode.length
+            recorded = moments.of(k)
+            if recorded is not None:
+                result_moments[sample] = recorded
+        dims = {v.shape for v in bcs}
+        if len(dims) > 1:
+            first = next(k for k, v in enumerate(bcs) if v.shape != bcs[0].shape)
+            raise EvaluationError(
+                f"env {spec.env_name}: behaviour {spec.behavior_name!r} returned shape {bcs[first].shape} for sample "
+                f"{int(block.index[first])} but {bcs[0].shape} for sample {int(block.index[0])} at generation "
+                f"{block.generation}; a behaviour must have a fixed length",
+                generation=block.generation,
+                sample=int(block.index[first]),
+            )
+        return EvaluationResult(np.stack(bcs), fitness, lengths, result_moments)
+
+    def _extract(self, fn, name, episode, generation, sample) -> np.ndarray:
+        where = f"env {self.spec.env_name}: behaviour {name!r} at generation {generation}, sample {sample}"
+        try:
+            value = fn(episode)
+        except EvaluationError:
+            raise
+        except Exception as error:
+            raise EvaluationError(f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample) from error
+        return _as_vector(value, where, generation, sample)

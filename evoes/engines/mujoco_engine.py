@@ -1,0 +1,103 @@
+"""MuJoCo locomotion envs stepped below gymnasium's Python layer, a block at a time."""
+
+import time
+
+import numpy as np
+from mujoco.batch import SimulationError
+
+from evoes.engines.base import Engine, StateMoments
+from evoes.engines.mujoco_batch_env import MujocoBatchEnv, ResetError
+from evoes.episode import Episode
+from evoes.rollout import Block, EvaluationResult, WorkerSpec
+
+
+class MujocoEngine(Engine):
+    """Runs a block as the rows of one ``MujocoBatchEnv``: per step one batched policy forward,
+    one C call that steps every live simulation ``frame_skip`` substeps, and numpy for the
+    block's observations, rewards and terminations, each equal to what the block's gymnasium
+    envs would give. ``Episode.env`` is a ``SimulationView`` of the episode's simulation.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, spec: WorkerSpec, nthread: int = 1):
+        super().__init__(spec)
+        self.nthread = nthread
+        env = spec.env_factory()
+        try:
+            self.simulations = MujocoBatchEnv(env, spec.block_size, nthread)
+        finally:
+            env.close()
+        if self.simulations.task.obs_dim != spec.policy.obs_dim:
+            raise ValueError(
+                f"the policy takes {spec.policy.obs_dim} inputs but {spec.env_name} observes {self.simulations.task.obs_dim}"
+            )
+        self._env_factory = spec.env_factory
+
+    def _simulations_for(self, n: int) -> MujocoBatchEnv:
+        if self.simulations.nsim < n:
+            env = self._env_factory()
+            try:
+                self.simulations = MujocoBatchEnv(env, n, self.nthread)
+            finally:
+                env.close()
+        return self.simulations
+
+    def run(self, block: Block) -> EvaluationResult:
+        start = time.perf_counter()
+        spec, policy = self.spec, self.spec.policy
+        b = len(block)
+        sims = self._simulations_for(b)
+        physics_before = sims.physics_seconds
+        act = policy.bind(block.params)
+        everyone = np.arange(b)
+        obs = np.zeros((b, policy.obs_dim), dtype=np.float32)
+        try:
+            obs[:] = sims.reset(everyone, block.env_seeds)
+        except ResetError as error:
+            self.fail("raised in reset", block, int(block.index[error.row]), error.cause)
+
+        alive = np.ones(b, dtype=bool)
+        moments = StateMoments(block.record, policy.obs_dim)
+        returns = np.zeros(b)
+        lengths = np.zeros(b, dtype=np.int64)
+        terminated = np.zeros(b, dtype=bool)
+        horizon = spec.horizon
+        forward = 0.0
+        t = 0
+        while alive.any() and (horizon is None or t < horizon):
+            live = np.flatnonzero(alive)
+            self.check_finite(obs, live, block)
+            moments.add(obs, live)
+            tick = time.perf_counter()
+            actions = act(self.inputs(obs, block))
+            forward += time.perf_counter() - tick
+            try:
+                observation, reward, term, trunc = sims.step(actions[live], live)
+            except SimulationError as error:
+                self.fail(f"raised in step {t}", block, int(block.index[error.ids[0]]), error)
+            obs[live] = observation
+            returns[live] += reward
+            lengths[live] += 1
+            done = term | trunc
+            if done.any():
+                alive[live[done]] = False
+                terminated[live[done]] = term[done]
+            t += 1
+        self.check_finite(obs, everyone, block)
+
+        episodes = [
+            Episode(
+                observation=obs[k].copy(),
+                info=sims.info(k),
+                total_return=float(returns[k]),
+                length=int(lengths[k]),
+                terminated=bool(terminated[k]),
+                truncated=not terminated[k],
+                env=sims.view(k),
+            )
+            for k in range(b)
+        ]
+        result = self.finish(block, episodes, moments)
+        self._time(sims.physics_seconds - physics_before, forward, start)
+        return result
