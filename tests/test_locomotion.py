@@ -88,6 +88,7 @@ def test_worker_count_determinism_on_halfcheetah():
     for workers in (1, 2):
         strategy = MaxEnt(population_size=12, sigma=0.05, lr=0.02)
         with Trainer(strategy, CHEETAH, horizon=30, workers=workers, block_size=4, seed=5, obs_probability=0.5) as t:
+            assert t.engine == "mujoco"
             t.fit(2, progress=False)
             runs.append((strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy(), t.obs_stats.snapshot()))
     (h1, m1, b1, s1), (h2, m2, b2, s2) = runs
