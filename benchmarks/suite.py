@@ -166,11 +166,31 @@ def save(fig, out: str, name: str) -> str:
     return path
 
 
+#: The repository's root: paths under it are kept relative to it in summaries.
+REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def repository_path(path: str) -> str:
+    """``path`` relative to the repository if it lies inside it, else absolute."""
+    path = os.path.abspath(path)
+    if os.path.commonpath([path, REPOSITORY]) == REPOSITORY:
+        return os.path.relpath(path, REPOSITORY)
+    return path
+
+
 def finish(summary: dict) -> int:
-    """Print the summary as one JSON line and keep it as ``summary.json`` in the output folder."""
+    """Print the summary as one JSON line and keep it as ``summary.json`` in the output folder,
+    its ``out``, ``plot`` and ``plots`` relative to the repository, so that it reads the same on
+    any machine."""
     from benchmarks.common import emit
 
-    with open(os.path.join(summary["out"], "summary.json"), "w") as handle:
+    directory = summary["out"]
+    for key in ("out", "plot"):
+        if key in summary:
+            summary[key] = repository_path(summary[key])
+    if "plots" in summary:
+        summary["plots"] = [repository_path(p) for p in summary["plots"]]
+    with open(os.path.join(directory, "summary.json"), "w") as handle:
         json.dump(summary, handle, indent=1)
     emit(summary)
     return 0

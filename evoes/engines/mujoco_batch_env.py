@@ -81,9 +81,12 @@ class MujocoBatchEnv:
         self.physics_seconds = 0.0
 
     def _select(self, rows: np.ndarray):
-        """Row selector and batch ids for ``rows``: a slice and None when they are all rows."""
-        if len(rows) == self.nsim:
+        """Row selector and batch ids for sorted unique ``rows``: slices where they are a range."""
+        n = len(rows)
+        if n == self.nsim:
             return slice(None), None
+        if n and rows[-1] - rows[0] == n - 1:
+            return slice(int(rows[0]), int(rows[-1]) + 1), rows.astype(np.int32)
         return rows, rows.astype(np.int32)
 
     def _kinematics(self, sel) -> Kinematics:

@@ -67,18 +67,19 @@ class MujocoEngine(Engine):
         t = 0
         while alive.any() and (horizon is None or t < horizon):
             live = np.flatnonzero(alive)
+            rows = slice(0, b) if len(live) == b else live
             self.check_finite(obs, live, block)
             moments.add(obs, live)
             tick = time.perf_counter()
             actions = act(self.inputs(obs, block))
             forward += time.perf_counter() - tick
             try:
-                observation, reward, term, trunc = sims.step(actions[live], live)
+                observation, reward, term, trunc = sims.step(actions[rows], live)
             except SimulationError as error:
                 self.fail(f"raised in step {t}", block, int(block.index[error.ids[0]]), error)
-            obs[live] = observation
-            returns[live] += reward
-            lengths[live] += 1
+            obs[rows] = observation
+            returns[rows] += reward
+            lengths[rows] += 1
             done = term | trunc
             if done.any():
                 alive[live[done]] = False
