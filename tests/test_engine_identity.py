@@ -45,7 +45,7 @@ def _episodes_against_gymnasium(env_id, seeds, scales, steps, rng):
         if not len(live):
             break
         actions = (rng.uniform(-1, 1, (len(seeds), envs[0].action_space.shape[0])) * scale).astype(np.float32)
-        obs, reward, terminated, truncated = sims.step(actions[live], live)
+        obs, reward, terminated, truncated, terms = sims.step(actions[live], live)
         for j, k in enumerate(live):
             observation, r, term, trunc, info = envs[k].step(actions[k])
             assert np.array_equal(observation, obs[j]), (env_id, t, k, np.abs(observation - obs[j]).max())
@@ -53,7 +53,7 @@ def _episodes_against_gymnasium(env_id, seeds, scales, steps, rng):
             assert (term, trunc) == (terminated[j], truncated[j]), (env_id, t, k)
             if term or trunc:
                 alive[k], lengths[k] = False, t + 1
-                ended[k] = (term, sims.info(k), info)
+                ended[k] = (term, sims.info(k, terms, j), info)
     for k, (term, ours, theirs) in ended.items():
         assert ours.keys() == theirs.keys() and all(ours[key] == theirs[key] for key in theirs), (env_id, k)
     return lengths, ended, envs, sims

@@ -29,9 +29,10 @@ class StateMoments:
         self.sums = np.zeros((len(record), obs_dim))
         self.squares = np.zeros((len(record), obs_dim))
         self.counts = np.zeros(len(record), dtype=np.int64)
+        self.any = bool(self.record.any())
 
     def add(self, obs: np.ndarray, live: np.ndarray) -> None:
-        if self.record.any():
+        if self.any:
             rec = live[self.record[live]]
             self.sums[rec] += obs[rec]
             self.squares[rec] += np.square(obs[rec], dtype=np.float64)

@@ -77,7 +77,6 @@ class MujocoBatchEnv:
             self.xpos = np.zeros((nsim, model.nbody, 3))
             self.cfrc_ext = np.zeros((nsim, model.nbody, 6))
         self.elapsed = np.zeros(nsim, dtype=np.int64)
-        self.terms: dict[str, np.ndarray] = {}
         self.physics_seconds = 0.0
 
     def _select(self, rows: np.ndarray):
@@ -118,9 +117,10 @@ class MujocoBatchEnv:
 
     def step(self, actions: np.ndarray, rows: np.ndarray):
         """Step ``rows`` with ``actions`` (one per row): (observation, reward, terminated,
-        truncated) per row, as gymnasium's ``env.step`` gives them; each row's last info
-        terms are kept for ``info``. ``SimulationError`` names the rows MuJoCo failed in;
-        ``physics_seconds`` adds up the time spent in MuJoCo."""
+        truncated, terms) per row, as gymnasium's ``env.step`` gives them, ``terms`` holding
+        the info's reward terms per row (``info`` makes one row's info of them).
+        ``SimulationError`` names the rows MuJoCo failed in; ``physics_seconds`` adds up the
+        time spent in MuJoCo."""
         rows = np.asarray(rows)
         sel, ids = self._select(rows)
         task = self.task
@@ -131,16 +131,12 @@ class MujocoBatchEnv:
         self.physics_seconds += time.perf_counter() - start
         after = self._kinematics(sel)
         reward, terminated, terms = task.outcome(before, after, actions)
-        for name, value in terms.items():
-            if name not in self.terms:
-                self.terms[name] = np.zeros(self.nsim, dtype=value.dtype)
-            self.terms[name][sel] = value
         self.elapsed[sel] += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(len(rows), dtype=bool)
         else:
             truncated = self.elapsed[sel] >= self.max_episode_steps
-        return task.observation(after), reward, terminated, truncated
+        return task.observation(after), reward, terminated, truncated, terms
 
     def _physics(self, ids, rows) -> None:
         frame_skip = self.task.frame_skip
@@ -161,9 +157,9 @@ class MujocoBatchEnv:
             self.xpos[k] = data.xpos
             self.cfrc_ext[k] = data.cfrc_ext
 
-    def info(self, k: int) -> dict:
-        """Row k's ``info`` of its last step."""
-        return self.task.info(self.qpos[k].copy(), {name: value[k] for name, value in self.terms.items()})
+    def info(self, k: int, terms: dict, j: int) -> dict:
+        """Row k's ``info`` after the step whose ``terms`` hold it at position j."""
+        return self.task.info(self.qpos[k].copy(), {name: value[j] for name, value in terms.items()})
 
     def view(self, k: int) -> SimulationView:
         """Row k as it is now, for ``Episode.env``."""

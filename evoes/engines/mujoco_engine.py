@@ -62,6 +62,7 @@ class MujocoEngine(Engine):
         returns = np.zeros(b)
         lengths = np.zeros(b, dtype=np.int64)
         terminated = np.zeros(b, dtype=bool)
+        infos = [{} for _ in range(b)]
         horizon = spec.horizon
         forward = 0.0
         t = 0
@@ -74,7 +75,7 @@ class MujocoEngine(Engine):
             actions = act(self.inputs(obs, block))
             forward += time.perf_counter() - tick
             try:
-                observation, reward, term, trunc = sims.step(actions[rows], live)
+                observation, reward, term, trunc, terms = sims.step(actions[rows], live)
             except SimulationError as error:
                 self.fail(f"raised in step {t}", block, int(block.index[error.ids[0]]), error)
             obs[rows] = observation
@@ -82,15 +83,20 @@ class MujocoEngine(Engine):
             lengths[rows] += 1
             done = term | trunc
             if done.any():
+                for j in np.flatnonzero(done):
+                    infos[live[j]] = sims.info(live[j], terms, j)
                 alive[live[done]] = False
                 terminated[live[done]] = term[done]
             t += 1
+        for j, k in enumerate(live if t else []):
+            if alive[k]:
+                infos[k] = sims.info(k, terms, j)
         self.check_finite(obs, everyone, block)
 
         episodes = [
             Episode(
                 observation=obs[k].copy(),
-                info=sims.info(k),
+                info=infos[k],
                 total_return=float(returns[k]),
                 length=int(lengths[k]),
                 terminated=bool(terminated[k]),
