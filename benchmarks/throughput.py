@@ -16,6 +16,10 @@ For each env and population, all of these run in the same invocation, on the sam
 - naive: each policy its own episode, a batch-1 torch forward per step.
 Populations of 10,000 or more run at horizon 100 (a full horizon takes too long here); others
 at the preset's 1,000. One JSON line per (env, population).
+
+Rates are wall-clock ``steps_per_s`` and their ratios (``*_vs_ceiling``); on a machine that other
+work shares, the ``*_cpu`` ratios compare CPU µs per policy-step (workers' and driver's CPU time
+against the baselines' workers'), which descheduling does not inflate.
 """
 
 import argparse
@@ -54,7 +58,7 @@ def ceiling_worker(args) -> float:
     env_id, horizon, episodes, seed = args
     envs = [evoes.envs.make_env(env_id) for _ in range(min(8, episodes))]
     action = np.zeros(envs[0].action_space.shape, dtype=np.float32)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for first in range(0, episodes, len(envs)):
         group = envs[: min(len(envs), episodes - first)]
         for k, env in enumerate(group):
@@ -62,7 +66,7 @@ def ceiling_worker(args) -> float:
         for _ in range(horizon):
             for env in group:
                 env.step(action)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu, episodes * horizon
 
 
 def naive_worker(args) -> float:
@@ -83,7 +87,7 @@ def naive_worker(args) -> float:
     obs_mean, obs_std = np.zeros(obs_dim, np.float32), np.ones(obs_dim, np.float32)
     low, high = env.action_space.low, env.action_space.high
     steps = 0
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with torch.no_grad():
         for e in range(episodes):
             torch.nn.utils.vector_to_parameters(mean + sigma * torch.randn(mean.shape, generator=rng), net.parameters())
@@ -95,17 +99,17 @@ def naive_worker(args) -> float:
                 steps += 1
                 if terminated or truncated:
                     break
-    return time.perf_counter() - start, steps
+    return time.perf_counter() - start, time.process_time() - cpu, steps
 
 
-def spread(worker, env_id: str, horizon: int, episodes: int, workers: int, extra=()) -> float:
-    """Run ``worker`` on ``workers`` spawned processes sharing ``episodes`` episodes; steps/s."""
+def spread(worker, env_id: str, horizon: int, episodes: int, workers: int, extra=()) -> tuple[float, float]:
+    """Run ``worker`` on ``workers`` spawned processes sharing ``episodes`` episodes: (steps
+    per second of wall time, CPU µs per step)."""
     shares = [len(s) for s in np.array_split(np.arange(episodes), workers)]
     with mp.get_context("spawn").Pool(workers) as pool:
         results = pool.map(worker, [(env_id, horizon, n, 1000 * i, *extra) for i, n in enumerate(shares) if n])
-    if isinstance(results[0], tuple):
-        return sum(steps for _, steps in results) / max(seconds for seconds, _ in results)
-    return episodes * horizon / max(results)
+    steps = sum(n for _, _, n in results)
+    return steps / max(seconds for seconds, _, _ in results), sum(cpu for _, cpu, _ in results) / steps * 1e6
 
 
 # -- evoes ---------------------------------------------------------------------------------------
@@ -119,17 +123,17 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
     with Trainer(strategy, env_id, workers=workers, block_size=block_size, seed=0, horizon=horizon,
                  engine=engine, engine_threads=threads) as trainer:
         trainer.backend  # workers started and ready before the clock
-        if population * horizon <= 256_000:
+        if population * horizon <= 16_000:
             trainer.fit(1, progress=False)
-        timings = {"physics": 0.0, "policy": 0.0, "total": 0.0}
+        timings = {"physics": 0.0, "policy": 0.0, "total": 0.0, "cpu": 0.0}
 
         def add(t, record):
             for name in timings:
                 timings[name] += t.last_result.timings.get(name, 0.0)
 
-        start = time.perf_counter()
+        start, driver_cpu = time.perf_counter(), time.process_time()
         records = trainer.fit(generations, progress=False, callback=add)[-generations:]
-        seconds = time.perf_counter() - start
+        seconds, driver_cpu = time.perf_counter() - start, time.process_time() - driver_cpu
     steps = sum(r["env_steps"] for r in records)
     wall_us = seconds / steps * 1e6
     cpus = workers * threads
@@ -143,6 +147,8 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
             "policy": timings["policy"] / steps * 1e6,
             "loop": (timings["total"] - timings["physics"] - timings["policy"]) / steps * 1e6,
             "driver_transport_idle": wall_us * cpus - timings["total"] / steps * 1e6,
+            "cpu_workers": timings["cpu"] / steps * 1e6,
+            "cpu_driver": driver_cpu / steps * 1e6,
         },
         "episode_length_mean": float(np.mean([r["episode_length_mean"] for r in records])),
     }
@@ -162,11 +168,14 @@ def measure(name: str, population: int, workers: int, block_size: int, engines, 
         result[label] = evoes_generations(env_id, population, horizon, generations, 1, block_size, "mujoco", threads)
         result["faster_layout"] = label if result[label]["steps_per_s"] > result["mujoco"]["steps_per_s"] else f"mujoco_{workers}x1"
     episodes = population * generations
-    result["ceiling_steps_per_s"] = spread(ceiling_worker, env_id, horizon, episodes, workers)
-    result["naive_steps_per_s"] = spread(naive_worker, env_id, horizon, episodes, workers, (0.02,))
+    result["ceiling_steps_per_s"], result["ceiling_cpu_us_per_step"] = spread(ceiling_worker, env_id, horizon, episodes, workers)
+    result["naive_steps_per_s"], result["naive_cpu_us_per_step"] = spread(naive_worker, env_id, horizon, episodes, workers, (0.02,))
     for engine in engines:
         result[f"{engine}_vs_ceiling"] = result[engine]["steps_per_s"] / result["ceiling_steps_per_s"]
         result[f"{engine}_vs_naive"] = result[engine]["steps_per_s"] / result["naive_steps_per_s"]
+        cpu = result[engine]["us_per_step"]["cpu_workers"] + result[engine]["us_per_step"]["cpu_driver"]
+        result[f"{engine}_vs_ceiling_cpu"] = result["ceiling_cpu_us_per_step"] / cpu
+        result[f"{engine}_vs_naive_cpu"] = result["naive_cpu_us_per_step"] / cpu
     targets = TARGETS.get(name, {})
     result["targets"] = targets
     if all(key in result for key in targets):

@@ -55,20 +55,25 @@ class Engine:
     env, generation and sample, and the behaviour and fitness of finished episodes.
 
     ``timings`` accumulates the seconds spent stepping the envs (``physics``), in the policy
-    (input normalisation and forward) and in all of ``run`` (``total``), for the throughput
-    benchmark's split.
+    (input normalisation and forward) and in all of ``run`` (``total``), and the process's CPU
+    seconds in ``run`` (``cpu``), for the throughput benchmark's split.
     """
 
     name = ""
 
     def __init__(self, spec: WorkerSpec):
         self.spec = spec
-        self.timings = {"physics": 0.0, "policy": 0.0, "total": 0.0}
+        self.timings = {"physics": 0.0, "policy": 0.0, "total": 0.0, "cpu": 0.0}
 
-    def _time(self, physics: float, policy: float, start: float) -> None:
+    @staticmethod
+    def _clocks() -> tuple[float, float]:
+        return time.perf_counter(), time.process_time()
+
+    def _time(self, physics: float, policy: float, start: tuple[float, float]) -> None:
         self.timings["physics"] += physics
         self.timings["policy"] += policy
-        self.timings["total"] += time.perf_counter() - start
+        self.timings["total"] += time.perf_counter() - start[0]
+        self.timings["cpu"] += time.process_time() - start[1]
 
     def run(self, block: Block) -> EvaluationResult:
         raise NotImplementedError

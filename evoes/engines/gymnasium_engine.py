@@ -34,7 +34,7 @@ class GymnasiumEngine(Engine):
         self.envs = []
 
     def run(self, block: Block) -> EvaluationResult:
-        start = time.perf_counter()
+        start = self._clocks()
         spec, policy = self.spec, self.spec.policy
         b = len(block)
         envs = [self._env(k) for k in range(b)]

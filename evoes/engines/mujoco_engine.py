@@ -44,7 +44,7 @@ class MujocoEngine(Engine):
         return self.simulations
 
     def run(self, block: Block) -> EvaluationResult:
-        start = time.perf_counter()
+        start = self._clocks()
         spec, policy = self.spec, self.spec.policy
         b = len(block)
         sims = self._simulations_for(b)
