@@ -118,6 +118,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
     """Time ``generations`` full generations (after a warm-up one where it is cheap); the rate,
     and the engine's µs per policy-step split into physics, policy, loop and the rest."""
     from evoes import MaxVar, Trainer
+    from evoes.backends.process import peak_rss
 
     strategy = MaxVar(population_size=population, sigma=0.02, lr=0.01)
     with Trainer(strategy, env_id, workers=workers, block_size=block_size, seed=0, horizon=horizon,
@@ -134,6 +135,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
         start, driver_cpu = time.perf_counter(), time.process_time()
         records = trainer.fit(generations, progress=False, callback=add)[-generations:]
         seconds, driver_cpu = time.perf_counter() - start, time.process_time() - driver_cpu
+        worker_rss = max(getattr(trainer.backend, "peak_rss", lambda: [0])())
     steps = sum(r["env_steps"] for r in records)
     wall_us = seconds / steps * 1e6
     cpus = workers * threads
@@ -151,6 +153,8 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
             "cpu_driver": driver_cpu / steps * 1e6,
         },
         "episode_length_mean": float(np.mean([r["episode_length_mean"] for r in records])),
+        "driver_peak_rss_mb": peak_rss() / 2**20,
+        "worker_peak_rss_mb": worker_rss / 2**20,
     }
 
 
