@@ -10,7 +10,7 @@ EXPERIMENTS = {
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
-    "throughput": ("benchmarks.throughput", "policy-steps/s on HalfCheetah-v5 against the physics ceiling and a naive loop"),
+    "throughput": ("benchmarks.throughput", "policy-steps/s of both engines on HalfCheetah and Ant against the physics ceiling and a naive loop"),
 }
 
 

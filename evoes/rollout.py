@@ -51,7 +51,8 @@ class EvaluationRequest:
 @dataclass
 class EvaluationResult:
     """Per-sample outcomes; ``moments`` maps a recorded sample to its (count, mean, var) of states;
-    ``timings`` the engine seconds spent on it (physics, policy, total), summed over workers."""
+    ``timings`` the engine seconds spent on it (physics, policy, total; cpu: process CPU time),
+    summed over workers."""
 
     bc: np.ndarray
     fitness: np.ndarray
@@ -131,7 +132,7 @@ class RolloutWorker:
         result.timings = {name: self.engine.timings[name] - before[name] for name in before}
         return result
 
-    def block(self, request: EvaluationRequest, index: np.ndarray):
+    def block(self, request: EvaluationRequest, index: np.ndarray) -> Block:
         """The engine's view of samples ``index`` of ``request``: their parameters, seeds and flags."""
         samples = request.samples.subset(index)
         noise = self.noise.block(samples.noise_index, samples.sign, request.centers.shape[1])
