@@ -2,6 +2,8 @@
 
 import torch
 
+from evoes import validation
+
 
 def centered_ranks(x: torch.Tensor) -> torch.Tensor:
     """Ranks along dim 0 mapped linearly onto [-0.5, 0.5] (ties broken by order), as in Salimans et al."""
@@ -23,6 +25,4 @@ NORMALIZERS = {"whiten": whiten, "rank": centered_ranks}
 
 
 def get_normalizer(name: str):
-    if name not in NORMALIZERS:
-        raise ValueError(f"unknown bc_normalizer {name!r}; choose from {sorted(NORMALIZERS)}")
-    return NORMALIZERS[name]
+    return NORMALIZERS[validation.one_of("bc_normalizer", name, NORMALIZERS)]

@@ -3,6 +3,8 @@
 from importlib.metadata import entry_points
 from typing import Any
 
+from evoes import validation
+
 
 class Registry:
     """Objects registered by name, by code (``register``) or by the entry-point ``group``."""
@@ -31,7 +33,7 @@ class Registry:
             return self._items[name]
         entry = self._discover().get(name)
         if entry is None:
-            raise ValueError(f"unknown {self.kind} {name!r}; known: {', '.join(self.names()) or 'none'}")
+            raise validation.unknown(self.kind, name, self.names())
         return self._items.setdefault(name, entry.load())
 
     def names(self) -> list[str]:

@@ -5,6 +5,7 @@ from typing import Callable
 
 import numpy as np
 
+from evoes import checks
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
@@ -75,22 +76,6 @@ def blocks(n: int, block_size: int) -> list[np.ndarray]:
     return [np.arange(start, min(start + block_size, n)) for start in range(0, n, block_size)]
 
 
-def _flat(observation) -> np.ndarray:
-    return np.asarray(observation, dtype=np.float32).reshape(-1)
-
-
-def _as_vector(value, where: str, generation: int, sample: int) -> np.ndarray:
-    try:
-        vector = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise EvaluationError(f"{where} returned {value!r}: not numeric", generation=generation, sample=sample) from error
-    if vector.ndim > 1:
-        raise EvaluationError(
-            f"{where} must return a 1-D array, got shape {vector.shape}", generation=generation, sample=sample
-        )
-    return vector.reshape(-1)
-
-
 class RolloutWorker:
     """Owns up to ``block_size`` envs and evaluates blocks of samples, stepping them in lockstep."""
 
@@ -101,7 +86,7 @@ class RolloutWorker:
 
     def _env(self, k: int):
         while len(self.envs) <= k:
-            self.envs.append(self.spec.env_factory())
+            self.envs.append(checks.env_from_factory(self.spec.env_factory))
         return self.envs[k]
 
     def close(self) -> None:
@@ -110,7 +95,9 @@ class RolloutWorker:
         self.envs = []
 
     def evaluate(self, request: EvaluationRequest, rows: list[np.ndarray]) -> EvaluationResult:
-        return EvaluationResult.concat([self._run_block(request, index) for index in rows])
+        parts = [self._run_block(request, index) for index in rows]
+        checks.same_length([p.bc.shape[1] for p in parts], rows, self.spec.env_name, self.spec.behavior_name, request.generation)
+        return EvaluationResult.concat(parts)
 
     def _block_params(self, request: EvaluationRequest, index: np.ndarray) -> np.ndarray:
         samples = request.samples.subset(index)
@@ -133,13 +120,14 @@ class RolloutWorker:
         b = len(index)
         envs = [self._env(k) for k in range(b)]
         act = policy.bind(self._block_params(request, index))
+        shape = policy.observation_space.shape
         obs = np.zeros((b, policy.obs_dim), dtype=np.float32)
         for k in range(b):
             try:
                 observation, _ = envs[k].reset(seed=int(request.env_seeds[index[k]]))
             except Exception as error:
                 self._fail("raised in reset", request, int(index[k]), error)
-            obs[k] = _flat(observation)
+            obs[k] = checks.observation(observation, shape, spec.env_name, request.generation, int(index[k]), None)
 
         alive = np.ones(b, dtype=bool)
         record = request.record[index].copy()
@@ -169,8 +157,8 @@ class RolloutWorker:
                     observation, reward, term, trunc, info = envs[k].step(actions[k])
                 except Exception as error:
                     self._fail(f"raised in step {t}", request, int(index[k]), error)
-                obs[k] = _flat(observation)
-                returns[k] += float(reward)
+                obs[k] = checks.observation(observation, shape, spec.env_name, request.generation, int(index[k]), t)
+                returns[k] += checks.reward(reward, spec.env_name, request.generation, int(index[k]), t)
                 lengths[k] += 1
                 infos[k] = info
                 if term or trunc:
@@ -192,36 +180,20 @@ class RolloutWorker:
                 env=envs[k].unwrapped,
             )
             bcs.append(self._extract(spec.behavior, spec.behavior_name, episode, request.generation, sample))
-            value = self._extract(spec.fitness, spec.fitness_name, episode, request.generation, sample)
-            if value.shape != (1,):
-                raise EvaluationError(
-                    f"env {spec.env_name}: fitness {spec.fitness_name!r} must be a scalar, got shape {value.shape} "
-                    f"at generation {request.generation}, sample {sample}",
-                    generation=request.generation,
-                    sample=sample,
-                )
-            fitness[k] = value[0]
+            fitness[k] = self._extract(spec.fitness, spec.fitness_name, episode, request.generation, sample, checks.fitness)
             if counts[k]:
                 mean = sums[k] / counts[k]
                 moments[sample] = (int(counts[k]), mean, np.maximum(squares[k] / counts[k] - mean**2, 0.0))
-        dims = {v.shape for v in bcs}
-        if len(dims) > 1:
-            first = next(k for k, v in enumerate(bcs) if v.shape != bcs[0].shape)
-            raise EvaluationError(
-                f"env {spec.env_name}: behaviour {spec.behavior_name!r} returned shape {bcs[first].shape} for sample "
-                f"{int(index[first])} but {bcs[0].shape} for sample {int(index[0])} at generation {request.generation}; "
-                f"a behaviour must have a fixed length",
-                generation=request.generation,
-                sample=int(index[first]),
-            )
+        checks.same_length([len(v) for v in bcs], index, spec.env_name, spec.behavior_name, request.generation)
         return EvaluationResult(np.stack(bcs), fitness, lengths, moments)
 
-    def _extract(self, fn, name, episode, generation, sample) -> np.ndarray:
-        where = f"env {self.spec.env_name}: behaviour {name!r} at generation {generation}, sample {sample}"
+    def _extract(self, fn, name, episode, generation, sample, check=checks.behaviour):
+        kind = "fitness" if check is checks.fitness else "behaviour"
+        where = f"env {self.spec.env_name}: {kind} {name!r} at generation {generation}, sample {sample}"
         try:
             value = fn(episode)
         except EvaluationError:
             raise
         except Exception as error:
             raise EvaluationError(f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample) from error
-        return _as_vector(value, where, generation, sample)
+        return check(value, where, generation, sample)

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint
+from evoes import checkpoint, checks, resources, validation
 from evoes.backends import ProcessBackend, SerialBackend
 from evoes.behaviors import get_behavior
 from evoes.envs import make_env, preset_for
@@ -78,15 +78,17 @@ class Trainer:
         self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(self.strategy, Strategy):
             raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        if workers is not None and (not isinstance(workers, int) or workers < 0):
-            raise ValueError(f"workers must be a non-negative integer or None, got {workers!r}")
-        if horizon is not None and (not isinstance(horizon, int) or horizon < 1):
-            raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
-        if not isinstance(block_size, int) or block_size < 1:
-            raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
-        self.seed = int(seed)
+        seed = validation.non_negative_int("seed", seed)
+        workers = validation.optional(validation.non_negative_int, "workers", workers)
+        horizon = validation.optional(validation.positive_int, "horizon", horizon)
+        block_size = validation.positive_int("block_size", block_size)
+        obs_probability = validation.probability("obs_probability", obs_probability)
+        obs_clip = validation.finite_positive("obs_clip", obs_clip)
+        noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
+        env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
+        if behavior is not None:
+            validation.callable_or_name("behavior", behavior, "a behaviour name")
+        self.seed = seed
         self.env_kwargs = dict(env_kwargs or {})
         source = None
         if init_from is not _RESTORING:
@@ -98,7 +100,7 @@ class Trainer:
             if source is not None and policy is None:
                 policy = source["policy"]
         self._env_instance, self._env_factory, self.env_id = self._resolve_env(env)
-        probe = self._env_instance or self._env_factory()
+        probe = self._env_instance or checks.env_from_factory(self._env_factory)
         try:
             self.env_name = self.env_id or type(probe.unwrapped).__name__
             preset = preset_for(self.env_id)
@@ -111,7 +113,7 @@ class Trainer:
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
         self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
-        self.workers = (0 if self._env_instance is not None else os.cpu_count() or 1) if workers is None else workers
+        self.workers = (0 if self._env_instance is not None else resources.available_cpus()) if workers is None else workers
         if self._env_instance is not None and self.workers > 0:
             raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
         self.block_size = 1 if self._env_instance is not None else block_size
@@ -120,6 +122,9 @@ class Trainer:
         self.rng = np.random.default_rng(seeds[0])
         num_params = self.policy.num_params
         size = noise_table_size or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
+        if size < num_params:
+            raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
+        self._check_memory(num_params, size)
         self.noise = NoiseTable(size, int(seeds[1].generate_state(1)[0]))
         if source is not None:
             init = source["mean"]
@@ -157,14 +162,25 @@ class Trainer:
             return None, env, None
         raise TypeError(f"env must be a Gymnasium id, an env instance or a factory, got {env!r}")
 
+    def _check_memory(self, num_params: int, noise_size: int) -> None:
+        """Refuse, before allocating anything, a run whose first generation cannot fit in memory."""
+        n = self.strategy.population_size
+        bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
+        needed = resources.estimate(
+            population_size=n, bc_dim=bc_dim, num_params=num_params, components=getattr(self.strategy, "components", 1),
+            noise_size=noise_size, workers=self.workers, block_size=self.block_size,
+            update_bytes=self.strategy.loss_memory(n, bc_dim),
+        )
+        resources.check_fits(needed, "; lower population_size, workers or noise_table_size")
+
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
             return torch.from_numpy(self.policy.initial_params(rng))
-        init = torch.as_tensor(init_params, dtype=torch.float32).detach().flatten().clone()
+        init = torch.from_numpy(validation.real_array("init_params", init_params).astype(np.float32))
         if init.numel() != self.policy.num_params:
             raise ValueError(f"init_params has {init.numel()} values but the policy has {self.policy.num_params} parameters")
         if not torch.isfinite(init).all():
-            raise ValueError("init_params contains NaN or infinite values")
+            raise ValueError("init_params does not fit in float32: values beyond ±3.4e38")
         return init
 
     def _fresh_params(self, k: int) -> torch.Tensor:
@@ -214,10 +230,13 @@ class Trainer:
         to TensorBoard). With ``checkpoint_path``, the trainer is saved every ``checkpoint_every``
         generations and at the end. ``callback(trainer, record)`` runs after each generation.
         """
-        if isinstance(generations, bool) or not isinstance(generations, int) or generations < 0:
-            raise ValueError(f"generations must be a non-negative integer, got {generations!r}")
-        if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
-            raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
+        generations = validation.non_negative_int("generations", generations)
+        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+        progress = validation.boolean("progress", progress)
+        log_dir = validation.optional(validation.path, "log_dir", log_dir)
+        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, workers {self.workers}")
@@ -307,20 +326,16 @@ class Trainer:
         return record
 
     def _check(self, result, g: int) -> None:
-        for name, values in (("behaviour", result.bc), ("fitness", result.fitness.reshape(-1, 1))):
-            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
-            if len(bad):
-                raise EvaluationError(
-                    f"generation {g}: {name} of sample {bad[0]} is not finite ({values[bad[0]].tolist()}); "
-                    f"{len(bad)} of {len(values)} samples affected",
-                    generation=g,
-                    sample=int(bad[0]),
-                )
+        spec = self._spec()
+        checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
+        checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
         if self._bc_dim is None:
             self._bc_dim = result.bc.shape[1]
         elif result.bc.shape[1] != self._bc_dim:
             raise EvaluationError(
-                f"generation {g}: behaviour returned {result.bc.shape[1]} values, earlier generations {self._bc_dim}",
+                f"env {self.env_name}: behaviour {spec.behavior_name!r} returned {result.bc.shape[1]} values at "
+                f"generation {g}, {self._bc_dim} in earlier generations; a behaviour must return the same number of values "
+                f"for every sample",
                 generation=g,
             )
 

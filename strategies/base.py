@@ -5,6 +5,8 @@ from typing import Callable
 
 import torch
 
+from evoes import validation
+
 OPTIMIZERS = ("adam", "sgd")
 
 
@@ -37,29 +39,21 @@ class Strategy:
         optimizer: str = "adam",
         fitness: str | Callable | None = None,
     ):
-        _check_number("population_size", population_size, int)
-        _check_number("sigma", sigma, float)
-        _check_number("lr", lr, float)
-        _check_number("l2", l2, float)
-        if population_size < 2:
-            raise ValueError(f"population_size must be at least 2, got {population_size}")
+        population_size = validation.integer("population_size", population_size, minimum=2)
+        sigma = validation.finite_positive("sigma", sigma)
+        lr = validation.finite_positive("lr", lr)
+        l2 = validation.non_negative("l2", l2)
+        mirrored = validation.boolean("mirrored", mirrored)
+        optimizer = validation.one_of("optimizer", optimizer, OPTIMIZERS)
+        if fitness is not None:
+            validation.callable_or_name("fitness", fitness, "a behaviour name")
         if mirrored and population_size % 2:
             raise ValueError(f"population_size must be even with mirrored sampling, got {population_size}")
-        if not sigma > 0:
-            raise ValueError(f"sigma must be positive, got {sigma}")
-        if not lr > 0:
-            raise ValueError(f"lr must be positive, got {lr}")
-        if not l2 >= 0:
-            raise ValueError(f"l2 must be non-negative, got {l2}")
-        if optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
-        if fitness is not None and not (isinstance(fitness, str) or callable(fitness)):
-            raise TypeError(f"fitness must be a behaviour name or a callable of an episode, got {fitness!r}")
-        self.population_size = int(population_size)
-        self.sigma = float(sigma)
-        self.lr = float(lr)
-        self.l2 = float(l2)
-        self.mirrored = bool(mirrored)
+        self.population_size = population_size
+        self.sigma = sigma
+        self.lr = lr
+        self.l2 = l2
+        self.mirrored = mirrored
         self.optimizer = optimizer
         self.fitness = fitness
 
@@ -82,6 +76,11 @@ class Strategy:
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
+    def loss_memory(self, population_size: int, bc_dim: int) -> int:
+        """Bytes ``loss`` and its backward allocate at least: here a few float64 copies of the
+        BCs (normalised, squared) and of the per-sample values; checked before the first generation."""
+        return 8 * population_size * (3 * bc_dim + 4)
+
     def hyperparameters(self) -> dict:
         return {
             key: (value if not callable(value) else getattr(value, "__name__", repr(value)))
@@ -93,7 +92,3 @@ class Strategy:
         args = ", ".join(f"{k}={v!r}" for k, v in self.hyperparameters().items())
         return f"{type(self).__name__}({args})"
 
-
-def _check_number(name, value, kind):
-    if isinstance(value, bool) or not isinstance(value, (int, float) if kind is float else int):
-        raise TypeError(f"{name} must be {'a number' if kind is float else 'an integer'}, got {value!r}")

@@ -3,6 +3,7 @@
 import numpy as np
 import torch
 
+from evoes import validation
 from evoes.strategies.base import Strategy
 
 SHARED = ("population_size", "sigma", "lr", "l2", "mirrored", "optimizer", "fitness")
@@ -17,15 +18,14 @@ class GMM(Strategy):
     name = "gmm"
 
     def __init__(self, *, base: str | Strategy = "maxvar", components: int = 2, **hyperparameters):
-        if isinstance(components, bool) or not isinstance(components, int) or components < 1:
-            raise ValueError(f"components must be a positive integer, got {components!r}")
+        components = validation.positive_int("components", components)
         if isinstance(base, str):
             from evoes.strategies import get_strategy
 
             base = get_strategy(base, **hyperparameters)
         elif hyperparameters:
             raise ValueError("pass hyperparameters to the base strategy, not to GMM, when base is a Strategy")
-        if not isinstance(base, Strategy) or isinstance(base, GMM):
+        elif not isinstance(base, Strategy) or isinstance(base, GMM):
             raise TypeError(f"base must be a non-mixture Strategy or its name, got {base!r}")
         super().__init__(**{key: getattr(base, key) for key in SHARED})
         self.base = base
@@ -33,6 +33,10 @@ class GMM(Strategy):
 
     def loss(self, outcome, log_prob):
         return self.base.loss(outcome, log_prob)
+
+    def loss_memory(self, population_size: int, bc_dim: int) -> int:
+        """The base's, plus the responsibilities of each sample for each component."""
+        return self.base.loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
     def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
         """Component 0 starts at ``init_mean``; the others at fresh random initialisations."""

@@ -2,11 +2,13 @@
 
 import torch
 
+from evoes import validation
 from evoes.expectation import expectation
-from evoes.normalize import get_normalizer
+from evoes.normalize import NORMALIZERS, get_normalizer
 from evoes.strategies.base import Outcome, Strategy
 
 KERNELS = ("gaussian", "authors")
+KERNEL_BLOCK_ROWS = 1024  # rows of the N×N kernel held at once
 
 
 class MaxEnt(Strategy):
@@ -19,13 +21,11 @@ class MaxEnt(Strategy):
     name = "maxent"
 
     def __init__(self, *, kernel_std: float = 1.0, kernel: str = "gaussian", bc_normalizer: str = "whiten", **kwargs):
-        if isinstance(kernel_std, bool) or not isinstance(kernel_std, (int, float)) or not kernel_std > 0:
-            raise ValueError(f"kernel_std must be a positive number, got {kernel_std!r}")
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        get_normalizer(bc_normalizer)
+        kernel_std = validation.finite_positive("kernel_std", kernel_std)
+        kernel = validation.one_of("kernel", kernel, KERNELS)
+        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
         super().__init__(**kwargs)
-        self.kernel_std = float(kernel_std)
+        self.kernel_std = kernel_std
         self.kernel = kernel
         self.bc_normalizer = bc_normalizer
 
@@ -38,3 +38,9 @@ class MaxEnt(Strategy):
         b = get_normalizer(self.bc_normalizer)(outcome.bc)
         density = expectation(self.kernel_matrix(b), log_prob, dim=1)
         return expectation(torch.log(density), log_prob, dim=0)
+
+    def loss_memory(self, population_size: int, bc_dim: int) -> int:
+        """Blocks of ``KERNEL_BLOCK_ROWS`` × N float64 kernel values, a few alive at once
+        (distances, kernel, the backward's copy), beside the base's per-sample arrays."""
+        rows = min(population_size, KERNEL_BLOCK_ROWS)
+        return super().loss_memory(population_size, bc_dim) + 4 * 8 * rows * population_size

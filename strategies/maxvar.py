@@ -2,8 +2,9 @@
 
 import torch
 
+from evoes import validation
 from evoes.expectation import expectation
-from evoes.normalize import get_normalizer
+from evoes.normalize import NORMALIZERS, get_normalizer
 from evoes.strategies.base import Outcome, Strategy
 
 
@@ -17,7 +18,7 @@ class MaxVar(Strategy):
     name = "maxvar"
 
     def __init__(self, *, bc_normalizer: str = "whiten", **kwargs):
-        get_normalizer(bc_normalizer)
+        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
         super().__init__(**kwargs)
         self.bc_normalizer = bc_normalizer
 

@@ -166,7 +166,7 @@ def _longer_after_first_call():
     "behavior,pattern",
     [
         (lambda episode: np.zeros((2, 2)), r"env FaultyEnv: behaviour .* at generation 0, sample 0 must return a 1-D array"),
-        (_longer_after_first_call(), r"returned shape .* a behaviour must have a fixed length"),
+        (_longer_after_first_call(), r"env FaultyEnv: behaviour 'behavior' returned 2 values for sample 1 but 1 for sample 0 at generation 0; a behaviour must return the same number of values"),
     ],
 )
 def test_behaviour_of_wrong_shape_is_named(behavior, pattern):

@@ -120,7 +120,7 @@ def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path
     trainer.fit(2, progress=False, checkpoint_path=path)
     before = path.read_bytes()
     state["poison"] = True
-    with pytest.raises(EvaluationError, match=r"generation 2: behaviour of sample \d+ is not finite") as info:
+    with pytest.raises(EvaluationError, match=r"behaviour 'fragile' at generation 2, sample \d+ returned a non-finite value") as info:
         trainer.fit(2, progress=False, checkpoint_path=path)
     assert info.value.generation == 2 and info.value.sample is not None
     assert path.read_bytes() == before
@@ -128,7 +128,7 @@ def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path
 
 def test_non_finite_fitness_is_reported():
     trainer = Trainer(small(StandardES, fitness=lambda episode: float("inf")), ENV, init_params=[1.0], workers=0)
-    with pytest.raises(EvaluationError, match="generation 0: fitness of sample 0 is not finite"):
+    with pytest.raises(EvaluationError, match=r"fitness '<lambda>' at generation 0, sample 0 returned a non-finite value \[inf\]"):
         trainer.fit(1, progress=False)
 
 

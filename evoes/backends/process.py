@@ -8,6 +8,7 @@ import traceback
 import cloudpickle
 import numpy as np
 
+from evoes import checks
 from evoes.backends.base import Backend
 from evoes.errors import EvaluationError
 from evoes.rollout import EvaluationResult, RolloutWorker
@@ -146,6 +147,7 @@ class ProcessBackend(Backend):
             parts.append(payload)
         if first_error is not None:
             _raise(*first_error)
+        checks.same_length([p.bc.shape[1] for p in parts], [np.concatenate(r) for _, r in jobs], self.spec.env_name, self.spec.behavior_name, request.generation)
         return EvaluationResult.concat(parts)
 
     def peak_rss(self) -> list[int]:

@@ -1,5 +1,7 @@
 """Policies: flat parameter vectors with a batched forward pass."""
 
+from evoes import validation
+
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
 from evoes.policies.mlp import LinearPolicy, MLPPolicy
@@ -19,7 +21,7 @@ def make_policy(policy, observation_space, action_space) -> Policy:
         return policy
     if isinstance(policy, str):
         if policy not in POLICIES:
-            raise ValueError(f"unknown policy {policy!r}; choose from {sorted(POLICIES)} or pass a Policy")
+            raise validation.unknown("policy", policy, POLICIES)
         policy = POLICIES[policy]
     if callable(policy):
         return policy(observation_space, action_space)

@@ -1,0 +1,154 @@
+"""Checks on what envs and behaviours hand back during rollouts, each naming where it went wrong.
+
+A rollout fails with an ``EvaluationError`` that names the env, the generation and the sample
+(and the step, for observations and rewards) rather than with the numpy error it would
+otherwise cause later. Each check is one call at its site and costs a type test on the good path.
+"""
+
+import functools
+import math
+import numbers
+
+import gymnasium as gym
+import numpy as np
+
+from evoes.errors import EvaluationError
+
+REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
+FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
+
+
+def describe_factory(factory) -> str:
+    if isinstance(factory, functools.partial):
+        args = [repr(a) for a in factory.args] + [f"{k}={v!r}" for k, v in factory.keywords.items()]
+        return f"{describe_factory(factory.func)}({', '.join(args)})"
+    name = getattr(factory, "__qualname__", None) or type(factory).__qualname__
+    module = getattr(factory, "__module__", None)
+    return f"{module}.{name}" if module and module != "builtins" else name
+
+
+def env_from_factory(factory) -> gym.Env:
+    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts)."""
+    env = factory()
+    if not isinstance(env, gym.Env):
+        raise TypeError(
+            f"env factory {describe_factory(factory)} returned {_short(env)} ({type(env).__name__}), not a gymnasium.Env; "
+            f"a factory must return a new env each call"
+        )
+    return env
+
+
+def _where(env: str, generation: int, sample: int, step: int | None) -> str:
+    during = "in reset" if step is None else f"in step {step}"
+    return f"env {env}: {{}} {during} at generation {generation}, sample {sample}"
+
+
+def observation(value, shape: tuple, env: str, generation: int, sample: int, step: int | None) -> np.ndarray:
+    """The observation flattened, refused unless it is real-valued with the declared ``shape``."""
+    array = value
+    if type(array) is not np.ndarray:
+        try:
+            array = np.asarray(value)
+        except (TypeError, ValueError) as error:
+            raise EvaluationError(
+                _where(env, generation, sample, step).format(f"returned an observation that is not an array ({error}):"
+                                                            f" {_short(value)}"),
+                generation=generation, sample=sample,
+            ) from None
+    if array.dtype.kind not in REAL_KINDS:
+        what = f"returned an observation of {array.dtype} values ({_short(value)}), not real numbers"
+        raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+    if array.shape != shape:
+        what = f"returned an observation of shape {array.shape}, but its observation space declares {shape}"
+        raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+    return array.reshape(-1)
+
+
+def reward(value, env: str, generation: int, sample: int, step: int) -> float:
+    """The reward as a float, refused unless it is one finite real number."""
+    if type(value) in FAST_REALS or isinstance(value, numbers.Real):
+        number = float(value)
+    elif isinstance(value, np.ndarray) and value.size == 1 and value.dtype.kind in REAL_KINDS:
+        number = float(value.reshape(()))
+    else:
+        what = f"returned a reward {_short(value)} ({type(value).__name__}), not a real number"
+        raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+    if not math.isfinite(number):
+        what = f"returned a non-finite reward ({number})"
+        raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+    return number
+
+
+def behaviour(value, where: str, generation: int, sample: int) -> np.ndarray:
+    """A behaviour's (or fitness's) value as a flat float64 array: a scalar or a non-empty 1-D
+    array of real numbers. ``None``, strings and complex numbers are refused, not coerced.
+    Finiteness is checked for the whole generation at once, by ``finite``."""
+    if type(value) is np.ndarray and value.dtype.kind in REAL_KINDS and value.ndim <= 1 and value.size:
+        return value.astype(np.float64, copy=False).reshape(-1)
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    if value is None or isinstance(value, (str, bytes)):
+        raise EvaluationError(f"{where} returned {_short(value)}, not an array of numbers", generation=generation, sample=sample)
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise EvaluationError(f"{where} returned {_short(value)}, not an array of numbers ({error})",
+                              generation=generation, sample=sample) from None
+    if array.dtype.kind not in REAL_KINDS:
+        raise EvaluationError(f"{where} returned {array.dtype} values ({_short(value)}), not real numbers",
+                              generation=generation, sample=sample)
+    if array.ndim > 1:
+        raise EvaluationError(f"{where} must return a 1-D array, got shape {array.shape}", generation=generation, sample=sample)
+    if array.size == 0:
+        raise EvaluationError(f"{where} returned an empty array; it must return at least one value",
+                              generation=generation, sample=sample)
+    return array.astype(np.float64).reshape(-1)
+
+
+def fitness(value, where: str, generation: int, sample: int) -> float:
+    """One finite real number, checked as ``behaviour`` is."""
+    vector = behaviour(value, where, generation, sample)
+    if vector.shape != (1,):
+        raise EvaluationError(f"{where} must return a scalar, got shape {vector.shape}", generation=generation, sample=sample)
+    return float(vector[0])
+
+
+def finite(values: np.ndarray, kind: str, name: str, env: str, generation: int) -> None:
+    """Refuse a generation's behaviours or fitnesses, (N, D), if any is NaN or infinite: one
+    vectorised test per generation rather than one per sample."""
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if len(bad):
+        sample = int(bad[0])
+        raise EvaluationError(
+            f"env {env}: {kind} {name!r} at generation {generation}, sample {sample} returned a non-finite value "
+            f"{values[sample].tolist()}; {len(bad)} of {len(values)} samples affected",
+            generation=generation, sample=sample,
+        )
+
+
+def same_length(lengths: list[int], samples: list, env: str, behaviour_name: str, generation: int) -> None:
+    """Refuse a behaviour whose number of values differs between pieces of work (samples, blocks
+    or workers' shares): ``lengths[i]`` values were returned for the sample(s) ``samples[i]``."""
+    for length, where in zip(lengths, samples):
+        if length != lengths[0]:
+            first = int(np.ravel(where)[0]) if np.size(where) else None
+            raise EvaluationError(
+                f"env {env}: behaviour {behaviour_name!r} returned {length} values for {_samples(where)} but "
+                f"{lengths[0]} for {_samples(samples[0])} at generation {generation}; a behaviour must return "
+                f"the same number of values for every sample",
+                generation=generation, sample=first,
+            )
+
+
+def _samples(index) -> str:
+    index = np.ravel(index).astype(np.int64)
+    if len(index) == 1:
+        return f"sample {index[0]}"
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return f"samples {index[0]}-{index[-1]}"
+    return f"samples {', '.join(map(str, index[:6]))}{', ...' if len(index) > 6 else ''}"
+
+
+def _short(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -1,0 +1,134 @@
+"""What this process may use (CPUs, memory) and what a run will allocate, checked before it starts."""
+
+import math
+import os
+from dataclasses import dataclass
+
+GiB = 2**30
+
+# A spawned worker's interpreter with numpy, torch, gymnasium and MuJoCo imported, before any
+# env or parameters (measured ~250 MB RSS on Linux; counted low on purpose).
+WORKER_BASELINE = 200 * 2**20
+# Per sample on the driver: descriptors (offset, sign, component), env seed, record mask,
+# fitness, length, log-density and its gradient, rank buffers: ~13 float64-sized values.
+DRIVER_PER_SAMPLE = 13 * 8
+
+
+class InsufficientMemoryError(ValueError, MemoryError):
+    """A run whose estimated allocation exceeds the memory this process may use: refused
+    before anything is allocated, rather than failing (or swapping) after hours of rollouts."""
+
+
+def _cgroup_paths(controller: str) -> list[str]:
+    """The cgroup directories (v2 unified, then v1 ``controller``) of this process, innermost first."""
+    paths = []
+    try:
+        with open("/proc/self/cgroup") as file:
+            lines = file.read().splitlines()
+    except OSError:
+        return paths
+    for line in lines:
+        _, controllers, path = line.split(":", 2)
+        if controllers == "":
+            roots = ["/sys/fs/cgroup", "/sys/fs/cgroup/unified"]
+        elif controller in controllers.split(","):
+            roots = [f"/sys/fs/cgroup/{controllers}", f"/sys/fs/cgroup/{controller}"]
+        else:
+            continue
+        for root in roots:
+            paths += [os.path.join(root, path.lstrip("/")), root]
+    return [p for p in dict.fromkeys(paths) if os.path.isdir(p)]
+
+
+def _read(path: str) -> str | None:
+    try:
+        with open(path) as file:
+            return file.read().strip()
+    except OSError:
+        return None
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on: its affinity mask, capped by a cgroup CPU quota (containers),
+    so a container limited to 2 CPUs on a 64-core host gets 2 workers, not 64."""
+    try:
+        count = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        count = os.cpu_count() or 1
+    for directory in _cgroup_paths("cpu"):
+        quota = _read(os.path.join(directory, "cpu.max"))  # v2: "max 100000" or "200000 100000"
+        if quota is not None:
+            limit, _, period = quota.partition(" ")
+            if limit != "max" and period:
+                count = min(count, math.ceil(int(limit) / int(period)))
+            continue
+        quota, period = _read(os.path.join(directory, "cpu.cfs_quota_us")), _read(os.path.join(directory, "cpu.cfs_period_us"))
+        if quota is not None and period and int(quota) > 0:
+            count = min(count, math.ceil(int(quota) / int(period)))
+    return max(count, 1)
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate: the kernel's MemAvailable, capped by the cgroup
+    memory limit less its usage; ``None`` where neither can be read."""
+    limits = []
+    meminfo = _read("/proc/meminfo")
+    if meminfo:
+        for line in meminfo.splitlines():
+            if line.startswith("MemAvailable:"):
+                limits.append(int(line.split()[1]) * 1024)
+    for directory in _cgroup_paths("memory"):
+        for limit_file, usage_file in (("memory.max", "memory.current"), ("memory.limit_in_bytes", "memory.usage_in_bytes")):
+            limit, usage = _read(os.path.join(directory, limit_file)), _read(os.path.join(directory, usage_file))
+            if limit and usage and limit.isdigit() and int(limit) < 2**60:
+                limits.append(max(int(limit) - int(usage), 0))
+    return min(limits) if limits else None
+
+
+@dataclass
+class MemoryEstimate:
+    """Bytes a run allocates at least, by part; rollouts' envs and the policy's activations are not counted."""
+
+    parts: dict
+
+    @property
+    def total(self) -> int:
+        return sum(self.parts.values())
+
+    def describe(self) -> str:
+        return ", ".join(f"{name} {_format(size)}" for name, size in self.parts.items() if size)
+
+
+def estimate(*, population_size: int, bc_dim: int, num_params: int, components: int, noise_size: int,
+             workers: int, block_size: int, update_bytes: int) -> MemoryEstimate:
+    """What one generation allocates at least: the driver's per-sample arrays and BCs, the
+    strategy's update (``update_bytes``, e.g. MaxEnt's kernel blocks), the driver's parameters with
+    Adam's state, and per process (the driver, and each worker) the noise table and a block of
+    parameter vectors."""
+    n, p = population_size, num_params
+    per_worker = 4 * noise_size + 3 * 4 * block_size * p + WORKER_BASELINE
+    return MemoryEstimate({
+        "samples": n * (DRIVER_PER_SAMPLE + 3 * 8 * bc_dim),
+        "update": update_bytes,
+        "parameters": components * p * 4 * 4 + 8 * p,
+        "noise table": 4 * noise_size,
+        f"{workers} workers": workers * per_worker,
+        "block": 0 if workers else 3 * 4 * block_size * p,
+    })
+
+
+def check_fits(estimate: MemoryEstimate, hint: str = "") -> None:
+    """Refuse a run whose estimate exceeds the memory available now."""
+    limit = available_memory()
+    if limit is not None and estimate.total > limit:
+        raise InsufficientMemoryError(
+            f"this run needs at least {_format(estimate.total)} ({estimate.describe()}) but only "
+            f"{_format(limit)} of memory is available{hint}"
+        )
+
+
+def _format(size: int) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if size >= scale:
+            return f"{size / scale:,.1f} {unit}"
+    return f"{size} B"

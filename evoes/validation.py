@@ -1,0 +1,149 @@
+"""Argument checks shared by every public constructor, each returning the normalised value.
+
+In the spirit of ``torch.distributions.constraints``: one small function per kind of argument,
+so a hyperparameter is checked the same way wherever it appears. A wrong type raises
+``TypeError``, a wrong value ``ValueError``; both name the argument, the value and what is allowed.
+Numpy scalars are accepted wherever Python ones are; booleans are refused where numbers are meant.
+"""
+
+import difflib
+import math
+import numbers
+import os
+from collections.abc import Iterable
+
+import numpy as np
+
+
+def _is_bool(value) -> bool:
+    return isinstance(value, (bool, np.bool_))
+
+
+def integer(name: str, value, *, minimum: int | None = None) -> int:
+    """A Python or numpy integer (not a boolean), at least ``minimum``."""
+    if _is_bool(value) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        allowed = {0: "non-negative", 1: "positive"}.get(minimum, f"at least {minimum}")
+        raise ValueError(f"{name} must be {allowed} (an integer >= {minimum}), got {value}")
+    return value
+
+
+def positive_int(name: str, value) -> int:
+    return integer(name, value, minimum=1)
+
+
+def non_negative_int(name: str, value) -> int:
+    return integer(name, value, minimum=0)
+
+
+def real(name: str, value) -> float:
+    """A finite real number (Python or numpy, not a boolean) as a float."""
+    if _is_bool(value) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value}")
+    return value
+
+
+def finite_positive(name: str, value) -> float:
+    value = real(name, value)
+    if not value > 0:
+        raise ValueError(f"{name} must be positive (a finite number > 0), got {value}")
+    return value
+
+
+def non_negative(name: str, value) -> float:
+    value = real(name, value)
+    if not value >= 0:
+        raise ValueError(f"{name} must be non-negative (a finite number >= 0), got {value}")
+    return value
+
+
+def probability(name: str, value) -> float:
+    value = real(name, value)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
+    return value
+
+
+def boolean(name: str, value) -> bool:
+    """``True`` or ``False`` (or a numpy boolean); ``"no"``, 0 or 1 are refused, not guessed."""
+    if not _is_bool(value):
+        raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+    return bool(value)
+
+
+def optional(check, name: str, value):
+    """``None``, or what ``check`` accepts."""
+    return None if value is None else check(name, value)
+
+
+def suggestion(value, known: Iterable[str]) -> str:
+    """ ``"; did you mean 'x'?"`` for the closest known names, or nothing."""
+    close = difflib.get_close_matches(str(value), [str(k) for k in known], n=3, cutoff=0.6)
+    if not close:
+        return ""
+    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
+
+
+def unknown(kind: str, value, known: Iterable[str]) -> ValueError:
+    """The error for a name that is not registered: the known names, and the closest of them."""
+    known = sorted(known)
+    return ValueError(f"unknown {kind} {value!r}{suggestion(value, known)} (known: {', '.join(map(repr, known)) or 'none'})")
+
+
+def one_of(name: str, value, choices: Iterable[str]) -> str:
+    """One of the string ``choices``."""
+    choices = tuple(choices)
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r} ({type(value).__name__})")
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}{suggestion(value, choices)}")
+    return value
+
+
+def callable_or_name(name: str, value, what: str = "a registered name") -> str:
+    """A string (to resolve in a registry later) or a callable."""
+    if not (isinstance(value, str) or callable(value)):
+        raise TypeError(f"{name} must be {what} or a callable, got {value!r} ({type(value).__name__})")
+    return value
+
+
+def mapping(name: str, value) -> dict:
+    if not isinstance(value, dict):
+        raise TypeError(f"{name} must be a dict, got {value!r} ({type(value).__name__})")
+    return dict(value)
+
+
+def path(name: str, value) -> str | os.PathLike:
+    """A file-system path: a string or ``os.PathLike``."""
+    if not isinstance(value, (str, os.PathLike)) or value == "":
+        raise TypeError(f"{name} must be a path (a non-empty str or os.PathLike), got {value!r} ({type(value).__name__})")
+    return value
+
+
+def real_array(name: str, value) -> np.ndarray:
+    """An array-like of finite real numbers (lists, numpy arrays, tensors) as a flat float64 array."""
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{name} must be an array of real numbers, got {value!r} ({type(value).__name__})")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be an array of real numbers, got {value!r}: {error}") from None
+    if array.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
+    array = array.astype(np.float64).reshape(-1)
+    if array.size and not np.isfinite(array).all():
+        bad = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise ValueError(f"{name} must be finite, got {array[bad]} at index {bad}")
+    return array
+
+
+def _short(value, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
