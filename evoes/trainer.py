@@ -76,6 +76,8 @@ class Trainer:
         block_size: int = 8,
     ):
         self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
+        if isinstance(strategy, type) and issubclass(strategy, Strategy):
+            raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
         if not isinstance(self.strategy, Strategy):
             raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
         seed = validation.non_negative_int("seed", seed)
@@ -86,6 +88,8 @@ class Trainer:
         obs_clip = validation.finite_positive("obs_clip", obs_clip)
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
         env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
+        if env_kwargs and not isinstance(env, str):
+            raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
         if behavior is not None:
             validation.callable_or_name("behavior", behavior, "a behaviour name")
         self.seed = seed

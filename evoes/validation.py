@@ -19,8 +19,16 @@ def _is_bool(value) -> bool:
     return isinstance(value, (bool, np.bool_))
 
 
+def _scalar(value):
+    """A 0-d numpy array or tensor as its Python number; anything else unchanged."""
+    if getattr(value, "ndim", None) == 0 and hasattr(value, "item") and not isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def integer(name: str, value, *, minimum: int | None = None) -> int:
     """A Python or numpy integer (not a boolean), at least ``minimum``."""
+    value = _scalar(value)
     if _is_bool(value) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
     value = int(value)
@@ -40,6 +48,7 @@ def non_negative_int(name: str, value) -> int:
 
 def real(name: str, value) -> float:
     """A finite real number (Python or numpy, not a boolean) as a float."""
+    value = _scalar(value)
     if _is_bool(value) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
     value = float(value)

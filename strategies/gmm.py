@@ -19,14 +19,18 @@ class GMM(Strategy):
 
     def __init__(self, *, base: str | Strategy = "maxvar", components: int = 2, **hyperparameters):
         components = validation.positive_int("components", components)
+        if not isinstance(base, (str, Strategy)) or isinstance(base, GMM):
+            raise TypeError(f"base must be a non-mixture Strategy or its name, got {base!r}")
         if isinstance(base, str):
-            from evoes.strategies import get_strategy
+            from evoes.strategies import STRATEGIES, get_strategy
 
+            if base not in STRATEGIES:
+                raise validation.unknown("base strategy", base, STRATEGIES.names())
             base = get_strategy(base, **hyperparameters)
+            if isinstance(base, GMM):
+                raise TypeError(f"base must be a non-mixture strategy, got {type(base).__name__}")
         elif hyperparameters:
             raise ValueError("pass hyperparameters to the base strategy, not to GMM, when base is a Strategy")
-        elif not isinstance(base, Strategy) or isinstance(base, GMM):
-            raise TypeError(f"base must be a non-mixture Strategy or its name, got {base!r}")
         super().__init__(**{key: getattr(base, key) for key in SHARED})
         self.base = base
         self.components = components

@@ -1,0 +1,478 @@
+"""Bad input is refused with the right words: before any work, naming the argument, the value and
+what is allowed; during rollouts, naming the env, the generation and the sample, with no worker
+process left behind and the checkpoint saved before left byte for byte as it was."""
+
+import math
+import re
+import multiprocessing
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from evoes import GMM, EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, resources, validation
+from evoes.checks import env_from_factory
+
+ENV = "evoes/InterferencePattern-v0"
+NAN, INF = float("nan"), float("inf")
+
+
+class BadEnv(gym.Env):
+    """Five-step episodes; from its second episode on, ``fault`` puts ``value`` in the
+    observation (``"obs"``: at step 2, ``"reset_obs"``: at reset) or the reward (at step 2)."""
+
+    def __init__(self, fault=None, value=None):
+        self.fault, self.value = fault, value
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.episodes = 0
+
+    def _faulty(self, kind):
+        return self.fault == kind and self.episodes >= 2
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.episodes += 1
+        self.t = 0
+        obs = self.np_random.normal(size=3).astype(np.float32)
+        return (self.value if self._faulty("reset_obs") else obs), {}
+
+    def step(self, action):
+        self.t += 1
+        obs, reward = self.np_random.normal(size=3).astype(np.float32), float(np.sum(action))
+        if self.t == 2 and self._faulty("obs"):
+            obs = self.value
+        if self.t == 2 and self._faulty("reward"):
+            reward = self.value
+        return obs, reward, False, self.t >= 5, {}
+
+
+class Poisoned:
+    """A behaviour returning the final observation for its first ``after`` calls, then ``value``."""
+
+    __name__ = "poisoned"
+
+    def __init__(self, value, after=4):
+        self.value, self.after, self.calls = value, after, 0
+
+    def __call__(self, episode):
+        self.calls += 1
+        return np.asarray(episode.observation, dtype=float) if self.calls <= self.after else self.value
+
+
+class Lengths:
+    """A behaviour of ``lengths[i]`` zeros on its i-th call (the last length after that)."""
+
+    __name__ = "lengths"
+
+    def __init__(self, lengths):
+        self.lengths, self.calls = list(lengths), 0
+
+    def __call__(self, episode):
+        self.calls += 1
+        return np.zeros(self.lengths[min(self.calls, len(self.lengths)) - 1])
+
+
+class LongerInOneWorker:
+    """One length everywhere in generation 0; in generation 1 the worker that wins ``token`` returns 2 values."""
+
+    __name__ = "longer_in_one_worker"
+
+    def __init__(self, token, per_generation):
+        self.token, self.per_generation, self.calls, self.won = token, per_generation, 0, None
+
+    def __call__(self, episode):
+        self.calls += 1
+        if self.calls <= self.per_generation:
+            return np.zeros(1)
+        if self.won is None:
+            try:
+                os.close(os.open(self.token, os.O_CREAT | os.O_EXCL))
+                self.won = True
+            except FileExistsError:
+                self.won = False
+        return np.zeros(2 if self.won else 1)
+
+
+def small(cls=MaxVar, **kwargs):
+    return cls(**{"population_size": 4, "sigma": 0.1, "lr": 0.05, **kwargs})
+
+
+def bad_env(fault=None, value=None):
+    return lambda: BadEnv(fault, value)
+
+
+def on_bad_env(strategy, fault=None, value=None, **kwargs):
+    """A trainer on ``BadEnv`` with a linear policy and a small noise table: cheap to build."""
+    return Trainer(strategy, bad_env(fault, value), policy="linear", noise_table_size=2**14, **{"workers": 0, **kwargs})
+
+
+def raises(error, call, *words):
+    with pytest.raises(error) as info:
+        call()
+    message = str(info.value)
+    for word in words:
+        assert word in message, f"{word!r} not in {message!r}"
+    return info.value
+
+
+# -- hyperparameters: refused before any work, naming the argument --------------------------------
+def _numbers(name, *, positive=True, integer=False):
+    bad_type = [True, False, np.bool_(True), "1", "0.1", None, [1], (1,), 1 + 2j, torch.tensor([1.0, 2.0])]
+    if integer:
+        bad_type += [16.0, 2.5, np.float64(4.0)]
+    bad_value = [-1, -(10**6)] + ([0] if positive else []) + ([] if integer else [NAN, INF, -INF, np.float32("nan")])
+    return [(name, v, TypeError) for v in bad_type] + [(name, v, ValueError) for v in bad_value]
+
+
+STRATEGY_CASES = (
+    _numbers("population_size", integer=True)
+    + [("population_size", 1, ValueError), ("population_size", 7, ValueError)]
+    + _numbers("sigma") + _numbers("lr") + _numbers("l2", positive=False)
+    + [("mirrored", v, TypeError) for v in ("no", "yes", 0, 1, None, [True], np.int64(1))]
+    + [("optimizer", v, ValueError) for v in ("adma", "Adam", "rmsprop", "")]
+    + [("optimizer", v, TypeError) for v in (None, 1, torch.optim.Adam)]
+    + [("fitness", v, TypeError) for v in (1, 1.5, [1], b"final_x")]
+)
+
+
+@pytest.mark.parametrize("name,value,error", STRATEGY_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in STRATEGY_CASES])
+def test_shared_hyperparameter_refused(name, value, error):
+    kwargs = {"population_size": 8, name: value}
+    raised = raises(error, lambda: MaxVar(**kwargs), name)
+    if not isinstance(value, (torch.Tensor, np.ndarray, type)):
+        assert repr(value) in str(raised) or str(value) in str(raised) or str(float(value) if isinstance(value, (int, float)) else value) in str(raised)
+
+
+SPECIFIC_CASES = (
+    [(MaxEnt, "kernel_std", v, e) for _, v, e in _numbers("kernel_std")]
+    + [(MaxEnt, "kernel", v, ValueError) for v in ("gausian", "Gaussian", "authours", "rbf")]
+    + [(MaxEnt, "kernel", v, TypeError) for v in (None, 1.0)]
+    + [(cls, "bc_normalizer", v, ValueError) for cls in (MaxVar, MaxEnt) for v in ("whitten", "ranks", "zscore")]
+    + [(cls, "bc_normalizer", v, TypeError) for cls in (MaxVar, MaxEnt) for v in (None, 0)]
+    + [(GMM, "components", v, e) for _, v, e in _numbers("components", integer=True)]
+    + [(GMM, "base", v, ValueError) for v in ("maxnet", "max_var")]
+    + [(GMM, "base", v, TypeError) for v in (1, GMM(population_size=8))]
+)
+
+
+@pytest.mark.parametrize("cls,name,value,error", SPECIFIC_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:40] for c, n, v, _ in SPECIFIC_CASES])
+def test_strategy_specific_argument_refused(cls, name, value, error):
+    raises(error, lambda: cls(population_size=8, **{name: value}), "base" if name == "base" else name)
+
+
+@pytest.mark.parametrize(
+    "call,words",
+    [
+        (lambda: MaxVar(optimizer="adma"), ["optimizer", "'adma'", "did you mean 'adam'?"]),
+        (lambda: MaxEnt(kernel="gausian"), ["kernel", "did you mean 'gaussian'?"]),
+        (lambda: MaxVar(bc_normalizer="whitten"), ["bc_normalizer", "did you mean 'whiten'?"]),
+        (lambda: Trainer("maxnet", ENV), ["unknown strategy 'maxnet'", "did you mean 'maxent'?"]),
+        (lambda: GMM(base="maxvr"), ["unknown base strategy 'maxvr'", "did you mean 'maxvar'?"]),
+        (lambda: Trainer(small(), ENV, behavior="final_ob", workers=0), ["unknown behaviour 'final_ob'", "did you mean 'final_obs'"]),
+        (lambda: Trainer(small(StandardES, fitness="episode_retrun"), ENV, workers=0), ["did you mean 'episode_return'?"]),
+        (lambda: Trainer(small(), ENV, policy="mpl", workers=0), ["unknown policy 'mpl'", "did you mean 'mlp'?"]),
+        (lambda: Trainer(small(), ENV, policy="xyz", workers=0), ["unknown policy 'xyz'", "'constant', 'linear', 'mlp'"]),
+    ],
+)
+def test_unknown_names_suggest_the_closest(call, words):
+    raises(ValueError, call, *words)
+
+
+def test_numpy_and_0d_numbers_are_accepted_and_normalised():
+    strategy = MaxEnt(population_size=np.int64(16), sigma=np.float32(0.5), lr=torch.tensor(0.01), l2=np.int8(0),
+                      kernel_std=np.float64(1.0), mirrored=np.bool_(True))
+    assert type(strategy.population_size) is int and strategy.population_size == 16
+    assert all(type(getattr(strategy, k)) is float for k in ("sigma", "lr", "l2", "kernel_std"))
+    assert strategy.mirrored is True
+    assert GMM(components=np.int32(3), population_size=8).components == 3
+    trainer = Trainer(small(), ENV, seed=np.int64(3), workers=np.int64(0), horizon=np.int32(5), block_size=np.uint8(4),
+                      noise_table_size=np.int64(2**12), obs_probability=np.float32(0.5), obs_clip=np.int64(3))
+    assert (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size, trainer.noise.size) == (3, 0, 5, 4, 2**12)
+    assert all(type(v) is int for v in (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size))
+    trainer.fit(np.int64(1), progress=False, checkpoint_every=np.int16(1))
+    assert trainer.generation == 1
+
+
+# -- Trainer and fit arguments ---------------------------------------------------------------------
+def _integer_cases(name, minimum, optional=True):
+    cases = [(name, v, TypeError) for v in (True, False, 1.0, 2.5, "4", [4], 1 + 0j)]
+    cases += [(name, v, ValueError) for v in range(minimum - 3, minimum)]
+    return cases + ([] if optional else [(name, None, TypeError)])
+
+
+TRAINER_CASES = (
+    _integer_cases("seed", 0, optional=False)
+    + _integer_cases("workers", 0)
+    + _integer_cases("horizon", 1)
+    + _integer_cases("block_size", 1, optional=False)
+    + _integer_cases("noise_table_size", 1)
+    + [("noise_table_size", 10**12 + 0.5, TypeError)]
+    + [("obs_probability", v, ValueError) for v in (-0.1, 1.5, NAN, INF)]
+    + [("obs_probability", v, TypeError) for v in ("0.1", None, True)]
+    + [("obs_clip", v, ValueError) for v in (0, -5.0, NAN, INF)]
+    + [("obs_clip", v, TypeError) for v in ("5", None, False)]
+    + [("env_kwargs", v, TypeError) for v in ([("a", 1)], "render_mode=human", 1)]
+    + [("behavior", v, TypeError) for v in (1, 2.5, [1], b"final_obs")]
+    + [("init_params", v, TypeError) for v in (["a"], "1.0", [1 + 2j], [True], {"x": 1}, [[1.0], [1.0, 2.0]], [None], object())]
+    + [("init_params", v, ValueError) for v in ([NAN], [INF], np.array([-INF]), [1.0, 2.0], [])]
+    + [("init_params", v, ValueError) for v in ([1e39],)]
+)
+
+
+@pytest.mark.parametrize("name,value,error", TRAINER_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in TRAINER_CASES])
+def test_trainer_argument_refused(name, value, error):
+    raises(error, lambda: Trainer(small(), ENV, **{"workers": 0, name: value}), name)
+
+
+def test_noise_table_smaller_than_the_policy_is_refused():
+    raises(ValueError, lambda: Trainer(small(), "evoes/HalfCheetah-v5", noise_table_size=1000, workers=0),
+           "noise_table_size", "1000", "parameters")
+
+
+@pytest.mark.parametrize(
+    "call,error,words",
+    [
+        (lambda: Trainer(MaxVar, ENV), TypeError, ["strategy", "class MaxVar", "MaxVar(...)"]),
+        (lambda: Trainer(3, ENV), TypeError, ["strategy", "3"]),
+        (lambda: Trainer(small(), None), TypeError, ["env", "None"]),
+        (lambda: Trainer(small(), 42), TypeError, ["env", "42"]),
+        (lambda: Trainer(small(), BadEnv(), env_kwargs={"x": 1}, workers=0), ValueError, ["env_kwargs", "env id"]),
+        (lambda: Trainer(small(), "NoSuchEnv-v9"), ValueError, ["NoSuchEnv-v9"]),
+        (lambda: Trainer(small(), BadEnv(), workers=2), ValueError, ["env instance", "workers=0"]),
+        (lambda: Trainer(small(), ENV, init_from=3, workers=0), TypeError, ["init_from", "3"]),
+    ],
+)
+def test_strategy_and_env_arguments_refused(call, error, words):
+    raises(error, call, *words)
+
+
+@pytest.mark.parametrize(
+    "factory,what",
+    [
+        (lambda: 3, "3 (int)"),
+        (lambda: None, "None (NoneType)"),
+        (lambda: "CartPole-v1", "'CartPole-v1' (str)"),
+        (lambda: BadEnv, "(type)"),
+        (lambda: gym.spaces.Box(-1, 1, (2,)), "(Box)"),
+        (lambda: gym.make_vec("CartPole-v1", num_envs=2), "VectorEnv"),
+    ],
+)
+def test_env_factory_that_does_not_return_an_env(factory, what):
+    error = raises(TypeError, lambda: Trainer(small(), factory, policy="linear", workers=0), "env factory", "<lambda>", what, "not a gymnasium.Env")
+    assert "close" not in str(error)
+
+
+def test_env_factory_that_stops_returning_envs_is_named_in_rollouts():
+    calls = []
+
+    def flaky():
+        calls.append(1)
+        return BadEnv() if len(calls) == 1 else 3
+
+    trainer = Trainer(small(), flaky, policy="linear", noise_table_size=2**14, workers=0)
+    raises(TypeError, lambda: trainer.fit(1, progress=False), "env factory", "flaky", "3 (int)")
+
+
+FIT_CASES = (
+    [("generations", v, TypeError) for v in (True, 1.0, "3", None, [1])]
+    + [("generations", v, ValueError) for v in (-1, -100)]
+    + [("checkpoint_every", v, TypeError) for v in (True, 1.5, "1", None)]
+    + [("checkpoint_every", v, ValueError) for v in (0, -1)]
+    + [("progress", v, TypeError) for v in ("no", 0, 1, None)]
+    + [("log_dir", v, TypeError) for v in (1, "", ["runs"])]
+    + [("checkpoint_path", v, TypeError) for v in (1, "", b"ck.pt")]
+    + [("callback", v, TypeError) for v in (1, "print", [print])]
+)
+
+
+@pytest.mark.parametrize("name,value,error", FIT_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in FIT_CASES])
+def test_fit_argument_refused(name, value, error):
+    trainer = Trainer(small(), ENV, workers=0)
+    kwargs = {"generations": 1, "progress": False, name: value}
+    raises(error, lambda: trainer.fit(**kwargs), name)
+    assert trainer.generation == 0 and trainer._backend is None
+
+
+# -- sizes that cannot fit: refused before anything is allocated -----------------------------------
+@pytest.fixture
+def sixteen_gib(monkeypatch):
+    monkeypatch.setattr(resources, "available_memory", lambda: 16 * 2**30)
+
+
+@pytest.mark.parametrize(
+    "make,words",
+    [
+        (lambda: Trainer(MaxVar(population_size=10**9), ENV, workers=0), ["samples", "population_size"]),
+        (lambda: Trainer(StandardES(population_size=10**10), ENV, workers=0), ["samples"]),
+        (lambda: Trainer(MaxEnt(population_size=10**7), ENV, workers=0), ["update"]),
+        (lambda: Trainer(small(), ENV, workers=10**5), ["100000 workers", "workers"]),
+        (lambda: Trainer(small(), ENV, workers=0, noise_table_size=10**12), ["noise table", "noise_table_size"]),
+        (lambda: Trainer(GMM(base="maxent", components=2, population_size=2 * 10**6), ENV, workers=0), ["update"]),
+    ],
+)
+def test_runs_that_cannot_fit_are_refused_with_the_figure_and_the_limit(sixteen_gib, make, words):
+    error = raises(resources.InsufficientMemoryError, make, "needs at least", "only 17.2 GB", *words)
+    assert isinstance(error, MemoryError) and isinstance(error, ValueError)
+
+
+def test_maxent_kernel_is_estimated_in_row_blocks_not_dense(sixteen_gib):
+    n = 100_000
+    strategy = MaxEnt(population_size=n)
+    assert 8 * n * n > 16 * 2**30  # the dense kernel (80 GB) would not fit ...
+    assert strategy.loss_memory(n, 1) < 8 * 1024 * n * 8  # ... its row blocks do
+    Trainer(strategy, ENV, workers=0)
+
+
+def test_available_cpus_follow_affinity_and_cgroup_quota(monkeypatch, tmp_path):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 4, 5})
+    monkeypatch.setattr(resources, "_cgroup_paths", lambda controller: [])
+    assert resources.available_cpus() == 6
+    (tmp_path / "cpu.max").write_text("250000 100000\n")
+    monkeypatch.setattr(resources, "_cgroup_paths", lambda controller: [str(tmp_path)])
+    assert resources.available_cpus() == 3
+    (tmp_path / "cpu.max").write_text("max 100000\n")
+    assert resources.available_cpus() == 6
+    os.remove(tmp_path / "cpu.max")
+    (tmp_path / "cpu.cfs_quota_us").write_text("100000")
+    (tmp_path / "cpu.cfs_period_us").write_text("100000")
+    assert resources.available_cpus() == 1
+    monkeypatch.setattr(resources, "available_cpus", lambda: 3)
+    assert Trainer(small(), ENV).workers == 3  # workers start lazily: nothing is spawned here
+
+
+def test_available_memory_is_capped_by_the_cgroup(monkeypatch, tmp_path):
+    (tmp_path / "memory.max").write_text(str(3 * 2**30))
+    (tmp_path / "memory.current").write_text(str(2**30))
+    monkeypatch.setattr(resources, "_cgroup_paths", lambda controller: [str(tmp_path)])
+    assert resources.available_memory() == 2 * 2**30
+
+
+# -- during rollouts: EvaluationError naming env, generation and sample ----------------------------
+def _alive_children():
+    return [p for p in multiprocessing.active_children() if p.is_alive()]
+
+
+def _fails_cleanly(tmp_path, trainer, pattern_words, generation=1, sample=0):
+    """Save, fail while going on from that checkpoint; the checkpoint is unchanged and no worker is left."""
+    path = tmp_path / "ck.pt"
+    trainer.fit(1, progress=False)
+    trainer.save(path)
+    before = path.read_bytes()
+    pids = [p.pid for p in getattr(trainer._backend, "processes", [])]
+    error = raises(EvaluationError, lambda: trainer.fit(2, progress=False, checkpoint_path=path), *pattern_words)
+    assert f"generation {generation}" in str(error) and error.generation == generation
+    if sample is not None:
+        assert re.search(rf"\bsamples? {sample}\b", str(error)) and error.sample == sample
+    assert path.read_bytes() == before
+    assert trainer._backend is None and not _alive_children()
+    assert not any(os.path.exists(f"/proc/{pid}") for pid in pids)
+    return error
+
+
+OBSERVATION_CASES = [
+    ("obs", np.zeros(2, np.float32), "shape (2,)"),
+    ("obs", np.zeros((3, 1), np.float32), "shape (3, 1)"),
+    ("obs", np.float32(1.0), "shape ()"),
+    ("obs", [0.0, 1.0, 2.0, 3.0], "shape (4,)"),
+    ("obs", np.array(["a", "b", "c"]), "<U1 values"),
+    ("obs", ["a", "b", "c"], "<U1 values"),
+    ("obs", None, "object values"),
+    ("obs", [[1.0], [1.0, 2.0]], "not an array"),
+    ("obs", np.zeros(3, np.complex64), "complex64 values"),
+    ("reset_obs", np.zeros(4, np.float32), "shape (4,)"),
+    ("reset_obs", "abc", "<U3 values"),
+]
+
+
+@pytest.mark.parametrize("fault,value,words", OBSERVATION_CASES, ids=[f"{f}={v!r}"[:40] for f, v, _ in OBSERVATION_CASES])
+def test_observation_of_wrong_shape_or_type(tmp_path, fault, value, words):
+    trainer = on_bad_env(small(), fault, value)
+    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", words])
+    assert ("in reset" if fault == "reset_obs" else "in step 1") in str(error)
+    if "shape" in words:
+        assert "observation space declares (3,)" in str(error)
+
+
+REWARD_CASES = ["1.0", "abc", None, 1 + 2j, NAN, INF, -INF, np.float32("nan"), np.array([1.0, 2.0]), [1.0], {"r": 1}]
+
+
+@pytest.mark.parametrize("value", REWARD_CASES, ids=[repr(v)[:30] for v in REWARD_CASES])
+def test_reward_that_is_not_a_finite_number(tmp_path, value):
+    trainer = on_bad_env(small(StandardES), "reward", value)
+    expected = "non-finite reward" if isinstance(value, (float, np.floating)) else "not a real number"
+    _fails_cleanly(tmp_path, trainer, ["env BadEnv", "in step 1", expected])
+
+
+BEHAVIOUR_CASES = [
+    ([], "empty array"), (np.array([]), "empty array"), (np.zeros((0,)), "empty array"),
+    ("abc", "not an array of numbers"), (b"abc", "not an array of numbers"), (None, "not an array of numbers"),
+    (["a", "b"], "<U1 values"), (np.array(["1.0"]), "<U3 values"),
+    (1 + 2j, "complex128 values"), ([1.0, 2j], "complex128 values"), (np.zeros(2, np.complex64), "complex64 values"),
+    ([1.0, None], "object values"), ({"x": 1.0}, "object values"), (object(), "object values"),
+    ([[1.0], [2.0, 3.0]], "not an array of numbers"),
+    (np.zeros((2, 2)), "1-D array"), (torch.zeros(2, 2), "1-D array"),
+    ([NAN, 1.0, 2.0], "non-finite value"), (np.array([0.0, INF, 0.0]), "non-finite value"), (torch.tensor([0.0, 0.0, -INF]), "non-finite value"),
+]
+
+
+@pytest.mark.parametrize("value,words", BEHAVIOUR_CASES, ids=[repr(v)[:30] for v, _ in BEHAVIOUR_CASES])
+def test_behaviour_returning_what_is_not_a_vector_of_numbers(tmp_path, value, words):
+    trainer = on_bad_env(small(), behavior=Poisoned(value))
+    _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'poisoned'", words])
+
+
+FITNESS_CASES = [([1.0, 2.0], "must return a scalar"), ("high", "not an array"), (None, "not an array"), (NAN, "non-finite"), (1j, "complex")]
+
+
+@pytest.mark.parametrize("value,words", FITNESS_CASES, ids=[repr(v)[:30] for v, _ in FITNESS_CASES])
+def test_fitness_that_is_not_one_finite_number(tmp_path, value, words):
+    trainer = on_bad_env(small(StandardES, fitness=_fitness(value)))
+    _fails_cleanly(tmp_path, trainer, ["env BadEnv", "fitness", words])
+
+
+def _fitness(value):
+    calls = []
+
+    def fitness(episode):
+        calls.append(1)
+        return episode.total_return if len(calls) <= 4 else value
+
+    return fitness
+
+
+@pytest.mark.parametrize(
+    "lengths,block_size,words,sample",
+    [
+        ([1] * 5 + [2], 8, ["returned 2 values for sample 1 but 1 for sample 0"], 1),  # within a block
+        ([1] * 6 + [2], 2, ["returned 2 values for samples 2-3 but 1 for samples 0-1"], 2),  # between blocks
+        ([1] * 4 + [2], 8, ["returned 2 values at generation 1, 1 in earlier generations"], None),  # between generations
+    ],
+)
+def test_behaviour_whose_length_changes(tmp_path, lengths, block_size, words, sample):
+    if sample is None:
+        lengths = [1] * 4 + [2] * 4
+    trainer = on_bad_env(small(), behavior=Lengths(lengths), block_size=block_size)
+    _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'lengths'", "same number of values", *words], sample=sample)
+
+
+# -- the same on worker processes: the error crosses the pipe, the workers are stopped ---------------
+def test_observation_of_wrong_shape_on_worker_processes(tmp_path):
+    trainer = on_bad_env(small(), "obs", np.zeros(5, np.float32), workers=2, block_size=2)
+    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "shape (5,)", "observation space declares (3,)", "worker process 0"])
+    assert "Traceback" in str(error)
+
+
+def test_behaviour_length_differing_between_workers(tmp_path):
+    behaviour = LongerInOneWorker(str(tmp_path / "token"), per_generation=2)
+    trainer = on_bad_env(small(), behavior=behaviour, workers=2, block_size=2)
+    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'longer_in_one_worker'", "samples 2-3", "samples 0-1"], sample=2)
+    assert "same number of values" in str(error)
+
+
+def test_checks_cost_nothing_on_good_values():
+    assert math.isclose(validation.real("x", np.float32(0.5)), 0.5)
+    env = env_from_factory(lambda: BadEnv())
+    assert isinstance(env, BadEnv)
