@@ -53,7 +53,7 @@ class Trainer:
     ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
     checkpoint path) starts from that population's mean, policy and observation statistics, for
     fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
-    (default: one per core; 0 evaluates in this process). The same ``seed`` gives the same run,
+    (default: one per CPU this process may use, see ``evoes.resources``; 0 evaluates in this process). The same ``seed`` gives the same run,
     whatever the number of workers.
     """
 
