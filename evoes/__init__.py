@@ -5,7 +5,7 @@ possible (Gajewski et al., "Evolvability ES"), plus Standard ES, trained with Py
 through the nested-expectation operator ``evoes.expectation``.
 """
 
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.expectation import expectation, likelihood_ratio
 from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
@@ -25,6 +25,7 @@ __all__ = [
     "Samples",
     "Trainer",
     "EvaluationError",
+    "InsufficientMemoryError",
     "Strategy",
     "StandardES",
     "MaxVar",

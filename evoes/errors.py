@@ -1,4 +1,4 @@
-"""Errors raised while evaluating a population."""
+"""Errors of evoes beyond the built-in ones: a failed evaluation, a run too large for the machine."""
 
 
 class EvaluationError(RuntimeError):
@@ -11,3 +11,8 @@ class EvaluationError(RuntimeError):
         super().__init__(message)
         self.generation = generation
         self.sample = sample
+
+
+class InsufficientMemoryError(ValueError, MemoryError):
+    """A run whose estimated allocation exceeds the memory this process may use: refused
+    before anything is allocated, rather than failing (or swapping) after hours of rollouts."""

@@ -4,6 +4,8 @@ import math
 import os
 from dataclasses import dataclass
 
+from evoes.errors import InsufficientMemoryError
+
 GiB = 2**30
 
 # A spawned worker's interpreter with numpy, torch, gymnasium and MuJoCo imported, before any
@@ -12,11 +14,6 @@ WORKER_BASELINE = 200 * 2**20
 # Per sample on the driver: descriptors (offset, sign, component), env seed, record mask,
 # fitness, length, log-density and its gradient, rank buffers: ~13 float64-sized values.
 DRIVER_PER_SAMPLE = 13 * 8
-
-
-class InsufficientMemoryError(ValueError, MemoryError):
-    """A run whose estimated allocation exceeds the memory this process may use: refused
-    before anything is allocated, rather than failing (or swapping) after hours of rollouts."""
 
 
 def _cgroup_paths(controller: str) -> list[str]:

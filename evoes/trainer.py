@@ -180,12 +180,12 @@ class Trainer:
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
             return torch.from_numpy(self.policy.initial_params(rng))
-        init = torch.from_numpy(validation.real_array("init_params", init_params).astype(np.float32))
-        if init.numel() != self.policy.num_params:
-            raise ValueError(f"init_params has {init.numel()} values but the policy has {self.policy.num_params} parameters")
-        if not torch.isfinite(init).all():
-            raise ValueError("init_params does not fit in float32: values beyond ±3.4e38")
-        return init
+        values = validation.real_array("init_params", init_params)
+        if len(values) != self.policy.num_params:
+            raise ValueError(f"init_params has {len(values)} values but the policy has {self.policy.num_params} parameters")
+        if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
+            raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
+        return torch.from_numpy(values.astype(np.float32))
 
     def _fresh_params(self, k: int) -> torch.Tensor:
         """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, resources, validation
+from evoes import GMM, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer, resources, validation
 from evoes.checks import env_from_factory
 
 ENV = "evoes/InterferencePattern-v0"
@@ -141,9 +141,9 @@ STRATEGY_CASES = (
 @pytest.mark.parametrize("name,value,error", STRATEGY_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in STRATEGY_CASES])
 def test_shared_hyperparameter_refused(name, value, error):
     kwargs = {"population_size": 8, name: value}
-    raised = raises(error, lambda: MaxVar(**kwargs), name)
-    if not isinstance(value, (torch.Tensor, np.ndarray, type)):
-        assert repr(value) in str(raised) or str(value) in str(raised) or str(float(value) if isinstance(value, (int, float)) else value) in str(raised)
+    message = str(raises(error, lambda: MaxVar(**kwargs), name))
+    shown = [repr(value), str(value)] + ([str(float(value))] if isinstance(value, (int, float, np.floating)) else [])
+    assert isinstance(value, (torch.Tensor, type)) or any(text in message for text in shown), message
 
 
 SPECIFIC_CASES = (
@@ -314,7 +314,7 @@ def sixteen_gib(monkeypatch):
     ],
 )
 def test_runs_that_cannot_fit_are_refused_with_the_figure_and_the_limit(sixteen_gib, make, words):
-    error = raises(resources.InsufficientMemoryError, make, "needs at least", "only 17.2 GB", *words)
+    error = raises(InsufficientMemoryError, make, "needs at least", "only 17.2 GB", *words)
     assert isinstance(error, MemoryError) and isinstance(error, ValueError)
 
 
