@@ -9,7 +9,7 @@ from evoes.errors import InsufficientMemoryError
 GiB = 2**30
 
 # A spawned worker's interpreter with numpy, torch, gymnasium and MuJoCo imported, before any
-# env or parameters (measured ~250 MB RSS on Linux; counted low on purpose).
+# env or parameters (a HalfCheetah worker peaks at ~300 MB RSS on Linux; counted low on purpose).
 WORKER_BASELINE = 200 * 2**20
 # Per sample on the driver: descriptors (offset, sign, component), env seed, record mask,
 # fitness, length, log-density and its gradient, rank buffers: ~13 float64-sized values.
