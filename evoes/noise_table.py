@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from evoes import validation
+
 
 class NoiseTable:
     """``size`` standard-normal float32 values generated from ``seed``.
@@ -12,10 +14,8 @@ class NoiseTable:
     """
 
     def __init__(self, size: int, seed: int):
-        if size < 1:
-            raise ValueError(f"noise table size must be positive, got {size}")
-        self.size = int(size)
-        self.seed = int(seed)
+        self.size = validation.positive_int("noise table size", size)
+        self.seed = validation.non_negative_int("noise table seed", seed)
         self.values = np.random.default_rng(self.seed).standard_normal(self.size, dtype=np.float32)
 
     def max_index(self, dim: int) -> int:

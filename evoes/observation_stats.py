@@ -3,6 +3,8 @@
 import numpy as np
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from evoes import validation
+
 
 class ObservationStatistics:
     """Mean and std of the states seen in a random subset of rollouts (paper, S2.2).
@@ -14,10 +16,8 @@ class ObservationStatistics:
     """
 
     def __init__(self, shape, probability: float = 0.01, clip: float = 5.0, min_var: float = 1e-2):
-        if not 0.0 <= probability <= 1.0:
-            raise ValueError(f"obs_probability must be in [0, 1], got {probability}")
-        if not clip > 0:
-            raise ValueError(f"obs_clip must be positive, got {clip}")
+        probability = validation.probability("obs_probability", probability)
+        clip = validation.finite_positive("obs_clip", clip)
         self.shape = tuple(shape)
         self.probability = float(probability)
         self.clip = float(clip)

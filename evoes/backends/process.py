@@ -147,7 +147,8 @@ class ProcessBackend(Backend):
             parts.append(payload)
         if first_error is not None:
             _raise(*first_error)
-        checks.same_length([p.bc.shape[1] for p in parts], [np.concatenate(r) for _, r in jobs], self.spec.env_name, self.spec.behavior_name, request.generation)
+        checks.same_length([p.bc.shape[1] for p in parts], [np.concatenate(rows) for _, rows in jobs],
+                           self.spec.env_name, self.spec.behavior_name, request.generation)
         return EvaluationResult.concat(parts)
 
     def peak_rss(self) -> list[int]:

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import torch
 
+from evoes import validation
 from evoes.noise_table import NoiseTable
 from evoes.populations.base import Population, Samples
 
@@ -32,8 +33,8 @@ class IsotropicGaussian(Population):
     """N(θ, σ²I) with learnable mean θ and fixed σ; mirrored (antithetic) sampling by default."""
 
     def __init__(self, mean: torch.Tensor, sigma: float, noise: NoiseTable, mirrored: bool = True):
-        if sigma <= 0:
-            raise ValueError(f"sigma must be positive, got {sigma}")
+        sigma = validation.finite_positive("sigma", sigma)
+        mirrored = validation.boolean("mirrored", mirrored)
         self._mean = torch.nn.Parameter(torch.as_tensor(mean, dtype=torch.float32).detach().clone().flatten())
         self.sigma = float(sigma)
         self.noise = noise

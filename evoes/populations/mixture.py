@@ -5,6 +5,7 @@ import math
 import numpy as np
 import torch
 
+from evoes import validation
 from evoes.noise_table import NoiseTable
 from evoes.populations.base import Population, Samples
 
@@ -59,8 +60,8 @@ class GaussianMixture(Population):
     """
 
     def __init__(self, means: torch.Tensor, sigma: float, noise: NoiseTable, mirrored: bool = True):
-        if sigma <= 0:
-            raise ValueError(f"sigma must be positive, got {sigma}")
+        sigma = validation.finite_positive("sigma", sigma)
+        mirrored = validation.boolean("mirrored", mirrored)
         means = torch.as_tensor(means, dtype=torch.float32).detach().clone()
         if means.dim() != 2 or means.shape[0] < 1:
             raise ValueError(f"means must have shape (components, dim), got {tuple(means.shape)}")
