@@ -6,6 +6,7 @@ from typing import Callable
 
 import gymnasium as gym
 
+from evoes import checks
 from evoes.envs.presets import Preset, preset_for
 
 
@@ -21,7 +22,7 @@ class ResolvedEnv:
 
     def probe(self) -> gym.Env:
         """An env to read the spaces from; close it unless it is ``instance``."""
-        return self.instance if self.instance is not None else self.factory()
+        return self.instance if self.instance is not None else checks.env_from_factory(self.factory)
 
     def name(self, probe: gym.Env) -> str:
         return self.env_id or type(probe.unwrapped).__name__

@@ -6,7 +6,7 @@ through the nested-expectation operator ``evoes.expectation``.
 """
 
 from evoes.checkpoint import CheckpointError
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.expectation import expectation, likelihood_ratio
 from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
@@ -29,6 +29,7 @@ __all__ = [
     "EvaluationError",
     "CheckpointError",
     "register_policy",
+    "InsufficientMemoryError",
     "Strategy",
     "StandardES",
     "MaxVar",

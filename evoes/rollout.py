@@ -6,6 +6,7 @@ from typing import Callable
 
 import numpy as np
 
+from evoes import checks
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
 from evoes.policies import Policy
@@ -128,7 +129,9 @@ class RolloutWorker:
 
     def evaluate(self, request: EvaluationRequest, rows: list[np.ndarray]) -> EvaluationResult:
         before = dict(self.engine.timings)
-        result = EvaluationResult.concat([self.engine.run(self.block(request, index)) for index in rows])
+        parts = [self.engine.run(self.block(request, index)) for index in rows]
+        checks.same_length([p.bc.shape[1] for p in parts], rows, self.spec.env_name, self.spec.behavior_name, request.generation)
+        result = EvaluationResult.concat(parts)
         result.timings = {name: self.engine.timings[name] - before[name] for name in before}
         return result
 

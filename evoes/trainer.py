@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint
+from evoes import checkpoint, checks, resources, validation
 from evoes.backends import ProcessBackend, SerialBackend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
@@ -54,11 +54,12 @@ class Trainer:
     ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
     checkpoint path) starts from that population's mean, policy and observation statistics, for
     fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
-    (default: one per core; 0 evaluates in this process). The same ``seed`` gives the same run,
-    whatever the number of workers. ``engine`` steps each block of episodes: ``"gymnasium"``
-    (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs on
-    ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
-    ids it supports, else gymnasium); both give the same episodes.
+    (default: one per CPU this process may use, see ``evoes.resources``; 0 evaluates in this
+    process). The same ``seed`` gives the same run, whatever the number of workers. ``engine``
+    steps each block of episodes: ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"``
+    (gymnasium's MuJoCo locomotion envs on ``mujoco.batch.Batch``, ``engine_threads`` threads
+    each) or ``"auto"`` (mujoco for the env ids it supports, else gymnasium); both give the same
+    episodes.
     """
 
     def __init__(
@@ -82,19 +83,24 @@ class Trainer:
         engine_threads: int = 1,
     ):
         self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
+        if isinstance(strategy, type) and issubclass(strategy, Strategy):
+            raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
         if not isinstance(self.strategy, Strategy):
             raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        if workers is not None and (not isinstance(workers, int) or workers < 0):
-            raise ValueError(f"workers must be a non-negative integer or None, got {workers!r}")
-        if horizon is not None and (not isinstance(horizon, int) or horizon < 1):
-            raise ValueError(f"horizon must be a positive integer or None, got {horizon!r}")
-        if not isinstance(block_size, int) or block_size < 1:
-            raise ValueError(f"block_size must be a positive integer, got {block_size!r}")
-        if isinstance(engine_threads, bool) or not isinstance(engine_threads, int) or engine_threads < 1:
-            raise ValueError(f"engine_threads must be a positive integer, got {engine_threads!r}")
-        self.seed = int(seed)
+        seed = validation.non_negative_int("seed", seed)
+        workers = validation.optional(validation.non_negative_int, "workers", workers)
+        horizon = validation.optional(validation.positive_int, "horizon", horizon)
+        block_size = validation.positive_int("block_size", block_size)
+        obs_probability = validation.probability("obs_probability", obs_probability)
+        obs_clip = validation.finite_positive("obs_clip", obs_clip)
+        noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
+        env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
+        if env_kwargs and not isinstance(env, str):
+            raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
+        if behavior is not None:
+            validation.callable_or_name("behavior", behavior, "a behaviour name")
+        engine_threads = validation.positive_int("engine_threads", engine_threads)
+        self.seed = seed
         self.env_kwargs = dict(env_kwargs or {})
         source = None
         if init_from is not _RESTORING:
@@ -123,7 +129,7 @@ class Trainer:
         self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
         if workers is None and preset is not None and preset.workers is not None:
             workers = preset.workers
-        self.workers = (0 if self._env_instance is not None else os.cpu_count() or 1) if workers is None else workers
+        self.workers = (0 if self._env_instance is not None else resources.available_cpus()) if workers is None else workers
         if self._env_instance is not None and self.workers > 0:
             raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
         self.block_size = 1 if self._env_instance is not None else block_size
@@ -133,6 +139,9 @@ class Trainer:
         self.rng = np.random.default_rng(seeds[0])
         num_params = self.policy.num_params
         size = noise_table_size or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
+        if size < num_params:
+            raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
+        self._check_memory(num_params, size)
         self.noise = NoiseTable(size, int(seeds[1].generate_state(1)[0]))
         if source is not None:
             init = source["mean"]
@@ -162,15 +171,26 @@ class Trainer:
         self._announced = False
 
     # -- construction helpers ---------------------------------------------------------------
+    def _check_memory(self, num_params: int, noise_size: int) -> None:
+        """Refuse, before allocating anything, a run whose first generation cannot fit in memory."""
+        n = self.strategy.population_size
+        bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
+        needed = resources.estimate(
+            population_size=n, bc_dim=bc_dim, num_params=num_params, components=getattr(self.strategy, "components", 1),
+            noise_size=noise_size, workers=self.workers, block_size=self.block_size,
+            update_bytes=self.strategy.loss_memory(n, bc_dim),
+        )
+        resources.check_fits(needed, "; lower population_size, workers or noise_table_size")
+
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
             return torch.from_numpy(self.policy.initial_params(rng))
-        init = torch.as_tensor(init_params, dtype=torch.float32).detach().flatten().clone()
-        if init.numel() != self.policy.num_params:
-            raise ValueError(f"init_params has {init.numel()} values but the policy has {self.policy.num_params} parameters")
-        if not torch.isfinite(init).all():
-            raise ValueError("init_params contains NaN or infinite values")
-        return init
+        values = validation.real_array("init_params", init_params)
+        if len(values) != self.policy.num_params:
+            raise ValueError(f"init_params has {len(values)} values but the policy has {self.policy.num_params} parameters")
+        if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
+            raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
+        return torch.from_numpy(values.astype(np.float32))
 
     def _fresh_params(self, k: int) -> torch.Tensor:
         """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""
@@ -241,8 +261,12 @@ class Trainer:
         budget = self._budget(generations, env_steps, seconds)
         if stop is not None and not callable(stop):
             raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
-        if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) or checkpoint_every < 1:
-            raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
+        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+        progress = validation.boolean("progress", progress)
+        log_dir = validation.optional(validation.path, "log_dir", log_dir)
+        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
         if checkpoint_path is not None:
             checkpoint.check_path(checkpoint_path)
             checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
@@ -351,20 +375,16 @@ class Trainer:
             )
 
     def _check(self, result, g: int) -> None:
-        for name, values in (("behaviour", result.bc), ("fitness", result.fitness.reshape(-1, 1))):
-            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
-            if len(bad):
-                raise EvaluationError(
-                    f"generation {g}: {name} of sample {bad[0]} is not finite ({values[bad[0]].tolist()}); "
-                    f"{len(bad)} of {len(values)} samples affected",
-                    generation=g,
-                    sample=int(bad[0]),
-                )
+        spec = self._spec()
+        checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
+        checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
         if self._bc_dim is None:
             self._bc_dim = result.bc.shape[1]
         elif result.bc.shape[1] != self._bc_dim:
             raise EvaluationError(
-                f"generation {g}: behaviour returned {result.bc.shape[1]} values, earlier generations {self._bc_dim}",
+                f"env {self.env_name}: behaviour {spec.behavior_name!r} returned {result.bc.shape[1]} values at "
+                f"generation {g}, {self._bc_dim} in earlier generations; a behaviour must return the same number of values "
+                f"for every sample",
                 generation=g,
             )
 

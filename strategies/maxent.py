@@ -3,8 +3,9 @@
 import torch
 from torch.utils.checkpoint import checkpoint
 
+from evoes import validation
 from evoes.expectation import expectation
-from evoes.normalize import get_normalizer
+from evoes.normalize import NORMALIZERS, get_normalizer
 from evoes.strategies.base import Outcome, Strategy
 
 KERNELS = ("gaussian", "authors")
@@ -28,13 +29,11 @@ class MaxEnt(Strategy):
     block_entries: int | None = 5 * 2**20
 
     def __init__(self, *, kernel_std: float = 1.0, kernel: str = "gaussian", bc_normalizer: str = "whiten", **kwargs):
-        if isinstance(kernel_std, bool) or not isinstance(kernel_std, (int, float)) or not kernel_std > 0:
-            raise ValueError(f"kernel_std must be a positive number, got {kernel_std!r}")
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        get_normalizer(bc_normalizer)
+        kernel_std = validation.finite_positive("kernel_std", kernel_std)
+        kernel = validation.one_of("kernel", kernel, KERNELS)
+        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
         super().__init__(**kwargs)
-        self.kernel_std = float(kernel_std)
+        self.kernel_std = kernel_std
         self.kernel = kernel
         self.bc_normalizer = bc_normalizer
 
@@ -60,3 +59,10 @@ class MaxEnt(Strategy):
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)
         return expectation(torch.log(self.density(b, log_prob)), log_prob, dim=0)
+
+    def loss_memory(self, population_size: int, bc_dim: int) -> int:
+        """A block of at most ``block_entries`` float64 kernel values, a few alive at once
+        (distances, kernel, the backward's recomputed copy), beside the base's per-sample arrays."""
+        n = population_size
+        rows = n if self.block_entries is None else min(n, max(1, self.block_entries // n))
+        return super().loss_memory(n, bc_dim) + 4 * 8 * rows * n

@@ -4,21 +4,10 @@ import time
 
 import numpy as np
 
+from evoes import checks
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
-
-
-def _as_vector(value, where: str, generation: int, sample: int) -> np.ndarray:
-    try:
-        vector = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise EvaluationError(f"{where} returned {value!r}: not numeric", generation=generation, sample=sample) from error
-    if vector.ndim > 1:
-        raise EvaluationError(
-            f"{where} must return a 1-D array, got shape {vector.shape}", generation=generation, sample=sample
-        )
-    return vector.reshape(-1)
 
 
 class StateMoments:
@@ -104,37 +93,21 @@ class Engine:
         for k, episode in enumerate(episodes):
             sample = int(block.index[k])
             bcs.append(self._extract(spec.behavior, spec.behavior_name, episode, block.generation, sample))
-            value = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample)
-            if value.shape != (1,):
-                raise EvaluationError(
-                    f"env {spec.env_name}: fitness {spec.fitness_name!r} must be a scalar, got shape {value.shape} "
-                    f"at generation {block.generation}, sample {sample}",
-                    generation=block.generation,
-                    sample=sample,
-                )
-            fitness[k] = value[0]
+            fitness[k] = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample, checks.fitness)
             lengths[k] = episode.length
             recorded = moments.of(k)
             if recorded is not None:
                 result_moments[sample] = recorded
-        dims = {v.shape for v in bcs}
-        if len(dims) > 1:
-            first = next(k for k, v in enumerate(bcs) if v.shape != bcs[0].shape)
-            raise EvaluationError(
-                f"env {spec.env_name}: behaviour {spec.behavior_name!r} returned shape {bcs[first].shape} for sample "
-                f"{int(block.index[first])} but {bcs[0].shape} for sample {int(block.index[0])} at generation "
-                f"{block.generation}; a behaviour must have a fixed length",
-                generation=block.generation,
-                sample=int(block.index[first]),
-            )
+        checks.same_length([len(v) for v in bcs], block.index, spec.env_name, spec.behavior_name, block.generation)
         return EvaluationResult(np.stack(bcs), fitness, lengths, result_moments)
 
-    def _extract(self, fn, name, episode, generation, sample) -> np.ndarray:
-        where = f"env {self.spec.env_name}: behaviour {name!r} at generation {generation}, sample {sample}"
+    def _extract(self, fn, name, episode, generation, sample, check=checks.behaviour):
+        kind = "fitness" if check is checks.fitness else "behaviour"
+        where = f"env {self.spec.env_name}: {kind} {name!r} at generation {generation}, sample {sample}"
         try:
             value = fn(episode)
         except EvaluationError:
             raise
         except Exception as error:
             raise EvaluationError(f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample) from error
-        return _as_vector(value, where, generation, sample)
+        return check(value, where, generation, sample)

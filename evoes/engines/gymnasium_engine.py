@@ -4,13 +4,10 @@ import time
 
 import numpy as np
 
+from evoes import checks
 from evoes.engines.base import Engine, StateMoments
 from evoes.episode import Episode
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
-
-
-def _flat(observation) -> np.ndarray:
-    return np.asarray(observation, dtype=np.float32).reshape(-1)
 
 
 class GymnasiumEngine(Engine):
@@ -25,7 +22,7 @@ class GymnasiumEngine(Engine):
 
     def _env(self, k: int):
         while len(self.envs) <= k:
-            self.envs.append(self.spec.env_factory())
+            self.envs.append(checks.env_from_factory(self.spec.env_factory))
         return self.envs[k]
 
     def close(self) -> None:
@@ -39,13 +36,14 @@ class GymnasiumEngine(Engine):
         b = len(block)
         envs = [self._env(k) for k in range(b)]
         act = policy.bind(block.params)
+        shape = policy.observation_space.shape
         obs = np.zeros((b, policy.obs_dim), dtype=np.float32)
         for k in range(b):
             try:
                 observation, _ = envs[k].reset(seed=int(block.env_seeds[k]))
             except Exception as error:
                 self.fail("raised in reset", block, int(block.index[k]), error)
-            obs[k] = _flat(observation)
+            obs[k] = checks.observation(observation, shape, spec.env_name, block.generation, int(block.index[k]), None)
 
         alive = np.ones(b, dtype=bool)
         moments = StateMoments(block.record, policy.obs_dim)
@@ -69,8 +67,8 @@ class GymnasiumEngine(Engine):
                     observation, reward, term, trunc, info = envs[k].step(actions[k])
                 except Exception as error:
                     self.fail(f"raised in step {t}", block, int(block.index[k]), error)
-                obs[k] = _flat(observation)
-                returns[k] += float(reward)
+                obs[k] = checks.observation(observation, shape, spec.env_name, block.generation, int(block.index[k]), t)
+                returns[k] += checks.reward(reward, spec.env_name, block.generation, int(block.index[k]), t)
                 lengths[k] += 1
                 infos[k] = info
                 if term or trunc:

@@ -4,6 +4,8 @@ Names resolve through a registry filled by ``register_policy`` and the ``evoes.p
 entry-point group; checkpoints name a policy by it, with its constructor arguments.
 """
 
+from evoes import validation
+
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
 from evoes.policies.mlp import LinearPolicy, MLPPolicy
@@ -36,7 +38,7 @@ def make_policy(policy, observation_space, action_space) -> Policy:
         return policy
     if isinstance(policy, str):
         if policy not in POLICIES:
-            raise ValueError(f"unknown policy {policy!r}; choose from {POLICIES.names()}, pass a Policy or register_policy one")
+            raise validation.unknown("policy", policy, POLICIES.names())
         policy = POLICIES.get(policy)
     if callable(policy):
         return policy(observation_space, action_space)
