@@ -12,6 +12,7 @@ from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Sa
 from evoes.trainer import Trainer
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
+from evoes.strategies import NSRES, NoveltyES, QualityEvolvability  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -31,6 +32,9 @@ __all__ = [
     "MaxEnt",
     "GMM",
     "GMMSplit",
+    "NoveltyES",
+    "NSRES",
+    "QualityEvolvability",
     "get_strategy",
     "register_strategy",
     "get_behavior",

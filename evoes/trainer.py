@@ -274,6 +274,7 @@ class Trainer:
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
+        self.strategy.update(outcome)
         self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
 
         self.generation += 1
@@ -329,6 +330,7 @@ class Trainer:
         return {
             "format": CHECKPOINT_FORMAT,
             "strategy": self.strategy,
+            "strategy_state": self.strategy.state_dict(),
             "policy": self.policy,
             "behavior": self.behavior,
             "env_id": self.env_id,
@@ -390,6 +392,7 @@ class Trainer:
             self._backend = None
         self.population.load_state_dict(state["population"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self.strategy.load_state_dict(state.get("strategy_state", {}))
         self.rng.bit_generator.state = state["rng"]
         self.obs_stats.load_state_dict(state["obs_stats"])
         self.history = list(state["history"])

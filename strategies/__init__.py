@@ -1,7 +1,8 @@
 """Strategies: hyperparameters plus a loss written with ``evoes.expectation``.
 
 Names resolve through the ``evoes.strategies`` entry-point group, where the package registers
-``standard``, ``maxvar``, ``maxent``, ``gmm`` and ``gmm-split`` and a third-party package can add its own.
+``standard``, ``maxvar``, ``maxent``, ``gmm``, ``gmm-split``, ``novelty``, ``nsr`` and
+``quality-evolvability``, and a third-party package can add its own.
 """
 
 from evoes.registry import Registry
@@ -9,6 +10,8 @@ from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.gmm import GMM, GMMSplit
 from evoes.strategies.maxent import MaxEnt
 from evoes.strategies.maxvar import MaxVar
+from evoes.strategies.novelty import NSRES, NoveltyES
+from evoes.strategies.quality_evolvability import QualityEvolvability
 from evoes.strategies.standard_es import StandardES
 
 STRATEGIES = Registry("evoes.strategies", "strategy")
@@ -23,4 +26,4 @@ def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
     return STRATEGIES.register(name, cls, overwrite=overwrite)
 
 
-__all__ = ["Strategy", "Outcome", "GMM", "GMMSplit", "StandardES", "MaxVar", "MaxEnt", "get_strategy", "register_strategy", "STRATEGIES"]
+__all__ = ["Strategy", "Outcome", "GMM", "GMMSplit", "StandardES", "MaxVar", "MaxEnt", "NoveltyES", "NSRES", "QualityEvolvability", "get_strategy", "register_strategy", "STRATEGIES"]

@@ -82,6 +82,22 @@ class Strategy:
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
+    def objective(self, outcome: Outcome) -> float:
+        """The objective as its paper defines it, on this generation's BCs: no surrogate, no grad."""
+        raise NotImplementedError(f"{type(self).__name__} does not define objective()")
+
+    def update(self, outcome: Outcome) -> None:
+        """Called by the trainer after each generation's optimizer step; a strategy with state
+        (an archive) grows it here."""
+
+    def state_dict(self) -> dict:
+        """The strategy's state beyond its hyperparameters (tensors, arrays, numbers), saved with the checkpoint."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state:
+            raise ValueError(f"{type(self).__name__} keeps no state, but the checkpoint has {sorted(state)}")
+
     def hyperparameters(self) -> dict:
         return {
             key: (value if not callable(value) else getattr(value, "__name__", repr(value)))
