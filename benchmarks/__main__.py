@@ -10,6 +10,8 @@ EXPERIMENTS = {
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
+    "evolvability-search": ("benchmarks.evolvability_search", "Evolvability Search (Mengistu et al. 2016) against MaxVar and MaxEnt: env evaluations to 5π/2"),
+    "novelty": ("benchmarks.novelty", "NS-ES against Standard ES on a deceptive PointMaze: maze coverage after the same env steps"),
     "throughput": ("benchmarks.throughput", "policy-steps/s on HalfCheetah-v5 against the physics ceiling and a naive loop"),
 }
 
