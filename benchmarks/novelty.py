@@ -112,11 +112,11 @@ def figure(runs: dict, out: str) -> str:
         ax.legend(loc="upper right", fontsize=7)
     for name, directories in runs.items():
         curves = [coverage_curve(suite.load_bcs(d)[0]) for d in directories]
-        steps = np.cumsum([r["env_steps"] for r in suite.load_history(directories[0])])
+        steps = np.cumsum([r["env_steps"] for r in suite.load_history(directories[0])]) / 1000
         band = suite.band(curves)
         axes[-1].plot(steps[: len(band["median"])], band["median"], label=name)
         axes[-1].fill_between(steps[: len(band["median"])], band["min"], band["max"], alpha=0.25)
-    axes[-1].set(xlabel="env steps", ylabel="share of maze cells reached", title="coverage (median, range over seeds)")
+    axes[-1].set(xlabel="env steps (thousands)", ylabel="share of maze cells reached", title="coverage (median, range over seeds)")
     axes[-1].legend()
     return suite.save(fig, out, "novelty.png")
 
