@@ -44,6 +44,17 @@ class Search:
     tournament: int = 3
     max_evaluations: int = 2_000_000
 
+    def __post_init__(self):
+        for name in ("candidates", "offspring", "tournament", "max_evaluations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not 0 <= self.elite < self.candidates:
+            raise ValueError(f"elite must be in [0, candidates), got {self.elite} with {self.candidates} candidates")
+        if self.offspring < 2:
+            raise ValueError(f"offspring must be at least 2 to measure a spread, got {self.offspring}")
+        if not (self.sigma > 0 and self.mutation > 0):
+            raise ValueError(f"sigma and mutation must be positive, got {self.sigma} and {self.mutation}")
+
 
 class OffspringEvaluator:
     """Evaluates the offspring of many candidates in one request, through evoes' own rollouts."""
@@ -97,9 +108,9 @@ def evolvability_search(measure: str, seed: int, settings: Search = Search(), ta
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(11,)))
     evaluator = OffspringEvaluator(noise_seed=seed)
     population = START + settings.mutation * rng.standard_normal((settings.candidates, 1))
-    began, generation, reached = time.perf_counter(), 0, None
+    began, generation, reached, best = time.perf_counter(), 0, None, START
     try:
-        while evaluator.evaluations < settings.max_evaluations:
+        while evaluator.evaluations + settings.candidates * settings.offspring <= settings.max_evaluations:
             scores = evolvability(evaluator.offspring_bcs(population, settings.offspring, settings.sigma, rng, generation), measure)
             best = population[np.argmax(scores), 0]
             if abs(best - target) <= TOLERANCE:
@@ -115,7 +126,7 @@ def evolvability_search(measure: str, seed: int, settings: Search = Search(), ta
     finally:
         evaluator.close()
     return {"method": f"evolvability-search-{measure}", "seed": seed, "evaluations": reached, "reached": reached is not None,
-            "generations": generation + 1, "final_x": float(best), "seconds": round(time.perf_counter() - began, 2)}
+            "generations": evaluator.evaluations // (settings.candidates * settings.offspring), "final_x": float(best), "seconds": round(time.perf_counter() - began, 2)}
 
 
 def evolvability_es(name: str, seed: int, max_generations: int | None = None, population: int | None = None,

@@ -4,6 +4,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 
 from benchmarks import __main__ as cli
 from benchmarks import evolvability_search, novelty
@@ -70,3 +71,12 @@ def test_novelty_smoke(tmp_path, capsys):
     assert set(summary["strategies"]) == {"standard", "novelty"}
     assert summary["strategies"]["standard"]["env_steps"] == summary["strategies"]["novelty"]["env_steps"] == 2 * 8 * 10
     assert os.path.getsize(summary["plots"][0]) > 1000
+
+
+def test_search_settings_are_checked():
+    with pytest.raises(ValueError, match="elite must be in"):
+        evolvability_search.Search(candidates=2, elite=2)
+    with pytest.raises(ValueError, match="offspring must be at least 2"):
+        evolvability_search.Search(offspring=1)
+    with pytest.raises(ValueError, match="sigma and mutation must be positive"):
+        evolvability_search.Search(mutation=0.0)

@@ -254,3 +254,10 @@ def test_registered_through_entry_points():
 def test_bad_hyperparameters(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+@pytest.mark.parametrize("strategy", [NoveltyES(k=4, archive_samples=3, seed=2), NSRES(fitness_weight=0.2, adaptive=True, patience=3),
+                                      QualityEvolvability(evolvability="maxent", weight=0.5, kernel_std=2.0, kernel="authors")])
+def test_hyperparameters_rebuild_the_strategy(strategy):
+    """A checkpoint that stores names and hyperparameters, not code, can rebuild each strategy."""
+    assert type(strategy)(**strategy.hyperparameters()).hyperparameters() == strategy.hyperparameters()
