@@ -12,6 +12,8 @@ EXPERIMENTS = {
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
     "throughput": ("benchmarks.throughput", "policy-steps/s of both engines on HalfCheetah and Ant against the physics ceiling and a naive loop"),
     "memory": ("benchmarks.memory", "driver peak RSS of one update at population 10,000 (sample, log_prob, loss, backward, Adam)"),
+    "evolvability-search": ("benchmarks.evolvability_search", "Evolvability Search (Mengistu et al. 2016) against MaxVar and MaxEnt: env evaluations to 5π/2"),
+    "novelty": ("benchmarks.novelty", "NS-ES against Standard ES on a deceptive PointMaze: maze coverage after the same env steps"),
 }
 
 

@@ -14,6 +14,7 @@ from evoes.policies import register_policy
 from evoes.trainer import Trainer
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
+from evoes.strategies import NSRES, NoveltyES, QualityEvolvability  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -36,6 +37,9 @@ __all__ = [
     "MaxEnt",
     "GMM",
     "GMMSplit",
+    "NoveltyES",
+    "NSRES",
+    "QualityEvolvability",
     "get_strategy",
     "register_strategy",
     "get_behavior",

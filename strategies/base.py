@@ -95,6 +95,7 @@ class Strategy:
     def load_state_dict(self, state: dict) -> None:
         if state:
             raise ValueError(f"{type(self).__name__} keeps no state, but was given {sorted(state)}")
+
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """Bytes ``loss`` and its backward allocate at least: here a few float64 copies of the
         BCs (normalised, squared) and of the per-sample values; checked before the first generation."""
