@@ -7,6 +7,7 @@ through the nested-expectation operator ``evoes.expectation``.
 
 from evoes.errors import EvaluationError
 from evoes.expectation import expectation, likelihood_ratio
+from evoes.export import export_policy, load_policy
 from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
 from evoes.trainer import Trainer
@@ -35,4 +36,6 @@ __all__ = [
     "register_strategy",
     "get_behavior",
     "register_behavior",
+    "export_policy",
+    "load_policy",
 ]

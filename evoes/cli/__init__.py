@@ -1,0 +1,44 @@
+"""evoes: train Evolvability ES from a YAML config, resume, plot, render, export, list.
+
+    evoes train configs/cheetah.yaml --set generations=10 --out runs/cheetah
+    evoes resume runs/cheetah --generations 10
+    evoes plot runs/cheetah
+    evoes render runs/cheetah --samples 4 --out cheetah.mp4
+    evoes export runs/cheetah --out cheetah.npz
+    evoes list
+"""
+
+import argparse
+import sys
+
+from evoes.cli import export, listing, plot, render, train
+from evoes.cli.config import ConfigError
+
+COMMANDS = (train, listing, plot, render, export)
+
+
+def parser() -> argparse.ArgumentParser:
+    main = argparse.ArgumentParser(prog="evoes", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    main.add_argument("--version", action="version", version=f"evoes {_version()}")
+    commands = main.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in COMMANDS:
+        module.add_commands(commands)
+    return main
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args) or 0
+    except (ConfigError, FileNotFoundError) as error:
+        print(f"evoes {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _version() -> str:
+    import evoes
+
+    return evoes.__version__
+
+
+__all__ = ["main", "parser", "ConfigError"]

@@ -1,0 +1,443 @@
+"""YAML run configurations, checked against the code they configure.
+
+A config names the strategy (and its hyperparameters), the env (an id, or an id and kwargs), the
+policy (a name, or a name and its constructor arguments) and any keyword argument of ``Trainer``
+and ``Trainer.fit``. The allowed keys and their types are read from those signatures, so a new
+argument is a new key without touching this file; omitted keys take the Python API's defaults.
+"""
+
+import collections.abc
+import difflib
+import functools
+import inspect
+import os
+import types
+import typing
+
+import yaml
+
+from evoes import Trainer
+
+# Arguments that the config spells differently (strategy, env, env_kwargs: sections of their
+# own) or that belong to the command, not to the run (where it logs and checkpoints).
+TRAINER_SECTIONS = ("strategy", "env", "env_kwargs", "policy")
+FIT_OWNED_BY_COMMAND = ("progress", "log_dir", "checkpoint_path", "callback", "stop")
+# Passed to Trainer only when set: Trainer versions without them still run configs that omit them.
+OPTIONAL_TRAINER_KEYS = {"backend": str | None, "engine": str | None}
+# How a run is executed rather than what it computes: given again when a run is resumed.
+EXECUTION_KEYS = ("workers", "backend", "engine", "ray_address", "worker_timeout")
+
+
+class ConfigError(ValueError):
+    """A config that cannot describe a run; the message names the file, the key and the fix."""
+
+
+# -- the allowed keys, from the signatures -----------------------------------------------------
+def _keyword_parameters(fn, skip=()) -> dict[str, inspect.Parameter]:
+    return {
+        name: p
+        for name, p in inspect.signature(fn).parameters.items()
+        if name != "self" and name not in skip and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+    }
+
+
+def trainer_parameters() -> dict[str, inspect.Parameter]:
+    return _keyword_parameters(Trainer.__init__, TRAINER_SECTIONS)
+
+
+def fit_parameters() -> dict[str, inspect.Parameter]:
+    return _keyword_parameters(Trainer.fit, FIT_OWNED_BY_COMMAND)
+
+
+def top_level_keys() -> dict[str, tuple]:
+    """Key → (annotation, default) of every top-level setting but the three sections."""
+    keys = {name: (p.annotation, p.default) for name, p in {**trainer_parameters(), **fit_parameters()}.items()}
+    for name, annotation in OPTIONAL_TRAINER_KEYS.items():
+        keys.setdefault(name, (annotation, None))
+    return keys
+
+
+def strategy_parameters(cls: type, hyperparameters: dict) -> dict[str, inspect.Parameter]:
+    """The keyword arguments ``cls`` accepts, following ``**kwargs`` to the base class's ``__init__``
+    or, for a strategy with a ``base`` argument (the mixtures), to the base strategy's."""
+    from evoes.strategies import STRATEGIES
+
+    own = next(klass for klass in cls.__mro__ if "__init__" in vars(klass))
+    signature = inspect.signature(own.__init__).parameters
+    parameters = _keyword_parameters(own.__init__)
+    if not any(p.kind is p.VAR_KEYWORD for p in signature.values()):
+        return parameters
+    if "base" in parameters:
+        base = hyperparameters.get("base", parameters["base"].default)
+        if isinstance(base, str) and base in STRATEGIES:
+            return {**strategy_parameters(STRATEGIES.get(base), hyperparameters), **parameters}
+        return parameters
+    parent = next((klass for klass in own.__mro__[1:] if "__init__" in vars(klass)), object)
+    return {**strategy_parameters(parent, hyperparameters), **parameters} if parent is not object else parameters
+
+
+def policy_parameters(cls) -> dict[str, inspect.Parameter]:
+    parameters = _keyword_parameters(cls)
+    return dict(list(parameters.items())[2:])  # after (observation_space, action_space)
+
+
+def policy_registry():
+    from evoes import policies
+
+    return policies.POLICIES
+
+
+def policy_names() -> list[str]:
+    registry = policy_registry()
+    return sorted(registry.names() if hasattr(registry, "names") else registry)
+
+
+def policy_class(name: str):
+    registry = policy_registry()
+    try:
+        return registry.get(name) if name in registry else None
+    except ValueError:
+        return None
+
+
+# -- types, read from annotations (or the default's type where there is none) ------------------
+def _describe(annotation, default) -> str:
+    if annotation is inspect.Parameter.empty:
+        return "any value" if default is None or default is inspect.Parameter.empty else _describe(type(default), None)
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(dict.fromkeys(_describe(a, None) for a in typing.get_args(annotation)))
+    names = {int: "an integer", float: "a number", bool: "true or false", str: "a string", type(None): "null",
+             dict: "a mapping", list: "a list", tuple: "a list"}
+    if origin is not None:
+        annotation = origin
+    if annotation in names:
+        return names[annotation]
+    if annotation is collections.abc.Callable:
+        return "a registered name"
+    if isinstance(annotation, type) and issubclass(annotation, os.PathLike):
+        return "a path"
+    return getattr(annotation, "__name__", str(annotation))
+
+
+def _coerce(annotation, default, value):
+    """``value`` as the annotation wants it, or raise TypeError. YAML reads ``1e-2`` as a string;
+    a number-like string is taken as the number a float argument asks for."""
+    if annotation is inspect.Parameter.empty:
+        if default is None or default is inspect.Parameter.empty:
+            return value
+        annotation = float if isinstance(default, float) else list if isinstance(default, tuple) else type(default)
+    if annotation is typing.Any:
+        return value
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        for member in typing.get_args(annotation):
+            try:
+                return _coerce(member, None, value)
+            except TypeError:
+                pass
+        raise TypeError
+    if origin is not None:
+        annotation = origin
+    if annotation is type(None):
+        if value is None:
+            return None
+    elif annotation is bool:
+        if isinstance(value, bool):
+            return value
+    elif annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif annotation is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return value
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+    elif annotation is str or annotation is collections.abc.Callable:
+        if isinstance(value, str):
+            return value
+    elif isinstance(annotation, type) and issubclass(annotation, os.PathLike):
+        if isinstance(value, str):
+            return value
+    elif annotation in (list, tuple, collections.abc.Sequence):
+        if isinstance(value, (list, tuple)):
+            return list(value)
+    elif annotation in (dict, collections.abc.Mapping):
+        if isinstance(value, dict):
+            return value
+    elif isinstance(annotation, type):
+        if isinstance(value, annotation):
+            return value
+    else:
+        return value
+    raise TypeError
+
+
+def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
+    for key in given:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), list(allowed), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"{source}: unknown key {where}{key!r}{hint}; allowed keys{' in ' + where.rstrip('.') if where else ''}: "
+                              f"{', '.join(sorted(allowed))}")
+
+
+def _check_type(key: str, value, annotation, default, source: str):
+    try:
+        return _coerce(annotation, default, value)
+    except TypeError:
+        raise ConfigError(f"{source}: {key} must be {_describe(annotation, default)}, got {value!r}") from None
+
+
+def _unknown_name(kind: str, key: str, name, known: list[str], source: str) -> ConfigError:
+    close = difflib.get_close_matches(str(name), known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ConfigError(f"{source}: {key}: unknown {kind} {name!r}{hint}; known: {', '.join(known)}")
+
+
+# -- reading and checking -----------------------------------------------------------------------
+def read(path: str | os.PathLike, overrides=()) -> dict:
+    """The config in ``path`` with ``key=value`` overrides applied (dotted keys reach into
+    sections: ``strategy.sigma=0.05``, ``env.kwargs.reset_noise_scale=0``), checked."""
+    path = os.fspath(path)
+    try:
+        with open(path) as handle:
+            config = yaml.safe_load(handle)
+    except FileNotFoundError:
+        raise ConfigError(f"no config file at {path}") from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path} is not valid YAML: {error}") from None
+    if config is None:
+        config = {}
+    if not isinstance(config, dict):
+        raise ConfigError(f"{path}: a config is a mapping of keys to values, got {type(config).__name__}")
+    for item in overrides:
+        apply_override(config, item, path)
+    return check(config, path)
+
+
+def apply_override(config: dict, item: str, source: str = "--set") -> None:
+    key, sep, text = item.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set {item!r}: write key=value, for example --set strategy.sigma=0.05")
+    try:
+        value = yaml.safe_load(text) if text else None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"--set {item!r}: the value is not valid YAML: {error}") from None
+    parts = key.split(".")
+    node = config
+    for depth, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if isinstance(child, str) and depth == 0 and part in ("strategy", "policy", "env"):
+            child = {"id" if part == "env" else "name": child}
+        elif child is None:
+            child = {}
+        elif not isinstance(child, dict):
+            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {child!r}, not a section")
+        node[part] = child
+        node = child
+    node[parts[-1]] = value
+
+
+def check(config: dict, source: str) -> dict:
+    """A normalised copy of ``config``: strategy, env and policy as mappings, types checked,
+    names known. Raises ``ConfigError`` naming ``source`` and the key."""
+    from evoes.behaviors import BEHAVIORS
+    from evoes.strategies import STRATEGIES
+
+    allowed = {"strategy": None, "env": None, "policy": None, **top_level_keys()}
+    _check_keys(config, allowed, "", source)
+    for required in ("strategy", "env"):
+        if config.get(required) is None:
+            raise ConfigError(f"{source}: {required} is required (for example {'strategy: maxent' if required == 'strategy' else 'env: evoes/HalfCheetah-v5'})")
+    out = {}
+
+    strategy = config["strategy"]
+    strategy = {"name": strategy} if isinstance(strategy, str) else strategy
+    if not isinstance(strategy, dict) or not isinstance(strategy.get("name"), str):
+        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {config['strategy']!r}")
+    if strategy["name"] not in STRATEGIES:
+        raise _unknown_name("strategy", "strategy.name", strategy["name"], STRATEGIES.names(), source)
+    hyperparameters = {k: v for k, v in strategy.items() if k != "name"}
+    parameters = strategy_parameters(STRATEGIES.get(strategy["name"]), hyperparameters)
+    _check_keys(hyperparameters, {"name": None, **parameters}, "strategy.", source)
+    out["strategy"] = {"name": strategy["name"]}
+    for key, value in hyperparameters.items():
+        p = parameters[key]
+        out["strategy"][key] = _check_type(f"strategy.{key}", value, p.annotation, p.default, source)
+    if "base" in hyperparameters and hyperparameters["base"] not in STRATEGIES:
+        raise _unknown_name("strategy", "strategy.base", hyperparameters["base"], STRATEGIES.names(), source)
+    fitness = hyperparameters.get("fitness")
+    if isinstance(fitness, str) and fitness not in BEHAVIORS:
+        raise _unknown_name("behaviour", "strategy.fitness", fitness, BEHAVIORS.names(), source)
+
+    env = config["env"]
+    env = {"id": env} if isinstance(env, str) else env
+    if not isinstance(env, dict) or not isinstance(env.get("id"), str):
+        raise ConfigError(f"{source}: env must be a Gymnasium id or a mapping with an id, for example "
+                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {config['env']!r}")
+    _check_keys(env, {"id": None, "kwargs": None}, "env.", source)
+    import gymnasium as gym
+
+    if env["id"] not in gym.registry:
+        evoes_ids = sorted(i for i in gym.registry if i.startswith("evoes/"))
+        close = difflib.get_close_matches(env["id"], list(gym.registry), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"{source}: env: unknown Gymnasium id {env['id']!r}{hint}; evoes envs: {', '.join(evoes_ids)}; "
+                          f"any id registered with Gymnasium works")
+    kwargs = env.get("kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {kwargs!r}")
+    out["env"] = {"id": env["id"], "kwargs": dict(kwargs)}
+
+    if config.get("policy") is not None:
+        policy = config["policy"]
+        policy = {"name": policy} if isinstance(policy, str) else policy
+        if not isinstance(policy, dict) or not isinstance(policy.get("name"), str):
+            raise ConfigError(f"{source}: policy must be a name or a mapping with a name, for example "
+                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {config['policy']!r}")
+        cls = policy_class(policy["name"])
+        if cls is None:
+            raise _unknown_name("policy", "policy.name", policy["name"], policy_names(), source)
+        parameters = policy_parameters(cls)
+        _check_keys(policy, {"name": None, **parameters}, "policy.", source)
+        out["policy"] = {"name": policy["name"]}
+        for key, value in policy.items():
+            if key != "name":
+                p = parameters[key]
+                out["policy"][key] = _check_type(f"policy.{key}", value, p.annotation, p.default, source)
+
+    for key, value in config.items():
+        if key in ("strategy", "env", "policy"):
+            continue
+        annotation, default = allowed[key]
+        out[key] = _check_type(key, value, annotation, default, source)
+    behavior = out.get("behavior")
+    if isinstance(behavior, str) and behavior not in BEHAVIORS:
+        raise _unknown_name("behaviour", "behavior", behavior, BEHAVIORS.names(), source)
+    for key, p in fit_parameters().items():
+        if p.default is inspect.Parameter.empty and out.get(key) is None:
+            raise ConfigError(f"{source}: {key} is required (for example '{key}: 100')")
+    if isinstance(out.get("init_from"), str):
+        out["init_from"] = checkpoint_in(out["init_from"], f"{source}: init_from")
+    return out
+
+
+def checkpoint_in(path: str, what: str = "checkpoint") -> str:
+    """``path`` itself, or the checkpoint of the run directory ``path``."""
+    from evoes.cli.run_directory import CHECKPOINT
+
+    candidate = os.path.join(path, CHECKPOINT) if os.path.isdir(path) else path
+    if not os.path.isfile(candidate):
+        raise ConfigError(f"{what}: no checkpoint at {candidate}")
+    return candidate
+
+
+# -- building the run ------------------------------------------------------------------------------
+def trainer_arguments(config: dict, source: str) -> dict:
+    """Keyword arguments of ``Trainer`` for ``config`` (strategy and env included)."""
+    from evoes.strategies import get_strategy
+
+    accepted = trainer_parameters()
+    hyperparameters = {k: v for k, v in config["strategy"].items() if k != "name"}
+    try:
+        strategy = get_strategy(config["strategy"]["name"], **hyperparameters)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: strategy: {error}") from None
+    arguments = {"strategy": strategy, "env": config["env"]["id"]}
+    if config["env"]["kwargs"]:
+        arguments["env_kwargs"] = config["env"]["kwargs"]
+    if "policy" in config:
+        policy = config["policy"]
+        options = {k: v for k, v in policy.items() if k != "name"}
+        arguments["policy"] = functools.partial(policy_class(policy["name"]), **options) if options else policy["name"]
+    for key, value in config.items():
+        if key in accepted:
+            arguments[key] = value
+        elif key in OPTIONAL_TRAINER_KEYS and value is not None:
+            raise ConfigError(f"{source}: {key}: this version of evoes's Trainer takes no {key}= argument; remove the key")
+    return arguments
+
+
+def execution_arguments(config: dict) -> dict:
+    """The settings of how to run (workers, backend, engine) to give again when resuming."""
+    accepted = trainer_parameters()
+    return {k: config[k] for k in EXECUTION_KEYS if k in config and k in accepted and (config[k] is not None or k == "workers")}
+
+
+def fit_arguments(config: dict) -> dict:
+    return {key: config[key] for key in fit_parameters() if key in config}
+
+
+def build_trainer(config: dict, source: str) -> Trainer:
+    arguments = trainer_arguments(config, source)
+    try:
+        return Trainer(**arguments)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: {error}") from None
+
+
+def resolved(config: dict, trainer: Trainer) -> dict:
+    """``config`` with every omitted key filled in: the strategy's hyperparameters, the env's
+    preset choices (policy, behaviour, horizon) and the API's defaults, as the run used them."""
+    out = {"strategy": {"name": config["strategy"]["name"]}}
+    for key, p in strategy_parameters(type(trainer.strategy), config["strategy"]).items():
+        value = config["strategy"].get(key, _hyperparameter(trainer.strategy, key, p.default))
+        if key == "base" and not isinstance(value, str):
+            value = getattr(value, "name", value)
+        out["strategy"][key] = _plain(value)
+    out["env"] = {"id": config["env"]["id"], "kwargs": _plain(config["env"]["kwargs"])}
+    out["policy"] = _plain(config["policy"]) if "policy" in config else _policy_name(trainer)
+    for key, (_, default) in top_level_keys().items():
+        if key in config:
+            value = config[key]
+        elif key in trainer_parameters() and hasattr(trainer, key) and _is_plain(getattr(trainer, key)):
+            value = getattr(trainer, key)
+        else:
+            value = None if default is inspect.Parameter.empty else default
+        out[key] = _plain(value)
+    return out
+
+
+def _hyperparameter(strategy, key: str, default):
+    """A strategy's hyperparameter, or its base strategy's (a mixture keeps the base's own)."""
+    if hasattr(strategy, key):
+        return getattr(strategy, key)
+    return getattr(getattr(strategy, "base", None), key, default)
+
+
+def _policy_name(trainer):
+    for name in policy_names():
+        if type(trainer.policy) is policy_class(name):
+            return name
+    return type(trainer.policy).__name__
+
+
+def _is_plain(value) -> bool:
+    if isinstance(value, (list, tuple)):
+        return all(_is_plain(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _is_plain(v) for k, v in value.items())
+    return value is None or isinstance(value, (bool, int, float, str))
+
+
+def _plain(value):
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    if callable(value):
+        return getattr(value, "__name__", repr(value))
+    return value
+
+
+def write(config: dict, path: str | os.PathLike, comment: str = "") -> None:
+    with open(path, "w") as handle:
+        if comment:
+            handle.writelines(f"# {line}\n" for line in comment.splitlines())
+        yaml.safe_dump(config, handle, sort_keys=False, default_flow_style=False)

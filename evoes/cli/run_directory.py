@@ -1,0 +1,66 @@
+"""A run directory: what ``evoes train`` writes and ``resume``, ``plot``, ``render`` and ``export`` read.
+
+    RUN_DIR/config.yaml        the resolved config (every key, defaults filled in)
+    RUN_DIR/history.jsonl      one record per generation (``Trainer.fit(log_dir=)``)
+    RUN_DIR/events.out.tfevents.*  TensorBoard
+    RUN_DIR/checkpoint.pt      the last checkpoint
+    RUN_DIR/bcs/gen_NNNN.npz   each generation's per-sample BCs and mixture components, for plots
+
+The ``bcs/`` layout is the one the benchmarks write, so ``evoes plot`` reads their runs too.
+"""
+
+import json
+import os
+
+import numpy as np
+
+CONFIG = "config.yaml"
+CHECKPOINT = "checkpoint.pt"
+HISTORY = "history.jsonl"
+BCS = "bcs"
+
+
+class BCArchive:
+    """A ``fit`` callback keeping each generation's BCs in ``RUN_DIR/bcs/gen_NNNN.npz``."""
+
+    def __init__(self, run_dir: str | os.PathLike):
+        self.directory = os.path.join(run_dir, BCS)
+        os.makedirs(self.directory, exist_ok=True)
+
+    def __call__(self, trainer, record: dict) -> None:
+        np.savez_compressed(
+            os.path.join(self.directory, f"gen_{record['generation']:04d}.npz"),
+            bc=trainer.last_result.bc.astype(np.float32),
+            component=trainer.last_samples.component.astype(np.int8),
+        )
+
+
+def load_bcs(run_dir: str | os.PathLike) -> tuple[list[int], list[np.ndarray], list[np.ndarray]]:
+    """(generations, BCs (N, D) per generation, components (N,) per generation); empty lists when
+    the run kept none."""
+    directory = os.path.join(run_dir, BCS)
+    if not os.path.isdir(directory):
+        return [], [], []
+    files = sorted(f for f in os.listdir(directory) if f.startswith("gen_") and f.endswith(".npz"))
+    generations, bcs, components = [], [], []
+    for name in files:
+        with np.load(os.path.join(directory, name)) as data:
+            generations.append(int(name[4:-4]))
+            bcs.append(data["bc"])
+            components.append(data["component"] if "component" in data else np.zeros(len(data["bc"]), dtype=np.int8))
+    return generations, bcs, components
+
+
+def load_history(run_dir: str | os.PathLike) -> list[dict]:
+    """The records of ``history.jsonl``, one per generation in order (a generation logged twice,
+    as after resuming from an older checkpoint, keeps its last record)."""
+    path = os.path.join(run_dir, HISTORY)
+    if not os.path.exists(path):
+        return []
+    records = {}
+    with open(path) as handle:
+        for line in handle:
+            if line.strip():
+                record = json.loads(line)
+                records[record["generation"]] = record
+    return [records[g] for g in sorted(records)]

@@ -1,0 +1,119 @@
+"""``evoes train`` and ``evoes resume``: a run directory from a config, and going on with it."""
+
+import os
+import sys
+
+from evoes import Trainer, __version__
+from evoes.cli import config as configs
+from evoes.cli.help import command
+from evoes.cli.run_directory import CHECKPOINT, CONFIG, BCArchive
+
+TRAIN_HELP = """\
+CONFIG is a YAML file (see configs/ for the paper's experiments):
+
+  strategy:               # a registered name, or a name and its hyperparameters
+    name: maxent
+    population_size: 8
+    sigma: 0.02
+    lr: 0.01
+  env: evoes/HalfCheetah-v5   # a Gymnasium id, or {id: ..., kwargs: {...}}
+  horizon: 10
+  workers: 0
+  seed: 0
+  generations: 2
+
+Any keyword argument of Trainer (policy, behavior, seed, workers, horizon, init_from, ...) and of
+Trainer.fit (generations, checkpoint_every) is a key; omitted keys take the Python API's defaults.
+RUN_DIR receives the resolved config, history.jsonl, TensorBoard events, checkpoint.pt and each
+generation's BCs (bcs/)."""
+
+
+def add_commands(subparsers) -> None:
+    train = command(subparsers, "train", "train a population from a YAML config", TRAIN_HELP,
+                    "evoes train configs/cheetah.yaml --set strategy.population_size=200 --set horizon=250 --out runs/cheetah")
+    train.add_argument("config", metavar="CONFIG.yaml")
+    train.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a key (dotted for sections: strategy.sigma=0.05, env.kwargs.reset_noise_scale=0); repeatable")
+    train.add_argument("--out", metavar="RUN_DIR", help="the run directory (default: runs/<config name>)")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(run=run_train)
+
+    resume = command(subparsers, "resume", "go on with a run from its last checkpoint, bit for bit",
+                     "Without --generations, the run goes on to the generations its config asks for (after an\n"
+                     "interruption); with it, N more generations are run and the config's target moves with them.",
+                     "evoes resume runs/cheetah --generations 20")
+    resume.add_argument("run_dir", metavar="RUN_DIR")
+    resume.add_argument("--generations", type=_positive, metavar="N", help="run N more generations")
+    resume.add_argument("--workers", type=_non_negative, metavar="N", help="worker processes this time (0: in this process)")
+    resume.add_argument("--quiet", action="store_true", help="no progress bar")
+    resume.set_defaults(run=run_resume)
+
+
+def run_train(args) -> int:
+    config = configs.read(args.config, args.overrides)
+    run_dir = args.out or os.path.join("runs", os.path.splitext(os.path.basename(args.config))[0])
+    if os.path.exists(os.path.join(run_dir, CONFIG)) or os.path.exists(os.path.join(run_dir, CHECKPOINT)):
+        raise configs.ConfigError(f"{run_dir} already holds a run: `evoes resume {run_dir}` goes on with it, or pass another --out")
+    trainer = configs.build_trainer(config, args.config)
+    os.makedirs(run_dir, exist_ok=True)
+    note = f"resolved by evoes {__version__} from {args.config}" + (f" with --set {' '.join(args.overrides)}" if args.overrides else "")
+    configs.write(configs.resolved(config, trainer), os.path.join(run_dir, CONFIG), note)
+    return _fit(trainer, config, configs.fit_arguments(config), run_dir, args.quiet)
+
+
+def run_resume(args) -> int:
+    path = os.path.join(args.run_dir, CONFIG)
+    if not os.path.exists(path):
+        raise configs.ConfigError(f"{args.run_dir} is not a run directory of `evoes train`: it has no {CONFIG}")
+    config = configs.read(path)
+    checkpoint = configs.checkpoint_in(args.run_dir, f"{args.run_dir}")
+    overrides = configs.execution_arguments(config)
+    if args.workers is not None:
+        overrides["workers"] = args.workers
+    trainer = Trainer.load(checkpoint, **overrides)
+    fit = configs.fit_arguments(config)
+    if args.generations is not None:
+        fit["generations"] = args.generations
+        config["generations"] = trainer.generation + args.generations
+        configs.write({**_read_plain(path), "generations": config["generations"]}, path,
+                      f"resolved by evoes {__version__}; generations raised by `evoes resume --generations {args.generations}`")
+    elif "generations" in config and config["generations"] is not None:
+        fit["generations"] = config["generations"] - trainer.generation
+        if fit["generations"] <= 0:
+            print(f"{args.run_dir} is at generation {trainer.generation} of {config['generations']}: "
+                  f"pass --generations N to go on", file=sys.stderr)
+            return 0
+    return _fit(trainer, config, fit, args.run_dir, args.quiet)
+
+
+def _fit(trainer: Trainer, config: dict, fit: dict, run_dir: str, quiet: bool) -> int:
+    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    with trainer:
+        trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet, callback=BCArchive(run_dir))
+    last = trainer.history[-1] if trainer.history else {}
+    print(f"{run_dir}: generation {trainer.generation}"
+          + (f", fitness max {last['fitness_max']:.4g}, BC std {[round(s, 4) for s in last['bc_std']]}" if last else "")
+          + f"\n  checkpoint {checkpoint}\n  next: evoes plot {run_dir} | evoes resume {run_dir} --generations N"
+            f" | evoes render {run_dir} --samples 4 --out video.mp4 | evoes export {run_dir} --out policy.npz")
+    return 0
+
+
+def _read_plain(path: str) -> dict:
+    import yaml
+
+    with open(path) as handle:
+        return yaml.safe_load(handle)
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise ValueError(text)
+    return value
+
+
+def _non_negative(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise ValueError(text)
+    return value

@@ -1,0 +1,78 @@
+"""Figures of a run: where the population's samples end up (BC heat-maps) and how it got there.
+
+The heat-maps are the paper's figures 1 and 2; ``benchmarks`` draws its figures with them too.
+"""
+
+import numpy as np
+
+
+def heatmap_1d(ax, bcs: list[np.ndarray], bins: int = 60, limit: float | None = None, title: str = "",
+               generations: list[int] | None = None, ylabel: str = "final x"):
+    """Generations along x, the histogram of the (first) BC along y, as in figure 1."""
+    values = np.concatenate([b[:, 0] for b in bcs])
+    limit = limit or float(np.abs(values).max() or 1.0)
+    edges = np.linspace(-limit, limit, bins + 1)
+    image = np.stack([np.histogram(b[:, 0], edges)[0] / len(b) for b in bcs], axis=1)
+    first = generations[0] if generations else 0
+    ax.imshow(image, origin="lower", aspect="auto", extent=(first, first + len(bcs), -limit, limit), cmap="magma")
+    ax.set(title=title, xlabel="generation", ylabel=ylabel)
+
+
+def heatmap_2d(ax, bc: np.ndarray, limit: float, title: str = "", bins: int = 50):
+    """The 2-D histogram of final (x, y), as in figure 2."""
+    ax.hist2d(bc[:, 0], bc[:, 1], bins=bins, range=[[-limit, limit], [-limit, limit]], cmap="magma")
+    ax.set(title=title, xlabel="final x", ylabel="final y", aspect="equal")
+
+
+def scatter_2d(ax, bc: np.ndarray, components: np.ndarray | None = None, title: str = ""):
+    """Final (x, y) of each sample, coloured by mixture component where there are several."""
+    several = components is not None and len(np.unique(components)) > 1
+    if several:
+        for k in np.unique(components):
+            ax.scatter(bc[components == k, 0], bc[components == k, 1], s=8, alpha=0.7, label=f"component {k}")
+        ax.legend(fontsize="small")
+    else:
+        ax.scatter(bc[:, 0], bc[:, 1], s=8, alpha=0.7)
+    ax.set(title=title, xlabel="BC 0 (final x)", ylabel="BC 1 (final y)", aspect="equal")
+
+
+def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.ndarray], generations: list[int],
+               title: str = "", scatter_up_to: int = 2000):
+    """BCs (a heat-map over generations for 1-D BCs; the final generation's scatter or heat-map
+    for 2-D and more), fitness (max and mean) and BC spread (std per dimension) per generation."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax_bc, ax_fitness, ax_spread) = plt.subplots(1, 3, figsize=(15, 4.2))
+    if bcs and bcs[0].shape[1] == 1:
+        limit = float(np.percentile(np.abs(np.concatenate(bcs)), 99.5)) or 1.0
+        heatmap_1d(ax_bc, bcs, limit=limit, generations=generations, ylabel="BC",
+                   title="BC of the population's samples per generation")
+    elif bcs:
+        final, which = bcs[-1], f"generation {generations[-1]}"
+        dims = f" (first 2 of {final.shape[1]} BC dimensions)" if final.shape[1] > 2 else ""
+        if len(final) <= scatter_up_to:
+            scatter_2d(ax_bc, final, components[-1], title=f"BCs at {which}{dims}")
+        else:
+            limit = float(np.percentile(np.abs(final[:, :2]), 99.5)) or 1.0
+            heatmap_2d(ax_bc, final, limit, title=f"BCs at {which}{dims}")
+    elif history:
+        x = [r["generation"] for r in history]
+        for j in range(len(history[0]["bc_mean"])):
+            ax_bc.plot(x, [r["bc_mean"][j] for r in history], label=f"BC {j} mean")
+            ax_bc.fill_between(x, [r["bc_min"][j] for r in history], [r["bc_max"][j] for r in history], alpha=0.2)
+        ax_bc.set(title="BC mean and range (no per-sample BCs kept)", xlabel="generation")
+        ax_bc.legend(fontsize="small")
+    if history:
+        x = [r["generation"] for r in history]
+        ax_fitness.plot(x, [r["fitness_max"] for r in history], label="max")
+        ax_fitness.plot(x, [r["fitness_mean"] for r in history], label="mean")
+        ax_fitness.set(title="fitness", xlabel="generation")
+        ax_fitness.legend(fontsize="small")
+        for j in range(len(history[0]["bc_std"])):
+            ax_spread.plot(x, [r["bc_std"][j] for r in history], label=f"BC {j}")
+        ax_spread.set(title="BC spread (std over the samples)", xlabel="generation")
+        ax_spread.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

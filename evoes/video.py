@@ -1,0 +1,81 @@
+"""Videos of a trained population: its mean policy, then sampled perturbations of it, in one mp4.
+
+Frames come from the env's ``rgb_array`` rendering through Gymnasium's ``RecordVideo`` (mp4
+writing needs ``moviepy``: ``pip install 'evoes[render]'``). MuJoCo renders offscreen through
+EGL unless ``MUJOCO_GL`` says otherwise (``osmesa`` for a pure-software fallback).
+"""
+
+import os
+import shutil
+import tempfile
+
+import numpy as np
+
+
+def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int | None = None, seed: int = 0,
+           fps: int | None = None, env_kwargs: dict | None = None) -> list[dict]:
+    """Write one video of the mean policy (each component's centre for a mixture) followed by
+    ``samples`` perturbations θ + σε drawn with ``seed``; returns one dict per episode (label,
+    return, length, first and last frame)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium as gym
+
+    from evoes.envs import make_env
+
+    if trainer.env_id is None:
+        raise ValueError("rendering needs an env id (the trainer was built from an env instance or a factory)")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise ValueError(f"samples must be a non-negative integer, got {samples!r}")
+    population, policy = trainer.population, trainer.policy
+    centers = population.centers()
+    rng = np.random.default_rng(seed)
+    episodes = [(f"mean" if len(centers) == 1 else f"component {k} centre", centers[k]) for k in range(len(centers))]
+    for i in range(samples):
+        k = int(rng.integers(len(centers)))
+        noise = rng.standard_normal(centers.shape[1]).astype(np.float32)
+        episodes.append((f"sample {i + 1}" + (f" (component {k})" if len(centers) > 1 else ""),
+                         centers[k] + np.float32(population.sigma) * noise))
+
+    kwargs = {**getattr(trainer, "env_kwargs", {}), **(env_kwargs or {})}
+    env = make_env(trainer.env_id, render_mode="rgb_array", **kwargs)
+    if env.render_mode != "rgb_array":
+        env.close()
+        raise ValueError(f"{trainer.env_id} does not render rgb_array frames, so it cannot be recorded")
+    scratch = tempfile.mkdtemp(prefix="evoes-video-")
+    folder = os.path.join(scratch, "episodes")
+    # One recording spanning every episode: started at the first reset, written at close.
+    recorder = gym.wrappers.RecordVideo(env, folder, episode_trigger=lambda episode: episode == 0, video_length=2**62,
+                                        name_prefix="evoes", fps=fps, disable_logger=True)
+    horizon = horizon if horizon is not None else trainer.horizon
+    obs_mean, obs_std = trainer.obs_stats.snapshot()
+    clip = trainer.obs_stats.clip
+    summary, frame = [], 0
+    try:
+        for index, (label, params) in enumerate(episodes):
+            act = policy.bind(params[None, :])
+            observation, _ = recorder.reset(seed=seed + index)
+            total, length, first = 0.0, 0, frame
+            frame += 1
+            done = False
+            while not done and (horizon is None or length < horizon):
+                inputs = np.asarray(observation, dtype=np.float32).reshape(1, -1)
+                if policy.uses_observations:
+                    inputs = np.clip((inputs - obs_mean) / obs_std, -clip, clip)
+                observation, reward, terminated, truncated, _ = recorder.step(act(inputs)[0])
+                total += float(reward)
+                length += 1
+                frame += 1
+                done = terminated or truncated
+            summary.append({"label": label, "return": total, "length": length, "frames": (first, frame - 1)})
+        recorder.close()
+        produced = os.path.join(folder, "evoes-episode-0.mp4")
+        if not os.path.exists(produced):
+            raise RuntimeError(f"RecordVideo wrote no video for {trainer.env_id}")
+        path = os.fspath(path)
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        shutil.move(produced, path)
+    finally:
+        if recorder.recording:
+            recorder.recorded_frames = []
+        shutil.rmtree(scratch, ignore_errors=True)
+    return summary
