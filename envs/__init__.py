@@ -4,7 +4,7 @@ import gymnasium as gym
 
 from evoes.envs.interference_pattern import MOST_SENSITIVE_X, InterferencePatternEnv, interference
 from evoes.envs.presets import PRESETS, Preset, preset_for
-from evoes.envs.wrappers import ForwardProgressReward, GoalPositionInfo, make_maze
+from evoes.envs.wrappers import FlatGoalEnv, ForwardProgressReward, GoalPositionInfo, make_maze
 
 
 def register_envs() -> None:
@@ -36,6 +36,7 @@ __all__ = [
     "interference",
     "MOST_SENSITIVE_X",
     "GoalPositionInfo",
+    "FlatGoalEnv",
     "ForwardProgressReward",
     "make_maze",
     "PRESETS",

@@ -23,13 +23,44 @@ class GoalPositionInfo(gym.Wrapper):
         return observation, reward, terminated, truncated, self._annotate(observation, info)
 
 
+class FlatGoalEnv(gym.Env):
+    """A goal-conditioned env seen as the plain env evoes trains on: the Dict observation
+    flattened into a Box (``FlattenObservation``'s order), the achieved goal's (x, y) in ``info``.
+
+    It is an ``Env`` of its own, not a wrapper, so ``unwrapped`` is this env and has no
+    ``compute_reward``: tools such as SB3's ``check_env`` then check it as the Box-observation env
+    it is, instead of as a goal env whose observations should be Dicts. The goal env stays
+    reachable as ``goal_env``.
+    """
+
+    def __init__(self, goal_env: gym.Env):
+        self.goal_env = goal_env
+        self._flat = gym.wrappers.FlattenObservation(GoalPositionInfo(goal_env))
+        self.observation_space = self._flat.observation_space
+        self.action_space = self._flat.action_space
+        self.metadata = goal_env.metadata
+        self.render_mode = goal_env.render_mode
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self._flat.reset(seed=seed, options=options)
+
+    def step(self, action):
+        return self._flat.step(action)
+
+    def render(self):
+        return self._flat.render()
+
+    def close(self):
+        self._flat.close()
+
+
 def make_maze(maze_id: str, **kwargs) -> gym.Env:
     """A gymnasium-robotics maze with its position in ``info`` and its Dict observation flattened."""
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
-    env = gym.make(maze_id, **kwargs)
-    return gym.wrappers.FlattenObservation(GoalPositionInfo(env))
+    return FlatGoalEnv(gym.make(maze_id, **kwargs))
 
 
 class ForwardProgressReward(gym.Wrapper):

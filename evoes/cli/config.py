@@ -181,8 +181,8 @@ def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
         if key not in allowed:
             close = difflib.get_close_matches(str(key), list(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(f"{source}: unknown key {where}{key!r}{hint}; allowed keys{' in ' + where.rstrip('.') if where else ''}: "
-                              f"{', '.join(sorted(allowed))}")
+            section = f" in {where.rstrip('.')}" if where else ""
+            raise ConfigError(f"{source}: unknown key {where + str(key)!r}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
 
 
 def _check_type(key: str, value, annotation, default, source: str):

@@ -1,0 +1,155 @@
+"""The ``evoes`` command end to end on tiny configs: train, resume, plot, list, and every --help."""
+
+import json
+import os
+
+import matplotlib.image
+import numpy as np
+import pytest
+import yaml
+
+from evoes import Trainer, register_behavior
+from evoes.behaviors import BEHAVIORS
+from evoes.cli import main
+from evoes.cli.run_directory import load_bcs, load_history
+from evoes.strategies import STRATEGIES
+
+# The issue's minimal config, as it is.
+MINIMAL = """\
+strategy:
+  name: maxent
+  population_size: 8
+  sigma: 0.02
+  lr: 0.01
+env: evoes/HalfCheetah-v5
+horizon: 10
+workers: 0
+seed: 0
+generations: 2
+"""
+
+INTERFERENCE = {"strategy": {"name": "maxent", "population_size": 8, "sigma": 0.5, "lr": 0.05},
+                "env": "evoes/InterferencePattern-v0", "init_params": [1.0], "workers": 0, "generations": 2}
+
+
+def config_file(tmp_path, config, name="run.yaml") -> str:
+    path = tmp_path / name
+    path.write_text(config if isinstance(config, str) else yaml.safe_dump(config))
+    return str(path)
+
+
+def strip(history):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in history]
+
+
+def test_minimal_config_trains_into_a_run_directory(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main(["train", config_file(tmp_path, MINIMAL), "--out", str(run_dir), "--quiet"]) == 0
+    files = os.listdir(run_dir)
+    assert {"config.yaml", "history.jsonl", "checkpoint.pt", "bcs"} <= set(files)
+    assert any(f.startswith("events.out.tfevents") for f in files)
+    assert [r["generation"] for r in load_history(run_dir)] == [0, 1]
+    generations, bcs, _ = load_bcs(run_dir)
+    assert generations == [0, 1] and bcs[0].shape == (8, 1)
+    resolved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert resolved["strategy"]["kernel_std"] == 1.0 and resolved["strategy"]["l2"] == 0.0  # the API's defaults
+    assert resolved["behavior"] == "final_x" and resolved["policy"] == "mlp" and resolved["horizon"] == 10
+    trainer = Trainer.load(run_dir / "checkpoint.pt", workers=0)
+    assert trainer.generation == 2 and trainer.history[-1]["bc_std"] == load_history(run_dir)[-1]["bc_std"]
+    assert "generation 2" in capsys.readouterr().out
+
+
+def test_train_two_then_resume_two_equals_train_four(tmp_path):
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    config = config_file(tmp_path, INTERFERENCE)
+    assert main(["train", config, "--set", "generations=4", "--out", str(straight), "--quiet"]) == 0
+    assert main(["train", config, "--out", str(resumed), "--quiet"]) == 0
+    assert main(["resume", str(resumed), "--generations", "2", "--quiet"]) == 0
+    a, b = Trainer.load(straight / "checkpoint.pt", workers=0), Trainer.load(resumed / "checkpoint.pt", workers=0)
+    assert b.generation == 4 and a.population.mean.tolist() == b.population.mean.tolist()
+    assert strip(load_history(straight)) == strip(load_history(resumed))
+    assert all(np.array_equal(x, y) for x, y in zip(load_bcs(straight)[1], load_bcs(resumed)[1]))
+    assert yaml.safe_load((resumed / "config.yaml").read_text())["generations"] == 4
+    # At its target, a plain resume says so and runs nothing.
+    assert main(["resume", str(resumed), "--quiet"]) == 0
+    assert Trainer.load(resumed / "checkpoint.pt", workers=0).generation == 4
+
+
+def test_train_refuses_a_used_run_directory_and_bad_configs(tmp_path, capsys):
+    run_dir = str(tmp_path / "run")
+    config = config_file(tmp_path, INTERFERENCE)
+    assert main(["train", config, "--set", "generations=1", "--out", run_dir, "--quiet"]) == 0
+    assert main(["train", config, "--out", run_dir, "--quiet"]) == 2
+    assert f"evoes resume {run_dir}" in capsys.readouterr().err
+    assert main(["train", config, "--set", "strategy.sigmaa=1", "--out", str(tmp_path / "other"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "run.yaml" in err and "'strategy.sigmaa'" in err and "did you mean 'sigma'?" in err
+    assert not os.path.exists(tmp_path / "other")
+    assert main(["resume", str(tmp_path), "--quiet"]) == 2
+    assert "not a run directory" in capsys.readouterr().err
+
+
+def test_plot_draws_one_and_two_dimensional_runs(tmp_path, capsys):
+    one = tmp_path / "one"
+    assert main(["train", config_file(tmp_path, INTERFERENCE), "--out", str(one), "--quiet"]) == 0
+    assert main(["plot", str(one)]) == 0
+    image = matplotlib.image.imread(one / "plot.png")
+    assert image.shape[0] > 100 and image.shape[1] > 300 and image.std() > 0
+    two = {"strategy": {"name": "gmm", "base": "maxvar", "components": 2, "population_size": 4, "sigma": 0.1},
+           "env": "evoes/PointMaze-v0", "horizon": 3, "workers": 0, "generations": 1}
+    run_dir = tmp_path / "two"
+    assert main(["train", config_file(tmp_path, two, "two.yaml"), "--out", str(run_dir), "--quiet"]) == 0
+    assert load_bcs(run_dir)[1][0].shape == (4, 2)
+    out = tmp_path / "figure.png"
+    assert main(["plot", str(run_dir), "--out", str(out)]) == 0
+    assert matplotlib.image.imread(out).std() > 0
+    assert main(["plot", str(tmp_path / "nothing")]) == 2
+
+
+def test_list_shows_every_registry(capsys):
+    register_behavior("cli_test_behaviour", lambda episode: np.zeros(1), overwrite=True)
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in STRATEGIES.names() + BEHAVIORS.names() + ["mlp", "linear", "constant", "evoes/Ant-v5", "evoes/PointMaze-v0"]:
+        assert name in out
+    assert "cli_test_behaviour" in out
+    assert main(["list", "strategies"]) == 0
+    assert "final_x" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["train", "resume", "plot", "render", "export", "list"])
+def test_every_command_has_help_with_an_example(command, capsys):
+    with pytest.raises(SystemExit) as exit:
+        main([command, "--help"])
+    assert exit.value.code == 0
+    out = capsys.readouterr().out
+    assert "examples:" in out and f"evoes {command}" in out.split("examples:")[1]
+
+
+def test_console_script_is_declared():
+    from importlib.metadata import entry_points
+
+    (script,) = [ep for ep in entry_points(group="console_scripts") if ep.name == "evoes"]
+    assert script.load() is main
+
+
+def test_every_shipped_config_builds(tmp_path):
+    """configs/*.yaml (one per paper experiment) read and build a trainer; adaptation and the
+    split GMM start from a checkpoint, given here by a tiny Ant run."""
+    root = os.path.join(os.path.dirname(__file__), "..", "configs")
+    names = sorted(f for f in os.listdir(root) if f.endswith(".yaml"))
+    assert {"interference-maxvar.yaml", "interference-maxent.yaml", "cheetah.yaml", "ant.yaml", "adaptation.yaml", "gmm.yaml"} <= set(names)
+    source = tmp_path / "ant"
+    tiny = {"strategy": {"name": "maxent", "population_size": 4}, "env": "evoes/Ant-v5", "horizon": 2, "workers": 0, "generations": 1}
+    assert main(["train", config_file(tmp_path, tiny, "tiny.yaml"), "--out", str(source), "--quiet"]) == 0
+    from evoes.cli import config as configs
+
+    for name in names:
+        path = os.path.join(root, name)
+        overrides = ["noise_table_size=1048576"]  # the default table for 10,000 samples takes seconds to fill
+        if "init_from" in yaml.safe_load(open(path)):
+            overrides.append(f"init_from={source}")
+        config = configs.read(path, overrides)
+        trainer = configs.build_trainer(config, name)
+        assert trainer.strategy.population_size == config["strategy"].get("population_size", 1000)
+        trainer.close()
