@@ -1,0 +1,84 @@
+"""Exported policies: numpy-only, and the same actions as the trainer's own mean policy."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import evoes
+from evoes import GMM, MaxVar, Trainer
+from evoes.cli import main
+from evoes.envs import make_env
+
+
+def trainer_action(trainer, observations):
+    """The action the trainer's rollouts take with the mean policy (normalise, clip, forward)."""
+    mean, std = trainer.obs_stats.snapshot()
+    inputs = np.asarray(observations, dtype=np.float32).reshape(len(observations), -1)
+    if trainer.policy.uses_observations:
+        inputs = np.clip((inputs - mean) / std, -trainer.obs_stats.clip, trainer.obs_stats.clip)
+    act = trainer.policy.bind(np.repeat(trainer.population.centers()[:1], len(inputs), axis=0))
+    return act(inputs)
+
+
+def visited(env_id, steps=20, seed=0):
+    env = make_env(env_id)
+    observation, _ = env.reset(seed=seed)
+    observations = [observation]
+    for _ in range(steps):
+        observation, *_ = env.step(env.action_space.sample())
+        observations.append(observation)
+    return np.array(observations)
+
+
+def test_cheetah_export_matches_the_trainer_and_runs_in_a_plain_loop(tmp_path, capsys):
+    # obs_probability=1 makes the observation statistics far from (0, 1), so normalisation matters.
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0)
+    trainer.fit(2, progress=False, checkpoint_path=tmp_path / "ck.pt")
+    assert trainer.obs_stats.count > 0 and not np.allclose(trainer.obs_stats.snapshot()[0], 0)
+    path = tmp_path / "policy.npz"
+    assert main(["export", str(tmp_path / "ck.pt"), "--out", str(path)]) == 0
+    policy = evoes.load_policy(path)
+    assert all(not isinstance(v, torch.Tensor) for v in vars(policy).values())
+    observations = visited("evoes/HalfCheetah-v5")
+    expected = trainer_action(trainer, observations)
+    assert np.array_equal(policy(observations), expected)  # a batch
+    assert np.array_equal(np.stack([policy(o) for o in observations]), expected)  # one at a time
+    assert policy(observations[0]).shape == (6,) and not np.allclose(expected, expected[0])
+
+    env = gym.wrappers.RecordEpisodeStatistics(make_env(policy.env_id, **policy.env_kwargs))
+    observation, _ = env.reset(seed=1)
+    for _ in range(15):
+        action = policy(observation)
+        assert env.action_space.contains(action.astype(env.action_space.dtype))
+        observation, reward, terminated, truncated, info = env.step(action)
+    assert policy.env_id == "evoes/HalfCheetah-v5" and policy.metadata["generation"] == 2
+
+
+def test_discrete_actions_are_the_argmax(tmp_path):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.5), "CartPole-v1", policy="linear", horizon=5, workers=0, obs_probability=1.0)
+    trainer.fit(1, progress=False)
+    policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "cartpole.npz"))
+    observations = visited("CartPole-v1", steps=5)
+    assert policy(observations).tolist() == trainer_action(trainer, observations).tolist()
+    assert isinstance(policy(observations[0]), int)
+
+
+def test_constant_policy_exports_its_clipped_action(tmp_path):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[7.5], workers=0)
+    policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "x.npz"))
+    assert policy(np.zeros(1)).tolist() == [7.5]
+
+
+def test_mixtures_export_a_chosen_component_and_bad_files_are_refused(tmp_path, capsys):
+    trainer = Trainer(GMM(base="maxvar", components=2, population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
+    with pytest.raises(ValueError, match="mixture of 2 components: choose one with component="):
+        evoes.export_policy(trainer, tmp_path / "m.npz")
+    policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "m.npz", component=1))
+    assert policy(np.zeros(1)).tolist() == trainer.population.centers()[1].tolist()
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="is not an exported evoes policy"):
+        evoes.load_policy(tmp_path / "other.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="junk.npz is not an exported evoes policy"):
+        evoes.load_policy(tmp_path / "junk.npz")

@@ -1,0 +1,26 @@
+"""``evoes render``: an offscreen mp4 of the mean policy and sampled perturbations, end to end."""
+
+import imageio_ffmpeg
+import numpy as np
+
+from evoes import MaxVar, Trainer
+from evoes.cli import main
+
+
+def test_render_records_the_mean_and_the_samples_into_one_mp4(tmp_path, capsys):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", horizon=3, workers=0)
+    trainer.fit(1, progress=False, checkpoint_path=tmp_path / "ck.pt")
+    video = tmp_path / "video.mp4"
+    assert main(["render", str(tmp_path / "ck.pt"), "--samples", "2", "--size", "64", "48", "--out", str(video)]) == 0
+    out = capsys.readouterr().out
+    assert "mean" in out and "sample 1" in out and "sample 2" in out and "sample 3" not in out
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
+    expected = 3 * (1 + 3)  # three episodes of a reset frame and three steps
+    # moviepy computes the frame count as int(duration * fps) and can lose the last frame to rounding.
+    assert frames in (expected - 1, expected)
+    reader = imageio_ffmpeg.read_frames(str(video))
+    meta = next(reader)
+    assert meta["size"] == (64, 48)
+    first = np.frombuffer(next(reader), dtype=np.uint8)
+    assert first.size == 64 * 48 * 3 and first.std() > 0  # a rendered scene, not a blank frame
+    reader.close()
