@@ -8,6 +8,7 @@ import numpy as np
 
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
+from evoes.plotting import heatmap_1d, heatmap_2d  # noqa: F401  (the experiments' figures)
 
 
 @dataclass(frozen=True)
@@ -132,21 +133,6 @@ def band(curves: list[list[float]]) -> dict:
 
 
 # -- figures -------------------------------------------------------------------------------------
-def heatmap_1d(ax, bcs: list[np.ndarray], bins: int = 60, limit: float | None = None, title: str = ""):
-    """Generations along x, final-x histogram along y, as in figure 1."""
-    values = np.concatenate([b[:, 0] for b in bcs])
-    limit = limit or float(np.abs(values).max() or 1.0)
-    edges = np.linspace(-limit, limit, bins + 1)
-    image = np.stack([np.histogram(b[:, 0], edges)[0] / len(b) for b in bcs], axis=1)
-    ax.imshow(image, origin="lower", aspect="auto", extent=(0, len(bcs), -limit, limit), cmap="magma")
-    ax.set(title=title, xlabel="generation", ylabel="final x")
-
-
-def heatmap_2d(ax, bc: np.ndarray, limit: float, title: str = "", bins: int = 50):
-    ax.hist2d(bc[:, 0], bc[:, 1], bins=bins, range=[[-limit, limit], [-limit, limit]], cmap="magma")
-    ax.set(title=title, xlabel="final x", ylabel="final y", aspect="equal")
-
-
 def curves(ax, bands: dict, xlabel="generation", ylabel="max final distance", title=""):
     for name, b in bands.items():
         x = np.arange(len(b["median"]))
