@@ -29,7 +29,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     population, policy = trainer.population, trainer.policy
     centers = population.centers()
     rng = np.random.default_rng(seed)
-    episodes = [(f"mean" if len(centers) == 1 else f"component {k} centre", centers[k]) for k in range(len(centers))]
+    episodes = [("mean" if len(centers) == 1 else f"component {k} centre", centers[k]) for k in range(len(centers))]
     for i in range(samples):
         k = int(rng.integers(len(centers)))
         noise = rng.standard_normal(centers.shape[1]).astype(np.float32)
@@ -37,20 +37,27 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
                          centers[k] + np.float32(population.sigma) * noise))
 
     kwargs = {**getattr(trainer, "env_kwargs", {}), **(env_kwargs or {})}
-    env = make_env(trainer.env_id, render_mode="rgb_array", **kwargs)
-    if env.render_mode != "rgb_array":
+    cannot = f"{trainer.env_id} does not render rgb_array frames, so it cannot be recorded"
+    try:
+        env = make_env(trainer.env_id, render_mode="rgb_array", **kwargs)
+    except TypeError as error:
+        raise ValueError(f"{cannot} ({error})") from None
+    if env.render_mode != "rgb_array" or "rgb_array" not in env.metadata.get("render_modes", ()):
         env.close()
-        raise ValueError(f"{trainer.env_id} does not render rgb_array frames, so it cannot be recorded")
-    scratch = tempfile.mkdtemp(prefix="evoes-video-")
-    folder = os.path.join(scratch, "episodes")
-    # One recording spanning every episode: started at the first reset, written at close.
-    recorder = gym.wrappers.RecordVideo(env, folder, episode_trigger=lambda episode: episode == 0, video_length=2**62,
-                                        name_prefix="evoes", fps=fps, disable_logger=True)
+        raise ValueError(cannot)
     horizon = horizon if horizon is not None else trainer.horizon
+    if horizon is None and getattr(env.spec, "max_episode_steps", None) is None:
+        env.close()
+        raise ValueError(f"{trainer.env_id} has no time limit and the run no horizon: pass one (--horizon)")
     obs_mean, obs_std = trainer.obs_stats.snapshot()
     clip = trainer.obs_stats.clip
     summary, frame = [], 0
+    scratch = tempfile.mkdtemp(prefix="evoes-video-")
+    recorder = None
     try:
+        # One recording spanning every episode: started at the first reset, written at close.
+        recorder = gym.wrappers.RecordVideo(env, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
+                                            video_length=2**62, name_prefix="evoes", fps=fps, disable_logger=True)
         for index, (label, params) in enumerate(episodes):
             act = policy.bind(params[None, :])
             observation, _ = recorder.reset(seed=seed + index)
@@ -68,14 +75,18 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
                 done = terminated or truncated
             summary.append({"label": label, "return": total, "length": length, "frames": (first, frame - 1)})
         recorder.close()
-        produced = os.path.join(folder, "evoes-episode-0.mp4")
+        produced = os.path.join(scratch, "episodes", "evoes-episode-0.mp4")
         if not os.path.exists(produced):
             raise RuntimeError(f"RecordVideo wrote no video for {trainer.env_id}")
         path = os.fspath(path)
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         shutil.move(produced, path)
     finally:
-        if recorder.recording:
+        if recorder is None:
+            env.close()
+        elif recorder.recording:  # an episode failed: drop its frames instead of writing them at exit
             recorder.recorded_frames = []
+            recorder.recording = False
+            recorder.close()
         shutil.rmtree(scratch, ignore_errors=True)
     return summary

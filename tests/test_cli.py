@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from evoes import Trainer, register_behavior
+from evoes import MaxVar, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
 from evoes.cli import main
 from evoes.cli.run_directory import load_bcs, load_history
@@ -104,6 +104,15 @@ def test_plot_draws_one_and_two_dimensional_runs(tmp_path, capsys):
     assert main(["plot", str(run_dir), "--out", str(out)]) == 0
     assert matplotlib.image.imread(out).std() > 0
     assert main(["plot", str(tmp_path / "nothing")]) == 2
+
+
+def test_plot_reads_the_run_folders_of_the_benchmarks(tmp_path):
+    from benchmarks import suite
+
+    make = lambda: Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
+    assert main(["plot", str(tmp_path / "bench")]) == 0
+    assert matplotlib.image.imread(tmp_path / "bench" / "plot.png").std() > 0
 
 
 def test_list_shows_every_registry(capsys):

@@ -24,3 +24,11 @@ def test_render_records_the_mean_and_the_samples_into_one_mp4(tmp_path, capsys):
     first = np.frombuffer(next(reader), dtype=np.uint8)
     assert first.size == 64 * 48 * 3 and first.std() > 0  # a rendered scene, not a blank frame
     reader.close()
+
+
+def test_render_refuses_an_env_without_frames(tmp_path, capsys):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
+    trainer.save(tmp_path / "ck.pt")
+    assert main(["render", str(tmp_path / "ck.pt"), "--out", str(tmp_path / "v.mp4")]) == 2
+    assert "evoes/InterferencePattern-v0 does not render rgb_array frames" in capsys.readouterr().err
+    assert not (tmp_path / "v.mp4").exists()

@@ -40,6 +40,8 @@ def run(args) -> int:
     return 0
 
 
-def _first_line(obj) -> str:
-    doc = (getattr(obj, "__doc__", None) or "").strip()
-    return " ".join(doc.split("\n\n")[0].split())[:110]
+def _first_line(obj, width: int = 100) -> str:
+    """The docstring's first sentence, shortened at a word to ``width`` characters."""
+    text = " ".join((getattr(obj, "__doc__", None) or "").strip().split("\n\n")[0].split())
+    text = text.split(". ")[0].rstrip(".")
+    return text if len(text) <= width else text[: width].rsplit(" ", 1)[0] + " …"

@@ -65,7 +65,9 @@ def run_resume(args) -> int:
     path = os.path.join(args.run_dir, CONFIG)
     if not os.path.exists(path):
         raise configs.ConfigError(f"{args.run_dir} is not a run directory of `evoes train`: it has no {CONFIG}")
-    config = configs.read(path)
+    plain = _read_plain(path)
+    plain.pop("init_from", None)  # the run starts from its own checkpoint now, wherever its source went
+    config = configs.check(plain, path)
     checkpoint = configs.checkpoint_in(args.run_dir, f"{args.run_dir}")
     overrides = configs.execution_arguments(config)
     if args.workers is not None:
@@ -101,8 +103,14 @@ def _fit(trainer: Trainer, config: dict, fit: dict, run_dir: str, quiet: bool) -
 def _read_plain(path: str) -> dict:
     import yaml
 
-    with open(path) as handle:
-        return yaml.safe_load(handle)
+    try:
+        with open(path) as handle:
+            config = yaml.safe_load(handle)
+    except yaml.YAMLError as error:
+        raise configs.ConfigError(f"{path} is not valid YAML: {error}") from None
+    if not isinstance(config, dict):
+        raise configs.ConfigError(f"{path}: a config is a mapping of keys to values")
+    return config
 
 
 def _positive(text: str) -> int:
