@@ -73,6 +73,13 @@ def test_train_two_then_resume_two_equals_train_four(tmp_path):
     # At its target, a plain resume says so and runs nothing.
     assert main(["resume", str(resumed), "--quiet"]) == 0
     assert Trainer.load(resumed / "checkpoint.pt", workers=0).generation == 4
+    # A run stopped before its target (the config asks for 4, the checkpoint is at 2) goes on to it.
+    stopped = tmp_path / "stopped"
+    assert main(["train", config, "--out", str(stopped), "--quiet"]) == 0
+    full = yaml.safe_load((stopped / "config.yaml").read_text())
+    (stopped / "config.yaml").write_text(yaml.safe_dump({**full, "generations": 4}))
+    assert main(["resume", str(stopped), "--quiet"]) == 0
+    assert Trainer.load(stopped / "checkpoint.pt", workers=0).population.mean.tolist() == a.population.mean.tolist()
 
 
 def test_train_refuses_a_used_run_directory_and_bad_configs(tmp_path, capsys):
@@ -87,6 +94,9 @@ def test_train_refuses_a_used_run_directory_and_bad_configs(tmp_path, capsys):
     assert not os.path.exists(tmp_path / "other")
     assert main(["resume", str(tmp_path), "--quiet"]) == 2
     assert "not a run directory" in capsys.readouterr().err
+    for command in (["export", str(tmp_path / "missing"), "--out", "p.npz"], ["render", str(tmp_path), "--out", "v.mp4"]):
+        assert main(command) == 2
+        assert "no checkpoint at" in capsys.readouterr().err
 
 
 def test_plot_draws_one_and_two_dimensional_runs(tmp_path, capsys):

@@ -13,6 +13,7 @@ import sys
 
 from evoes.cli import export, listing, plot, render, train
 from evoes.cli.config import ConfigError
+from evoes.errors import EvaluationError
 
 COMMANDS = (train, listing, plot, render, export)
 
@@ -33,6 +34,12 @@ def main(argv=None) -> int:
     except (ConfigError, FileNotFoundError) as error:
         print(f"evoes {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except EvaluationError as error:
+        print(f"evoes {args.command}: the run stopped: {error}\n(the last checkpoint is as it was)", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"evoes {args.command}: interrupted; the last checkpoint is kept (`evoes resume RUN_DIR` goes on from it)", file=sys.stderr)
+        return 130
 
 
 def _version() -> str:

@@ -326,6 +326,15 @@ def check(config: dict, source: str) -> dict:
     return out
 
 
+def load_trainer(path: str, **overrides) -> Trainer:
+    """``Trainer.load`` of a checkpoint or a run directory's, with its refusals as ``ConfigError``."""
+    checkpoint = checkpoint_in(path)
+    try:
+        return Trainer.load(checkpoint, **overrides)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{checkpoint}: {error}") from None
+
+
 def checkpoint_in(path: str, what: str = "checkpoint") -> str:
     """``path`` itself, or the checkpoint of the run directory ``path``."""
     from evoes.cli.run_directory import CHECKPOINT

@@ -22,11 +22,10 @@ def add_commands(subparsers) -> None:
 
 
 def run(args) -> int:
-    from evoes import Trainer
-    from evoes.cli.config import ConfigError, checkpoint_in
+    from evoes.cli.config import ConfigError, load_trainer
     from evoes.export import export_policy
 
-    trainer = Trainer.load(checkpoint_in(args.checkpoint), workers=0)
+    trainer = load_trainer(args.checkpoint, workers=0)
     try:
         path = export_policy(trainer, args.out, component=args.component)
     except (TypeError, ValueError) as error:

@@ -24,11 +24,10 @@ def add_commands(subparsers) -> None:
 
 
 def run(args) -> int:
-    from evoes import Trainer
-    from evoes.cli.config import ConfigError, checkpoint_in
+    from evoes.cli.config import ConfigError, load_trainer
     from evoes.video import record
 
-    trainer = Trainer.load(checkpoint_in(args.checkpoint), workers=0)
+    trainer = load_trainer(args.checkpoint, workers=0)
     size = {"width": args.size[0], "height": args.size[1]} if args.size else None
     try:
         episodes = record(trainer, args.out, args.samples, horizon=args.horizon, seed=args.seed, fps=args.fps, env_kwargs=size)

@@ -58,7 +58,7 @@ def run_train(args) -> int:
     os.makedirs(run_dir, exist_ok=True)
     note = f"resolved by evoes {__version__} from {args.config}" + (f" with --set {' '.join(args.overrides)}" if args.overrides else "")
     configs.write(configs.resolved(config, trainer), os.path.join(run_dir, CONFIG), note)
-    return _fit(trainer, config, configs.fit_arguments(config), run_dir, args.quiet)
+    return _fit(trainer, configs.fit_arguments(config), run_dir, args.quiet)
 
 
 def run_resume(args) -> int:
@@ -68,11 +68,10 @@ def run_resume(args) -> int:
     plain = _read_plain(path)
     plain.pop("init_from", None)  # the run starts from its own checkpoint now, wherever its source went
     config = configs.check(plain, path)
-    checkpoint = configs.checkpoint_in(args.run_dir, f"{args.run_dir}")
     overrides = configs.execution_arguments(config)
     if args.workers is not None:
         overrides["workers"] = args.workers
-    trainer = Trainer.load(checkpoint, **overrides)
+    trainer = configs.load_trainer(args.run_dir, **overrides)
     fit = configs.fit_arguments(config)
     if args.generations is not None:
         fit["generations"] = args.generations
@@ -85,10 +84,10 @@ def run_resume(args) -> int:
             print(f"{args.run_dir} is at generation {trainer.generation} of {config['generations']}: "
                   f"pass --generations N to go on", file=sys.stderr)
             return 0
-    return _fit(trainer, config, fit, args.run_dir, args.quiet)
+    return _fit(trainer, fit, args.run_dir, args.quiet)
 
 
-def _fit(trainer: Trainer, config: dict, fit: dict, run_dir: str, quiet: bool) -> int:
+def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
     checkpoint = os.path.join(run_dir, CHECKPOINT)
     with trainer:
         trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet, callback=BCArchive(run_dir))
