@@ -1,6 +1,5 @@
 """The ``evoes`` command end to end on tiny configs: train, resume, plot, list, and every --help."""
 
-import json
 import os
 
 import matplotlib.image
