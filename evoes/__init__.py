@@ -8,6 +8,7 @@ through the nested-expectation operator ``evoes.expectation``.
 from evoes.checkpoint import CheckpointError
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.expectation import expectation, likelihood_ratio
+from evoes.export import export_policy, load_policy
 from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
 from evoes.policies import register_policy
@@ -44,4 +45,6 @@ __all__ = [
     "register_strategy",
     "get_behavior",
     "register_behavior",
+    "export_policy",
+    "load_policy",
 ]
