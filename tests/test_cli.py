@@ -38,7 +38,9 @@ def config_file(tmp_path, config, name="run.yaml") -> str:
 
 
 def strip(history):
-    return [{k: v for k, v in r.items() if k != "seconds"} for r in history]
+    """Records without what differs between a straight and a resumed run: wall time, and which
+    budget ended each ``fit`` (the resumed run has two)."""
+    return [{k: v for k, v in r.items() if k not in ("seconds", "stopped_by")} for r in history]
 
 
 def test_minimal_config_trains_into_a_run_directory(tmp_path, capsys):
