@@ -218,7 +218,6 @@ def test_large_weight_follows_the_evolvability_direction(batch, evolvability, al
     assert cosine(quality, direction) < 0.99
 
 
-@pytest.mark.skipif(MaxVar.objective is Strategy.objective, reason="MaxVar.objective and MaxEnt.objective come with issue 9's branch")
 def test_quality_objective_adds_the_evolvability_objective(batch):
     _, _, _, bc, fitness, _ = batch
     outcome = Outcome(torch.from_numpy(bc), torch.from_numpy(fitness))
