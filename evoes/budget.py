@@ -6,9 +6,10 @@ with ``fit()``. It is checked after each generation: a run can pass its env-step
 by up to one generation.
 """
 
-import math
 import time
 from dataclasses import asdict, dataclass, field
+
+from evoes import validation
 
 #: Wall time, in seconds (a module attribute so tests can drive it).
 clock = time.perf_counter
@@ -16,14 +17,12 @@ clock = time.perf_counter
 LIMITS = ("generations", "env_steps", "seconds")
 
 
-def _positive(name: str, value, integer: bool):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'} or None, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    if integer and value != int(value):
-        raise ValueError(f"{name} must be a whole number, got {value!r}")
-    return int(value) if integer else float(value)
+def _env_steps(value) -> int:
+    """A positive whole number of env steps; a float such as ``1e6`` is accepted if whole."""
+    steps = validation.finite_positive("env_steps", value)
+    if steps != int(steps):
+        raise ValueError(f"env_steps must be a whole number, got {value!r}")
+    return int(steps)
 
 
 @dataclass
@@ -42,12 +41,10 @@ class Budget:
     @classmethod
     def of(cls, generations=None, env_steps=None, seconds=None) -> "Budget":
         """A checked budget; ``generations`` must be an int, ``env_steps`` a whole number."""
-        if generations is not None and not isinstance(generations, int):
-            raise TypeError(f"generations must be an integer or None, got {generations!r}")
         return cls(
-            generations=None if generations is None else _positive("generations", generations, True),
-            env_steps=None if env_steps is None else _positive("env_steps", env_steps, True),
-            seconds=None if seconds is None else _positive("seconds", seconds, False),
+            generations=validation.optional(validation.positive_int, "generations", generations),
+            env_steps=None if env_steps is None else _env_steps(env_steps),
+            seconds=validation.optional(validation.finite_positive, "seconds", seconds),
         )
 
     @property

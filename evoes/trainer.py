@@ -117,6 +117,7 @@ class Trainer:
         probe = resolved.probe()
         try:
             self.env_name = resolved.name(probe)
+            policy_is_preset = policy is None
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
             self.engine = choose_engine(engine, probe, self.env_id, instance=self._env_instance is not None)
         finally:
@@ -148,7 +149,7 @@ class Trainer:
             if init.numel() != num_params:
                 raise ValueError(f"{source['name']} has {init.numel()} parameters but the policy has {num_params}")
         else:
-            if init_params is None and preset is not None:
+            if init_params is None and preset is not None and policy_is_preset:
                 init_params = preset.init_params
             init = self._initial_params(init_params, np.random.default_rng(seeds[2]))
         self.population = self.strategy.make_population(

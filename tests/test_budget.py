@@ -1,5 +1,6 @@
 """fit's budgets: generations, env steps, wall time, a criterion; defaults, refusals and resumes."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -70,22 +71,23 @@ def test_stop_criterion_ends_the_run():
 @pytest.mark.parametrize(
     "kwargs,error,message",
     [
-        ({"generations": 0}, ValueError, "generations must be positive, got 0"),
+        ({"generations": 0}, ValueError, r"generations must be positive \(an integer >= 1\), got 0"),
         ({"generations": -1}, ValueError, "generations must be positive"),
         ({"generations": 2.0}, TypeError, "generations must be an integer"),
         ({"generations": True}, TypeError, "generations must be an integer"),
         ({"generations": "3"}, TypeError, "generations must be an integer"),
+        ({"generations": np.int64(0)}, ValueError, "generations must be positive"),
         ({"env_steps": 0}, ValueError, "env_steps must be positive"),
         ({"env_steps": -100}, ValueError, "env_steps must be positive"),
         ({"env_steps": 10.5}, ValueError, "env_steps must be a whole number"),
-        ({"env_steps": float("nan")}, ValueError, "env_steps must be positive"),
-        ({"env_steps": False}, TypeError, "env_steps must be an integer"),
-        ({"env_steps": "1e6"}, TypeError, "env_steps must be an integer"),
+        ({"env_steps": float("nan")}, ValueError, "env_steps must be a finite number"),
+        ({"env_steps": False}, TypeError, "env_steps must be a real number"),
+        ({"env_steps": "1e6"}, TypeError, "env_steps must be a real number"),
         ({"seconds": 0}, ValueError, "seconds must be positive"),
         ({"seconds": -1.5}, ValueError, "seconds must be positive"),
-        ({"seconds": float("inf")}, ValueError, "seconds must be positive"),
-        ({"seconds": True}, TypeError, "seconds must be a number"),
-        ({"seconds": "60"}, TypeError, "seconds must be a number"),
+        ({"seconds": float("inf")}, ValueError, "seconds must be a finite number"),
+        ({"seconds": True}, TypeError, "seconds must be a real number"),
+        ({"seconds": "60"}, TypeError, "seconds must be a real number"),
         ({"stop": 3}, TypeError, "stop must be a callable"),
     ],
 )

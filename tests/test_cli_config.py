@@ -86,7 +86,7 @@ def test_unknown_names_list_the_known_ones(tmp_path):
 
 def test_value_errors_of_the_constructors_name_the_file(tmp_path):
     config = read(tmp_path, {**BASE, "strategy": {"name": "maxent", "kernel": "cauchy"}})
-    with pytest.raises(ConfigError, match=r"run.yaml: strategy: kernel must be one of \('gaussian', 'authors'\)"):
+    with pytest.raises(ConfigError, match=r"run.yaml: strategy: kernel must be one of 'gaussian', 'authors'; got 'cauchy'"):
         configs.build_trainer(config, "run.yaml")
 
 

@@ -277,8 +277,8 @@ def test_env_factory_that_stops_returning_envs_is_named_in_rollouts():
 
 
 FIT_CASES = (
-    [("generations", v, TypeError) for v in (True, 1.0, "3", None, [1])]
-    + [("generations", v, ValueError) for v in (-1, -100)]
+    [("generations", v, TypeError) for v in (True, 1.0, "3", [1])]
+    + [("generations", v, ValueError) for v in (0, -1, -100)]
     + [("checkpoint_every", v, TypeError) for v in (True, 1.5, "1", None)]
     + [("checkpoint_every", v, ValueError) for v in (0, -1)]
     + [("progress", v, TypeError) for v in ("no", 0, 1, None)]
@@ -297,6 +297,12 @@ def test_fit_argument_refused(name, value, error):
 
 
 # -- sizes that cannot fit: refused before anything is allocated -----------------------------------
+def dense(strategy):
+    """``strategy`` with MaxEnt's kernel computed whole (N×N), as before it was computed in row blocks."""
+    strategy.block_entries = None
+    return strategy
+
+
 @pytest.fixture
 def sixteen_gib(monkeypatch):
     monkeypatch.setattr(resources, "available_memory", lambda: 16 * 2**30)
@@ -307,10 +313,10 @@ def sixteen_gib(monkeypatch):
     [
         (lambda: Trainer(MaxVar(population_size=10**9), ENV, workers=0), ["samples", "population_size"]),
         (lambda: Trainer(StandardES(population_size=10**10), ENV, workers=0), ["samples"]),
-        (lambda: Trainer(MaxEnt(population_size=10**7), ENV, workers=0), ["update"]),
+        (lambda: Trainer(dense(MaxEnt(population_size=10**5)), ENV, workers=0), ["update"]),
         (lambda: Trainer(small(), ENV, workers=10**5), ["100000 workers", "workers"]),
         (lambda: Trainer(small(), ENV, workers=0, noise_table_size=10**12), ["noise table", "noise_table_size"]),
-        (lambda: Trainer(GMM(base="maxent", components=2, population_size=2 * 10**6), ENV, workers=0), ["update"]),
+        (lambda: Trainer(GMM(base=dense(MaxEnt(population_size=10**5)), components=2), ENV, workers=0), ["update"]),
     ],
 )
 def test_runs_that_cannot_fit_are_refused_with_the_figure_and_the_limit(sixteen_gib, make, words):
@@ -340,7 +346,7 @@ def test_available_cpus_follow_affinity_and_cgroup_quota(monkeypatch, tmp_path):
     (tmp_path / "cpu.cfs_period_us").write_text("100000")
     assert resources.available_cpus() == 1
     monkeypatch.setattr(resources, "available_cpus", lambda: 3)
-    assert Trainer(small(), ENV).workers == 3  # workers start lazily: nothing is spawned here
+    assert Trainer(small(), "CartPole-v1").workers == 3  # workers start lazily: nothing is spawned here
 
 
 def test_available_memory_is_capped_by_the_cgroup(monkeypatch, tmp_path):
@@ -359,10 +365,10 @@ def _fails_cleanly(tmp_path, trainer, pattern_words, generation=1, sample=0):
     """Save, fail while going on from that checkpoint; the checkpoint is unchanged and no worker is left."""
     path = tmp_path / "ck.pt"
     trainer.fit(1, progress=False)
-    trainer.save(path)
+    trainer.save(path, allow_pickle=True)  # the behaviours here are unregistered callables
     before = path.read_bytes()
     pids = [p.pid for p in getattr(trainer._backend, "processes", [])]
-    error = raises(EvaluationError, lambda: trainer.fit(2, progress=False, checkpoint_path=path), *pattern_words)
+    error = raises(EvaluationError, lambda: trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True), *pattern_words)
     assert f"generation {generation}" in str(error) and error.generation == generation
     if sample is not None:
         assert re.search(rf"\bsamples? {sample}\b", str(error)) and error.sample == sample
