@@ -18,6 +18,17 @@ class NoiseTable:
         self.seed = int(seed)
         self.values = np.random.default_rng(self.seed).standard_normal(self.size, dtype=np.float32)
 
+    @classmethod
+    def from_values(cls, values: np.ndarray, seed: int) -> "NoiseTable":
+        """The table over existing ``values`` (no copy): for instance a read-only array that a
+        Ray actor reads from its node's shared object store, one copy for all the node's actors."""
+        values = np.asarray(values)
+        if values.dtype != np.float32 or values.ndim != 1 or len(values) < 1:
+            raise ValueError(f"noise values must be a non-empty 1-D float32 array, got {values.dtype} of shape {values.shape}")
+        table = cls.__new__(cls)
+        table.size, table.seed, table.values = len(values), int(seed), values
+        return table
+
     def max_index(self, dim: int) -> int:
         if dim > self.size:
             raise ValueError(f"noise table of {self.size} values is smaller than the {dim} parameters")

@@ -94,9 +94,9 @@ def _as_vector(value, where: str, generation: int, sample: int) -> np.ndarray:
 class RolloutWorker:
     """Owns up to ``block_size`` envs and evaluates blocks of samples, stepping them in lockstep."""
 
-    def __init__(self, spec: WorkerSpec, envs: list | None = None):
+    def __init__(self, spec: WorkerSpec, envs: list | None = None, noise: NoiseTable | None = None):
         self.spec = spec
-        self.noise = NoiseTable(spec.noise_size, spec.noise_seed)
+        self.noise = noise if noise is not None else NoiseTable(spec.noise_size, spec.noise_seed)
         self.envs = list(envs or [])
 
     def _env(self, k: int):

@@ -1,5 +1,6 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
+import copy
 import functools
 import json
 import os
@@ -13,7 +14,7 @@ import torch
 from tqdm.auto import tqdm
 
 from evoes import checkpoint
-from evoes.backends import ProcessBackend, SerialBackend
+from evoes.backends import DEFAULT_WORKER_TIMEOUT, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.envs import make_env, preset_for
 from evoes.errors import EvaluationError
@@ -52,9 +53,12 @@ class Trainer:
     of an ``Episode``. Both default to the env's preset, else an MLP and the final observation.
     ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
     checkpoint path) starts from that population's mean, policy and observation statistics, for
-    fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
-    (default: one per core; 0 evaluates in this process). The same ``seed`` gives the same run,
-    whatever the number of workers.
+    fast adaptation with a new objective or for ``GMMSplit``. ``backend`` is ``"process"`` (the
+    default: ``workers`` processes, one per core unless given), ``"serial"`` (this process; also
+    ``workers=0``), ``"ray"`` (``workers`` Ray actors, on the cluster at ``ray_address`` or
+    ``RAY_ADDRESS``, else a local Ray) or a ``Backend`` instance. A worker silent for
+    ``worker_timeout`` seconds is treated as lost; lost workers are replaced and their blocks run
+    again. The same ``seed`` gives the same run, whatever the backend and the number of workers.
     """
 
     def __init__(
@@ -68,6 +72,9 @@ class Trainer:
         init_params=None,
         init_from=None,
         workers: int | None = None,
+        backend: str | Backend | None = None,
+        ray_address: str | None = None,
+        worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
         horizon: int | None = None,
         env_kwargs: dict | None = None,
         obs_probability: float = 0.01,
@@ -111,9 +118,9 @@ class Trainer:
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
         self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
-        self.workers = (0 if self._env_instance is not None else os.cpu_count() or 1) if workers is None else workers
-        if self._env_instance is not None and self.workers > 0:
-            raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
+        envs = [self._env_instance] if self._env_instance is not None else None
+        self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout)
+        self.workers = self._backend_choice.workers
         self.block_size = 1 if self._env_instance is not None else block_size
 
         seeds = np.random.SeedSequence(self.seed).spawn(3)
@@ -188,13 +195,11 @@ class Trainer:
         )
 
     @property
-    def backend(self):
+    def backend(self) -> Backend:
+        """The backend, started on first use; its workers live until ``close``."""
         if self._backend is None:
-            if self.workers == 0:
-                envs = [self._env_instance] if self._env_instance is not None else None
-                self._backend = SerialBackend(self._spec(), envs)
-            else:
-                self._backend = ProcessBackend(self._spec(), self.workers)
+            self._backend_choice.start(self._spec())
+            self._backend = self._backend_choice
         return self._backend
 
     # -- training ----------------------------------------------------------------------------
@@ -220,7 +225,7 @@ class Trainer:
             raise ValueError(f"checkpoint_every must be a positive integer, got {checkpoint_every!r}")
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
-                       f"population {self.strategy.population_size}, workers {self.workers}")
+                       f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}")
             self._announced = True
         logger = _Logger(log_dir) if log_dir is not None else None
         bar = tqdm(total=generations, disable=not progress, desc="generation", unit="gen")
@@ -249,7 +254,32 @@ class Trainer:
         return self.history
 
     def step(self) -> dict:
-        """One generation: sample, evaluate, update; returns its history record."""
+        """One generation: sample, evaluate, update; returns its history record. A generation that
+        fails leaves the trainer as it was at its start, so ``fit`` can be called again."""
+        state = self._state_at_start()
+        try:
+            return self._generation()
+        except BaseException:
+            self._restore(state)
+            raise
+
+    def _state_at_start(self) -> dict:
+        state = {"rng": self.rng.bit_generator.state, "population": self.population.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "obs_stats": self.obs_stats.state_dict(), "bc_dim": self._bc_dim}
+        if hasattr(self.strategy, "state_dict"):
+            state["strategy"] = self.strategy.state_dict()
+        return copy.deepcopy(state)
+
+    def _restore(self, state: dict) -> None:
+        self.rng.bit_generator.state = state["rng"]
+        self.population.load_state_dict(state["population"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.obs_stats.load_state_dict(state["obs_stats"])
+        self._bc_dim = state["bc_dim"]
+        if "strategy" in state:
+            self.strategy.load_state_dict(state["strategy"])
+
+    def _generation(self) -> dict:
         start = time.perf_counter()
         n, g = self.strategy.population_size, self.generation
         samples = self.population.sample(n, self.rng)
@@ -290,6 +320,7 @@ class Trainer:
             "episode_length_mean": float(result.length.mean()),
             "env_steps": int(result.length.sum()),
             "seconds": time.perf_counter() - start,
+            "workers_lost": self.backend.workers_lost,
         }
         if getattr(self.population, "components", 1) > 1:
             record["components"] = [

@@ -1,7 +1,50 @@
-"""Backends evaluate populations: in-process, or on worker processes."""
+"""Backends evaluate populations: in-process, on worker processes, or on Ray actors."""
 
 from evoes.backends.base import Backend
-from evoes.backends.process import ProcessBackend
+from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, ProcessBackend
 from evoes.backends.serial import SerialBackend
 
-__all__ = ["Backend", "SerialBackend", "ProcessBackend"]
+NAMES = ("serial", "process", "ray")
+
+
+def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_address: str | None = None,
+                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT) -> Backend:
+    """The backend a ``Trainer`` asked for: a name, or an instance passed through as it is.
+
+    Without a name: ``"serial"`` for env instances (``envs``) and ``workers=0``, ``"process"``
+    otherwise. ``workers`` is the number of processes or Ray actors (None: one per core or per CPU
+    of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray cluster.
+    """
+    if isinstance(backend, Backend):
+        if workers is not None or ray_address is not None:
+            raise ValueError("a Backend instance is configured when made: pass workers/ray_address to it, not to the Trainer")
+        return backend
+    if backend is not None and backend not in NAMES:
+        raise ValueError(f"backend must be one of {', '.join(map(repr, NAMES))} or a Backend instance, got {backend!r}")
+    if envs is not None and (backend not in (None, "serial") or workers not in (None, 0)):
+        raise ValueError("an env instance is evaluated in this process: pass workers=0 (backend='serial'), "
+                         "or an env id or factory to use worker processes or Ray")
+    if backend is None:
+        backend = "serial" if envs is not None or workers == 0 else "process"
+    if backend != "ray" and ray_address is not None:
+        raise ValueError(f"ray_address is for backend='ray', not {backend!r}")
+    if backend == "serial":
+        if workers not in (None, 0):
+            raise ValueError(f"backend='serial' evaluates in this process: workers must be 0 or None, got {workers!r}")
+        return SerialBackend(envs)
+    if backend == "process":
+        return ProcessBackend(workers, worker_timeout=worker_timeout)
+    from evoes.backends.ray import RayBackend
+
+    return RayBackend(workers, address=ray_address, worker_timeout=worker_timeout)
+
+
+__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT"]
+
+
+def __getattr__(name):
+    if name == "RayBackend":
+        from evoes.backends.ray import RayBackend
+
+        return RayBackend
+    raise AttributeError(f"module 'evoes.backends' has no attribute {name!r}")

@@ -1,170 +1,293 @@
-"""Evaluation on all cores of one machine: one worker process per core, each with its own envs."""
+"""Evaluation on the cores of one machine: worker processes, each with its own envs, that may die.
 
-import contextlib
-import multiprocessing as mp
+Workers are fresh interpreters (``evoes.backends.worker``), so they never import the user's
+``__main__``. Blocks are dealt out as workers become free and joined in block order; a worker that
+dies (killed, crashed, or silent for ``worker_timeout`` seconds) is replaced and its unfinished
+blocks are run again, so a lost worker costs time, not results.
+"""
+
+import json
 import os
-import traceback
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from multiprocessing.connection import Connection, wait
 
 import cloudpickle
-import numpy as np
 
 from evoes.backends.base import Backend
+from evoes.backends.ledger import BlockLedger, logger
+from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE, peak_rss  # noqa: F401  (peak_rss: for benchmarks)
 from evoes.errors import EvaluationError
-from evoes.rollout import EvaluationResult, RolloutWorker
-
-
-def peak_rss() -> int:
-    """This process's peak resident memory in bytes (VmHWM: unlike ru_maxrss, not inherited
-    from the parent across fork and exec)."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    return 0
-
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+DEFAULT_WORKER_TIMEOUT = 600.0
+START_TIMEOUT = 120.0  # a worker's start (imports, envs) may take longer than worker_timeout's blocks
+CLOSE_GRACE_SECONDS = 2.0
 
 
-def _worker_main(connection, spec_bytes: bytes) -> None:
-    import torch
-
-    torch.set_num_threads(1)
-    worker = None
-    try:
-        worker = RolloutWorker(cloudpickle.loads(spec_bytes))
-        connection.send(("ready", None))
-        while True:
-            message = connection.recv()
-            if message is None:
-                break
-            command, payload = message
-            try:
-                if command == "evaluate":
-                    connection.send(("ok", worker.evaluate(*payload)))
-                elif command == "peak_rss":
-                    connection.send(("ok", peak_rss()))
-                else:
-                    raise ValueError(f"unknown worker command {command!r}")
-            except Exception as error:
-                connection.send(("error", _describe(error)))
-    except (EOFError, KeyboardInterrupt, BrokenPipeError):
-        pass
-    except Exception as error:
+def describe_exit(returncode: int | None) -> str:
+    """A process's end in words: its exit code, or the signal that killed it."""
+    if returncode is None:
+        return "still running"
+    if returncode < 0:
         try:
-            connection.send(("error", _describe(error)))
-        except (BrokenPipeError, OSError):
-            pass
-    finally:
-        if worker is not None:
-            worker.close()
+            return f"killed by signal {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"killed by signal {-returncode}"
+    return f"exited with code {returncode}"
 
 
-@contextlib.contextmanager
-def _single_threaded_children():
-    """Spawned workers inherit this environment: one BLAS/OpenMP thread each, one worker per core."""
-    saved = {key: os.environ.get(key) for key in THREAD_VARIABLES}
-    os.environ.update({key: "1" for key in THREAD_VARIABLES})
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
-def _describe(error: Exception) -> dict:
-    return {
-        "message": str(error),
-        "type": type(error).__name__,
-        "generation": getattr(error, "generation", None),
-        "sample": getattr(error, "sample", None),
-        "traceback": traceback.format_exc(),
-    }
-
-
-def _raise(report: dict, worker: int):
+def raise_report(report: dict, where: str):
+    """Raise on the driver an error a worker sent as ``describe(error)``, with its traceback."""
     message = report["message"] if report["type"] == "EvaluationError" else f"{report['type']}: {report['message']}"
     raise EvaluationError(
-        f"{message}\n(in worker process {worker}; its traceback follows)\n{report['traceback']}",
+        f"{message}\n(in {where}; its traceback follows)\n{report['traceback']}",
         generation=report["generation"],
         sample=report["sample"],
     )
 
 
-class ProcessBackend(Backend):
-    """``workers`` spawned processes; each generation's blocks are dealt out in contiguous shares.
+class WorkerProcess:
+    """One worker: its process, the driver's end of their socket pair, and what it holds."""
 
-    The spec (env factory, policy, extractors) is sent once at start; per generation only the
-    component means and the sample descriptors travel. Workers exit when closed, and on their own
-    when the driver dies (their pipe closes).
+    def __init__(self, number: int, spec_bytes: bytes):
+        self.number, self.spec_bytes = number, spec_bytes
+        ours, theirs = socket.socketpair()
+        boot = {
+            "fd": theirs.fileno(),
+            "parent": os.getpid(),
+            "pdeathsig": threading.current_thread() is threading.main_thread(),
+            "sys_path": sys.path,
+        }
+        env = dict(os.environ, **{key: "1" for key in THREAD_VARIABLES}, **{BOOTSTRAP_VARIABLE: json.dumps(boot)})
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, "-c", BOOT], env=env, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL
+            )
+        finally:
+            theirs.close()
+        self.connection = Connection(ours.detach())
+        self.state = "starting"  # → loading (spec sent) → ready
+        self.positions: list[int] = []
+        self.generation = None
+        self.heard = time.monotonic()
+
+    @property
+    def name(self) -> str:
+        return f"worker process {self.number} (pid {self.process.pid})"
+
+    def send(self, message) -> bool:
+        try:
+            self.connection.send(message)
+            return True
+        except OSError:
+            return False
+
+    def receive(self):
+        """The next message, or None if the worker is gone. Advances the start-up handshake."""
+        try:
+            message = self.connection.recv()
+        except (EOFError, OSError):
+            return None
+        self.heard = time.monotonic()
+        if message[0] == "hello":
+            self.state = "loading"
+            try:
+                self.connection.send_bytes(self.spec_bytes)
+            except OSError:
+                return None
+        elif message[0] == "ready":
+            self.state = "ready"
+        return message
+
+    def kill(self) -> int:
+        """SIGKILL (a stopped process dies too), reap, and return the exit status."""
+        if self.process.poll() is None:
+            try:
+                self.process.kill()
+            except ProcessLookupError:
+                pass
+        self.process.wait()
+        self.connection.close()
+        return self.process.returncode
+
+    def cause(self) -> str:
+        """Why this worker is gone, once it is: its real exit code or signal."""
+        self.kill()
+        return describe_exit(self.process.returncode)
+
+
+class ProcessBackend(Backend):
+    """``workers`` worker processes (default: one per core) on this machine.
+
+    The spec (env factory, policy, extractors) is sent once to each worker; per generation only
+    the request (component means, σ, sample descriptors, observation statistics) and the positions
+    of each worker's blocks travel. A worker silent for ``worker_timeout`` seconds while it holds
+    work is treated as lost. Workers exit when closed, and on their own within a second of the
+    driver's death.
     """
 
-    def __init__(self, spec, workers: int):
-        super().__init__(spec)
-        if workers < 1:
-            raise ValueError(f"workers must be at least 1, got {workers}")
-        context = mp.get_context("spawn")
-        payload = cloudpickle.dumps(spec)
-        self.processes, self.connections = [], []
+    name = "process"
+
+    def __init__(self, workers: int | None = None, *, worker_timeout: float = DEFAULT_WORKER_TIMEOUT):
+        super().__init__()
+        if workers is None:
+            workers = os.cpu_count() or 1
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"the process backend needs workers >= 1, got {workers!r}")
+        if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not worker_timeout > 0:
+            raise ValueError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
+        self._workers, self.worker_timeout = workers, float(worker_timeout)
+        self.pool: list[WorkerProcess] = []
+        self._started = 0
+
+    @property
+    def workers(self) -> int:
+        return self._workers
+
+    def pids(self) -> list[int]:
+        """The process ids of the current workers."""
+        return [worker.process.pid for worker in self.pool]
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def start(self, spec):
+        super().start(spec)
+        self._spec_bytes = cloudpickle.dumps(spec)
         try:
-            with _single_threaded_children():
-                for _ in range(workers):
-                    parent, child = context.Pipe()
-                    process = context.Process(target=_worker_main, args=(child, payload), daemon=True)
-                    process.start()
-                    child.close()
-                    self.processes.append(process)
-                    self.connections.append(parent)
-            for i, connection in enumerate(self.connections):
-                status, report = self._receive(connection, i)
-                if status == "error":
-                    _raise(report, i)
+            self.pool = [self._spawn() for _ in range(self._workers)]
+            self._await_ready(self.pool)
         except BaseException:
             self.close()
             raise
 
-    def _receive(self, connection, i):
-        try:
-            return connection.recv()
-        except EOFError:
-            raise EvaluationError(f"worker process {i} died (exit code {self.processes[i].exitcode})") from None
+    def _spawn(self) -> WorkerProcess:
+        self._started += 1
+        return WorkerProcess(self._started - 1, self._spec_bytes)
 
+    def _await_ready(self, workers, generation=None) -> None:
+        """Wait until ``workers`` have started; one that dies or fails on the way raises its reason."""
+        while any(w.state != "ready" for w in workers):
+            starting = [w for w in workers if w.state != "ready"]
+            ready = wait([w.connection for w in starting], timeout=self._wait_time(starting))
+            if not ready:
+                late = next(w for w in starting if self._overdue(w))
+                late.kill()
+                raise EvaluationError(f"{late.name} did not start within {self._limit(late):g} s", generation=generation)
+            for worker in (w for w in starting if w.connection in ready):
+                self._start_up_message(worker, worker.receive(), generation)
+
+    def _start_up_message(self, worker, message, generation) -> None:
+        if message is None:
+            raise EvaluationError(
+                f"{worker.name} {worker.cause()} while starting (its output, if any, is above)", generation=generation
+            )
+        if message[0] == "error":
+            worker.kill()
+            raise_report(message[1], f"{worker.name}, while starting")
+
+    def close(self):
+        for worker in self.pool:
+            worker.send(None)
+        deadline = time.monotonic() + CLOSE_GRACE_SECONDS
+        for worker in self.pool:
+            try:
+                worker.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+            worker.kill()
+        self.pool = []
+
+    # -- evaluation ----------------------------------------------------------------------------
     def evaluate(self, request):
-        all_blocks = self.blocks(request)
-        shares = np.array_split(np.arange(len(all_blocks)), len(self.processes))
-        jobs = [(c, [all_blocks[j] for j in share]) for c, share in zip(self.connections, shares) if len(share)]
-        for connection, rows in jobs:
-            connection.send(("evaluate", (request, rows)))
-        parts, first_error = [], None
-        for i, (connection, _) in enumerate(jobs):
-            status, payload = self._receive(connection, i)
-            if status == "error" and first_error is None:
-                first_error = (payload, i)
-            parts.append(payload)
-        if first_error is not None:
-            _raise(*first_error)
-        return EvaluationResult.concat(parts)
+        """Deal the blocks out, replace lost workers, join the results in block order. On an
+        error the workers are stopped (``start`` brings fresh ones)."""
+        if not self.pool:
+            raise RuntimeError("the process backend is not started: call start(spec) first")
+        ledger = BlockLedger(request, self.blocks(request), self.spec.env_name)
+        self.workers_lost = 0
+        try:
+            for worker in list(self.pool):
+                if worker.process.poll() is not None:
+                    self._replace(worker, ledger, f"{worker.cause()} between generations")
+            while not ledger.finished:
+                self._deal(ledger, request)
+                self._collect(ledger)
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            self.workers_lost = ledger.workers_lost
+        return ledger.result()
+
+    def _deal(self, ledger, request) -> None:
+        for worker in self.pool:
+            if worker.state == "ready" and not worker.positions:
+                chunk = ledger.deal(len(self.pool))
+                if not chunk:
+                    return
+                fresh = worker.generation is not request
+                if worker.send(("evaluate", (request if fresh else None, chunk))):
+                    worker.generation = request
+                worker.positions = [position for position, _ in chunk]
+                worker.heard = time.monotonic()
+
+    def _collect(self, ledger) -> None:
+        """Wait for the next messages, or for a worker holding work to fall silent for too long."""
+        holding = [w for w in self.pool if w.positions or w.state != "ready"]
+        ready = wait([w.connection for w in self.pool], timeout=self._wait_time(holding))
+        for worker in list(self.pool):
+            if worker.connection in ready:
+                self._handle(worker, worker.receive(), ledger)
+            elif (worker.positions or worker.state != "ready") and self._overdue(worker):
+                worker.kill()
+                self._replace(worker, ledger, f"silent for {self._limit(worker):g} s (worker_timeout), killed")
+
+    def _limit(self, worker) -> float:
+        """How long ``worker`` may stay silent: ``worker_timeout``, or longer while it starts."""
+        return self.worker_timeout if worker.state == "ready" else max(self.worker_timeout, START_TIMEOUT)
+
+    def _overdue(self, worker) -> bool:
+        return time.monotonic() - worker.heard >= self._limit(worker)
+
+    def _wait_time(self, workers) -> float | None:
+        if not workers:
+            return None
+        return max(0.0, min(w.heard + self._limit(w) for w in workers) - time.monotonic())
+
+    def _handle(self, worker, message, ledger) -> None:
+        generation = ledger.request.generation
+        if message is None:
+            self._replace(worker, ledger, worker.cause())
+        elif message[0] == "block":
+            position, result = message[1]
+            ledger.done(position, result)
+            worker.positions.remove(position)
+        elif message[0] == "error":
+            if worker.state != "ready":
+                self._start_up_message(worker, message, generation)
+            raise_report(message[1], worker.name)
+
+    def _replace(self, worker, ledger, cause: str) -> None:
+        if worker.state != "ready":
+            self._start_up_message(worker, None, ledger.request.generation)
+        ledger.lost(worker.positions, worker.name, cause)
+        self.pool[self.pool.index(worker)] = self._spawn()
 
     def peak_rss(self) -> list[int]:
         """Each worker's peak resident memory, in bytes."""
-        for connection in self.connections:
-            connection.send(("peak_rss", None))
-        return [self._receive(connection, i)[1] for i, connection in enumerate(self.connections)]
+        for worker in self.pool:
+            worker.send(("peak_rss", None))
+        sizes = []
+        for worker in self.pool:
+            message = worker.receive()
+            if message is None or message[0] != "peak_rss":
+                raise EvaluationError(f"{worker.name} did not report its memory ({describe_exit(worker.process.poll())})")
+            sizes.append(message[1])
+        return sizes
 
-    def close(self):
-        for connection in self.connections:
-            try:
-                connection.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for process in self.processes:
-            process.join(timeout=5)
-            if process.is_alive():
-                process.terminate()
-                process.join(timeout=5)
-        for connection in self.connections:
-            connection.close()
-        self.processes, self.connections = [], []
+
+__all__ = ["ProcessBackend", "peak_rss", "logger"]

@@ -7,12 +7,22 @@ from evoes.rollout import RolloutWorker
 class SerialBackend(Backend):
     """Runs every block in this process, with the given env instances or ones built on demand."""
 
-    def __init__(self, spec, envs=None):
-        super().__init__(spec)
-        self.worker = RolloutWorker(spec, envs)
+    name = "serial"
+
+    def __init__(self, envs=None):
+        super().__init__()
+        self.envs = envs
+        self.worker = None
+
+    def start(self, spec):
+        super().start(spec)
+        self.worker = RolloutWorker(spec, self.envs)
 
     def evaluate(self, request):
+        self.workers_lost = 0
         return self.worker.evaluate(request, self.blocks(request))
 
     def close(self):
-        self.worker.close()
+        if self.worker is not None:
+            self.worker.close()
+            self.worker = None

@@ -1,0 +1,68 @@
+"""One generation's blocks as a backend deals them out: what is left, what is done, what was lost.
+
+Blocks are the fixed unit of work (``evoes.rollout.blocks``) and each block's result depends only
+on the request, so a block lost with its worker can be run again anywhere with the same result,
+and joining the results in block order gives the same outcomes as an undisturbed run.
+"""
+
+import collections
+import logging
+
+from evoes.errors import EvaluationError
+from evoes.rollout import EvaluationResult
+
+logger = logging.getLogger("evoes")
+
+MAX_LOSSES = 3
+
+
+class BlockLedger:
+    """Deals positions of ``blocks`` out in shrinking chunks, collects their results in order, and
+    puts back the unfinished blocks of a lost worker (one at a time, to single out a block that
+    kills every worker that runs it: after ``MAX_LOSSES`` losses it raises ``EvaluationError``)."""
+
+    def __init__(self, request, blocks: list, env_name: str):
+        self.request, self.blocks, self.env_name = request, blocks, env_name
+        self.pending = collections.deque(range(len(blocks)))
+        self.retry = collections.deque()
+        self.results: list[EvaluationResult | None] = [None] * len(blocks)
+        self.losses = [0] * len(blocks)
+        self.workers_lost = 0
+
+    @property
+    def finished(self) -> bool:
+        return all(result is not None for result in self.results)
+
+    def deal(self, workers: int) -> list[tuple[int, object]]:
+        """The next chunk for an idle worker, as (position, block) pairs: a re-run block alone, else
+        a share of what is left that shrinks as the generation ends, so workers finish together."""
+        if self.retry:
+            position = self.retry.popleft()
+            return [(position, self.blocks[position])]
+        size = max(1, len(self.pending) // (2 * max(workers, 1)))
+        return [(p, self.blocks[p]) for p in (self.pending.popleft() for _ in range(min(size, len(self.pending))))]
+
+    def done(self, position: int, result: EvaluationResult) -> None:
+        self.results[position] = result
+
+    def lost(self, positions, worker: str, cause: str) -> None:
+        """``worker`` died (``cause``) holding ``positions``: run its unfinished blocks again."""
+        self.workers_lost += 1
+        unfinished = [p for p in positions if self.results[p] is None]
+        generation = self.request.generation
+        for position in unfinished:
+            self.losses[position] += 1
+            if self.losses[position] >= MAX_LOSSES:
+                samples = self.blocks[position]
+                raise EvaluationError(
+                    f"env {self.env_name}: block {position} (samples {int(samples[0])}-{int(samples[-1])}) lost its worker "
+                    f"{self.losses[position]} times at generation {generation}; the last, {worker}, {cause}. Something in "
+                    f"these samples' episodes kills or hangs the process that runs them",
+                    generation=generation,
+                    sample=int(samples[0]),
+                )
+        self.retry.extend(unfinished)
+        logger.warning("evoes: %s was lost at generation %d (%s); %d block(s) re-run", worker, generation, cause, len(unfinished))
+
+    def result(self) -> EvaluationResult:
+        return EvaluationResult.concat(self.results)
