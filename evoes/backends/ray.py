@@ -1,0 +1,306 @@
+"""Evaluation on Ray actors: on a local Ray started for the run, or on an existing cluster.
+
+The noise table is put in the object store once and each actor reads it there without a copy
+(one copy per node, shared by the node's actors). Per generation the request is put once and
+shared by all actors; each call carries only the positions and sample indices of its blocks.
+A lost actor (killed, its node gone, or silent for ``worker_timeout`` seconds) is replaced and its
+unfinished blocks run again, with the same results.
+"""
+
+import math
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+
+from evoes.backends.base import Backend
+from evoes.backends.ledger import BlockLedger
+from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
+from evoes.backends.worker import describe, peak_rss
+from evoes.errors import EvaluationError
+from evoes.noise_table import NoiseTable
+from evoes.rollout import RolloutWorker
+
+INSTALL_HINT = 'backend="ray" needs Ray, which is not installed: pip install "evoes[ray]"'
+
+
+def import_ray():
+    """The ``ray`` module, or an ImportError that says which extra brings it."""
+    try:
+        import ray
+    except ImportError as error:
+        raise ImportError(INSTALL_HINT) from error
+    return ray
+
+
+def memory_status() -> dict:
+    """This process's resident memory by kind, in bytes: private (RssAnon), file-backed and shared
+    (RssShmem, where a node's object store shows up), and the peak."""
+    fields = {"RssAnon": "anon", "RssFile": "file", "RssShmem": "shmem", "VmRSS": "rss", "VmHWM": "peak"}
+    status = {}
+    with open("/proc/self/status") as lines:
+        for line in lines:
+            key = line.split(":")[0]
+            if key in fields:
+                status[fields[key]] = int(line.split()[1]) * 1024
+    return status
+
+
+class RolloutActor:
+    """A ``RolloutWorker`` in a Ray actor. ``noise_values`` arrives resolved from the object store:
+    a read-only view of the node's shared copy, which the table keeps without copying."""
+
+    def __init__(self, spec, noise_values: np.ndarray):
+        import torch
+
+        torch.set_num_threads(1)
+        self.worker = RolloutWorker(spec, noise=NoiseTable.from_values(noise_values, spec.noise_seed))
+
+    def where(self) -> dict:
+        import ray
+
+        return {"pid": os.getpid(), "node": ray.get_runtime_context().get_node_id()}
+
+    def evaluate(self, request, chunk):
+        """Run the chunk's blocks; ("ok", [(position, result)]) or ("error", report)."""
+        results = []
+        for position, block in chunk:
+            try:
+                results.append((position, self.worker.evaluate(request, [block])))
+            except Exception as error:
+                return "error", describe(error)
+        return "ok", results
+
+    def memory(self) -> dict:
+        table = self.worker.noise.values
+        return dict(memory_status(), table_bytes=table.nbytes, table_owns_data=bool(table.flags.owndata),
+                    table_writeable=bool(table.flags.writeable))
+
+    def peak_rss(self) -> int:
+        return peak_rss()
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+def driver_code_paths() -> list[str]:
+    """The driver's import paths that hold user code (the script's folder, the working directory,
+    added folders), without the interpreter's own and its site-packages: actors on this machine
+    import what the driver imports, and a node with another Python is not handed this one's packages."""
+    prefixes = {os.path.realpath(p) for p in (sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix)}
+    paths = []
+    for entry in sys.path:
+        path = os.path.realpath(entry or os.getcwd())
+        inside = any(os.path.commonpath([path, prefix]) == prefix for prefix in prefixes)
+        if os.path.isdir(path) and not inside and "site-packages" not in path and path not in paths:
+            paths.append(path)
+    return paths
+
+
+_started_here = {"by_us": False, "users": 0}
+
+
+class _Slot:
+    """One actor position: the actor now filling it, what it holds, and when it last answered."""
+
+    def __init__(self, number: int, actor):
+        self.number, self.actor, self.pid, self.node, self.started = number, actor, None, None, False
+        self.place = actor.where.remote()  # runs before any block: known even if the actor hangs later
+        self.call = None
+        self.positions: list[int] = []
+        self.heard = time.monotonic()
+
+    @property
+    def name(self) -> str:
+        return f"Ray actor {self.number}" + (f" (pid {self.pid})" if self.pid else "")
+
+
+class RayBackend(Backend):
+    """``actors`` Ray actors (default: one per CPU of the cluster), one CPU each, spread over the
+    cluster's nodes. ``address`` is passed to ``ray.init`` (``"auto"``, ``"ray://host:port"``, or
+    None: ``RAY_ADDRESS`` if set, else a local Ray started for the run and stopped at ``close``).
+    A Ray session that is already initialised is used as it is."""
+
+    name = "ray"
+
+    def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT):
+        super().__init__()
+        import_ray()
+        if actors is not None and (isinstance(actors, bool) or not isinstance(actors, int) or actors < 1):
+            raise ValueError(f"the Ray backend needs workers (actors) >= 1 or None, got {actors!r}")
+        if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not worker_timeout > 0:
+            raise ValueError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
+        if address is not None and not isinstance(address, str):
+            raise TypeError(f"ray_address must be a string such as 'auto' or 'ray://host:10001', got {address!r}")
+        self.actors, self.address, self.worker_timeout = actors, address, float(worker_timeout)
+        self.slots: list[_Slot] = []
+        self._uses_ray = False
+        self._started = 0
+
+    @property
+    def workers(self) -> int:
+        return len(self.slots) if self.slots else (self.actors or 0)
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def start(self, spec):
+        ray = import_ray()
+        super().start(spec)
+        if not ray.is_initialized():
+            ray.init(address=self.address)
+            _started_here["by_us"] = True
+        _started_here["users"] += 1
+        self._uses_ray = True
+        try:
+            cpus = float(ray.cluster_resources().get("CPU", 1))
+            count = self.actors or max(1, int(cpus))
+            # Asked for more actors than the cluster has CPUs, they share them, as processes would.
+            self._cpus_each = min(1.0, math.floor(cpus / count * 1e4) / 1e4)
+            paths = os.pathsep.join(driver_code_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+            self._actor_class = ray.remote(
+                num_cpus=self._cpus_each, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD",
+                runtime_env={"env_vars": {"PYTHONPATH": paths}} if paths else None,
+            )(RolloutActor)
+            self._spec_ref = ray.put(spec)
+            self._noise_ref = ray.put(NoiseTable(spec.noise_size, spec.noise_seed).values)
+            self.slots = [self._new_slot() for _ in range(count)]
+            try:
+                self.locations(timeout=max(self.worker_timeout, START_TIMEOUT))
+            except ray.exceptions.GetTimeoutError:
+                raise EvaluationError(
+                    f"{count} Ray actors of {self._cpus_each:g} CPU did not all start within {max(self.worker_timeout, START_TIMEOUT):g} s; "
+                    f"the cluster has {cpus:g} CPUs (ray.available_resources() tells how many are free)"
+                ) from None
+        except BaseException:
+            self.close()
+            raise
+
+    def _new_slot(self) -> _Slot:
+        self._started += 1
+        return _Slot(self._started - 1, self._actor_class.remote(self._spec_ref, self._noise_ref))
+
+    def locations(self, timeout: float | None = None) -> list[dict]:
+        """Each actor's process id and node id (waits for the actors to have started)."""
+        ray = import_ray()
+        places = ray.get([slot.place for slot in self.slots], timeout=timeout or self.worker_timeout)
+        for slot, place in zip(self.slots, places):
+            slot.pid, slot.node, slot.started = place["pid"], place["node"], True
+        return places
+
+    def memory(self) -> list[dict]:
+        """Each actor's resident memory by kind (see ``memory_status``) and how it holds the table."""
+        ray = import_ray()
+        return ray.get([slot.actor.memory.remote() for slot in self.slots], timeout=self.worker_timeout)
+
+    def peak_rss(self) -> list[int]:
+        ray = import_ray()
+        return ray.get([slot.actor.peak_rss.remote() for slot in self.slots], timeout=self.worker_timeout)
+
+    def close(self):
+        ray = import_ray()
+        if self.slots and ray.is_initialized():
+            try:
+                ray.get([slot.actor.close.remote() for slot in self.slots], timeout=2)
+            except Exception:
+                pass
+            for slot in self.slots:
+                ray.kill(slot.actor)
+        self.slots = []
+        if self._uses_ray:
+            self._uses_ray = False
+            _started_here["users"] -= 1
+            if _started_here["users"] == 0 and _started_here["by_us"]:
+                _started_here["by_us"] = False
+                ray.shutdown()
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def evaluate(self, request):
+        """Deal the blocks out to actors, replace lost ones, join the results in block order."""
+        ray = import_ray()
+        if not self.slots:
+            raise RuntimeError("the Ray backend is not started: call start(spec) first")
+        ledger = BlockLedger(request, self.blocks(request), self.spec.env_name)
+        self.workers_lost = 0
+        request_ref = ray.put(request)
+        try:
+            while not ledger.finished:
+                for slot in self.slots:
+                    if slot.call is None:
+                        chunk = ledger.deal(len(self.slots))
+                        if not chunk:
+                            break
+                        slot.call = slot.actor.evaluate.remote(request_ref, chunk)
+                        slot.positions, slot.heard = [position for position, _ in chunk], time.monotonic()
+                busy = [slot for slot in self.slots if slot.call is not None]
+                starting = [slot for slot in self.slots if not slot.started]
+                timeout = max(0.0, min(slot.heard + self._limit(slot) for slot in busy) - time.monotonic())
+                done, _ = ray.wait([slot.call for slot in busy] + [slot.place for slot in starting], num_returns=1, timeout=timeout)
+                for slot in starting:
+                    if slot.place in done:
+                        self._located(slot, ray)
+                for slot in busy:
+                    if slot.call in done:
+                        self._receive(slot, ledger, ray)
+                    elif time.monotonic() - slot.heard >= self._limit(slot):
+                        self._replace(slot, ledger, f"silent for {self._limit(slot):g} s (worker_timeout), killed", hung=True)
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            self.workers_lost = ledger.workers_lost
+            del request_ref
+        return ledger.result()
+
+    def _limit(self, slot) -> float:
+        """How long a busy actor may stay silent: ``worker_timeout`` once it has started (its
+        imports and envs may take longer)."""
+        return self.worker_timeout if slot.started else max(self.worker_timeout, START_TIMEOUT)
+
+    @staticmethod
+    def _located(slot, ray) -> None:
+        """The actor has started: its clock starts now."""
+        slot.started, slot.heard = True, time.monotonic()
+        try:
+            place = ray.get(slot.place)
+            slot.pid, slot.node = place["pid"], place["node"]
+        except ray.exceptions.RayError:
+            pass  # it died starting: its call fails too, and it is replaced then
+
+    @staticmethod
+    def _kill_if_local(slot, ray) -> None:
+        """``ray.kill`` asks the actor to exit, which a stopped process never does: on this node,
+        SIGKILL it too."""
+        ready, _ = ray.wait([slot.place], timeout=0)
+        if not ready:
+            return
+        try:
+            place = ray.get(slot.place)
+        except ray.exceptions.RayError:
+            return
+        if place["node"] == ray.get_runtime_context().get_node_id():
+            try:
+                os.kill(place["pid"], signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def _receive(self, slot, ledger, ray) -> None:
+        call, slot.call = slot.call, None
+        try:
+            status, payload = ray.get(call)
+        except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError) as error:
+            self._replace(slot, ledger, f"died: {type(error).__name__}")
+            return
+        if status == "error":
+            raise_report(payload, slot.name)
+        for position, result in payload:
+            ledger.done(position, result)
+        slot.positions = []
+
+    def _replace(self, slot, ledger, cause: str, hung: bool = False) -> None:
+        ray = import_ray()
+        ray.kill(slot.actor)
+        if hung:
+            self._kill_if_local(slot, ray)
+        ledger.lost(slot.positions, slot.name, cause)
+        self.slots[self.slots.index(slot)] = self._new_slot()

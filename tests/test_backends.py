@@ -1,0 +1,59 @@
+"""Choosing a backend: names, instances, worker counts, and the hint when Ray is missing."""
+
+import sys
+
+import gymnasium as gym
+import pytest
+import torch
+
+from evoes import Trainer
+from evoes.backends import ProcessBackend, SerialBackend, make_backend
+from evoes.strategies import MaxEnt
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def _small():
+    return MaxEnt(population_size=16, sigma=0.5, lr=0.01)
+
+
+def test_names_and_defaults():
+    assert isinstance(make_backend(None, 0), SerialBackend)
+    assert isinstance(make_backend("serial"), SerialBackend)
+    process = make_backend(None, 3)
+    assert isinstance(process, ProcessBackend) and process.workers == 3
+    assert make_backend("process").workers >= 1
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"backend": "dask"}, "backend must be one of 'serial', 'process', 'ray' or a Backend instance, got 'dask'"),
+    ({"backend": "process", "workers": 0}, "the process backend needs workers >= 1, got 0"),
+    ({"backend": "serial", "workers": 2}, "backend='serial' evaluates in this process"),
+    ({"backend": "process", "ray_address": "auto"}, "ray_address is for backend='ray'"),
+    ({"backend": ProcessBackend(workers=1), "workers": 2}, "a Backend instance is configured when made"),
+    ({"backend": "process", "worker_timeout": 0}, "worker_timeout must be a positive number of seconds, got 0"),
+])
+def test_bad_backend_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        Trainer(_small(), ENV, init_params=[1.0], **kwargs)
+
+
+def test_env_instance_needs_the_serial_backend():
+    with pytest.raises(ValueError, match="env instance is evaluated in this process"):
+        Trainer(_small(), gym.make(ENV), init_params=[1.0], backend="process")
+
+
+def test_a_backend_instance_is_used_and_gives_the_same_run():
+    runs = []
+    for backend in (SerialBackend(), ProcessBackend(workers=1)):
+        with Trainer(_small(), ENV, init_params=[1.0], seed=2, backend=backend, block_size=4) as trainer:
+            trainer.fit(2, progress=False)
+            assert trainer.backend is backend and trainer.backend.workers == (1 if isinstance(backend, ProcessBackend) else 0)
+            runs.append(trainer.population.mean.detach().clone())
+    assert torch.equal(*runs)
+
+
+def test_ray_backend_without_ray_says_which_extra_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
+    with pytest.raises(ImportError, match=r'pip install "evoes\[ray\]"'):
+        Trainer(_small(), ENV, init_params=[1.0], backend="ray")

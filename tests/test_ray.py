@@ -1,0 +1,93 @@
+"""The Ray backend on a 2-node cluster simulated on this machine: same runs, lost actors survived."""
+
+import functools
+import logging
+import os
+import re
+import signal
+
+import numpy as np
+import pytest
+import ray
+import torch
+from ray.cluster_utils import Cluster
+
+from evoes import Trainer
+from evoes.strategies import MaxEnt, MaxVar
+from fault_envs import TriggeredFaultEnv
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One Ray session for the module: a head and a second node of 2 logical CPUs each."""
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 2, "include_dashboard": False})
+    cluster.add_node(num_cpus=2)
+    cluster.wait_for_nodes()
+    ray.init(address=cluster.address)
+    yield cluster
+    ray.shutdown()
+    cluster.shutdown()
+
+
+def _run(env, generations=2, **kwargs):
+    strategy = MaxEnt(population_size=8, sigma=0.05)
+    with Trainer(strategy, env, horizon=20, seed=11, block_size=2, **kwargs) as trainer:
+        history = trainer.fit(generations, progress=False)
+        places = trainer.backend.locations() if trainer.backend.name == "ray" else None
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in history], trainer.population.mean.detach().clone(), places
+
+
+@pytest.mark.parametrize("env", ["evoes/HalfCheetah-v5", "CartPole-v1"])
+def test_same_run_serial_process_and_ray_with_1_and_3_actors_across_2_nodes(cluster, env):
+    serial = _run(env, workers=0)
+    process = _run(env, workers=2)
+    one = _run(env, backend="ray", workers=1)
+    three = _run(env, backend="ray", workers=3, ray_address=cluster.address)
+    for other in (process, one, three):
+        assert other[0] == serial[0] and torch.equal(other[1], serial[1])
+    assert len(three[2]) == 3 and len({place["node"] for place in three[2]}) == 2  # actors spread over both nodes
+
+
+def test_lost_actors_are_replaced_and_the_run_is_unchanged(cluster, tmp_path, caplog):
+    """An actor SIGKILLed by its pid while idle, one killed in the middle of a block, one stopped
+    (SIGSTOP) until ``worker_timeout``: the run equals the undisturbed one."""
+    env = functools.partial(TriggeredFaultEnv, triggers=str(tmp_path))
+    make = functools.partial(Trainer, MaxVar(population_size=16, sigma=0.1, lr=0.05), env, seed=4, block_size=2)
+    with make(workers=0) as trainer:
+        undisturbed = trainer.fit(4, progress=False), trainer.population.mean.detach().clone()
+
+    def inject(trainer, record):
+        if record["generation"] == 0:
+            os.kill(trainer.backend.locations()[0]["pid"], signal.SIGKILL)
+            (tmp_path / "kill").touch()
+        elif record["generation"] == 1:
+            (tmp_path / "stop").touch()
+
+    with caplog.at_level(logging.WARNING, logger="evoes"), make(backend="ray", workers=2, worker_timeout=5) as trainer:
+        history = trainer.fit(4, progress=False, callback=inject)
+        mean = trainer.population.mean.detach().clone()
+    strip = lambda h: [{k: v for k, v in r.items() if k not in ("seconds", "workers_lost")} for r in h]  # noqa: E731
+    assert strip(history) == strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
+    assert [r["workers_lost"] for r in history] == [0, 2, 1, 0]
+    warnings = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
+    assert len(warnings) == 3
+    assert all(re.fullmatch(r"evoes: Ray actor \d+( \(pid \d+\))? was lost at generation 1 \(died: \w+\); [1-9]\d* block\(s\) re-run", w)
+               for w in warnings[:2]), warnings
+    assert re.fullmatch(r"evoes: Ray actor \d+.* was lost at generation 2 \(silent for 5 s \(worker_timeout\), killed\); [1-9]\d* block\(s\) re-run",
+                        warnings[2]), warnings
+
+
+def test_actors_read_the_noise_table_from_the_object_store_without_a_copy(cluster):
+    """The default HalfCheetah table is 2^25 float32 (128 MiB): an actor holds a read-only view of
+    the node's shared copy, and its memory is that of an actor with a 2^17-value table."""
+
+    def actor_memory(**kwargs):
+        with Trainer(MaxEnt(population_size=4, sigma=0.02), "evoes/HalfCheetah-v5", horizon=5, backend="ray", workers=1, **kwargs) as t:
+            t.fit(1, progress=False)
+            return t.backend.memory()[0]
+
+    large, small = actor_memory(), actor_memory(noise_table_size=2**17)
+    assert large["table_bytes"] == 2**25 * 4 and small["table_bytes"] == 2**17 * 4
+    assert not large["table_owns_data"] and not large["table_writeable"]
+    for kind in ("anon", "peak"):
+        assert large[kind] - small[kind] < large["table_bytes"] / 4, (kind, large, small)
