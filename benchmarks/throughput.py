@@ -1,6 +1,6 @@
 """Policy-steps per second of evoes on HalfCheetah-v5 against the physics ceiling and a naive loop.
 
-    python -m benchmarks.throughput [--populations 128 1024] [--workers N] [--block-size 8]
+    python -m benchmarks.throughput [--populations 128 1024] [--workers N] [--block-size 8] [--backend process ray]
 
 All three are measured in the same run, on the same number of processes:
 - evoes: full ``fit`` generations (evaluation and update) after a warm-up generation, at least
@@ -8,7 +8,8 @@ All three are measured in the same run, on the same number of processes:
 - ceiling: the same number of HalfCheetah-v5 steps with constant actions and no policy, at most
   8 envs per process stepped in turn;
 - naive: each policy its own episode, a batch-1 torch forward per step.
-One JSON line per population.
+One JSON line per population and backend; with several ``--backend``s, each line after the
+first of a population carries ``ratio_vs_process`` (the Ray backend's overhead, target ≥ 0.9).
 """
 
 import argparse
@@ -89,12 +90,12 @@ def spread(worker, population: int, workers: int, extra=()) -> float:
     return population * HORIZON / max(seconds)
 
 
-def evoes_generations(population: int, generations: int, workers: int, block_size: int) -> dict:
+def evoes_generations(population: int, generations: int, workers: int, block_size: int, backend: str = "process") -> dict:
     from evoes import MaxVar, Trainer
     from evoes.backends.process import peak_rss
 
     strategy = MaxVar(population_size=population, sigma=0.02, lr=0.01)
-    with Trainer(strategy, ENV, workers=workers, block_size=block_size, seed=0) as trainer:
+    with Trainer(strategy, ENV, workers=workers, block_size=block_size, seed=0, backend=backend) as trainer:
         trainer.fit(1, progress=False)
         start = time.perf_counter()
         records = trainer.fit(generations, progress=False)[-generations:]
@@ -111,12 +112,12 @@ def evoes_generations(population: int, generations: int, workers: int, block_siz
     }
 
 
-def measure(population: int, workers: int, block_size: int) -> dict:
+def measure(population: int, workers: int, block_size: int, backend: str = "process") -> dict:
     """Each of the three runs the same number of steps: at least 256 episodes of 1,000 steps."""
     generations = max(1, 256 // population)
     result = {"benchmark": "throughput", "env": "HalfCheetah-v5", "policy": "mlp 2x256 tanh", "horizon": HORIZON,
-              "population": population, "workers": workers, "block_size": block_size}
-    result.update(evoes_generations(population, generations, workers, block_size))
+              "population": population, "workers": workers, "block_size": block_size, "backend": backend}
+    result.update(evoes_generations(population, generations, workers, block_size, backend))
     result["ceiling_steps_per_s"] = spread(ceiling_worker, population * generations, workers)
     result["naive_steps_per_s"] = spread(naive_worker, population * generations, workers, (0.02,))
     result["ratio_vs_ceiling"] = result["evoes_steps_per_s"] / result["ceiling_steps_per_s"]
@@ -132,9 +133,18 @@ def main(argv=None) -> int:
     parser.add_argument("--populations", type=int, nargs="+", default=[128, 1024])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--block-size", type=int, default=8)
+    parser.add_argument("--backend", nargs="+", choices=["process", "ray"], default=["process"],
+                        help="backends to measure, each beside the others in the same run (ray: one actor per worker)")
     args = parser.parse_args(argv)
     for population in args.populations:
-        emit(measure(population, args.workers, args.block_size))
+        first = None
+        for backend in args.backend:
+            result = measure(population, args.workers, args.block_size, backend)
+            if first is None:
+                first = result
+            elif first["backend"] == "process":
+                result["ratio_vs_process"] = round(result["evoes_steps_per_s"] / first["evoes_steps_per_s"], 3)
+            emit(result)
     return 0
 
 
