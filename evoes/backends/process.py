@@ -149,6 +149,11 @@ class ProcessBackend(Backend):
     def workers(self) -> int:
         return self._workers
 
+    @property
+    def processes(self) -> list[subprocess.Popen]:
+        """The current workers' processes."""
+        return [worker.process for worker in self.pool]
+
     def pids(self) -> list[int]:
         """The process ids of the current workers."""
         return [worker.process.pid for worker in self.pool]
