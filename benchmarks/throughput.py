@@ -3,6 +3,7 @@
     python -m benchmarks run throughput [--envs HalfCheetah Ant] [--populations 64 1024 10000]
         [--workers N] [--block-size 8] [--engines gymnasium mujoco] [--threads 2] [--generations G]
         [--horizon H]
+        [--backend process ray]
 
 For each env and population, all of these run in the same invocation, on the same cores:
 - evoes, each engine: full ``fit`` generations (evaluation and the driver's update) on ``workers``
@@ -20,6 +21,8 @@ at the preset's 1,000. One JSON line per (env, population).
 Rates are wall-clock ``steps_per_s`` and their ratios (``*_vs_ceiling``); on a machine that other
 work shares, the ``*_cpu`` ratios compare CPU µs per policy-step (workers' and driver's CPU time
 against the baselines' workers'), which descheduling does not inflate.
+With ``--backend process ray``, the last engine is also measured on Ray actors (one per worker)
+in the same run, and ``ray_vs_process`` is its rate over the process backend's (target >= 0.9).
 """
 
 import argparse
@@ -114,7 +117,7 @@ def spread(worker, env_id: str, horizon: int, episodes: int, workers: int, extra
 
 # -- evoes ---------------------------------------------------------------------------------------
 def evoes_generations(env_id: str, population: int, horizon: int, generations: int, workers: int, block_size: int,
-                      engine: str, threads: int = 1) -> dict:
+                      engine: str, threads: int = 1, backend: str = "process") -> dict:
     """Time ``generations`` full generations (after a warm-up one where it is cheap); the rate,
     and the engine's µs per policy-step split into physics, policy, loop and the rest."""
     from evoes import MaxVar, Trainer
@@ -122,7 +125,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
 
     strategy = MaxVar(population_size=population, sigma=0.02, lr=0.01)
     with Trainer(strategy, env_id, workers=workers, block_size=block_size, seed=0, horizon=horizon,
-                 engine=engine, engine_threads=threads) as trainer:
+                 engine=engine, engine_threads=threads, backend=backend) as trainer:
         trainer.backend  # workers started and ready before the clock
         if population * horizon <= 16_000:
             trainer.fit(1, progress=False)
@@ -159,7 +162,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
 
 
 def measure(name: str, population: int, workers: int, block_size: int, engines, threads: int, generations=None,
-            horizon=None) -> dict:
+            horizon=None, backends=("process",)) -> dict:
     env_id = ENVS[name]
     horizon = horizon or horizon_for(population)
     generations = generations or max(1, 256 // population)
@@ -167,6 +170,12 @@ def measure(name: str, population: int, workers: int, block_size: int, engines, 
               "population": population, "generations_timed": generations, "workers": workers, "block_size": block_size}
     for engine in engines:
         result[engine] = evoes_generations(env_id, population, horizon, generations, workers, block_size, engine)
+    for backend in backends:
+        if backend != "process":
+            label = f"{engines[-1]}_{backend}"
+            result[label] = evoes_generations(env_id, population, horizon, generations, workers, block_size, engines[-1],
+                                              backend=backend)
+            result[f"{backend}_vs_process"] = result[label]["steps_per_s"] / result[engines[-1]]["steps_per_s"]
     if threads and "mujoco" in engines:
         label = f"mujoco_1x{threads}_threads"
         result[label] = evoes_generations(env_id, population, horizon, generations, 1, block_size, "mujoco", threads)
@@ -205,11 +214,13 @@ def main(argv=None) -> int:
                         help="Batch threads of the one-process mujoco layout measured beside one process per core (0: skip)")
     parser.add_argument("--generations", type=int, help="generations to time (default: at least 256 episodes' worth)")
     parser.add_argument("--horizon", type=int, help="episode length for every population (default: 1,000, 100 from 10,000)")
+    parser.add_argument("--backend", nargs="+", choices=["process", "ray"], default=["process"],
+                        help="backends to measure the last engine on, beside the process backend in the same run")
     args = parser.parse_args(argv)
     for name in args.envs:
         for population in args.populations:
             emit(measure(name, population, args.workers, args.block_size, args.engines, args.threads, args.generations,
-                         args.horizon))
+                         args.horizon, args.backend))
     return 0
 
 

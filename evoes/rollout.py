@@ -112,11 +112,11 @@ class RolloutWorker:
     """Evaluates blocks of samples with the engine ``spec.engine`` names: rebuilds each block's
     parameters from the noise table and hands the block to the engine."""
 
-    def __init__(self, spec: WorkerSpec, envs: list | None = None):
+    def __init__(self, spec: WorkerSpec, envs: list | None = None, noise: NoiseTable | None = None):
         from evoes.engines import make_engine  # engines build on this module's dataclasses
 
         self.spec = spec
-        self.noise = NoiseTable(spec.noise_size, spec.noise_seed)
+        self.noise = noise if noise is not None else NoiseTable(spec.noise_size, spec.noise_seed)
         self.engine = make_engine(spec, envs)
 
     @property

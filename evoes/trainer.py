@@ -1,5 +1,6 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
+import copy
 import os
 import time
 from typing import Callable
@@ -9,7 +10,7 @@ import torch
 from tqdm.auto import tqdm
 
 from evoes import checkpoint, checks, resources, validation
-from evoes.backends import ProcessBackend, SerialBackend
+from evoes.backends import DEFAULT_WORKER_TIMEOUT, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.engines import choose_engine
@@ -53,13 +54,16 @@ class Trainer:
     of an ``Episode``. Both default to the env's preset, else an MLP and the final observation.
     ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
     checkpoint path) starts from that population's mean, policy and observation statistics, for
-    fast adaptation with a new objective or for ``GMMSplit``. ``workers`` processes evaluate the population
-    (default: one per CPU this process may use, see ``evoes.resources``; 0 evaluates in this
-    process). The same ``seed`` gives the same run, whatever the number of workers. ``engine``
-    steps each block of episodes: ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"``
-    (gymnasium's MuJoCo locomotion envs on ``mujoco.batch.Batch``, ``engine_threads`` threads
-    each) or ``"auto"`` (mujoco for the env ids it supports, else gymnasium); both give the same
-    episodes.
+    fast adaptation with a new objective or for ``GMMSplit``. ``backend`` is ``"process"`` (the
+    default: ``workers`` processes, one per CPU this process may use unless given, see
+    ``evoes.resources``), ``"serial"`` (this process; also ``workers=0``), ``"ray"`` (``workers``
+    Ray actors, on the cluster at ``ray_address`` or ``RAY_ADDRESS``, else a local Ray) or a
+    ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
+    workers are replaced and their blocks run again. The same ``seed`` gives the same run,
+    whatever the backend and the number of workers. ``engine`` steps each block of episodes:
+    ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs
+    on ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
+    ids it supports, else gymnasium); both give the same episodes.
     """
 
     def __init__(
@@ -73,6 +77,9 @@ class Trainer:
         init_params=None,
         init_from=None,
         workers: int | None = None,
+        backend: str | Backend | None = None,
+        ray_address: str | None = None,
+        worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
         horizon: int | None = None,
         env_kwargs: dict | None = None,
         obs_probability: float = 0.01,
@@ -100,6 +107,7 @@ class Trainer:
         if behavior is not None:
             validation.callable_or_name("behavior", behavior, "a behaviour name")
         engine_threads = validation.positive_int("engine_threads", engine_threads)
+        worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
         self.seed = seed
         self.env_kwargs = dict(env_kwargs or {})
         source = None
@@ -128,11 +136,11 @@ class Trainer:
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
         self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
-        if workers is None and preset is not None and preset.workers is not None:
+        if workers is None and backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
-        self.workers = (0 if self._env_instance is not None else resources.available_cpus()) if workers is None else workers
-        if self._env_instance is not None and self.workers > 0:
-            raise ValueError("an env instance is evaluated in this process: pass workers=0, or an env id or factory")
+        envs = [self._env_instance] if self._env_instance is not None else None
+        self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout)
+        self.workers = self._backend_choice.workers
         self.block_size = 1 if self._env_instance is not None else block_size
         self.engine_threads = engine_threads
 
@@ -216,13 +224,11 @@ class Trainer:
         )
 
     @property
-    def backend(self):
+    def backend(self) -> Backend:
+        """The backend, started on first use; its workers live until ``close``."""
         if self._backend is None:
-            if self.workers == 0:
-                envs = [self._env_instance] if self._env_instance is not None else None
-                self._backend = SerialBackend(self._spec(), envs)
-            else:
-                self._backend = ProcessBackend(self._spec(), self.workers)
+            self._backend_choice.start(self._spec())
+            self._backend = self._backend_choice
         return self._backend
 
     # -- training ----------------------------------------------------------------------------
@@ -273,7 +279,8 @@ class Trainer:
             checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
-                       f"population {self.strategy.population_size}, workers {self.workers}, engine {self.engine}")
+                       f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
+                       f"engine {self.engine}")
             self._announced = True
         self.budget = budget
         logger = MetricsWriter(log_dir, self.history) if log_dir is not None else None
@@ -317,7 +324,32 @@ class Trainer:
         return Budget.of(generations, env_steps, seconds)
 
     def step(self) -> dict:
-        """One generation: sample, evaluate, update; returns its history record."""
+        """One generation: sample, evaluate, update; returns its history record. A generation that
+        fails leaves the trainer as it was at its start, so ``fit`` can be called again."""
+        state = self._state_at_start()
+        try:
+            return self._generation()
+        except BaseException:
+            self._restore(state)
+            raise
+
+    def _state_at_start(self) -> dict:
+        state = {"rng": self.rng.bit_generator.state, "population": self.population.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "obs_stats": self.obs_stats.state_dict(), "bc_dim": self._bc_dim}
+        if hasattr(self.strategy, "state_dict"):
+            state["strategy"] = self.strategy.state_dict()
+        return copy.deepcopy(state)
+
+    def _restore(self, state: dict) -> None:
+        self.rng.bit_generator.state = state["rng"]
+        self.population.load_state_dict(state["population"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.obs_stats.load_state_dict(state["obs_stats"])
+        self._bc_dim = state["bc_dim"]
+        if "strategy" in state:
+            self.strategy.load_state_dict(state["strategy"])
+
+    def _generation(self) -> dict:
         start = time.perf_counter()
         n, g = self.strategy.population_size, self.generation
         samples = self.population.sample(n, self.rng)
@@ -353,6 +385,7 @@ class Trainer:
         record = generation_record(
             g, result, samples, getattr(self.population, "components", 1), loss.item(), objective, time.perf_counter() - start,
         )
+        record["workers_lost"] = self.backend.workers_lost
         self.history.append(record)
         return record
 
@@ -475,7 +508,7 @@ class Trainer:
         if state["noise"]["seed"] != self.noise.seed or state["noise"]["size"] != self.noise.size:
             self.noise = NoiseTable(state["noise"]["size"], state["noise"]["seed"])
             self.population.noise = self.noise
-            self._backend = None
+            self.close()
         self.population.load_state_dict(state["population"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rng.bit_generator.state = state["rng"]
