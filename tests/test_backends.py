@@ -31,7 +31,7 @@ def test_names_and_defaults():
     ({"backend": "serial", "workers": 2}, "backend='serial' evaluates in this process"),
     ({"backend": "process", "ray_address": "auto"}, "ray_address is for backend='ray'"),
     ({"backend": ProcessBackend(workers=1), "workers": 2}, "a Backend instance is configured when made"),
-    ({"backend": "process", "worker_timeout": 0}, "worker_timeout must be a positive number of seconds, got 0"),
+    ({"backend": "process", "worker_timeout": 0}, "worker_timeout must be positive (a finite number > 0), got 0.0"),
 ])
 def test_bad_backend_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):

@@ -343,8 +343,11 @@ def test_a_non_finite_update_raises_and_is_never_saved(tmp_path):
     with pytest.raises(EvaluationError, match="generation 2: the update made the population mean non-finite under standard") as info:
         trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     assert info.value.generation == 2
+    assert torch.isfinite(trainer.population.mean).all()  # the failed generation was undone
+    with torch.no_grad():
+        trainer.population.mean.fill_(float("nan"))
     with pytest.raises(ValueError, match="refusing to save.*not finite"):
-        trainer.save(path)
+        trainer.save(path, allow_pickle=True)
     assert path.read_bytes() == before
     assert Trainer.load(path, allow_pickle=True).generation == 2
 

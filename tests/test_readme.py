@@ -19,6 +19,9 @@ SHRINK = [
     ("ppo = PPO(", [("budget, horizon = 20_000, 100", "budget, horizon = 400, 10")]),
     ("Trainer(strategy, env).fit()", [("MaxVar(population_size=500", "MaxVar(population_size=50")]),
     ("trainer.fit(300)", [("trainer.fit(300)", "trainer.fit(30)")]),
+    # The cluster recipe's driver: a local Ray started for the run stands in for the cluster.
+    ('ray_address="auto")', [("population_size=10000", "population_size=8"), (', ray_address="auto")', ")"),
+                             ("trainer.fit(100,", "trainer.fit(1,")]),
 ]
 
 
