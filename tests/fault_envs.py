@@ -4,13 +4,14 @@ import os
 import signal
 import time
 
-import gymnasium as gym
 import numpy as np
+
+from helpers import FaultyEnv
 
 FAULTS = ("kill", "stop", "exit", "raise")
 
 
-class TriggeredFaultEnv(gym.Env):
+class TriggeredFaultEnv(FaultyEnv):
     """A short continuous-control episode whose dynamics depend only on the seed and the actions.
 
     At step ``fault_step`` the env looks in the folder ``triggers`` for a file named after a fault
@@ -21,14 +22,8 @@ class TriggeredFaultEnv(gym.Env):
     """
 
     def __init__(self, triggers, fault_step=3, length=10, spin=0.0):
-        self.triggers, self.fault_step, self.length, self.spin = triggers, fault_step, length, spin
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t = 0
-        return self.np_random.normal(size=3).astype(np.float32), {}
+        super().__init__(fault=None, fault_step=fault_step)
+        self.triggers, self.length, self.spin = triggers, length, spin
 
     def step(self, action):
         self.t += 1
