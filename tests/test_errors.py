@@ -467,7 +467,9 @@ def test_behaviour_whose_length_changes(tmp_path, lengths, block_size, words, sa
 # -- the same on worker processes: the error crosses the pipe, the workers are stopped ---------------
 def test_observation_of_wrong_shape_on_worker_processes(tmp_path):
     trainer = on_bad_env(small(), "obs", np.zeros(5, np.float32), workers=2, block_size=2)
-    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "shape (5,)", "observation space declares (3,)", "worker process 0"])
+    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "shape (5,)", "observation space declares (3,)"], sample=None)
+    assert error.sample in (0, 2) and f"sample {error.sample}" in str(error)  # every block fails: the first reported
+    assert re.search(r"\(in worker process \d+ \(pid \d+\); its traceback follows\)", str(error))  # whichever worker drew the block
     assert "Traceback" in str(error)
 
 
