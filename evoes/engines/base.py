@@ -86,6 +86,22 @@ class Engine:
             bad = rows[~np.isfinite(obs[rows]).all(axis=1)][0]
             self.fail("returned a non-finite observation", block, int(block.index[bad]))
 
+    @staticmethod
+    def episodes(obs, infos, returns, lengths, terminated, envs) -> list[Episode]:
+        """The block's finished episodes from its per-row arrays; ``envs[k]`` is what extractors read."""
+        return [
+            Episode(
+                observation=obs[k].copy(),
+                info=infos[k],
+                total_return=float(returns[k]),
+                length=int(lengths[k]),
+                terminated=bool(terminated[k]),
+                truncated=not terminated[k],
+                env=envs[k],
+            )
+            for k in range(len(obs))
+        ]
+
     def finish(self, block: Block, episodes: list[Episode], moments: StateMoments) -> EvaluationResult:
         """The block's behaviours, fitnesses, lengths and recorded state moments."""
         spec = self.spec

@@ -6,7 +6,6 @@ import numpy as np
 
 from evoes import checks
 from evoes.engines.base import Engine, StateMoments
-from evoes.episode import Episode
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
 
 
@@ -78,18 +77,7 @@ class GymnasiumEngine(Engine):
             t += 1
         self.check_finite(obs, np.arange(b), block)
 
-        episodes = [
-            Episode(
-                observation=obs[k].copy(),
-                info=infos[k],
-                total_return=float(returns[k]),
-                length=int(lengths[k]),
-                terminated=bool(terminated[k]),
-                truncated=not terminated[k],
-                env=envs[k].unwrapped,
-            )
-            for k in range(b)
-        ]
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [env.unwrapped for env in envs])
         result = self.finish(block, episodes, moments)
         self._time(physics, forward, start)
         return result

@@ -7,7 +7,6 @@ from mujoco.batch import SimulationError
 
 from evoes.engines.base import Engine, StateMoments
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, ResetError
-from evoes.episode import Episode
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
 
 
@@ -93,18 +92,7 @@ class MujocoEngine(Engine):
                 infos[k] = sims.info(k, terms, j)
         self.check_finite(obs, everyone, block)
 
-        episodes = [
-            Episode(
-                observation=obs[k].copy(),
-                info=infos[k],
-                total_return=float(returns[k]),
-                length=int(lengths[k]),
-                terminated=bool(terminated[k]),
-                truncated=not terminated[k],
-                env=sims.view(k),
-            )
-            for k in range(b)
-        ]
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [sims.view(k) for k in range(b)])
         result = self.finish(block, episodes, moments)
         self._time(sims.physics_seconds - physics_before, forward, start)
         return result
