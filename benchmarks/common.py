@@ -1,4 +1,4 @@
-"""What the experiments share: JSON-line output and a non-interactive matplotlib."""
+"""What the experiments share: JSON-line output and a non-interactive matplotlib backend."""
 
 import json
 import os
@@ -6,9 +6,9 @@ import platform
 import shlex
 import sys
 
-import matplotlib
-
-matplotlib.use("Agg")
+# Agg unless the user chose a backend; set before any figure is drawn, without importing matplotlib, which
+# the throughput and scaling runs do not need (the lent device's wheelhouse leaves it out).
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def command_line() -> str:
