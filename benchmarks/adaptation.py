@@ -22,7 +22,7 @@ from benchmarks.locomotion import make_strategy
 from evoes import StandardES, Trainer
 
 SCALES = dict(ANT_SCALES)
-SCALES["default"] = replace(ANT_SCALES["default"], distance=5.0)  # the target final x during adaptation
+SCALES["default"] = replace(ANT_SCALES["default"], distance=10.0)  # the target final x: 5 at horizon 200 before
 SCALES["tiny"] = suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1,
                              distance=0.05, adapt_generations=2, workers=0)
 STARTS = ("maxvar", "maxent", "random")

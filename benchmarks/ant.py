@@ -1,6 +1,8 @@
 """Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper]``.
 
-Default scale (2 cores, ~12 minutes for 3 seeds): population 80, horizon 200, 25 generations.
+Default scale (2 cores, about 25 minutes for 3 strategies x 3 seeds with the mujoco engine): population 80,
+horizon 400, 20 generations, r = 4 (the earlier default's r = 2 at horizon 200, scaled with the
+horizon); ``adaptation`` and ``gmm`` adapt or split for 12 generations.
 """
 
 from benchmarks import suite
@@ -8,7 +10,8 @@ from benchmarks.locomotion import main_for
 
 ENV = "evoes/Ant-v5"
 SCALES = {
-    "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=200, generations=25, seeds=3, distance=2.0),
+    "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=400, generations=20, seeds=3, distance=4.0,
+                           adapt_generations=12),
     "paper": suite.Scale(**suite.PAPER, distance=10.0),
     "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1, distance=0.05, workers=0),
 }
