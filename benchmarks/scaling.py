@@ -12,6 +12,7 @@ import argparse
 
 from benchmarks.common import command_line, emit, machine
 from benchmarks.throughput import ENVS, _rounded, ceiling_worker, evoes_generations, spread
+from evoes.rollout import default_block_size
 
 
 def main(argv=None) -> int:
@@ -20,11 +21,12 @@ def main(argv=None) -> int:
     parser.add_argument("--population", type=int, default=1024)
     parser.add_argument("--horizon", type=int, default=1000)
     parser.add_argument("--generations", type=int, default=1)
-    parser.add_argument("--block-size", type=int, default=8)
+    parser.add_argument("--block-size", type=int, help="samples per block (default: the trainer's, by population)")
     parser.add_argument("--backend", nargs="+", choices=["process", "ray"], default=["process"])
     parser.add_argument("--env", choices=list(ENVS), default="HalfCheetah")
     args = parser.parse_args(argv)
     env_id, counts = ENVS[args.env], sorted(args.workers)
+    args.block_size = args.block_size or default_block_size(args.population)
     base = {"benchmark": "scaling", "env": env_id, "population": args.population, "horizon": args.horizon,
             "generations_timed": args.generations, "block_size": args.block_size}
     summary = dict(base, efficiency={})

@@ -1,7 +1,7 @@
 """Policy-steps per second of evoes's engines against the gym physics ceiling and a naive loop.
 
     python -m benchmarks run throughput [--envs HalfCheetah Ant] [--populations 64 1024 10000]
-        [--workers N] [--block-size 8] [--engines gymnasium mujoco] [--threads 2] [--generations G]
+        [--workers N] [--block-size B] [--engines gymnasium mujoco] [--threads 2] [--generations G]
         [--horizon H]
         [--backend process ray]
 
@@ -33,6 +33,7 @@ import time
 import numpy as np
 
 from benchmarks.common import command_line, emit, machine
+from evoes.rollout import default_block_size
 
 ENVS = {"HalfCheetah": "evoes/HalfCheetah-v5", "Ant": "evoes/Ant-v5"}
 HORIZON, LONG_POPULATION_HORIZON = 1000, 100
@@ -164,6 +165,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
 def measure(name: str, population: int, workers: int, block_size: int, engines, threads: int, generations=None,
             horizon=None, backends=("process",)) -> dict:
     env_id = ENVS[name]
+    block_size = block_size or default_block_size(population)
     horizon = horizon or horizon_for(population)
     generations = generations or max(1, 256 // population)
     result = {"benchmark": "throughput", "env": env_id, "policy": "mlp 2x256 tanh", "horizon": horizon,
@@ -208,7 +210,7 @@ def main(argv=None) -> int:
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
     parser.add_argument("--populations", type=int, nargs="+", default=[64, 1024, 10_000])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
-    parser.add_argument("--block-size", type=int, default=8)
+    parser.add_argument("--block-size", type=int, help="samples per block (default: the trainer's, by population)")
     parser.add_argument("--engines", nargs="+", default=["gymnasium", "mujoco"], choices=["gymnasium", "mujoco"])
     parser.add_argument("--threads", type=int, default=os.cpu_count(),
                         help="Batch threads of the one-process mujoco layout measured beside one process per core (0: skip)")

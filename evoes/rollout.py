@@ -103,6 +103,17 @@ class Block:
         return len(self.index)
 
 
+def default_block_size(population: int) -> int:
+    """Samples per block when none is given: ``population // 16`` within [8, 32].
+
+    Larger blocks spread an engine's per-step Python work over more rollouts; at least 16 blocks
+    (once past 128 samples) keep every worker busy to the end of a generation. It depends on the
+    population only, never on the workers; the built-in policies and engines give the same
+    episodes whatever the block size.
+    """
+    return min(32, max(8, population // 16))
+
+
 def blocks(n: int, block_size: int) -> list[np.ndarray]:
     """The fixed partition of sample indices into blocks: the unit of work, whatever the workers."""
     return [np.arange(start, min(start + block_size, n)) for start in range(0, n, block_size)]

@@ -20,7 +20,7 @@ from evoes.metrics import MetricsWriter, generation_record
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
-from evoes.rollout import EvaluationRequest, WorkerSpec
+from evoes.rollout import EvaluationRequest, WorkerSpec, default_block_size
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 _RESTORING = object()
@@ -63,7 +63,8 @@ class Trainer:
     whatever the backend and the number of workers. ``engine`` steps each block of episodes:
     ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs
     on ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
-    ids it supports, else gymnasium); both give the same episodes.
+    ids it supports, else gymnasium); both give the same episodes. Workers roll out fixed blocks
+    of ``block_size`` samples (default: ``evoes.rollout.default_block_size`` of the population).
     """
 
     def __init__(
@@ -85,7 +86,7 @@ class Trainer:
         obs_probability: float = 0.01,
         obs_clip: float = 5.0,
         noise_table_size: int | None = None,
-        block_size: int = 8,
+        block_size: int | None = None,
         engine: str = "auto",
         engine_threads: int = 1,
     ):
@@ -97,7 +98,7 @@ class Trainer:
         seed = validation.non_negative_int("seed", seed)
         workers = validation.optional(validation.non_negative_int, "workers", workers)
         horizon = validation.optional(validation.positive_int, "horizon", horizon)
-        block_size = validation.positive_int("block_size", block_size)
+        block_size = validation.optional(validation.positive_int, "block_size", block_size)
         obs_probability = validation.probability("obs_probability", obs_probability)
         obs_clip = validation.finite_positive("obs_clip", obs_clip)
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
@@ -141,7 +142,7 @@ class Trainer:
         envs = [self._env_instance] if self._env_instance is not None else None
         self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout)
         self.workers = self._backend_choice.workers
-        self.block_size = 1 if self._env_instance is not None else block_size
+        self.block_size = 1 if self._env_instance is not None else block_size or default_block_size(self.strategy.population_size)
         self.engine_threads = engine_threads
 
         seeds = np.random.SeedSequence(self.seed).spawn(3)

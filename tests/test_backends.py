@@ -57,3 +57,22 @@ def test_ray_backend_without_ray_says_which_extra_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
     with pytest.raises(ImportError, match=r'pip install "evoes\[ray\]"'):
         Trainer(_small(), ENV, init_params=[1.0], backend="ray")
+
+
+@pytest.mark.parametrize("population,block_size", [(2, 8), (80, 8), (200, 12), (256, 16), (512, 32), (10_000, 32)])
+def test_default_block_size_follows_the_population_only(population, block_size):
+    trainer = Trainer(MaxEnt(population_size=population, sigma=0.5), ENV, init_params=[1.0], workers=0)
+    assert trainer.block_size == block_size
+
+
+@pytest.mark.parametrize("env,engine", [("evoes/HalfCheetah-v5", "mujoco"), ("evoes/Ant-v5", "gymnasium"), ("CartPole-v1", "gymnasium")])
+def test_the_block_size_does_not_change_the_run(env, engine):
+    """Each rollout of a block is independent of the others, so the default block size (a speed
+    setting) can grow with the population without changing what a seed gives."""
+    means = []
+    for block_size in (3, 16):
+        with Trainer(MaxEnt(population_size=16, sigma=0.02, lr=0.01), env, horizon=25, seed=1, workers=0,
+                     block_size=block_size, engine=engine, obs_probability=0.5) as trainer:
+            trainer.fit(2, progress=False)
+            means.append(trainer.population.mean.detach().clone())
+    assert torch.equal(*means)

@@ -207,7 +207,7 @@ TRAINER_CASES = (
     _integer_cases("seed", 0, optional=False)
     + _integer_cases("workers", 0)
     + _integer_cases("horizon", 1)
-    + _integer_cases("block_size", 1, optional=False)
+    + _integer_cases("block_size", 1)
     + _integer_cases("noise_table_size", 1)
     + [("noise_table_size", 10**12 + 0.5, TypeError)]
     + [("obs_probability", v, ValueError) for v in (-0.1, 1.5, NAN, INF)]
