@@ -11,6 +11,8 @@ EXPERIMENTS = {
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
     "throughput": ("benchmarks.throughput", "policy-steps/s of both engines on HalfCheetah and Ant against the physics ceiling and a naive loop"),
+    "instructions": ("benchmarks.instructions", "instructions per policy-step (callgrind) of physics, gym's env.step and both engines"),
+    "scaling": ("benchmarks.scaling", "policy-steps/s and efficiency at 1 to 16 workers beside the ceiling (the lent 16-core device)"),
     "memory": ("benchmarks.memory", "driver peak RSS of one update at population 10,000 (sample, log_prob, loss, backward, Adam)"),
     "evolvability-search": ("benchmarks.evolvability_search", "Evolvability Search (Mengistu et al. 2016) against MaxVar and MaxEnt: env evaluations to 5π/2"),
     "novelty": ("benchmarks.novelty", "NS-ES against Standard ES on a deceptive PointMaze: maze coverage after the same env steps"),
