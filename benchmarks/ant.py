@@ -1,6 +1,6 @@
 """Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper]``.
 
-Default scale (2 cores, about 25 minutes for 3 strategies x 3 seeds with the mujoco engine): population 80,
+Default scale (2 cores, 24 minutes for 3 strategies x 3 seeds with the mujoco engine): population 80,
 horizon 400, 20 generations, r = 4 (the earlier default's r = 2 at horizon 200, scaled with the
 horizon); ``adaptation`` and ``gmm`` adapt or split for 12 generations.
 """

@@ -1,6 +1,6 @@
 """Figure 1 and S2a: HalfCheetah, BC = final x. ``python -m benchmarks run cheetah [--scale paper]``.
 
-Default scale (2 cores, about 25 minutes for 3 strategies x 3 seeds with the mujoco engine): population 200,
+Default scale (2 cores, 33 minutes for 3 strategies x 3 seeds with the mujoco engine): population 200,
 the paper's horizon 1,000, 15 generations; d = 20 (the earlier default's d = 5 at horizon 250, scaled
 with the horizon).
 """
