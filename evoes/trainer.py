@@ -327,28 +327,32 @@ class Trainer:
     def step(self) -> dict:
         """One generation: sample, evaluate, update; returns its history record. A generation that
         fails leaves the trainer as it was at its start, so ``fit`` can be called again."""
-        state = self._state_at_start()
+        state = copy.deepcopy(self._run_state())
         try:
             return self._generation()
         except BaseException:
-            self._restore(state)
+            self._load_run_state(state)
             raise
 
-    def _state_at_start(self) -> dict:
-        state = {"rng": self.rng.bit_generator.state, "population": self.population.state_dict(),
-                 "optimizer": self.optimizer.state_dict(), "obs_stats": self.obs_stats.state_dict(), "bc_dim": self._bc_dim}
-        if hasattr(self.strategy, "state_dict"):
-            state["strategy"] = self.strategy.state_dict()
-        return copy.deepcopy(state)
+    def _run_state(self) -> dict:
+        """What a generation changes: the RNG, population, optimizer, observation statistics,
+        strategy state and BC size (part of ``state_dict``)."""
+        return {
+            "population": self.population.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "obs_stats": self.obs_stats.state_dict(),
+            "strategy_state": self.strategy.state_dict(),
+            "bc_dim": self._bc_dim,
+        }
 
-    def _restore(self, state: dict) -> None:
-        self.rng.bit_generator.state = state["rng"]
+    def _load_run_state(self, state: dict) -> None:
         self.population.load_state_dict(state["population"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self.rng.bit_generator.state = state["rng"]
         self.obs_stats.load_state_dict(state["obs_stats"])
+        self.strategy.load_state_dict(state.get("strategy_state") or {})
         self._bc_dim = state["bc_dim"]
-        if "strategy" in state:
-            self.strategy.load_state_dict(state["strategy"])
 
     def _generation(self) -> dict:
         start = time.perf_counter()
@@ -440,14 +444,9 @@ class Trainer:
             "block_size": self.block_size,
             "noise": {"size": self.noise.size, "seed": self.noise.seed},
             "observation": {"probability": self.obs_stats.probability, "clip": self.obs_stats.clip},
-            "population": self.population.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "rng": self.rng.bit_generator.state,
-            "obs_stats": self.obs_stats.state_dict(),
-            "strategy_state": self.strategy.state_dict(),
+            **self._run_state(),
             "history": list(self.history),
             "generation": self.generation,
-            "bc_dim": self._bc_dim,
             "budget": self.budget.state_dict() if self.budget is not None else None,
         }
 
@@ -510,14 +509,9 @@ class Trainer:
             self.noise = NoiseTable(state["noise"]["size"], state["noise"]["seed"])
             self.population.noise = self.noise
             self.close()
-        self.population.load_state_dict(state["population"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.rng.bit_generator.state = state["rng"]
-        self.obs_stats.load_state_dict(obs)
-        self.strategy.load_state_dict(state.get("strategy_state") or {})
+        self._load_run_state(state)
         self.history = list(state["history"])
         self.generation = state["generation"]
-        self._bc_dim = state["bc_dim"]
         self.budget = Budget.from_state(state["budget"]) if state.get("budget") else None
 
     # -- resources ---------------------------------------------------------------------------
