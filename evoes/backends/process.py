@@ -18,7 +18,7 @@ from multiprocessing.connection import Connection, wait
 
 import cloudpickle
 
-from evoes import resources
+from evoes import resources, validation
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger, logger
 from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE, peak_rss  # noqa: F401  (peak_rss: for benchmarks)
@@ -136,13 +136,11 @@ class ProcessBackend(Backend):
 
     def __init__(self, workers: int | None = None, *, worker_timeout: float = DEFAULT_WORKER_TIMEOUT):
         super().__init__()
-        if workers is None:
-            workers = resources.available_cpus()
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        workers = resources.available_cpus() if workers is None else validation.integer("workers", workers)
+        if workers < 1:
             raise ValueError(f"the process backend needs workers >= 1, got {workers!r}")
-        if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not worker_timeout > 0:
-            raise ValueError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
-        self._workers, self.worker_timeout = workers, float(worker_timeout)
+        self._workers = workers
+        self.worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
         self.pool: list[WorkerProcess] = []
         self._started = 0
 

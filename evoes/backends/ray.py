@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from evoes import validation
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
@@ -128,13 +129,13 @@ class RayBackend(Backend):
     def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT):
         super().__init__()
         import_ray()
-        if actors is not None and (isinstance(actors, bool) or not isinstance(actors, int) or actors < 1):
+        actors = validation.optional(validation.integer, "workers", actors)
+        if actors is not None and actors < 1:
             raise ValueError(f"the Ray backend needs workers (actors) >= 1 or None, got {actors!r}")
-        if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not worker_timeout > 0:
-            raise ValueError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
         if address is not None and not isinstance(address, str):
             raise TypeError(f"ray_address must be a string such as 'auto' or 'ray://host:10001', got {address!r}")
-        self.actors, self.address, self.worker_timeout = actors, address, float(worker_timeout)
+        self.actors, self.address = actors, address
+        self.worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
         self.slots: list[_Slot] = []
         self._uses_ray = False
         self._started = 0
