@@ -44,14 +44,6 @@ def make_strategy(name: str, population: int):
     raise SystemExit(f"unknown strategy {name!r}; choose from {STRATEGIES + (BASELINE,)}")
 
 
-def _status(field: str) -> int:
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith(field + ":"):
-                return int(line.split()[1]) * 1024
-    raise RuntimeError(f"{field} is not in /proc/self/status (Linux only)")
-
-
 def update(trainer, outcome) -> None:
     """One generation's update, as ``Trainer.step`` runs it once the BCs are in."""
     samples = trainer.population.sample(trainer.strategy.population_size, trainer.rng)
@@ -69,13 +61,14 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
     import torch
 
     from evoes import Trainer
+    from evoes.backends.worker import memory_status
     from evoes.strategies import Outcome
 
     trainer = Trainer(make_strategy(name, population), ENV, workers=0, seed=0)
     rng = np.random.default_rng(0)
     outcomes = [Outcome(torch.from_numpy(rng.standard_normal((population, bc_dim))), torch.from_numpy(rng.standard_normal(population)))
                 for _ in range(updates + 1)]
-    rss_before, peak_before = _status("VmRSS"), _status("VmHWM")
+    before = memory_status()
     update(trainer, outcomes[0])
     start = time.perf_counter()
     for outcome in outcomes[1:]:
@@ -87,9 +80,9 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
         "strategy": name,
         "policy_params": trainer.policy.num_params,
         "noise_table_mb": trainer.noise.size * 4 / 1e6,
-        "rss_before_mb": rss_before / 1e6,
-        "peak_rss_before_mb": peak_before / 1e6,
-        "peak_rss_mb": _status("VmHWM") / 1e6,
+        "rss_before_mb": before["rss"] / 1e6,
+        "peak_rss_before_mb": before["peak"] / 1e6,
+        "peak_rss_mb": memory_status()["peak"] / 1e6,
         "seconds_per_update": seconds,
     }
 

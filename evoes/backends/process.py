@@ -21,7 +21,7 @@ import cloudpickle
 from evoes import resources, validation
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger, logger
-from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE, peak_rss  # noqa: F401  (peak_rss: for benchmarks)
+from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE
 from evoes.errors import EvaluationError
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -294,4 +294,4 @@ class ProcessBackend(Backend):
         return sizes
 
 
-__all__ = ["ProcessBackend", "peak_rss", "logger"]
+__all__ = ["ProcessBackend", "logger"]

@@ -19,7 +19,7 @@ from evoes import validation
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
-from evoes.backends.worker import describe, peak_rss
+from evoes.backends.worker import describe, memory_status, peak_rss
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
 from evoes.rollout import RolloutWorker
@@ -34,19 +34,6 @@ def import_ray():
     except ImportError as error:
         raise ImportError(INSTALL_HINT) from error
     return ray
-
-
-def memory_status() -> dict:
-    """This process's resident memory by kind, in bytes: private (RssAnon), file-backed and shared
-    (RssShmem, where a node's object store shows up), and the peak."""
-    fields = {"RssAnon": "anon", "RssFile": "file", "RssShmem": "shmem", "VmRSS": "rss", "VmHWM": "peak"}
-    status = {}
-    with open("/proc/self/status") as lines:
-        for line in lines:
-            key = line.split(":")[0]
-            if key in fields:
-                status[fields[key]] = int(line.split()[1]) * 1024
-    return status
 
 
 class RolloutActor:
@@ -190,7 +177,7 @@ class RayBackend(Backend):
         return places
 
     def memory(self) -> list[dict]:
-        """Each actor's resident memory by kind (see ``memory_status``) and how it holds the table."""
+        """Each actor's resident memory by kind (see ``evoes.backends.worker.memory_status``) and how it holds the table."""
         ray = import_ray()
         return ray.get([slot.actor.memory.remote() for slot in self.slots], timeout=self.worker_timeout)
 

@@ -23,14 +23,23 @@ PARENT_POLL_SECONDS = 0.25
 PR_SET_PDEATHSIG = 1
 
 
+def memory_status() -> dict:
+    """This process's resident memory by kind, in bytes, from /proc/self/status: private
+    (RssAnon), file-backed, shared (RssShmem, where a Ray node's object store shows up), all of it
+    (VmRSS) and the peak (VmHWM: unlike ru_maxrss, not inherited across fork and exec)."""
+    fields = {"RssAnon": "anon", "RssFile": "file", "RssShmem": "shmem", "VmRSS": "rss", "VmHWM": "peak"}
+    status = {}
+    with open("/proc/self/status") as lines:
+        for line in lines:
+            key = line.split(":")[0]
+            if key in fields:
+                status[fields[key]] = int(line.split()[1]) * 1024
+    return status
+
+
 def peak_rss() -> int:
-    """This process's peak resident memory in bytes (VmHWM: unlike ru_maxrss, not inherited
-    from the parent across fork and exec)."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    return 0
+    """This process's peak resident memory in bytes (0 where the kernel does not say)."""
+    return memory_status().get("peak", 0)
 
 
 def describe(error: BaseException) -> dict:
