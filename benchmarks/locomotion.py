@@ -77,8 +77,8 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str) -> li
     return paths
 
 
-def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str) -> dict:
-    runs = train_all(env, scale, out)
+def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
+    runs = train_all(env, scale, out, strategies)
     bands, summary = summarise(runs, two_d, scale.distance)
     plots = figures(runs, bands, two_d, out, env.split("/")[-1])
     return {"experiment": experiment, "env": env, "scale": suite.describe(scale), "strategies": summary,
@@ -86,5 +86,5 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str) ->
 
 
 def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None) -> int:
-    scale, args = suite.parse(experiment, scales, argv, doc)
-    return suite.finish(run(experiment, env, two_d, scale, args.out))
+    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES)
+    return suite.finish(run(experiment, env, two_d, scale, args.out, tuple(args.strategies)))

@@ -38,8 +38,10 @@ def choose_scale(scales: dict, name: str, **overrides) -> Scale:
     return replace(scales[name], **{k: v for k, v in overrides.items() if v is not None})
 
 
-def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: bool = False):
-    """The options every experiment takes; returns (scale, arguments)."""
+def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: bool = False,
+          strategies: tuple[str, ...] = ()):
+    """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
+    ``--strategies`` option picks which of them to run (all by default)."""
     import argparse
 
     parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
@@ -50,12 +52,15 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--population", type=int)
     parser.add_argument("--horizon", type=int)
     parser.add_argument("--workers", type=int)
+    parser.add_argument("--l2", type=float, help="Adam's coupled weight decay")
     parser.add_argument("--out", default=f"results/{experiment}")
+    if strategies:
+        parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
     if pretrained:
         parser.add_argument("--pretrained", default="results/ant", help="where the ant experiment's runs are")
     args = parser.parse_args(argv)
     scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
-                         population=args.population, horizon=args.horizon)
+                         population=args.population, horizon=args.horizon, l2=args.l2)
     return scale, args
 
 
