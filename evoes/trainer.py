@@ -357,18 +357,9 @@ class Trainer:
     def _generation(self) -> dict:
         start = time.perf_counter()
         n, g = self.strategy.population_size, self.generation
-        samples = self.population.sample(n, self.rng)
-        if self.strategy.mirrored:
-            env_seeds = np.repeat(self.rng.integers(0, 2**31 - 1, n // 2), 2)
-        else:
-            env_seeds = self.rng.integers(0, 2**31 - 1, n)
+        samples, env_seeds = self._draw(n, self.rng)
         record_mask = self.rng.random(n) < self.obs_stats.probability
-        obs_mean, obs_std = self.obs_stats.snapshot()
-        request = EvaluationRequest(
-            g, self.population.centers(), self.population.sigma, samples, env_seeds, record_mask,
-            obs_mean, obs_std, self.obs_stats.clip,
-        )
-        result = self.backend.evaluate(request)
+        result = self._evaluate(g, samples, env_seeds, record_mask)
         self._check(result, g)
 
         outcome = Outcome(torch.from_numpy(result.bc), torch.from_numpy(result.fitness))
@@ -393,6 +384,46 @@ class Trainer:
         record["workers_lost"] = self.backend.workers_lost
         self.history.append(record)
         return record
+
+    def _draw(self, n: int, rng: np.random.Generator):
+        """``n`` samples of the population and their env seeds; mirrored pairs share an env seed."""
+        samples = self.population.sample(n, rng)
+        if self.strategy.mirrored:
+            env_seeds = np.repeat(rng.integers(0, 2**31 - 1, n // 2), 2)
+        else:
+            env_seeds = rng.integers(0, 2**31 - 1, n)
+        return samples, env_seeds
+
+    def _evaluate(self, g: int, samples, env_seeds, record_mask):
+        obs_mean, obs_std = self.obs_stats.snapshot()
+        request = EvaluationRequest(
+            g, self.population.centers(), self.population.sigma, samples, env_seeds, record_mask,
+            obs_mean, obs_std, self.obs_stats.clip,
+        )
+        return self.backend.evaluate(request)
+
+    def sample_behaviors(self, n: int, *, seed: int | None = None, components: bool = False):
+        """The BCs of ``n`` fresh samples of the current population, an ``(n, bc_dim)`` array.
+
+        What the paper's heat-maps show: the behaviours of the population itself, not of the
+        training samples. The samples are rolled out on the trainer's backend and engine with the
+        current observation statistics, but from their own RNG (``seed``, by default derived from
+        the trainer's seed and generation), so training's RNG stream, optimizer and observation
+        statistics are untouched: a ``fit`` after this call is the ``fit`` it would have been. With
+        ``components=True``, returns ``(bcs, component)``, the mixture component of each sample
+        (all 0 for a Gaussian)."""
+        n = validation.positive_int("n", n)
+        seed = validation.optional(validation.non_negative_int, "seed", seed)
+        components = validation.boolean("components", components)
+        entropy = np.random.SeedSequence(self.seed, spawn_key=(9, self.generation)) if seed is None else seed
+        rng = np.random.default_rng(entropy)
+        drawn = n + (n % 2 if self.strategy.mirrored else 0)
+        samples, env_seeds = self._draw(drawn, rng)
+        samples, env_seeds = samples.subset(np.arange(n)), env_seeds[:n]
+        result = self._evaluate(self.generation, samples, env_seeds, np.zeros(n, dtype=bool))
+        spec = self._spec()
+        checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
+        return (result.bc, samples.component.copy()) if components else result.bc
 
     def _objective(self, outcome: Outcome, loss: torch.Tensor) -> float:
         """The strategy's objective, before ``update`` (an archive must not see this generation yet).
