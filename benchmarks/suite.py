@@ -27,9 +27,12 @@ class Scale:
     adapt_generations: int = 20
     kernel_std: float = 1.0
     workers: int | None = None
+    final_samples: int = 2000
 
 
-PAPER = dict(population=10_000, sigma=0.02, lr=0.01, l2=0.05, horizon=1000, generations=100, seeds=6, adapt_generations=20)
+PAPER = dict(population=10_000, sigma=0.02, lr=0.01, l2=0.05, horizon=1000, generations=100, seeds=6, adapt_generations=20,
+             final_samples=10_000)
+FINAL_SAMPLES = "final_samples.npz"
 
 
 def choose_scale(scales: dict, name: str, **overrides) -> Scale:
@@ -53,6 +56,7 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--horizon", type=int)
     parser.add_argument("--workers", type=int)
     parser.add_argument("--l2", type=float, help="Adam's coupled weight decay")
+    parser.add_argument("--final-samples", type=int, help="samples of each final population to evaluate for the figures")
     parser.add_argument("--out", default=f"results/{experiment}")
     if strategies:
         parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
@@ -60,7 +64,8 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
         parser.add_argument("--pretrained", default="results/ant", help="where the ant experiment's runs are")
     args = parser.parse_args(argv)
     scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
-                         population=args.population, horizon=args.horizon, l2=args.l2)
+                         population=args.population, horizon=args.horizon, l2=args.l2,
+                         final_samples=args.final_samples)
     return scale, args
 
 
@@ -70,12 +75,13 @@ def run_dir(out: str, *parts) -> str:
     return path
 
 
-def train(make_trainer, generations: int, directory: str, workers: int | None = None) -> Trainer:
+def train(make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
 
     Writes ``checkpoint.pt`` after every generation, the trainer's log (``history.jsonl`` and
     TensorBoard events, each generation once after a resume) and each generation's per-sample BCs
-    (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps.
+    (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps; then the BCs of
+    ``final_samples`` fresh samples of the final population in ``final_samples.npz``.
     """
     path = os.path.join(directory, "checkpoint.pt")
     kwargs = {} if workers is None else {"workers": workers}
@@ -92,8 +98,28 @@ def train(make_trainer, generations: int, directory: str, workers: int | None = 
     remaining = generations - trainer.generation
     if remaining > 0:
         trainer.fit(remaining, progress=False, log_dir=directory, checkpoint_path=path, callback=keep_bcs)
+    if final_samples:
+        keep_final_samples(trainer, directory, final_samples)
     trainer.close()
     return trainer
+
+
+def keep_final_samples(trainer: Trainer, directory: str, n: int) -> None:
+    """``n`` samples of the trainer's population evaluated (``Trainer.sample_behaviors``) and kept,
+    unless the file already holds as many of this generation's."""
+    path = os.path.join(directory, FINAL_SAMPLES)
+    if os.path.exists(path):
+        with np.load(path) as kept:
+            if int(kept["generation"]) == trainer.generation and len(kept["bc"]) == n:
+                return
+    bc, component = trainer.sample_behaviors(n, components=True)
+    np.savez_compressed(path, bc=bc.astype(np.float32), component=component.astype(np.int8), generation=trainer.generation)
+
+
+def load_final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (BCs, components) that ``keep_final_samples`` kept in ``directory``."""
+    with np.load(os.path.join(directory, FINAL_SAMPLES)) as kept:
+        return kept["bc"], kept["component"]
 
 
 def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:

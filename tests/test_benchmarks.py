@@ -54,6 +54,18 @@ def test_cheetah_smoke(tmp_path, capsys):
     summary = _check_summary(capsys, tmp_path, ["strategies", "scale"])
     assert set(summary["strategies"]) == {"standard", "maxvar", "maxent"}
     assert "share_beyond_minus_d" in summary["strategies"]["maxent"]
+    bc, component = suite.load_final_samples(tmp_path / "maxent" / "seed0")
+    assert bc.shape == (16, 1) and summary["strategies"]["maxent"]["final_samples"] == 16
+    assert summary["strategies"]["standard"]["forward_reach_vs_standard"] in (1.0, None)
+    assert {os.path.basename(p) for p in summary["plots"]} >= {"final_population.png", "shares.png"}
+
+
+def test_a_curve_settles_where_its_running_mean_stops_moving():
+    from benchmarks.locomotion import settled_at
+
+    assert settled_at([0.0] * 30 + [1.0] * 40) == 39
+    assert settled_at([0.5] * 40) == 9
+    assert settled_at([0.5] * 12) is None
 
 
 @pytest.fixture(scope="module")
