@@ -24,6 +24,11 @@ def final_x(episode: Episode) -> np.ndarray:
     return np.array([_position(episode, 0, "x_position")])
 
 
+def backward_x(episode: Episode) -> np.ndarray:
+    """Minus the final x: the fitness of running backwards (HalfCheetah's -x adaptation task)."""
+    return -final_x(episode)
+
+
 def final_xy(episode: Episode) -> np.ndarray:
     """The final (x, y) position: Ant's and the mazes' BC."""
     return np.array([_position(episode, 0, "x_position"), _position(episode, 1, "y_position")])

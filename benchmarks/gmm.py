@@ -1,26 +1,44 @@
-"""Figures S5, S6: meta-learning specialists with mixture populations on Ant. For MaxVar and
-MaxEnt: one component, a vanilla two-component GMM (components initialised separately), and a
-split of the trained single component into two, evolved for 20 more generations.
+"""Figures S5, S6: meta-learning specialists with mixture populations. For MaxVar and MaxEnt: the
+trained single component, a split of it into two components (``GMMSplit``) evolved for
+``adapt_generations`` more generations, and a vanilla two-component GMM (components initialised
+separately) trained from scratch for the same total number of generations.
 
-    python -m benchmarks run gmm [--scale paper] [--pretrained results/ant]
+    python -m benchmarks run gmm [--domain cheetah|ant] [--scale paper] [--pretrained DIR] [--strategies maxent]
 
-The single-component runs are taken from ``--pretrained`` (the ``ant`` experiment) when there.
+``--domain cheetah`` (the default) splits the ``cheetah`` experiment's populations; the claim
+shows if the split components specialise in opposite directions (mean final x of opposite signs,
+each with most of its samples beyond d on its side) while the vanilla ones cover less.
+``--domain ant`` splits the ``ant`` experiment's. The single-component runs are taken from
+``--pretrained`` when there. Statistics are of each final population's evaluated samples.
 """
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
-from benchmarks import suite
-from benchmarks import adaptation
+from benchmarks import adaptation, ant, cheetah, suite
 from benchmarks.adaptation import pretrained
-from benchmarks.ant import ENV
-from benchmarks.ant import SCALES as ANT_SCALES
+from benchmarks.locomotion import final_bcs, spread
 from evoes import GMM, GMMSplit, Trainer
 
-SCALES = {**ANT_SCALES, "tiny": adaptation.SCALES["tiny"]}  # the ant runs' sizes and radius r
 BASES = ("maxvar", "maxent")
 COMPONENTS = 2
+
+
+@dataclass(frozen=True)
+class Domain:
+    env: str
+    scales: dict
+    pretrained: str
+    out: str
+    two_d: bool
+
+
+DOMAINS = {
+    "cheetah": Domain(cheetah.ENV, {**cheetah.SCALES, "tiny": adaptation.TINY}, "results/cheetah", "results/gmm-cheetah", False),
+    "ant": Domain(ant.ENV, {**ant.SCALES, "tiny": adaptation.TINY}, "results/ant", "results/gmm", True),
+}
 
 
 def hyperparameters(base: str, scale: suite.Scale) -> dict:
@@ -30,47 +48,73 @@ def hyperparameters(base: str, scale: suite.Scale) -> dict:
     return values
 
 
-def run(scale: suite.Scale, out: str, source: str) -> dict:
+def final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:
+    """The final population's evaluated samples and their components (the last generation's, for
+    a run that kept none)."""
+    if os.path.exists(os.path.join(directory, suite.FINAL_SAMPLES)):
+        return suite.load_final_samples(directory)
+    bcs, components = suite.load_bcs(directory)
+    return final_bcs(directory), components[-1]
+
+
+def component_statistics(bc: np.ndarray, component: np.ndarray, two_d: bool, distance: float) -> list[dict]:
+    return [{"component": int(k), "samples": int((component == k).sum()),
+             "mean_final_position": bc[component == k].mean(0).tolist(), **spread(bc[component == k], two_d, distance)}
+            for k in np.unique(component)]
+
+
+def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) -> dict:
     summary, finals = {}, {}
-    for base in BASES:
+    for base in bases:
         summary[base], finals[base] = {}, {}
         for seed in range(scale.seeds):
-            one = pretrained(base, seed, scale, source, out)
+            one = pretrained(domain.env, base, seed, scale, source, out)
             vanilla = suite.run_dir(out, "vanilla", base, f"seed{seed}")
-            suite.train(lambda: Trainer(GMM(**hyperparameters(base, scale)), ENV, horizon=scale.horizon, seed=seed, workers=scale.workers),
-                        scale.generations, vanilla)
+            suite.train(lambda: Trainer(GMM(**hyperparameters(base, scale)), domain.env, horizon=scale.horizon, seed=seed,
+                                        workers=scale.workers),
+                        scale.generations + scale.adapt_generations, vanilla, final_samples=scale.final_samples)
             split = suite.run_dir(out, "split", base, f"seed{seed}")
-            suite.train(lambda: Trainer(GMMSplit(**hyperparameters(base, scale)), ENV, horizon=scale.horizon, seed=seed,
+            suite.train(lambda: Trainer(GMMSplit(**hyperparameters(base, scale)), domain.env, horizon=scale.horizon, seed=seed,
                                         init_from=one, workers=scale.workers),
-                        scale.adapt_generations, split)
-            one_dir = os.path.dirname(one)
-            for variant, directory in (("one", one_dir), ("vanilla", vanilla), ("split", split)):
-                bcs, components = suite.load_bcs(directory)
-                finals[base].setdefault(variant, []).append((bcs[-1], components[-1]))
+                        scale.adapt_generations, split, final_samples=scale.final_samples)
+            for variant, directory in (("one", os.path.dirname(one)), ("vanilla", vanilla), ("split", split)):
+                finals[base].setdefault(variant, []).append(final_samples(directory))
         for variant, items in finals[base].items():
-            stats = [suite.two_d_coverage(bc, scale.distance) for bc, _ in items]
-            per_component = [
-                [suite.two_d_coverage(bc[comp == k], scale.distance)["angular_coverage"] for k in np.unique(comp)] for bc, comp in items
-            ]
+            stats = [spread(bc, domain.two_d, scale.distance) for bc, _ in items]
+            keys = [k for k in stats[0] if k not in ("d", "r")]
             summary[base][variant] = {
-                "angular_coverage": float(np.median([s["angular_coverage"] for s in stats])),
-                "interior_share": float(np.median([s["interior_share"] for s in stats])),
+                **{key: float(np.median([s[key] for s in stats])) for key in keys},
                 "max_distance": float(np.median([suite.max_distance(bc) for bc, _ in items])),
-                "angular_coverage_per_component_seed0": per_component[0],
-                "r": scale.distance,
+                "per_component": [component_statistics(bc, comp, domain.two_d, scale.distance) for bc, comp in items],
+                "distance": scale.distance,
             }
-    plots = [figure(finals, out)]
-    return {"experiment": "gmm", "env": ENV, "scale": suite.describe(scale), "components": COMPONENTS, "variants": summary,
-            "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(), "machine": suite.machine()}
+    plots = [figure(finals, domain.two_d, out)]
+    return {"experiment": "gmm", "env": domain.env, "scale": suite.describe(scale), "components": COMPONENTS,
+            "generations": {"one": scale.generations, "split": f"{scale.generations} + {scale.adapt_generations}",
+                            "vanilla": scale.generations + scale.adapt_generations},
+            "variants": summary, "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(),
+            "machine": suite.machine()}
 
 
-def figure(finals: dict, out: str) -> str:
+def figure(finals: dict, two_d: bool, out: str) -> str:
     """Per base: the single component, then each component of the vanilla and the split GMM (seed 0)."""
     import matplotlib.pyplot as plt
 
     panels = [("one", None)] + [(v, k) for v in ("vanilla", "split") for k in range(COMPONENTS)]
     everything = np.concatenate([bc for base in finals.values() for items in base.values() for bc, _ in items])
     limit = float(np.percentile(np.abs(everything), 99.5)) or 1.0
+    if not two_d:
+        fig, axes = plt.subplots(1, len(finals), figsize=(6 * len(finals), 3.6), squeeze=False)
+        edges = np.linspace(-limit, limit, 81)
+        for ax, (base, variants) in zip(axes[0], finals.items()):
+            for variant, k in panels:
+                bc, comp = variants[variant][0]
+                chosen = bc if k is None else bc[comp == k]
+                label = "one component" if k is None else f"{variant}, component {k}"
+                ax.hist(chosen[:, 0], edges, histtype="step", label=label, linestyle="-" if variant != "vanilla" else "--")
+            ax.set(xlabel="final x", ylabel="samples", title=f"{base}: the final populations' samples (seed 0)")
+            ax.legend(fontsize="small")
+        return suite.save(fig, out, "gmm_histograms.png")
     fig, axes = plt.subplots(len(finals), len(panels), figsize=(3.1 * len(panels), 3.1 * len(finals)), squeeze=False)
     for row, (base, variants) in enumerate(finals.items()):
         for col, (variant, k) in enumerate(panels):
@@ -82,8 +126,11 @@ def figure(finals: dict, out: str) -> str:
 
 
 def main(argv=None) -> int:
-    scale, args = suite.parse("gmm", SCALES, argv, __doc__, pretrained=True)
-    return suite.finish(run(scale, args.out, args.pretrained))
+    domain_name, argv = suite.domain(argv, DOMAINS)
+    domain = DOMAINS[domain_name]
+    scale, args = suite.parse("gmm", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
+                              strategies=BASES, domains=tuple(DOMAINS))
+    return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))
 
 
 if __name__ == "__main__":

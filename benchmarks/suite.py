@@ -2,6 +2,7 @@
 
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -41,10 +42,22 @@ def choose_scale(scales: dict, name: str, **overrides) -> Scale:
     return replace(scales[name], **{k: v for k, v in overrides.items() if v is not None})
 
 
-def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: bool = False,
-          strategies: tuple[str, ...] = ()):
+def domain(argv, domains: dict) -> tuple[str, list[str]]:
+    """The ``--domain`` among ``argv`` (the first of ``domains`` by default), and ``argv``; the
+    experiment's scales depend on it, so it is read before the other options."""
+    import argparse
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--domain", default=next(iter(domains)), choices=sorted(domains))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return parser.parse_known_args(argv)[0].domain, argv
+
+
+def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: str | None = None,
+          strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = ()):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
-    ``--strategies`` option picks which of them to run (all by default)."""
+    ``--strategies`` option picks which of them to run (all by default); with ``pretrained``, a
+    ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``."""
     import argparse
 
     parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
@@ -57,11 +70,13 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--workers", type=int)
     parser.add_argument("--l2", type=float, help="Adam's coupled weight decay")
     parser.add_argument("--final-samples", type=int, help="samples of each final population to evaluate for the figures")
-    parser.add_argument("--out", default=f"results/{experiment}")
+    parser.add_argument("--out", default=out or f"results/{experiment}")
     if strategies:
         parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
     if pretrained:
-        parser.add_argument("--pretrained", default="results/ant", help="where the ant experiment's runs are")
+        parser.add_argument("--pretrained", default=pretrained, help="where the pre-trained populations' runs are")
+    if domains:
+        parser.add_argument("--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)")
     args = parser.parse_args(argv)
     scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
                          population=args.population, horizon=args.horizon, l2=args.l2,

@@ -3,6 +3,8 @@
 import gymnasium as gym
 import numpy as np
 
+from evoes import validation
+
 
 class GoalPositionInfo(gym.Wrapper):
     """Copies a goal-conditioned env's ``achieved_goal`` (the maze agent's x, y) into ``info``
@@ -64,9 +66,15 @@ def make_maze(maze_id: str, **kwargs) -> gym.Env:
 
 
 class ForwardProgressReward(gym.Wrapper):
-    """Reward = the step's progress along +x (info ``x_position``), so an episode's return is its
-    final x minus its initial x: the fast-adaptation task of the paper's 5.3 for reward-based
-    learners such as PPO."""
+    """Reward = the step's progress along +x (info ``x_position``), or along -x with
+    ``direction=-1``, so an episode's return is its signed distance travelled: the fast-adaptation
+    task of the paper's 5.3 for reward-based learners such as PPO."""
+
+    def __init__(self, env: gym.Env, direction: int = 1):
+        super().__init__(env)
+        if validation.integer("direction", direction) not in (1, -1):
+            raise ValueError(f"direction must be 1 (+x) or -1 (-x), got {direction!r}")
+        self.direction = direction
 
     def reset(self, **kwargs):
         observation, info = self.env.reset(**kwargs)
@@ -76,5 +84,5 @@ class ForwardProgressReward(gym.Wrapper):
     def step(self, action):
         observation, _, terminated, truncated, info = self.env.step(action)
         x = float(info.get("x_position", self.env.unwrapped.data.qpos[0]))
-        reward, self._x = x - self._x, x
+        reward, self._x = self.direction * (x - self._x), x
         return observation, reward, terminated, truncated, info

@@ -82,16 +82,50 @@ def test_ant_smoke(ant_runs):
 
 
 def test_adaptation_smoke_reuses_pretrained_populations(ant_runs, tmp_path, capsys):
-    assert adaptation.main(["--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]) == 0
-    summary = _check_summary(capsys, tmp_path, ["starts", "caption", "target_x"])
-    assert set(summary["starts"]) == {"maxvar", "maxent", "random", "ppo"}
-    assert summary["starts"]["ppo"]["env_steps"] == summary["starts"]["random"]["env_steps"]
+    argv = ["--domain", "ant", "--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]
+    assert adaptation.main(argv) == 0
+    summary = _check_summary(capsys, tmp_path, ["directions", "caption", "measure"])
+    assert set(summary["directions"]) == {"+x"} and summary["directions"]["+x"]["target_reach"] == 0.05
+    starts = summary["directions"]["+x"]["starts"]
+    assert set(starts) == {"maxvar", "maxent", "random", "ppo"}
+    assert starts["ppo"]["env_steps"] == starts["random"]["env_steps"]
     assert not (tmp_path / "pretrain").exists()
 
 
+def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_path, capsys):
+    assert adaptation.main(["--scale", "tiny", "--out", str(tmp_path)]) == 0
+    summary = _check_summary(capsys, tmp_path, ["directions"])
+    assert summary["env"] == "evoes/HalfCheetah-v5" and set(summary["directions"]) == {"+x", "-x"}
+    for direction, entry in summary["directions"].items():
+        starts = entry["starts"]
+        assert entry["target_reach"] == starts["random"]["final_reach"]["median"]
+        assert starts["ppo"]["env_steps"] == adaptation.TINY_PPO_STEPS
+    history = suite.load_history(tmp_path / "-x" / "maxent" / "seed0")
+    assert len(history) == adaptation.TINY.adapt_generations
+    assert (tmp_path / "pretrain" / "maxent" / "seed0" / "checkpoint.pt").exists()
+    assert (tmp_path / "ppo" / "backward-seed0.json").exists() and (tmp_path / "ppo" / "seed0.json").exists()
+
+
+def test_adaptation_help_lists_the_domains(capsys):
+    with pytest.raises(SystemExit):
+        adaptation.main(["--help"])
+    assert "--domain" in capsys.readouterr().out
+
+
 def test_gmm_smoke(ant_runs, tmp_path, capsys):
-    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]) == 0
+    assert gmm.main(["--domain", "ant", "--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs)]) == 0
     summary = _check_summary(capsys, tmp_path, ["variants"])
     assert set(summary["variants"]["maxent"]) == {"one", "vanilla", "split"}
     _, components = suite.load_bcs(tmp_path / "split" / "maxent" / "seed0")
     assert set(components[-1]) <= {0, 1}
+    assert len(suite.load_history(tmp_path / "vanilla" / "maxent" / "seed0")) == 2 * adaptation.TINY.generations
+
+
+def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, capsys):
+    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxent"]) == 0
+    summary = _check_summary(capsys, tmp_path, ["variants"])
+    assert set(summary["variants"]) == {"maxent"}
+    split = summary["variants"]["maxent"]["split"]["per_component"][0]
+    assert [c["component"] for c in split] == [0, 1] or len(split) == 1
+    assert sum(c["samples"] for c in split) == adaptation.TINY.final_samples
+    assert {"share_beyond_plus_d", "share_beyond_minus_d", "mean_final_position"} <= set(split[0])
