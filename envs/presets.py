@@ -7,6 +7,9 @@ evoes/InterferencePattern-v0    S1: one step, the action is x, BC f(x)          
 evoes/HalfCheetah-v5            2-D locomotion: HalfCheetah-v5, position in inputs  final_x
 evoes/Ant-v5                    3-D locomotion: Ant-v5, position in inputs, no      final_xy
                                 contact forces; falls terminate the episode
+evoes/Ant-fast-v0               evoes/Ant-v5 with MuJoCo's implicitfast integrator  final_xy
+                                instead of RK4 (one model evaluation a substep, not
+                                four); not the paper's simulator, nor is Ant-v5
 evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
 evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
 ==============================  ==================================================  ==========
@@ -69,6 +72,14 @@ PRESETS: dict[str, Preset] = {
         max_episode_steps=1000,
         behavior="final_xy",
         description="3-D locomotion (5.2): BC final (x, y); inputs include the position, no contact forces.",
+    ),
+    "evoes/Ant-fast-v0": Preset(
+        entry_point="evoes.envs.variants:ant_with_integrator",
+        kwargs={"integrator": "implicitfast", "exclude_current_positions_from_observation": False,
+                "include_cfrc_ext_in_observation": False},
+        max_episode_steps=1000,
+        behavior="final_xy",
+        description="evoes/Ant-v5 with the implicitfast integrator in place of RK4: about 4x fewer model evaluations.",
     ),
     "evoes/PointMaze-v0": Preset(
         entry_point="evoes.envs.wrappers:make_maze",

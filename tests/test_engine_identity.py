@@ -20,6 +20,7 @@ SMALL_TABLE = 400_000
 STEP_CASES = [
     ("evoes/HalfCheetah-v5", [1, 2, 3], [1.0, 1.0, 0.3]),
     ("evoes/Ant-v5", [1, 2, 3, 4], [1.0, 1.0, 0.1, 0.1]),
+    ("evoes/Ant-fast-v0", [1, 2, 3, 4], [1.0, 1.0, 0.1, 0.1]),
     ("HalfCheetah-v5", [5, 6], [1.0, 1.0]),
     ("Ant-v5", [5, 6], [1.0, 0.1]),
     ("Hopper-v5", [1, 2, 3], [1.0, 0.3, 0.1]),
@@ -114,6 +115,7 @@ def _spec(env_id, policy, behavior, fitness="episode_return", block_size=4, hori
         ("evoes/HalfCheetah-v5", [0.02, 0.02, 0.5]),
         # σ = 1 perturbations of the MLP flail the Ant over; σ = 0.02 ones stand for 1,000 steps
         ("evoes/Ant-v5", [0.02, 1.0, 1.0, 0.02]),
+        ("evoes/Ant-fast-v0", [0.02, 1.0, 1.0, 0.02]),
     ],
 )
 def test_mlp_policy_blocks_give_gymnasiums_bcs_returns_lengths_and_state_moments(env_id, sigmas):
