@@ -36,13 +36,29 @@ def scatter_2d(ax, bc: np.ndarray, components: np.ndarray | None = None, title: 
     ax.set(title=title, xlabel="BC 0 (final x)", ylabel="BC 1 (final y)", aspect="equal")
 
 
+def final_population(ax, bc: np.ndarray, components: np.ndarray, generation: int, scatter_up_to: int = 2000):
+    """The BCs of evaluated samples of a final population: a histogram (1-D), else a scatter or heat-map."""
+    title = f"{len(bc)} samples of the population after generation {generation - 1}"
+    if bc.shape[1] == 1:
+        ax.hist(bc[:, 0], bins=60, color="k", alpha=0.7)
+        ax.set(title=title, xlabel="BC", ylabel="samples")
+    elif len(bc) <= scatter_up_to:
+        scatter_2d(ax, bc, components, title=title)
+    else:
+        heatmap_2d(ax, bc, float(np.percentile(np.abs(bc[:, :2]), 99.5)) or 1.0, title=title)
+
+
 def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.ndarray], generations: list[int],
-               title: str = "", scatter_up_to: int = 2000):
+               title: str = "", scatter_up_to: int = 2000, final: tuple | None = None):
     """BCs (a heat-map over generations for 1-D BCs; the final generation's scatter or heat-map
-    for 2-D and more), fitness (max and mean) and BC spread (std per dimension) per generation."""
+    for 2-D and more), fitness (max and mean) and BC spread (std per dimension) per generation;
+    with ``final`` = (BCs, components, generation) of evaluated samples, a fourth panel of them."""
     import matplotlib.pyplot as plt
 
-    fig, (ax_bc, ax_fitness, ax_spread) = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, axes = plt.subplots(1, 4 if final is not None else 3, figsize=(20 if final is not None else 15, 4.2))
+    ax_bc, ax_fitness, ax_spread = axes[:3]
+    if final is not None:
+        final_population(axes[3], *final, scatter_up_to=scatter_up_to)
     if bcs and bcs[0].shape[1] == 1:
         limit = float(np.percentile(np.abs(np.concatenate(bcs)), 99.5)) or 1.0
         heatmap_1d(ax_bc, bcs, limit=limit, generations=generations, ylabel="BC",

@@ -126,6 +126,20 @@ def test_plot_reads_the_run_folders_of_the_benchmarks(tmp_path):
     assert matplotlib.image.imread(tmp_path / "bench" / "plot.png").std() > 0
 
 
+def test_plot_evaluates_samples_of_the_final_population(tmp_path, capsys):
+    from benchmarks import suite
+
+    make = lambda: Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
+    plain, sampled = tmp_path / "plain.png", tmp_path / "sampled.png"
+    assert main(["plot", str(tmp_path / "bench"), "--out", str(plain)]) == 0
+    assert main(["plot", str(tmp_path / "bench"), "--samples", "300", "--workers", "0", "--out", str(sampled)]) == 0
+    assert matplotlib.image.imread(sampled).shape[1] > matplotlib.image.imread(plain).shape[1]
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "bench"), "--samples", "-3"]) == 2
+    assert "--samples" in capsys.readouterr().err
+
+
 def test_list_shows_every_registry(capsys):
     register_behavior("cli_test_behaviour", lambda episode: np.zeros(1), overwrite=True)
     assert main(["list"]) == 0

@@ -10,9 +10,13 @@ def add_commands(subparsers) -> None:
                    "1-D BCs: the heat-map of the samples' BC per generation (the paper's figure 1); 2-D: the\n"
                    "final generation's scatter (or heat-map, for large populations; figure 2). Also reads the\n"
                    "run folders of `python -m benchmarks`.",
-                   "evoes plot runs/cheetah", "evoes plot runs/ant --out ant.png")
+                   "evoes plot runs/cheetah", "evoes plot runs/ant --out ant.png", "evoes plot runs/cheetah --samples 2000")
     plot.add_argument("run_dir", metavar="RUN_DIR")
     plot.add_argument("--out", metavar="PNG", help="default: RUN_DIR/plot.png")
+    plot.add_argument("--samples", metavar="N", type=int, default=0,
+                      help="also evaluate N fresh samples of the run's final population (from its checkpoint) "
+                           "and draw their BCs, as the paper's heat-maps do")
+    plot.add_argument("--workers", metavar="W", type=int, help="worker processes for --samples (default: one per CPU)")
     plot.set_defaults(run=run)
 
 
@@ -30,9 +34,22 @@ def run(args) -> int:
     generations, bcs, components = load_bcs(args.run_dir)
     if not history and not bcs:
         raise ConfigError(f"{args.run_dir} has neither history.jsonl nor bcs/: is it a run directory?")
-    fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)))
+    final = final_population(args) if args.samples else None
+    fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final)
     out = args.out or os.path.join(args.run_dir, "plot.png")
     fig.savefig(out, dpi=110)
     plt.close(fig)
     print(out)
     return 0
+
+
+def final_population(args):
+    """The BCs and components of ``args.samples`` samples of the checkpoint's population."""
+    from evoes.cli.config import ConfigError, load_trainer
+
+    if args.samples < 0:
+        raise ConfigError(f"--samples must be a positive number of samples, got {args.samples}")
+    overrides = {} if args.workers is None else {"workers": args.workers}
+    with load_trainer(args.run_dir, **overrides) as trainer:
+        bcs, components = trainer.sample_behaviors(args.samples, components=True)
+        return bcs, components, trainer.generation
