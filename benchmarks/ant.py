@@ -1,4 +1,4 @@
-"""Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper]``.
+"""Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper] [--env evoes/Ant-fast-v0]``.
 
 Default scale (2 cores, 24 minutes for 3 strategies x 3 seeds with the mujoco engine): population 80,
 horizon 400, 20 generations, r = 4 (the earlier default's r = 2 at horizon 200, scaled with the
@@ -9,6 +9,8 @@ from benchmarks import suite
 from benchmarks.locomotion import main_for
 
 ENV = "evoes/Ant-v5"
+#: The same Ant with MuJoCo's implicitfast integrator in place of RK4 (``--env evoes/Ant-fast-v0``).
+FAST = "evoes/Ant-fast-v0"
 SCALES = {
     "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=400, generations=20, seeds=3, distance=4.0,
                            adapt_generations=12),
@@ -19,7 +21,7 @@ SCALES = {
 
 
 def main(argv=None) -> int:
-    return main_for("ant", ENV, True, SCALES, argv, __doc__)
+    return main_for("ant", ENV, True, SCALES, argv, __doc__, variants=(FAST,))
 
 
 if __name__ == "__main__":

@@ -142,6 +142,8 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str, st
             "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(), "machine": suite.machine()}
 
 
-def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None) -> int:
-    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES)
-    return suite.finish(run(experiment, env, two_d, scale, args.out, tuple(args.strategies)))
+def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None, variants: tuple = ()) -> int:
+    """An experiment's command line; ``variants`` are other env ids it may run instead of ``env``
+    (``--env``)."""
+    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES, envs=(env, *variants))
+    return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

@@ -54,10 +54,12 @@ def domain(argv, domains: dict) -> tuple[str, list[str]]:
 
 
 def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: str | None = None,
-          strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = ()):
+          strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = (),
+          envs: tuple[str, ...] = ()):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
     ``--strategies`` option picks which of them to run (all by default); with ``pretrained``, a
-    ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``."""
+    ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``;
+    with ``envs``, ``--env`` (the first by default)."""
     import argparse
 
     parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
@@ -75,6 +77,8 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
         parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
     if pretrained:
         parser.add_argument("--pretrained", default=pretrained, help="where the pre-trained populations' runs are")
+    if envs:
+        parser.add_argument("--env", default=envs[0], choices=envs, help="the env id (default: %(default)s)")
     if domains:
         parser.add_argument("--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)")
     args = parser.parse_args(argv)
