@@ -1,6 +1,8 @@
 # Figure 1 and S2a: MaxEnt on HalfCheetah (BC: final x; the preset's 2x256 tanh MLP), at the
-# paper's scale (a cluster). The 2-core scale of `python -m benchmarks run cheetah`:
-#   evoes train configs/cheetah.yaml --set strategy.population_size=200 --set horizon=250 --set generations=30
+# paper's scale (a cluster; L2 0.05 as in the paper's tables). The 2-core scale of
+# `python -m benchmarks run cheetah` (L2 0.005, the authors' code's default, which balanced the
+# two directions a little better here):
+#   evoes train configs/cheetah.yaml --set strategy.population_size=200 --set strategy.l2=0.005 --set generations=60
 # MaxVar or Standard ES: --set strategy.name=maxvar, or --set strategy.name=standard --set strategy.fitness=final_x
 strategy:
   name: maxent
