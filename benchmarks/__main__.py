@@ -24,7 +24,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the experiments")
-    run = sub.add_parser("run", help="run one experiment; other options go to it")
+    run = sub.add_parser("run", help="run one experiment; other options (--help included) go to it", add_help=False)
     run.add_argument("name", choices=sorted(EXPERIMENTS))
     args, rest = parser.parse_known_args(argv)
     if args.command == "list":

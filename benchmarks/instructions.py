@@ -74,7 +74,8 @@ def per_step(kind: str, env_id: str, block: int, short: int, long: int) -> float
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks run instructions", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", choices=list(ENVS), default="HalfCheetah")
     parser.add_argument("--block-sizes", type=int, nargs="+", default=[8, 32])
     parser.add_argument("--steps", type=int, nargs=2, default=[50, 150], help="the two horizons of each engine case")

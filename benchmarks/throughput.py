@@ -206,7 +206,8 @@ def _rounded(value):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks run throughput", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
     parser.add_argument("--populations", type=int, nargs="+", default=[64, 1024, 10_000])
     parser.add_argument("--workers", type=int, default=os.cpu_count())

@@ -106,10 +106,17 @@ def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_pa
     assert (tmp_path / "ppo" / "backward-seed0.json").exists() and (tmp_path / "ppo" / "seed0.json").exists()
 
 
-def test_adaptation_help_lists_the_domains(capsys):
-    with pytest.raises(SystemExit):
-        adaptation.main(["--help"])
-    assert "--domain" in capsys.readouterr().out
+@pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
+                                          ("ant", "--env"), ("interference", "--scale"),
+                                          ("throughput", "--envs"), ("scaling", "--workers")])
+def test_each_experiment_lists_its_own_options(name, option, capsys):
+    from benchmarks.__main__ import main
+
+    with pytest.raises(SystemExit) as exit:
+        main(["run", name, "--help"])
+    assert exit.value.code == 0
+    text = capsys.readouterr().out
+    assert f"benchmarks run {name}" in text and option in text
 
 
 def test_gmm_smoke(ant_runs, tmp_path, capsys):
