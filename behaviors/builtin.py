@@ -3,6 +3,7 @@
 import numpy as np
 
 from evoes.episode import Episode
+from evoes.trajectory import trajectory
 
 
 def _position(episode: Episode, axis: int, key: str) -> float:
@@ -32,6 +33,19 @@ def backward_x(episode: Episode) -> np.ndarray:
 def final_xy(episode: Episode) -> np.ndarray:
     """The final (x, y) position: Ant's and the mazes' BC."""
     return np.array([_position(episode, 0, "x_position"), _position(episode, 1, "y_position")])
+
+
+@trajectory(info=("x_position",))
+def max_x(episode: Episode) -> np.ndarray:
+    """The farthest x reached at any step (info ``x_position``): a BC of the whole episode."""
+    return np.array([episode.trajectory.info["x_position"].max()])
+
+
+@trajectory(info=("x_position", "y_position"))
+def mean_xy(episode: Episode) -> np.ndarray:
+    """The (x, y) position averaged over the episode's steps: where it spent its time."""
+    info = episode.trajectory.info
+    return np.array([info["x_position"].mean(), info["y_position"].mean()])
 
 
 def episode_return(episode: Episode) -> np.ndarray:

@@ -6,6 +6,7 @@ through the nested-expectation operator ``evoes.expectation``.
 """
 
 from evoes.checkpoint import CheckpointError
+from evoes.episode import Episode
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.expectation import expectation, likelihood_ratio
 from evoes.export import export_policy, load_policy
@@ -13,6 +14,7 @@ from evoes.noise_table import NoiseTable
 from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Samples
 from evoes.policies import register_policy
 from evoes.trainer import Trainer
+from evoes.trajectory import Trajectory, trajectory
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
 from evoes.strategies import NSRES, NoveltyES, QualityEvolvability  # noqa: E402
@@ -28,6 +30,9 @@ __all__ = [
     "GaussianMixture",
     "Samples",
     "Trainer",
+    "Episode",
+    "Trajectory",
+    "trajectory",
     "EvaluationError",
     "CheckpointError",
     "register_policy",

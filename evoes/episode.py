@@ -11,7 +11,9 @@ class Episode:
     """One finished episode: the last observation and info, the return, the length.
 
     ``env`` is the (unwrapped) environment in its final state, for extractors that read the
-    simulator directly; ``terminated`` says the episode ended early (an Ant falling).
+    simulator directly; ``terminated`` says the episode ended early (an Ant falling);
+    ``trajectory`` the per-step records a behaviour declared with ``evoes.trajectory`` (None
+    when no behaviour of the run declared any).
     """
 
     observation: np.ndarray
@@ -21,3 +23,4 @@ class Episode:
     terminated: bool = False
     truncated: bool = False
     env: Any = None
+    trajectory: Any = None

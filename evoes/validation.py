@@ -114,6 +114,13 @@ def one_of(name: str, value, choices: Iterable[str]) -> str:
     return value
 
 
+def text(name: str, value) -> str:
+    """A string."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {value!r} ({type(value).__name__})")
+    return value
+
+
 def callable_or_name(name: str, value, what: str = "a registered name") -> str:
     """A string (to resolve in a registry later) or a callable."""
     if not (isinstance(value, str) or callable(value)):

@@ -8,6 +8,7 @@ from evoes import checks
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
+from evoes.trajectory import MissingInfo, Recorder, needs_of
 
 
 class StateMoments:
@@ -53,6 +54,22 @@ class Engine:
     def __init__(self, spec: WorkerSpec):
         self.spec = spec
         self.timings = {"physics": 0.0, "policy": 0.0, "total": 0.0, "cpu": 0.0}
+        self.needs = needs_of(spec.behavior, spec.fitness)
+
+    def recorder(self, block: Block, obs: np.ndarray) -> Recorder:
+        """The per-step recorder of a block whose reset observations are ``obs``."""
+        recorder = Recorder(self.needs, len(block), obs.shape[1])
+        recorder.start(obs)
+        return recorder
+
+    def record(self, recorder: Recorder, block: Block, rows, obs, reward, info_of) -> None:
+        """``recorder.step``, its missing info keys failing as the env's, naming the sample."""
+        if not recorder.needs:
+            return
+        try:
+            recorder.step(rows, obs, reward, info_of)
+        except MissingInfo as error:
+            self.fail(str(error), block, int(block.index[error.row]))
 
     @staticmethod
     def _clocks() -> tuple[float, float]:
@@ -87,7 +104,7 @@ class Engine:
             self.fail("returned a non-finite observation", block, int(block.index[bad]))
 
     @staticmethod
-    def episodes(obs, infos, returns, lengths, terminated, envs) -> list[Episode]:
+    def episodes(obs, infos, returns, lengths, terminated, envs, recorder: Recorder) -> list[Episode]:
         """The block's finished episodes from its per-row arrays; ``envs[k]`` is what extractors read."""
         return [
             Episode(
@@ -98,6 +115,7 @@ class Engine:
                 terminated=bool(terminated[k]),
                 truncated=not terminated[k],
                 env=envs[k],
+                trajectory=recorder.trajectory(k),
             )
             for k in range(len(obs))
         ]

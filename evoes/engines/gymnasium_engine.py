@@ -44,6 +44,7 @@ class GymnasiumEngine(Engine):
                 self.fail("raised in reset", block, int(block.index[k]), error)
             obs[k] = checks.observation(observation, shape, spec.env_name, block.generation, int(block.index[k]), None)
 
+        recorder = self.recorder(block, obs)
         alive = np.ones(b, dtype=bool)
         moments = StateMoments(block.record, policy.obs_dim)
         returns = np.zeros(b)
@@ -61,23 +62,26 @@ class GymnasiumEngine(Engine):
             actions = act(self.inputs(obs, block))
             tock = time.perf_counter()
             forward += tock - tick
-            for k in live:
+            rewards = np.zeros(len(live))
+            for j, k in enumerate(live):
                 try:
                     observation, reward, term, trunc, info = envs[k].step(actions[k])
                 except Exception as error:
                     self.fail(f"raised in step {t}", block, int(block.index[k]), error)
                 obs[k] = checks.observation(observation, shape, spec.env_name, block.generation, int(block.index[k]), t)
-                returns[k] += checks.reward(reward, spec.env_name, block.generation, int(block.index[k]), t)
+                rewards[j] = checks.reward(reward, spec.env_name, block.generation, int(block.index[k]), t)
+                returns[k] += rewards[j]
                 lengths[k] += 1
                 infos[k] = info
                 if term or trunc:
                     alive[k] = False
                     terminated[k] = bool(term)
             physics += time.perf_counter() - tock
+            self.record(recorder, block, live, obs, rewards, lambda j: infos[live[j]])
             t += 1
         self.check_finite(obs, np.arange(b), block)
 
-        episodes = self.episodes(obs, infos, returns, lengths, terminated, [env.unwrapped for env in envs])
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [env.unwrapped for env in envs], recorder)
         result = self.finish(block, episodes, moments)
         self._time(physics, forward, start)
         return result

@@ -56,6 +56,7 @@ class MujocoEngine(Engine):
         except ResetError as error:
             self.fail("raised in reset", block, int(block.index[error.row]), error.cause)
 
+        recorder = self.recorder(block, obs)
         alive = np.ones(b, dtype=bool)
         moments = StateMoments(block.record, policy.obs_dim)
         returns = np.zeros(b)
@@ -80,6 +81,7 @@ class MujocoEngine(Engine):
             obs[rows] = observation
             returns[rows] += reward
             lengths[rows] += 1
+            self.record(recorder, block, live, obs, reward, lambda j: sims.info(live[j], terms, j))
             done = term | trunc
             if done.any():
                 for j in np.flatnonzero(done):
@@ -92,7 +94,7 @@ class MujocoEngine(Engine):
                 infos[k] = sims.info(k, terms, j)
         self.check_finite(obs, everyone, block)
 
-        episodes = self.episodes(obs, infos, returns, lengths, terminated, [sims.view(k) for k in range(b)])
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [sims.view(k) for k in range(b)], recorder)
         result = self.finish(block, episodes, moments)
         self._time(sims.physics_seconds - physics_before, forward, start)
         return result
