@@ -364,3 +364,26 @@ def test_a_non_finite_gradient_raises_before_the_step():
     with pytest.raises(EvaluationError, match="generation 0: the gradient is non-finite under standard"):
         trainer.fit(1, progress=False)
     assert trainer.population.mean.tolist() == [1.0]
+
+
+FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
+
+
+def fixture_run() -> Trainer:
+    """The run that wrote ``tests/data/main-v2.ckpt`` (2 generations, evoes main of issue 17)."""
+    from functools import partial
+
+    from evoes.policies import MLPPolicy
+
+    return Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.05), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
+                   workers=0, horizon=20, seed=3, obs_probability=0.5, noise_table_size=4096)
+
+
+def test_a_checkpoint_written_by_an_earlier_evoes_resumes_bit_exact():
+    straight = fixture_run()
+    straight.fit(3, progress=False)
+    resumed = Trainer.load(FIXTURE, workers=0)
+    assert resumed.generation == 2
+    resumed.fit(1, progress=False)
+    assert torch.equal(resumed.population.mean, straight.population.mean)
+    assert_same_state(resumed, straight)
