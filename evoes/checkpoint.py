@@ -9,12 +9,18 @@ tensor bytes is checked before anything is rebuilt, so a flipped bit is refused,
 
 Objects that are not registered can be kept only with ``allow_pickle=True`` at save, and such a
 file opens only with ``allow_pickle=True`` at load: pickles run code.
+
+A checksum proves a file whole, not honest: before anything is rebuilt, the header's size and
+nesting are bounded and every field is checked (``evoes.checkpoint_fields``); the optimizer's
+hyperparameters are never read from the file but from the strategy, so a file stores only the
+optimizer's per-parameter state.
 """
 
 import functools
 import hashlib
 import json
 import os
+import re
 import secrets
 import struct
 
@@ -24,12 +30,17 @@ import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
+from evoes import checkpoint_fields, validation
 from evoes.registered import Unregistered, behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 FORMAT = "evoes-checkpoint"
 VERSION = 2
 TEMP_SUFFIX = ".evoes-tmp"
 HEADER_LIMIT = 100 * 2**20
+#: The deepest nesting of JSON arrays and objects a header or description may have (evoes writes
+#: about 8); deeper ones are refused before parsing, so no reader recurses without bound.
+DEPTH_LIMIT = 64
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
 #: Fields of the description every checkpoint must carry, and their JSON types.
 REQUIRED = {
     "format": str, "version": int, "evoes_version": str, "strategy": dict, "policy": dict, "behavior": dict,
@@ -45,8 +56,11 @@ class CheckpointError(ValueError):
     """A file that is not a loadable evoes checkpoint; the message names the path and the problem."""
 
     def __init__(self, path, problem: str):
-        super().__init__(f"{os.fspath(path)}: {problem}")
-        self.path = os.fspath(path)
+        path = os.fspath(path)
+        while problem.startswith(f"{path}: "):  # the path once, however often the problem was wrapped
+            problem = problem[len(path) + 2 :]
+        super().__init__(f"{path}: {problem}")
+        self.path = path
         self.problem = problem
 
 
@@ -63,14 +77,39 @@ def _digest(description: str, table: dict, data: bytes) -> str:
     return h.hexdigest()
 
 
+def nesting(text: str) -> int:
+    """How deeply JSON ``text`` nests arrays and objects, counted in chunks without recursion
+    (brackets inside strings do not count); stops counting past ``DEPTH_LIMIT``."""
+    codes = np.frombuffer(_JSON_STRING.sub('""', text).encode(), dtype=np.uint8)
+    depth = deepest = 0
+    for start in range(0, len(codes), 2**20):
+        chunk = codes[start : start + 2**20]
+        step = np.isin(chunk, (ord("["), ord("{"))).astype(np.int64) - np.isin(chunk, (ord("]"), ord("}")))
+        running = depth + np.cumsum(step)
+        if running.size:
+            deepest, depth = max(deepest, int(running.max())), int(running[-1])
+        if deepest > DEPTH_LIMIT:
+            break
+    return deepest
+
+
+def _json(text: str, what: str):
+    """``json.loads`` of ``text``, refused first if it nests deeper than ``DEPTH_LIMIT``."""
+    if nesting(text) > DEPTH_LIMIT:
+        raise ValueError(f"its {what} nests arrays or objects more than {DEPTH_LIMIT} deep")
+    return json.loads(text)
+
+
 def _split(blob: bytes) -> tuple[dict, dict, bytes]:
     """(metadata, tensor table, data region) of a safetensors byte string."""
     if len(blob) < 8:
         raise ValueError("too short for a safetensors header")
     (size,) = struct.unpack("<Q", blob[:8])
-    if size > min(HEADER_LIMIT, len(blob) - 8):
+    if size > len(blob) - 8:
         raise ValueError("its header is longer than the file")
-    header = json.loads(blob[8 : 8 + size].decode("utf-8"))
+    if size > HEADER_LIMIT:
+        raise ValueError(f"its header is {size} bytes, more than the {HEADER_LIMIT} a checkpoint may have")
+    header = _json(blob[8 : 8 + size].decode("utf-8"), "header")
     if not isinstance(header, dict):
         raise ValueError("its header is not a JSON object")
     metadata = header.pop("__metadata__", None)
@@ -79,6 +118,9 @@ def _split(blob: bytes) -> tuple[dict, dict, bytes]:
 
 def _pack(description: dict, tensors: dict) -> bytes:
     text = json.dumps(description)
+    if nesting(text) > DEPTH_LIMIT:
+        raise ValueError(f"cannot save it: its description nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint "
+                         "may hold (a history record, env_kwargs or strategy state nested too deeply?)")
     tensors = {name: t.detach().cpu().contiguous().clone() for name, t in tensors.items()}
     metadata = {"format": FORMAT, "description": text}
     _, table, data = _split(save_tensors(tensors, metadata=metadata))
@@ -111,9 +153,9 @@ def _unpack(path, blob: bytes) -> tuple[dict, dict]:
     if _digest(text, table, data) != checksum:
         raise CheckpointError(path, "corrupted: the checksum does not match its contents (a changed bit, a truncated or altered file)")
     try:
-        description = json.loads(text)
+        description = _json(text, "description")
         tensors = load_tensors(blob)
-    except Exception as error:  # the checksum matched, so the writer itself was wrong
+    except Exception as error:  # the checksum matched, so the writer itself was wrong (or a forger)
         raise CheckpointError(path, f"unreadable contents ({error})") from None
     if not isinstance(description, dict):
         raise CheckpointError(path, "its description is not a JSON object")
@@ -131,20 +173,7 @@ def _legacy(path) -> "CheckpointError":
 # -- files -----------------------------------------------------------------------------------------
 def check_path(path) -> str:
     """Fail now, not after the first generation, on a checkpoint path that cannot be written."""
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"checkpoint_path must be a path, got {path!r}")
-    path = os.path.abspath(os.fspath(path))
-    if os.path.isdir(path):
-        raise ValueError(f"checkpoint_path {path} is a directory; name a file inside it")
-    parent = os.path.dirname(path)
-    existing = parent
-    while not os.path.exists(existing):
-        existing = os.path.dirname(existing)
-    if not os.path.isdir(existing):
-        raise ValueError(f"checkpoint_path {path} lies under {existing}, which is a file, not a directory")
-    if not os.access(existing, os.W_OK | os.X_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise ValueError(f"checkpoint_path {path} is not writable")
-    return path
+    return validation.writable_file("checkpoint_path", path)
 
 
 def _remove_leftovers(path: str) -> None:
@@ -223,7 +252,9 @@ class _Encoder:
         blob = np.frombuffer(cloudpickle.dumps(value), dtype=np.uint8).copy()
         return {"__pickle__": self.tensor(where, torch.from_numpy(blob))}
 
-    def __call__(self, value, where: str):
+    def __call__(self, value, where: str, depth: int = 0):
+        if depth > DEPTH_LIMIT:
+            raise ValueError(f"cannot save {where}: it nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint may hold")
         if value is None or isinstance(value, (bool, str)):
             return value
         if isinstance(value, (int, float)) and type(value) in (int, float, np.float64):
@@ -237,14 +268,14 @@ class _Encoder:
             return {"__array__": self.tensor(where, torch.from_numpy(np.ascontiguousarray(array).reshape(array.shape).copy())),
                     "scalar": isinstance(value, np.generic)}
         if isinstance(value, tuple):
-            return {"__tuple__": [self(v, f"{where}[{i}]") for i, v in enumerate(value)]}
+            return {"__tuple__": [self(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value)]}
         if isinstance(value, list):
-            return [self(v, f"{where}[{i}]") for i, v in enumerate(value)]
+            return [self(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value)]
         if isinstance(value, dict):
             if all(isinstance(k, str) and not k.startswith("__") for k in value):
-                return {k: self(v, f"{where}.{k}") for k, v in value.items()}
+                return {k: self(v, f"{where}.{k}", depth + 1) for k, v in value.items()}
             if all(isinstance(k, (str, int, float, bool, type(None))) for k in value):
-                return {"__items__": [[k, self(v, f"{where}[{k!r}]")] for k, v in value.items()]}
+                return {"__items__": [[k, self(v, f"{where}[{k!r}]", depth + 1)] for k, v in value.items()]}
         if callable(value):
             try:
                 return {"__behavior__": behavior_spec(value, "callable")["name"]}
@@ -307,9 +338,14 @@ def save(state: dict, path, *, allow_pickle: bool = False) -> None:
 
 
 def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
-    """The (description, tensors) of ``Trainer.state_dict()``; raises if it cannot be saved."""
+    """The (description, tensors) of ``Trainer.state_dict()``; raises if it cannot be saved. Of the
+    optimizer only the per-parameter state is kept: its settings are the strategy's."""
     from evoes import __version__
 
+    allow_pickle = validation.boolean("allow_pickle", allow_pickle)
+    optimizer = state["optimizer"]
+    state = {**state, "optimizer": {"state": optimizer["state"],
+                                    "param_groups": [{"params": group["params"]} for group in optimizer["param_groups"]]}}
     data = _Encoder(allow_pickle)
     description = {
         "format": FORMAT,
@@ -333,7 +369,10 @@ def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
 
 def load(path, *, allow_pickle: bool = False) -> dict:
     """Read a checkpoint into the form of ``Trainer.state_dict()`` (the policy as a factory of the
-    spaces). Pickled parts are refused before anything is unpickled unless ``allow_pickle``."""
+    spaces). Pickled parts are refused before anything is unpickled unless ``allow_pickle``; every
+    field is checked before the strategy and policy are rebuilt, but the optimizer state, which
+    ``check_optimizer`` checks against the rebuilt trainer."""
+    allow_pickle = validation.boolean("allow_pickle", allow_pickle)
     try:
         with open(path, "rb") as handle:
             legacy = _looks_pickled(handle.read(8), os.fstat(handle.fileno()).st_size)
@@ -349,11 +388,8 @@ def load(path, *, allow_pickle: bool = False) -> dict:
         raise PickleRefused(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
                                     f"allow_pickle=True; {PICKLE_HINT}")
     try:
-        state = {
-            "strategy": _built(_decode(description["strategy"], tensors), build_strategy),
-            "policy": _built(_decode(description["policy"], tensors), build_policy),
-            "behavior": _built(_decode(description["behavior"], tensors), lambda d: d["name"]),
-            "fitness": _built(_decode(description["fitness"], tensors), lambda d: d["name"]),
+        parts = {
+            **{key: _decode(description[key], tensors) for key in ("strategy", "policy", "behavior", "fitness")},
             "env_id": description["env"].get("id"),
             "env_kwargs": _decode(description["env"].get("kwargs", {}), tensors),
             "population_sigma": description.get("population_sigma"),
@@ -365,7 +401,51 @@ def load(path, *, allow_pickle: bool = False) -> dict:
         raise
     except Exception as error:
         raise CheckpointError(path, f"cannot rebuild it ({type(error).__name__}: {error})") from None
-    return state
+    try:
+        checkpoint_fields.check_settings(parts)
+        strategy = _rebuilt(parts["strategy"], build_strategy, "strategy")
+    except (TypeError, ValueError) as error:
+        raise CheckpointError(path, str(error)) from None
+    return {
+        **parts,
+        "strategy": strategy,
+        "policy": _built(parts["policy"], functools.partial(_policy_factory, path, parts["noise"]["size"])),
+        "behavior": _built(parts["behavior"], lambda d: d["name"]),
+        "fitness": _built(parts["fitness"], lambda d: d["name"]),
+    }
+
+
+def check_optimizer(path, state: dict, trainer) -> None:
+    """The optimizer state of a loaded checkpoint, against ``trainer``'s strategy and parameters."""
+    try:
+        checkpoint_fields.check_optimizer(state["optimizer"], trainer.strategy, list(trainer.population.parameters()), state["generation"])
+    except (TypeError, ValueError) as error:
+        raise CheckpointError(path, str(error)) from None
+
+
+def _rebuilt(described: dict, build, field: str):
+    try:
+        return _built(described, build)
+    except (TypeError, ValueError, KeyError, OverflowError, MemoryError) as error:
+        raise ValueError(f"the field {field!r} does not build a {field} ({type(error).__name__}: {error})") from None
+
+
+def _policy_factory(path, noise_size: int, spec: dict):
+    """The policy of ``spec`` as a factory of the spaces, refusing (naming ``path``) arguments that
+    do not build one, or build one larger than the noise table (never so in a file evoes wrote)."""
+    build = build_policy(spec)
+
+    def policy(observation_space, action_space):
+        try:
+            built = build(observation_space, action_space)
+        except (TypeError, ValueError, OverflowError, MemoryError) as error:
+            raise CheckpointError(path, f"the field 'policy' does not build a policy ({type(error).__name__}: {error})") from None
+        if built.num_params > noise_size:
+            raise CheckpointError(path, f"the field 'policy' builds a policy of {built.num_params} parameters, more than the "
+                                        f"{noise_size} values of the noise table ('noise.size') it was trained with")
+        return built
+
+    return policy
 
 
 def _load_legacy(path) -> dict:

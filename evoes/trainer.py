@@ -271,6 +271,7 @@ class Trainer:
             raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
         checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
         progress = validation.boolean("progress", progress)
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         log_dir = validation.optional(validation.path, "log_dir", log_dir)
         checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
         if callback is not None and not callable(callback):
@@ -347,8 +348,10 @@ class Trainer:
         }
 
     def _load_run_state(self, state: dict) -> None:
+        """The inverse of ``_run_state``; the optimizer keeps its settings (the strategy's) and
+        takes only the per-parameter state."""
         self.population.load_state_dict(state["population"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        self.optimizer.load_state_dict({"state": state["optimizer"]["state"], "param_groups": self.optimizer.state_dict()["param_groups"]})
         self.rng.bit_generator.state = state["rng"]
         self.obs_stats.load_state_dict(state["obs_stats"])
         self.strategy.load_state_dict(state.get("strategy_state") or {})
@@ -487,6 +490,7 @@ class Trainer:
         The file is data (see ``evoes.checkpoint``): strategies, policies and behaviours go by
         their registered names. One that is not registered is refused with how to register it,
         unless ``allow_pickle=True``; such a file then opens only with ``allow_pickle=True``."""
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         bad = [p for p in self.population.parameters() if not torch.isfinite(p).all()]
         if bad:
             raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")
@@ -496,7 +500,9 @@ class Trainer:
     def load(cls, path: str | os.PathLike, env=None, *, allow_pickle: bool = False, **overrides) -> "Trainer":
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
         for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
-        (such as ``workers``) are passed to the constructor."""
+        (such as ``workers``) are passed to the constructor. Every field of the file is checked
+        first; the optimizer's settings are the strategy's, whatever the file says."""
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         state = checkpoint.load(path, allow_pickle=allow_pickle)
         env = env if env is not None else state["env_id"]
         if env is None:
@@ -514,7 +520,14 @@ class Trainer:
             block_size=state["block_size"],
         )
         kwargs.update(overrides)
-        trainer = cls(state["strategy"], env, **kwargs)
+        try:
+            trainer = cls(state["strategy"], env, **kwargs)
+        except checkpoint.CheckpointError:
+            raise
+        except ValueError as error:  # a type error can only be the caller's: the file's types are checked
+            given = f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}" if overrides else ""
+            raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes{given}: {error}") from None
+        checkpoint.check_optimizer(path, state, trainer)
         try:
             trainer.load_state_dict(state)
         except (ValueError, KeyError, TypeError, RuntimeError) as error:

@@ -10,6 +10,7 @@ import difflib
 import math
 import numbers
 import os
+import tempfile
 from collections.abc import Iterable
 
 import numpy as np
@@ -132,6 +133,29 @@ def path(name: str, value) -> str | os.PathLike:
     if not isinstance(value, (str, os.PathLike)) or value == "":
         raise TypeError(f"{name} must be a path (a non-empty str or os.PathLike), got {value!r} ({type(value).__name__})")
     return value
+
+
+def writable_file(name: str, value) -> str:
+    """The absolute path of a file that can be created or replaced: not a directory, under
+    directories that exist or can be made, one of which takes a new file now. Tried by creating
+    (and removing) a file there, since permission bits say nothing for root or a read-only mount."""
+    target = os.path.abspath(os.fspath(path(name, value)))
+    if os.path.isdir(target):
+        raise ValueError(f"{name} {target} is a directory; name a file inside it")
+    existing = os.path.dirname(target)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise ValueError(f"{name} {target} lies under {existing}, which is a file, not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".evoes-probe-", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise ValueError(f"{name} {target} cannot be written: no file can be created in {existing} ({error.strerror})") from None
+    if os.path.exists(target) and not os.access(target, os.W_OK):
+        raise ValueError(f"{name} {target} is not writable")
+    return target
 
 
 def real_array(name: str, value) -> np.ndarray:
