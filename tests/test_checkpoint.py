@@ -387,3 +387,161 @@ def test_a_checkpoint_written_by_an_earlier_evoes_resumes_bit_exact():
     resumed.fit(1, progress=False)
     assert torch.equal(resumed.population.mean, straight.population.mean)
     assert_same_state(resumed, straight)
+
+
+# -- tampered files: a recomputed checksum does not make a description trusted -----------------------
+def rechecksummed(tmp_path, edit, name="tampered.ckpt") -> pathlib.Path:
+    """The fixture with ``edit(description, tensors)`` applied and its checksum recomputed, as a
+    forger would write it."""
+    description, tensors = checkpoint.read(FIXTURE)
+    edit(description, tensors)
+    path = tmp_path / name
+    checkpoint.write(path, description, tensors)
+    return path
+
+
+def forged(tmp_path, text: str, tensors: dict, name="forged.ckpt") -> pathlib.Path:
+    """A container around any description ``text``, checksummed, bypassing every check of ``write``."""
+    from safetensors.torch import save as save_tensors
+
+    metadata = {"format": checkpoint.FORMAT, "description": text}
+    _, table, data = checkpoint._split(save_tensors(tensors, metadata=metadata))
+    metadata["sha256"] = checkpoint._digest(text, table, data)
+    path = tmp_path / name
+    path.write_bytes(save_tensors(tensors, metadata=metadata))
+    return path
+
+
+def setter(*keys, value):
+    def edit(description, tensors):
+        node = description
+        for key in keys[:-1]:
+            node = node[key]
+        node[keys[-1]] = value
+    return edit
+
+
+def tensor(name, make):
+    def edit(description, tensors):
+        tensors[name] = make(tensors[name])
+    return edit
+
+
+GROUP = ("state", "optimizer", "param_groups", 0)
+ADAM = "optimizer.state[0]"
+TAMPERED = {
+    "lr negative": (setter(*GROUP, "lr", value=-10.0), "state.optimizer.param_groups[0].lr"),
+    "maximize": (setter(*GROUP, "maximize", value=True), "state.optimizer.param_groups[0].maximize"),
+    "weight decay": (setter(*GROUP, "weight_decay", value=1e6), "state.optimizer.param_groups[0].weight_decay"),
+    "betas": (setter(*GROUP, "betas", value={"__tuple__": [0.0, 0.5]}), "state.optimizer.param_groups[0].betas"),
+    "param indices": (setter(*GROUP, "params", value=[1]), "state.optimizer.param_groups[0].params"),
+    "extra group": (lambda d, t: d["state"]["optimizer"]["param_groups"].append({"params": [1]}), "state.optimizer.param_groups"),
+    "exp_avg shape": (tensor(f"{ADAM}.exp_avg", lambda x: torch.zeros(3)), "state.optimizer.state[0].exp_avg"),
+    "exp_avg NaN": (tensor(f"{ADAM}.exp_avg", lambda x: torch.full_like(x, float("nan"))), "state.optimizer.state[0].exp_avg"),
+    "exp_avg dtype": (tensor(f"{ADAM}.exp_avg", lambda x: x.double()), "state.optimizer.state[0].exp_avg"),
+    "exp_avg_sq negative": (tensor(f"{ADAM}.exp_avg_sq", lambda x: -1 - x), "state.optimizer.state[0].exp_avg_sq"),
+    "step negative": (tensor(f"{ADAM}.step", lambda x: torch.tensor(-1.0)), "state.optimizer.state[0].step"),
+    "step not the generation": (tensor(f"{ADAM}.step", lambda x: x + 5), "state.optimizer.state[0].step"),
+    "step infinite": (tensor(f"{ADAM}.step", lambda x: torch.tensor(float("inf"))), "state.optimizer.state[0].step"),
+    "optimizer entry missing": (lambda d, t: d["state"]["optimizer"]["state"]["__items__"][0][1].pop("exp_avg_sq"),
+                                "state.optimizer.state[0]"),
+    "optimizer state emptied": (setter("state", "optimizer", "state", value={}), "state.optimizer.state"),
+    "generation negative": (setter("generation", value=-1), "generation"),
+    "generation beyond history": (setter("generation", value=7), "history"),
+    "history of numbers": (setter("history", value=[1, 2]), "history[0]"),
+    "spent generations negative": (setter("budget", "spent_generations", value=-1), "budget.spent_generations"),
+    "spent beyond the run": (setter("budget", "spent_generations", value=9), "budget.spent_generations"),
+    "budget of zero generations": (setter("budget", "generations", value=0), "budget.generations"),
+    "spent seconds NaN": (setter("budget", "spent_seconds", value=float("nan")), "budget.spent_seconds"),
+    "spent env steps fractional": (setter("budget", "spent_env_steps", value=2.5), "budget.spent_env_steps"),
+    "budget stopped by nonsense": (setter("budget", "stopped_by", value="gremlins"), "budget.stopped_by"),
+    "budget field unknown": (setter("budget", "bonus", value=1), "budget"),
+    "seed negative": (setter("seed", value=-1), "seed"),
+    "horizon zero": (setter("horizon", value=0), "horizon"),
+    "block size zero": (setter("block_size", value=0), "block_size"),
+    "noise size zero": (setter("noise", "size", value=0), "noise.size"),
+    "noise smaller than the policy": (setter("noise", "size", value=10), "state.population.mean"),
+    "noise seed negative": (setter("noise", "seed", value=-5), "noise.seed"),
+    "noise seed text": (setter("noise", "seed", value="1"), "noise.seed"),
+    "observation probability": (setter("observation", "probability", value=2.0), "observation.probability"),
+    "observation clip": (setter("observation", "clip", value=-1.0), "observation.clip"),
+    "population sigma infinite": (setter("population_sigma", value=float("inf")), "population_sigma"),
+    "bc dim zero": (setter("bc_dim", value=0), "bc_dim"),
+    "obs count zero": (setter("state", "obs_stats", "count", value=0.0), "state.obs_stats.count"),
+    "obs var negative": (tensor("obs_stats.var", lambda x: -x), "state.obs_stats.var"),
+    "obs mean NaN": (tensor("obs_stats.mean", lambda x: torch.full_like(x, float("nan"))), "state.obs_stats.mean"),
+    "obs var shape": (tensor("obs_stats.var", lambda x: torch.ones(2, dtype=torch.float64)), "state.obs_stats.var"),
+    "rng generator": (setter("state", "rng", "bit_generator", value="MT19937"), "state.rng.bit_generator"),
+    "rng state too large": (setter("state", "rng", "state", "inc", value=2**130), "state.rng.state.inc"),
+    "rng has_uint32": (setter("state", "rng", "has_uint32", value=7), "state.rng.has_uint32"),
+    "rng form": (setter("state", "rng", value={"seed": 1}), "state.rng"),
+    "population NaN": (tensor("population.mean", lambda x: torch.full_like(x, float("nan"))), "state.population.mean"),
+    "population dtype": (tensor("population.mean", lambda x: x.double()), "state.population.mean"),
+    "strategy population zero": (setter("strategy", "hyperparameters", "population_size", value=0), "strategy"),
+    "strategy unknown": (setter("strategy", "name", value="nonsense"), "strategy"),
+    "policy hidden huge": (setter("policy", "arguments", "hidden", value={"__tuple__": [10**9]}), "policy"),
+    "policy argument unknown": (setter("policy", "arguments", "depth", value=3), "policy"),
+    "behaviour not a name": (setter("behavior", value={"name": 5}), "behavior"),
+    "env id not a string": (setter("env", "id", value=3), "env.id"),
+}
+
+
+@pytest.mark.parametrize("case", list(TAMPERED))
+def test_a_tampered_rechecksummed_field_is_refused_naming_the_file_once_and_the_field(tmp_path, case):
+    edit, field = TAMPERED[case]
+    path = rechecksummed(tmp_path, edit)
+    with pytest.raises(CheckpointError) as error:
+        Trainer.load(path, workers=0)
+    message = str(error.value)
+    assert message.startswith(f"{path}: ") and message.count(str(path)) == 1, message
+    assert f"the field {field!r}" in message or f"the fields {field!r}" in message, message
+
+
+def test_the_fixture_itself_passes_every_check(tmp_path):
+    path = rechecksummed(tmp_path, lambda d, t: None)
+    assert Trainer.load(path, workers=0).generation == 2
+
+
+def test_the_optimizer_settings_come_from_the_strategy():
+    trainer = Trainer.load(FIXTURE, workers=0)
+    description, _ = checkpoint.encode(trainer.state_dict())
+    assert description["state"]["optimizer"]["param_groups"] == [{"params": [0]}]  # only what cannot be derived
+    state = trainer.state_dict()
+    state["optimizer"]["param_groups"][0].update(lr=-10.0, maximize=True)
+    trainer.load_state_dict(state)
+    group = trainer.optimizer.param_groups[0]
+    assert group["lr"] == trainer.strategy.lr == 0.05 and group["maximize"] is False
+
+
+def test_nesting_bombs_are_refused_before_any_recursion(tmp_path):
+    _, tensors = checkpoint.read(FIXTURE)
+    deep = "[" * 100_000 + "]" * 100_000
+    with pytest.raises(CheckpointError, match="description nests arrays or objects more than 64 deep"):
+        Trainer.load(forged(tmp_path, deep, tensors))
+    description, _ = checkpoint.read(FIXTURE)
+    text = json.dumps(description).replace('"history": [', '"history": [{"x": ' + "[" * 400 + "]" * 400 + "}, ", 1)
+    with pytest.raises(CheckpointError, match="more than 64 deep"):
+        Trainer.load(forged(tmp_path, text, tensors))
+    header = b'{"__metadata__": {"format": "evoes-checkpoint"}, "x": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+    bomb = tmp_path / "header.ckpt"
+    bomb.write_bytes(len(header).to_bytes(8, "little") + header)
+    with pytest.raises(CheckpointError, match=f"{bomb}: .*header nests arrays or objects more than 64 deep"):
+        Trainer.load(bomb)
+
+
+def test_a_description_too_deep_to_read_back_is_never_written(tmp_path):
+    trainer = Trainer.load(FIXTURE, workers=0)
+    for depth in (70, 5000):
+        nested = []
+        for _ in range(depth):
+            nested = [nested]
+        trainer.history[0]["deep"] = nested
+        with pytest.raises(ValueError, match="more than 64 levels deep"):
+            trainer.save(tmp_path / "deep.ckpt")
+    assert not (tmp_path / "deep.ckpt").exists()
+
+
+def test_a_header_over_the_limit_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(checkpoint, "HEADER_LIMIT", 1000)
+    with pytest.raises(CheckpointError, match=f"{FIXTURE}: .*header is \\d+ bytes, more than the 1000"):
+        Trainer.load(FIXTURE)
