@@ -17,6 +17,8 @@ import os
 
 import numpy as np
 
+from evoes import validation
+
 FORMAT = "evoes-policy"
 VERSION = 1
 
@@ -26,6 +28,7 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
     from evoes import __version__
     from evoes.policies import ConstantPolicy, MLPPolicy
 
+    validation.writable_file("path", path)
     policy, population = trainer.policy, trainer.population
     centers = population.centers()
     if component is None:

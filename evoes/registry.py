@@ -23,6 +23,7 @@ class Registry:
     def register(self, name: str, obj: Any, *, overwrite: bool = False) -> Any:
         if not isinstance(name, str) or not name:
             raise ValueError(f"{self.kind} name must be a non-empty string, got {name!r}")
+        overwrite = validation.boolean("overwrite", overwrite)
         if not overwrite and name in self._items and self._items[name] is not obj:
             raise ValueError(f"{self.kind} {name!r} is already registered")
         self._items[name] = obj

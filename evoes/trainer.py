@@ -1,6 +1,7 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
 import copy
+import inspect
 import os
 import time
 from typing import Callable
@@ -266,19 +267,8 @@ class Trainer:
         cannot be saved, fails before the first generation. ``callback(trainer, record)`` runs
         after each generation.
         """
-        budget = self._budget(generations, env_steps, seconds)
-        if stop is not None and not callable(stop):
-            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
-        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
-        progress = validation.boolean("progress", progress)
-        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
-        log_dir = validation.optional(validation.path, "log_dir", log_dir)
-        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-        if callback is not None and not callable(callback):
-            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
-        if checkpoint_path is not None:
-            checkpoint.check_path(checkpoint_path)
-            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
+        budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle = self._fit_arguments(
+            generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every, callback, allow_pickle)
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
@@ -317,6 +307,31 @@ class Trainer:
             if logger:
                 logger.close()
         return self.history
+
+    def check_fit(self, **arguments) -> None:
+        """Raise now what ``fit(**arguments)`` would refuse before its first generation, and train
+        nothing (the CLI checks a config so before it writes a run directory)."""
+        bound = inspect.signature(self.fit).bind(**arguments)
+        bound.apply_defaults()
+        self._fit_arguments(**bound.arguments)
+
+    def _fit_arguments(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
+                       callback, allow_pickle) -> tuple:
+        """``fit``'s arguments checked: (budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle)."""
+        budget = self._budget(generations, env_steps, seconds)
+        if stop is not None and not callable(stop):
+            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
+        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+        progress = validation.boolean("progress", progress)
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
+        log_dir = validation.optional(validation.path, "log_dir", log_dir)
+        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
+        if checkpoint_path is not None:
+            checkpoint.check_path(checkpoint_path)
+            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
+        return budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle
 
     def _budget(self, generations, env_steps, seconds) -> Budget:
         if generations is None and env_steps is None and seconds is None:

@@ -11,6 +11,8 @@ import tempfile
 
 import numpy as np
 
+from evoes import validation
+
 
 def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int | None = None, seed: int = 0,
            fps: int | None = None, env_kwargs: dict | None = None) -> list[dict]:
@@ -22,6 +24,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
 
     from evoes.envs import make_env
 
+    validation.writable_file("path", path)
     if trainer.env_id is None:
         raise ValueError("rendering needs an env id (the trainer was built from an env instance or a factory)")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:

@@ -28,11 +28,13 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run the command; a user's error (a bad config, file or argument: what evoes refuses with a
+    ``ValueError``, ``TypeError`` or ``OSError``) is one line on stderr, never a traceback."""
     args = parser().parse_args(argv)
     try:
         return args.run(args) or 0
-    except (ConfigError, FileNotFoundError) as error:
-        print(f"evoes {args.command}: error: {error}", file=sys.stderr)
+    except (ConfigError, ValueError, TypeError, OSError) as error:
+        print(f"evoes {args.command}: error: {one_line(error)}", file=sys.stderr)
         return 2
     except EvaluationError as error:
         print(f"evoes {args.command}: the run stopped: {error}\n(the last checkpoint is as it was)", file=sys.stderr)
@@ -40,6 +42,15 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"evoes {args.command}: interrupted; the last checkpoint is kept (`evoes resume RUN_DIR` goes on from it)", file=sys.stderr)
         return 130
+
+
+def one_line(error: BaseException) -> str:
+    """The message of ``error`` on one line (an ``OSError`` as its reason and file name)."""
+    if isinstance(error, OSError) and error.strerror and not isinstance(error, FileNotFoundError):
+        message = f"{error.filename}: {error.strerror}" if error.filename else error.strerror
+    else:
+        message = str(error) or type(error).__name__
+    return " ".join(message.split())
 
 
 def _version() -> str:

@@ -1,5 +1,6 @@
 """``evoes export``: a checkpoint's mean policy as a numpy-only ``.npz`` (see ``evoes.load_policy``)."""
 
+from evoes import validation
 from evoes.cli.help import command
 
 DESCRIPTION = """\
@@ -25,6 +26,7 @@ def run(args) -> int:
     from evoes.cli.config import ConfigError, load_trainer
     from evoes.export import export_policy
 
+    validation.writable_file("--out", args.out)
     trainer = load_trainer(args.checkpoint, workers=0)
     try:
         path = export_policy(trainer, args.out, component=args.component)

@@ -1,5 +1,6 @@
 """``evoes render``: an offscreen mp4 of the mean policy and K sampled perturbations."""
 
+from evoes import validation
 from evoes.cli.help import command
 
 DESCRIPTION = """\
@@ -27,6 +28,7 @@ def run(args) -> int:
     from evoes.cli.config import ConfigError, load_trainer
     from evoes.video import record
 
+    validation.writable_file("--out", args.out)
     trainer = load_trainer(args.checkpoint, workers=0)
     size = {"width": args.size[0], "height": args.size[1]} if args.size else None
     try:

@@ -55,6 +55,11 @@ def run_train(args) -> int:
     if os.path.exists(os.path.join(run_dir, CONFIG)) or os.path.exists(os.path.join(run_dir, CHECKPOINT)):
         raise configs.ConfigError(f"{run_dir} already holds a run: `evoes resume {run_dir}` goes on with it, or pass another --out")
     trainer = configs.build_trainer(config, args.config)
+    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    try:  # everything fit would refuse, refused before the run directory is made
+        trainer.check_fit(**configs.fit_arguments(config), log_dir=run_dir, checkpoint_path=checkpoint)
+    except (TypeError, ValueError) as error:
+        raise configs.ConfigError(f"{args.config}: {error}") from None
     os.makedirs(run_dir, exist_ok=True)
     note = f"resolved by evoes {__version__} from {args.config}" + (f" with --set {' '.join(args.overrides)}" if args.overrides else "")
     configs.write(configs.resolved(config, trainer), os.path.join(run_dir, CONFIG), note)
@@ -100,13 +105,7 @@ def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
 
 
 def _read_plain(path: str) -> dict:
-    import yaml
-
-    try:
-        with open(path) as handle:
-            config = yaml.safe_load(handle)
-    except yaml.YAMLError as error:
-        raise configs.ConfigError(f"{path} is not valid YAML: {error}") from None
+    config = configs.read_yaml(path)
     if not isinstance(config, dict):
         raise configs.ConfigError(f"{path}: a config is a mapping of keys to values")
     return config
