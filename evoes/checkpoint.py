@@ -152,8 +152,10 @@ def _unpack(path, blob: bytes) -> tuple[dict, dict]:
         raise CheckpointError(path, "corrupted: its description or checksum is missing")
     if _digest(text, table, data) != checksum:
         raise CheckpointError(path, "corrupted: the checksum does not match its contents (a changed bit, a truncated or altered file)")
+    if nesting(text) > DEPTH_LIMIT:
+        raise CheckpointError(path, f"its description nests arrays or objects more than {DEPTH_LIMIT} deep")
     try:
-        description = _json(text, "description")
+        description = json.loads(text)
         tensors = load_tensors(blob)
     except Exception as error:  # the checksum matched, so the writer itself was wrong (or a forger)
         raise CheckpointError(path, f"unreadable contents ({error})") from None

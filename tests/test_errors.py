@@ -2,6 +2,7 @@
 what is allowed; during rollouts, naming the env, the generation and the sample, with no worker
 process left behind and the checkpoint saved before left byte for byte as it was."""
 
+import json
 import math
 import re
 import multiprocessing
@@ -484,3 +485,197 @@ def test_checks_cost_nothing_on_good_values():
     assert math.isclose(validation.real("x", np.float32(0.5)), 0.5)
     env = env_from_factory(lambda: BadEnv())
     assert isinstance(env, BadEnv)
+
+
+# -- issue 17: security switches, checkpoint files and the CLI's errors ------------------------------
+# Every boolean switch is a real bool; a path where no file can be created fails before any work;
+# a bad config, checkpoint or --out is one line on stderr naming the file, with nothing written.
+import pathlib  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from evoes import CheckpointError, checkpoint, export_policy, register_behavior, register_policy, register_strategy  # noqa: E402
+from evoes.cli import main as cli  # noqa: E402
+from evoes.policies import ConstantPolicy  # noqa: E402
+
+FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
+NOT_BOOLS = ["no", "yes", "True", 1, 0, None, 1.0, [True]]
+
+
+class WritesAFile:
+    """Unpickling this writes ``target``: the payload of a malicious checkpoint."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def __call__(self, episode):
+        return np.asarray(episode.observation, dtype=float)
+
+    def __reduce__(self):
+        return (pathlib.Path.write_text, (pathlib.Path(self.target), "pwned"))
+
+
+@pytest.fixture(scope="module")
+def pickled(tmp_path_factory):
+    """A checkpoint holding a pickle whose loading would write ``target``."""
+    tmp = tmp_path_factory.mktemp("pickled")
+    trainer = Trainer(small(), ENV, behavior=WritesAFile(tmp / "pwned.txt"), init_params=[1.0], workers=0)
+    path = tmp / "pickled.ckpt"
+    trainer.save(path, allow_pickle=True)
+    return path, tmp / "pwned.txt"
+
+
+@pytest.mark.parametrize("value", NOT_BOOLS, ids=repr)
+def test_allow_pickle_that_is_not_a_bool_never_unpickles(pickled, value):
+    path, target = pickled
+    raises(TypeError, lambda: Trainer.load(path, allow_pickle=value), "allow_pickle must be True or False", repr(value))
+    raises(TypeError, lambda: checkpoint.load(path, allow_pickle=value), "allow_pickle must be True or False")
+    assert not target.exists()
+
+
+@pytest.mark.parametrize("value", NOT_BOOLS, ids=repr)
+def test_every_boolean_switch_is_a_real_bool(tmp_path, value):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0)
+    raises(TypeError, lambda: trainer.save(tmp_path / "a.ckpt", allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: checkpoint.encode(trainer.state_dict(), allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.fit(1, progress=False, allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.fit(1, progress=value), "progress must be True or False")
+    raises(TypeError, lambda: trainer.check_fit(generations=1, allow_pickle=value), "allow_pickle must be True or False")
+    for register, obj in ((register_strategy, MaxVar), (register_policy, ConstantPolicy), (register_behavior, len)):
+        raises(TypeError, lambda: register("issue-17", obj, overwrite=value), "overwrite must be True or False")
+    assert trainer.generation == 0 and not (tmp_path / "a.ckpt").exists()
+
+
+@pytest.mark.parametrize("bad,words", [
+    ("/proc/evoes-issue-17.ckpt", ["cannot be written", "no file can be created in /proc"]),
+    ("/proc/self/evoes/run.ckpt", ["cannot be written"]),
+    ("/sys/evoes-issue-17.ckpt", ["cannot be written", "/sys"]),
+    ("/dev/null/run.ckpt", ["lies under /dev/null, which is a file"]),
+])
+def test_a_checkpoint_path_where_no_file_can_be_created_fails_before_the_first_generation(bad, words):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0)
+    raises(ValueError, lambda: trainer.fit(1, progress=False, checkpoint_path=bad), "checkpoint_path", *words)
+    assert trainer.generation == 0 and trainer._backend is None
+
+
+def test_output_files_that_are_directories_are_refused_before_any_work(tmp_path):
+    trainer = Trainer.load(FIXTURE, workers=0)
+    raises(ValueError, lambda: export_policy(trainer, tmp_path), "path", "is a directory")
+    raises(ValueError, lambda: export_policy(trainer, "/proc/policy.npz"), "cannot be written")
+    from evoes.video import record
+
+    raises(ValueError, lambda: record(trainer, tmp_path, 0), "path", "is a directory")
+    assert os.listdir(tmp_path) == []
+
+
+# The CLI: each case is (files to write in tmp_path, argv, words of the one line on stderr).
+RUN = ("strategy: {name: maxvar, population_size: 4, sigma: 0.5, lr: 0.05}\nenv: evoes/InterferencePattern-v0\n"
+       "init_params: [1.0]\nworkers: 0\n")
+LAUGHS = "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10)}]\n" for i in range(1, 8))
+CLI_CASES = {
+    "generations 0": ({"run.yaml": RUN + "generations: 0\n"}, ["train", "run.yaml"], ["run.yaml", "generations must be positive"]),
+    "env_steps 0": ({"run.yaml": RUN + "env_steps: 0\n"}, ["train", "run.yaml"], ["run.yaml", "env_steps"]),
+    "checkpoint_every 0": ({"run.yaml": RUN + "generations: 1\ncheckpoint_every: 0\n"}, ["train", "run.yaml"],
+                           ["run.yaml", "checkpoint_every must be positive"]),
+    "generations 0 by --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "generations=0"],
+                               ["run.yaml", "generations must be positive"]),
+    "duplicate top-level key": ({"run.yaml": RUN + "generations: 1\nworkers: 2\n"}, ["train", "run.yaml"],
+                                ["run.yaml", "the key 'workers' is given twice", "line 6"]),
+    "duplicate key in a section": ({"run.yaml": RUN.replace("lr: 0.05", "lr: 0.05, sigma: 2") + "generations: 1\n"},
+                                   ["train", "run.yaml"], ["run.yaml", "the key 'sigma' is given twice"]),
+    "duplicate key in --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "env={id: a, id: b}"],
+                               ["--set", "the key 'id' is given twice"]),
+    "alias bomb": ({"run.yaml": "l0: &l0 [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n" + LAUGHS + RUN.replace("[1.0]", "*l7")},
+                   ["train", "run.yaml"], ["run.yaml", "aliases expand to more than 1,000,000 values"]),
+    "recursive alias": ({"run.yaml": RUN.replace("[1.0]", "&a [*a]") + "generations: 1\n"}, ["train", "run.yaml"],
+                        ["run.yaml", "an alias refers to a node that contains it"]),
+    "deep nesting": ({"run.yaml": RUN + "generations: 1\nseed: " + "[" * 5000 + "]" * 5000 + "\n"}, ["train", "run.yaml"],
+                     ["run.yaml", "nested more than 64 levels deep"]),
+    "invalid YAML": ({"run.yaml": "strategy: [\n"}, ["train", "run.yaml"], ["run.yaml is not valid YAML", "line 2"]),
+    "binary config": ({"run.yaml": bytes(range(256)) * 4}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
+    "NUL bytes": ({"run.yaml": b"strategy: maxvar\x00\n"}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
+    "directory config": ({"conf/a": ""}, ["train", "conf"], ["conf is a directory, not a config file"]),
+    "unwritable run directory": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--out", "/proc/evoes-run"],
+                                 ["checkpoint_path /proc/evoes-run/checkpoint.pt cannot be written"]),
+    "export --out a directory": ({"out/a": ""}, ["export", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
+    "render --out a directory": ({"out/a": ""}, ["render", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
+    "export a binary file": ({"x.ckpt": bytes(range(256))}, ["export", "x.ckpt", "--out", "p.npz"], ["x.ckpt: not an evoes checkpoint"]),
+    "export a tampered file": ({"x.ckpt": "generation=-1"}, ["export", "x.ckpt", "--out", "p.npz"],
+                               ["x.ckpt: the field 'generation' must be non-negative"]),
+    "render a tampered file": ({"x.ckpt": "horizon=0"}, ["render", "x.ckpt", "--out", "v.mp4"], ["x.ckpt: the field 'horizon'"]),
+    "resume a tampered run": ({"run/x": "run", "run/checkpoint.pt": "observation.clip=-1"}, ["resume", "run"],
+                              ["checkpoint.pt: the field 'observation.clip'"]),
+    "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.pt": "deep"}, ["resume", "run"],
+                              ["checkpoint.pt: its description nests arrays or objects more than 64 deep"]),
+    "resume a run whose config repeats a key": ({"run/x": "run", "run/config.yaml": RUN + "generations: 1\ngenerations: 2\n"},
+                                                ["resume", "run"], ["config.yaml: the key 'generations' is given twice"]),
+}
+
+
+def _tampered(path: pathlib.Path, edit: str) -> None:
+    """``path`` rewritten from the fixture with a ``key.sub=value`` (JSON value) edit, or ``deep``:
+    a description nested 400 levels, either with its checksum recomputed."""
+    from safetensors.torch import save as save_tensors
+
+    description, tensors = checkpoint.read(FIXTURE)
+    if edit == "deep":
+        text = json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400)
+        metadata = {"format": checkpoint.FORMAT, "description": text}
+        _, table, data = checkpoint._split(save_tensors(tensors, metadata=metadata))
+        path.write_bytes(save_tensors(tensors, metadata={**metadata, "sha256": checkpoint._digest(text, table, data)}))
+        return
+    keys, _, value = edit.partition("=")
+    node = description
+    for key in keys.split(".")[:-1]:
+        node = node[key]
+    node[keys.split(".")[-1]] = json.loads(value)
+    checkpoint.write(path, description, tensors)
+
+
+def _write_case(tmp_path, files: dict) -> None:
+    for name, content in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if content == "run":  # a run directory of `evoes train` (2 generations), its checkpoint the fixture
+            assert cli(["train", str(write_run(tmp_path)), "--out", str(path.parent), "--quiet"]) == 0
+            shutil.copy(FIXTURE, path.parent / "checkpoint.pt")
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        elif name.endswith((".ckpt", ".pt")):
+            _tampered(path, content)
+        else:
+            path.write_text(content)
+
+
+def write_run(tmp_path) -> pathlib.Path:
+    path = tmp_path / "good.yaml"
+    path.write_text("strategy: {name: maxvar, population_size: 8, sigma: 0.1, lr: 0.05}\nenv: CartPole-v1\n"
+                    "policy: {name: mlp, hidden: [8]}\nhorizon: 20\nseed: 3\nobs_probability: 0.5\n"
+                    "noise_table_size: 4096\nworkers: 0\ngenerations: 2\n")
+    return path
+
+
+@pytest.mark.parametrize("case", list(CLI_CASES))
+def test_cli_user_errors_are_one_line_naming_the_file_and_write_nothing(tmp_path, monkeypatch, capsys, case):
+    files, argv, words = CLI_CASES[case]
+    monkeypatch.chdir(tmp_path)
+    _write_case(tmp_path, files)
+    capsys.readouterr()
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"evoes {argv[0]}: error: ") and "Traceback" not in err, err
+    for word in words:
+        assert word in err, f"{word!r} not in {err!r}"
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # nothing written, no run directory
+    assert not (tmp_path / "runs").exists()
+
+
+def test_no_traceback_reaches_the_terminal_from_the_command(tmp_path):
+    _tampered(tmp_path / "x.ckpt", "deep")
+    (tmp_path / "dup.yaml").write_text("strategy: maxvar\nstrategy: maxent\n")
+    for argv in (["export", "x.ckpt", "--out", "p.npz"], ["train", "dup.yaml"], ["train", "."]):
+        done = subprocess.run([sys.executable, "-m", "evoes", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
+        assert argv[1] in done.stderr or argv[1] == "." and "is a directory" in done.stderr
