@@ -16,7 +16,7 @@ from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
@@ -537,7 +537,7 @@ class Trainer:
         kwargs.update(overrides)
         try:
             trainer = cls(state["strategy"], env, **kwargs)
-        except checkpoint.CheckpointError:
+        except (checkpoint.CheckpointError, InsufficientMemoryError):  # the machine's limit, not the file's fault
             raise
         except ValueError as error:  # a type error can only be the caller's: the file's types are checked
             given = f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}" if overrides else ""

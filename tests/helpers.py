@@ -1,5 +1,7 @@
 """Tiny Gymnasium envs for tests (importable by worker processes)."""
 
+import pathlib
+
 import gymnasium as gym
 import numpy as np
 
@@ -49,3 +51,30 @@ class FaultyEnv(gym.Env):
         if self.t == self.fault_step and self.fault == "nan":
             obs[1] = np.nan
         return obs, float(np.sum(action)), False, self.t >= 10, {}
+
+
+class WritesAFile:
+    """Unpickling this writes ``target``: what a malicious checkpoint would do."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def __call__(self, episode):
+        return np.asarray(episode.observation, dtype=float)
+
+    def __reduce__(self):
+        return (pathlib.Path.write_text, (pathlib.Path(self.target), "pwned"))
+
+
+def forge(path, text: str, tensors: dict):
+    """A checkpoint container around any description ``text``, checksummed as a forger would,
+    bypassing every check of ``evoes.checkpoint.write``."""
+    from safetensors.torch import save as save_tensors
+
+    from evoes import checkpoint
+
+    metadata = {"format": checkpoint.FORMAT, "description": text}
+    _, table, data = checkpoint._split(save_tensors(tensors, metadata=metadata))
+    metadata["sha256"] = checkpoint._digest(text, table, data)
+    pathlib.Path(path).write_bytes(save_tensors(tensors, metadata=metadata))
+    return path

@@ -14,7 +14,7 @@ from evoes import checkpoint, register_behavior, register_policy, register_strat
 from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES, ConstantPolicy
 from evoes.strategies import STRATEGIES
-from helpers import QuadraticEnv
+from helpers import QuadraticEnv, WritesAFile, forge
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -95,19 +95,6 @@ def test_loading_unpickles_nothing(tmp_path, monkeypatch):
     trainer = Trainer.load(path, workers=0)
     assert trainer.generation == 2
     Trainer(small(StandardES), ENV, init_from=path, workers=0)
-
-
-class WritesAFile:
-    """Unpickling this writes ``target``: what a malicious checkpoint would do."""
-
-    def __init__(self, target):
-        self.target = target
-
-    def __call__(self, episode):
-        return np.asarray(episode.observation, dtype=float)
-
-    def __reduce__(self):
-        return (pathlib.Path.write_text, (pathlib.Path(self.target), "pwned"))
 
 
 def test_crafted_pickles_are_refused_before_anything_runs(tmp_path):
@@ -401,15 +388,7 @@ def rechecksummed(tmp_path, edit, name="tampered.ckpt") -> pathlib.Path:
 
 
 def forged(tmp_path, text: str, tensors: dict, name="forged.ckpt") -> pathlib.Path:
-    """A container around any description ``text``, checksummed, bypassing every check of ``write``."""
-    from safetensors.torch import save as save_tensors
-
-    metadata = {"format": checkpoint.FORMAT, "description": text}
-    _, table, data = checkpoint._split(save_tensors(tensors, metadata=metadata))
-    metadata["sha256"] = checkpoint._digest(text, table, data)
-    path = tmp_path / name
-    path.write_bytes(save_tensors(tensors, metadata=metadata))
-    return path
+    return forge(tmp_path / name, text, tensors)
 
 
 def setter(*keys, value):

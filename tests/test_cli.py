@@ -187,3 +187,14 @@ def test_every_shipped_config_builds(tmp_path):
         trainer = configs.build_trainer(config, name)
         assert trainer.strategy.population_size == config["strategy"].get("population_size", 1000)
         trainer.close()
+
+
+def test_a_checkpoint_of_an_earlier_evoes_exports_through_the_command(tmp_path, capsys):
+    from pathlib import Path
+
+    fixture = Path(__file__).parent / "data" / "main-v2.ckpt"
+    assert main(["export", str(fixture), "--out", str(tmp_path / "p.npz")]) == 0
+    from evoes import load_policy
+
+    policy = load_policy(tmp_path / "p.npz")
+    assert policy.env_id == "CartPole-v1" and policy(np.zeros(4, dtype=np.float32)) in (0, 1)

@@ -130,3 +130,26 @@ def test_resolved_config_fills_in_the_defaults_and_reads_back(tmp_path):
     path = tmp_path / "resolved.yaml"
     configs.write(full, path)
     assert configs.read(path) == configs.check(full, "resolved.yaml")
+
+
+def test_anchors_aliases_and_merge_keys_still_read(tmp_path):
+    text = ("defaults: &defaults {name: maxvar, population_size: 4, sigma: 0.5}\n"
+            "strategy: {<<: *defaults, sigma: 0.25}\n"  # a merged key overridden: not a duplicate
+            "env: evoes/InterferencePattern-v0\nworkers: 0\ngenerations: 1\n")
+    document = configs.load_yaml(text, "run.yaml")
+    assert document["strategy"] == {"name": "maxvar", "population_size": 4, "sigma": 0.25}
+
+
+def test_the_expanded_size_is_counted_with_aliases_and_bounded(monkeypatch):
+    text = "a: &a [1, 2, 3]\nb: [*a, *a, *a, *a]\n"  # 1 + (1 + 1 + 3) + (1 + 1 + 4 * 4) = 24 nodes expanded
+    monkeypatch.setattr(configs, "YAML_NODES", 24)
+    assert configs.load_yaml(text, "x.yaml")["b"][3] == [1, 2, 3]
+    monkeypatch.setattr(configs, "YAML_NODES", 23)
+    with pytest.raises(ConfigError, match=r"x.yaml: its aliases expand to more than 23 values"):
+        configs.load_yaml(text, "x.yaml")
+
+
+def test_duplicate_keys_are_refused_at_any_depth_naming_the_key_and_line(tmp_path):
+    for text, key, line in (("a: 1\na: 2\n", "a", 2), ("s: {x: 1, y: {z: 1, z: 2}}\n", "z", 1), ("- {1: a, 1: b}\n", 1, 1)):
+        with pytest.raises(ConfigError, match=rf"c.yaml: the key {key!r} is given twice \(line {line}, "):
+            configs.load_yaml(text, "c.yaml")

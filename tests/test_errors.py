@@ -2,7 +2,6 @@
 what is allowed; during rollouts, naming the env, the generation and the sample, with no worker
 process left behind and the checkpoint saved before left byte for byte as it was."""
 
-import json
 import math
 import re
 import multiprocessing
@@ -490,6 +489,7 @@ def test_checks_cost_nothing_on_good_values():
 # -- issue 17: security switches, checkpoint files and the CLI's errors ------------------------------
 # Every boolean switch is a real bool; a path where no file can be created fails before any work;
 # a bad config, checkpoint or --out is one line on stderr naming the file, with nothing written.
+import json  # noqa: E402
 import pathlib  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
@@ -498,22 +498,10 @@ import sys  # noqa: E402
 from evoes import CheckpointError, checkpoint, export_policy, register_behavior, register_policy, register_strategy  # noqa: E402
 from evoes.cli import main as cli  # noqa: E402
 from evoes.policies import ConstantPolicy  # noqa: E402
+from helpers import WritesAFile, forge  # noqa: E402
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
 NOT_BOOLS = ["no", "yes", "True", 1, 0, None, 1.0, [True]]
-
-
-class WritesAFile:
-    """Unpickling this writes ``target``: the payload of a malicious checkpoint."""
-
-    def __init__(self, target):
-        self.target = target
-
-    def __call__(self, episode):
-        return np.asarray(episode.observation, dtype=float)
-
-    def __reduce__(self):
-        return (pathlib.Path.write_text, (pathlib.Path(self.target), "pwned"))
 
 
 @pytest.fixture(scope="module")
@@ -616,14 +604,9 @@ CLI_CASES = {
 def _tampered(path: pathlib.Path, edit: str) -> None:
     """``path`` rewritten from the fixture with a ``key.sub=value`` (JSON value) edit, or ``deep``:
     a description nested 400 levels, either with its checksum recomputed."""
-    from safetensors.torch import save as save_tensors
-
     description, tensors = checkpoint.read(FIXTURE)
     if edit == "deep":
-        text = json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400)
-        metadata = {"format": checkpoint.FORMAT, "description": text}
-        _, table, data = checkpoint._split(save_tensors(tensors, metadata=metadata))
-        path.write_bytes(save_tensors(tensors, metadata={**metadata, "sha256": checkpoint._digest(text, table, data)}))
+        forge(path, json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400), tensors)
         return
     keys, _, value = edit.partition("=")
     node = description
