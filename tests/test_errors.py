@@ -596,6 +596,13 @@ CLI_CASES = {
                               ["checkpoint.pt: the field 'observation.clip'"]),
     "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.pt": "deep"}, ["resume", "run"],
                               ["checkpoint.pt: its description nests arrays or objects more than 64 deep"]),
+    "plot a history that is not JSON lines": ({"run/history.jsonl": '{"generation": 0}\nnot json\n'}, ["plot", "run"],
+                                              ["run/history.jsonl: line 2 is not a history record"]),
+    "plot a history nested without bound": ({"run/history.jsonl": "[" * 100_000 + "]" * 100_000 + "\n"}, ["plot", "run"],
+                                            ["run/history.jsonl: line 1 is not a history record"]),
+    "plot a binary history": ({"run/history.jsonl": bytes(range(256))}, ["plot", "run"], ["run/history.jsonl: not a history", "UTF-8"]),
+    "plot a BC file that is not one": ({"run/bcs/gen_0000.npz": b"PK\x03\x04 not a zip"}, ["plot", "run"],
+                                       ["run/bcs/gen_0000.npz: not a BC file"]),
     "resume a run whose config repeats a key": ({"run/x": "run", "run/config.yaml": RUN + "generations: 1\ngenerations: 2\n"},
                                                 ["resume", "run"], ["config.yaml: the key 'generations' is given twice"]),
 }

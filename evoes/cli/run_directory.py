@@ -11,6 +11,7 @@ The ``bcs/`` layout is the one the benchmarks write, so ``evoes plot`` reads the
 
 import json
 import os
+import zipfile
 
 import numpy as np
 
@@ -44,10 +45,17 @@ def load_bcs(run_dir: str | os.PathLike) -> tuple[list[int], list[np.ndarray], l
     files = sorted(f for f in os.listdir(directory) if f.startswith("gen_") and f.endswith(".npz"))
     generations, bcs, components = [], [], []
     for name in files:
-        with np.load(os.path.join(directory, name)) as data:
-            generations.append(int(name[4:-4]))
-            bcs.append(data["bc"])
-            components.append(data["component"] if "component" in data else np.zeros(len(data["bc"]), dtype=np.int8))
+        path = os.path.join(directory, name)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                bc = data["bc"]
+                component = data["component"] if "component" in data else np.zeros(len(bc), dtype=np.int8)
+            generation = int(name[4:-4])
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+            raise ValueError(f"{path}: not a BC file of `evoes train` ({type(error).__name__}: {error})") from None
+        generations.append(generation)
+        bcs.append(bc)
+        components.append(component)
     return generations, bcs, components
 
 
@@ -57,10 +65,15 @@ def load_history(run_dir: str | os.PathLike) -> list[dict]:
     path = os.path.join(run_dir, HISTORY)
     if not os.path.exists(path):
         return []
-    records = {}
-    with open(path) as handle:
-        for line in handle:
-            if line.strip():
-                record = json.loads(line)
-                records[record["generation"]] = record
+    records, number = {}, 0
+    try:
+        with open(path, encoding="utf-8") as handle:
+            for number, line in enumerate(handle, 1):
+                if line.strip():
+                    record = json.loads(line)
+                    records[record["generation"]] = record
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a history of `evoes train` (not UTF-8 text)") from None
+    except (ValueError, KeyError, TypeError, IndexError, RecursionError) as error:
+        raise ValueError(f"{path}: line {number} is not a history record of `evoes train` ({type(error).__name__}: {error})") from None
     return [records[g] for g in sorted(records)]
