@@ -3,6 +3,7 @@
 import numpy as np
 import torch
 
+from evoes import validation
 from evoes.expectation import expectation
 from evoes.normalize import centered_ranks
 from evoes.strategies.base import Outcome, Strategy
@@ -106,8 +107,7 @@ class NSRES(NoveltyES):
         _check_fraction("fitness_weight", fitness_weight)
         _check_fraction("weight_step", weight_step)
         _check_int("patience", patience, 1)
-        if not isinstance(adaptive, bool):
-            raise TypeError(f"adaptive must be True or False, got {adaptive!r}")
+        adaptive = validation.boolean("adaptive", adaptive)
         super().__init__(**kwargs)
         self.fitness_weight = float(fitness_weight)
         self.adaptive = adaptive

@@ -495,7 +495,7 @@ import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 
-from evoes import CheckpointError, checkpoint, export_policy, register_behavior, register_policy, register_strategy  # noqa: E402
+from evoes import NSRES, checkpoint, export_policy, register_behavior, register_policy, register_strategy  # noqa: E402
 from evoes.cli import main as cli  # noqa: E402
 from evoes.policies import ConstantPolicy  # noqa: E402
 from helpers import WritesAFile, forge  # noqa: E402
@@ -530,6 +530,9 @@ def test_every_boolean_switch_is_a_real_bool(tmp_path, value):
     raises(TypeError, lambda: trainer.fit(1, progress=False, allow_pickle=value), "allow_pickle must be True or False")
     raises(TypeError, lambda: trainer.fit(1, progress=value), "progress must be True or False")
     raises(TypeError, lambda: trainer.check_fit(generations=1, allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.sample_behaviors(2, components=value), "components must be True or False")
+    raises(TypeError, lambda: NSRES(adaptive=value), "adaptive must be True or False")
+    raises(TypeError, lambda: MaxVar(mirrored=value), "mirrored must be True or False")
     for register, obj in ((register_strategy, MaxVar), (register_policy, ConstantPolicy), (register_behavior, len)):
         raises(TypeError, lambda: register("issue-17", obj, overwrite=value), "overwrite must be True or False")
     assert trainer.generation == 0 and not (tmp_path / "a.ckpt").exists()
