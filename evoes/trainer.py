@@ -1,6 +1,7 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
 import copy
+import inspect
 import os
 import time
 from typing import Callable
@@ -15,7 +16,7 @@ from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
@@ -266,18 +267,8 @@ class Trainer:
         cannot be saved, fails before the first generation. ``callback(trainer, record)`` runs
         after each generation.
         """
-        budget = self._budget(generations, env_steps, seconds)
-        if stop is not None and not callable(stop):
-            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
-        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
-        progress = validation.boolean("progress", progress)
-        log_dir = validation.optional(validation.path, "log_dir", log_dir)
-        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-        if callback is not None and not callable(callback):
-            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
-        if checkpoint_path is not None:
-            checkpoint.check_path(checkpoint_path)
-            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
+        budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle = self._fit_arguments(
+            generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every, callback, allow_pickle)
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
@@ -317,6 +308,31 @@ class Trainer:
                 logger.close()
         return self.history
 
+    def check_fit(self, **arguments) -> None:
+        """Raise now what ``fit(**arguments)`` would refuse before its first generation, and train
+        nothing (the CLI checks a config so before it writes a run directory)."""
+        bound = inspect.signature(self.fit).bind(**arguments)
+        bound.apply_defaults()
+        self._fit_arguments(**bound.arguments)
+
+    def _fit_arguments(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
+                       callback, allow_pickle) -> tuple:
+        """``fit``'s arguments checked: (budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle)."""
+        budget = self._budget(generations, env_steps, seconds)
+        if stop is not None and not callable(stop):
+            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
+        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+        progress = validation.boolean("progress", progress)
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
+        log_dir = validation.optional(validation.path, "log_dir", log_dir)
+        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
+        if callback is not None and not callable(callback):
+            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
+        if checkpoint_path is not None:
+            checkpoint.check_path(checkpoint_path)
+            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
+        return budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle
+
     def _budget(self, generations, env_steps, seconds) -> Budget:
         if generations is None and env_steps is None and seconds is None:
             if self.budget is not None and not self.budget.finished:
@@ -347,8 +363,10 @@ class Trainer:
         }
 
     def _load_run_state(self, state: dict) -> None:
+        """The inverse of ``_run_state``; the optimizer keeps its settings (the strategy's) and
+        takes only the per-parameter state."""
         self.population.load_state_dict(state["population"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        self.optimizer.load_state_dict({"state": state["optimizer"]["state"], "param_groups": self.optimizer.state_dict()["param_groups"]})
         self.rng.bit_generator.state = state["rng"]
         self.obs_stats.load_state_dict(state["obs_stats"])
         self.strategy.load_state_dict(state.get("strategy_state") or {})
@@ -487,6 +505,7 @@ class Trainer:
         The file is data (see ``evoes.checkpoint``): strategies, policies and behaviours go by
         their registered names. One that is not registered is refused with how to register it,
         unless ``allow_pickle=True``; such a file then opens only with ``allow_pickle=True``."""
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         bad = [p for p in self.population.parameters() if not torch.isfinite(p).all()]
         if bad:
             raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")
@@ -496,7 +515,9 @@ class Trainer:
     def load(cls, path: str | os.PathLike, env=None, *, allow_pickle: bool = False, **overrides) -> "Trainer":
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
         for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
-        (such as ``workers``) are passed to the constructor."""
+        (such as ``workers``) are passed to the constructor. Every field of the file is checked
+        first; the optimizer's settings are the strategy's, whatever the file says."""
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         state = checkpoint.load(path, allow_pickle=allow_pickle)
         env = env if env is not None else state["env_id"]
         if env is None:
@@ -514,7 +535,14 @@ class Trainer:
             block_size=state["block_size"],
         )
         kwargs.update(overrides)
-        trainer = cls(state["strategy"], env, **kwargs)
+        try:
+            trainer = cls(state["strategy"], env, **kwargs)
+        except (checkpoint.CheckpointError, InsufficientMemoryError):  # the machine's limit, not the file's fault
+            raise
+        except ValueError as error:  # a type error can only be the caller's: the file's types are checked
+            given = f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}" if overrides else ""
+            raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes{given}: {error}") from None
+        checkpoint.check_optimizer(path, state, trainer)
         try:
             trainer.load_state_dict(state)
         except (ValueError, KeyError, TypeError, RuntimeError) as error:
