@@ -19,7 +19,7 @@ import torch
 from evoes import Trainer
 from evoes.errors import EvaluationError
 from evoes.strategies import MaxVar
-from fault_envs import TriggeredFaultEnv
+from fault_envs import StartFaultFactory, TriggeredFaultEnv
 
 LOST = r"evoes: worker process \d+ \(pid \d+\) was lost at generation {g} \({cause}\); (\d+) block\(s\) re-run"
 
@@ -68,6 +68,46 @@ def test_lost_workers_are_replaced_and_the_run_is_unchanged(tmp_path, caplog, un
     assert re.fullmatch(LOST.format(g=1, cause="killed by signal SIGKILL between generations"), idle).group(1) == "0"
     assert int(re.fullmatch(LOST.format(g=1, cause="killed by signal SIGKILL"), killed).group(1)) >= 1
     assert int(re.fullmatch(LOST.format(g=2, cause=r"silent for 3 s \(worker_timeout\), killed"), hung).group(1)) >= 1
+
+
+def test_workers_lost_while_starting_are_replaced_and_the_run_is_unchanged(tmp_path, caplog, undisturbed):
+    """One worker, so that every start is waited for: its first two starts SIGKILLed; at
+    generation 1 it is killed in the middle of a block, its replacement SIGKILLed while starting
+    and the next one exits (code 3) while starting. The run equals the undisturbed one."""
+    trainer = Trainer(MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2, workers=1)
+    for name in ("start-kill#1", "start-kill#2"):
+        (tmp_path / name).touch()
+
+    def inject(trainer, record):
+        if record["generation"] == 0:
+            for name in ("kill", "start-kill", "start-exit"):
+                (tmp_path / name).touch()
+
+    with caplog.at_level(logging.WARNING, logger="evoes"), trainer:
+        history = trainer.fit(4, progress=False, callback=inject)
+        mean = trainer.population.mean.detach().clone()
+    assert _strip(history) == _strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
+    assert [r["workers_lost"] for r in history] == [2, 3, 0, 0]
+    warnings = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
+    starting = r"evoes: worker process {n} \(pid \d+\) was lost \(killed by signal SIGKILL while starting\); another is started in its place"
+    assert [bool(re.fullmatch(starting.format(n=n), w)) for n, w in enumerate(warnings[:2])] == [True, True], warnings
+    assert re.fullmatch(LOST.format(g=1, cause="killed by signal SIGKILL"), warnings[2]).group(1) != "0"
+    assert re.fullmatch(LOST.format(g=1, cause="killed by signal SIGKILL while starting"), warnings[3]).group(1) == "0"
+    assert re.fullmatch(LOST.format(g=1, cause="exited with code 3 while starting"), warnings[4]).group(1) == "0"
+    assert len(warnings) == 5
+
+
+def test_workers_that_keep_dying_while_starting_stop_the_run_naming_each_and_the_limit(tmp_path):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.1), StartFaultFactory(tmp_path), block_size=2, workers=1)
+    trainer.fit(1, progress=False)
+    (tmp_path / "kill").touch()
+    (tmp_path / "start-exit-always").touch()
+    with pytest.raises(EvaluationError) as caught:
+        trainer.fit(1, progress=False)
+    failed = [rf"worker process {n} \(pid \d+\) exited with code 3 while starting" for n in (1, 2, 3, 4)]
+    assert re.fullmatch(r"4 worker starts failed at generation 1, more than the limit of 3 per generation \(MAX_FAILED_STARTS\): "
+                        + "; ".join(failed) + r"\. .*", str(caught.value)), str(caught.value)
+    assert caught.value.generation == 1 and trainer.generation == 1
 
 
 def test_a_block_that_kills_every_worker_stops_the_run_after_three_losses(tmp_path):

@@ -28,6 +28,7 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 DEFAULT_WORKER_TIMEOUT = 600.0
 START_TIMEOUT = 120.0  # a worker's start (imports, envs) may take longer than worker_timeout's blocks
 CLOSE_GRACE_SECONDS = 2.0
+MAX_FAILED_STARTS = 3  # worker starts that may fail (die, hang) per generation before the run stops
 
 
 def describe_exit(returncode: int | None) -> str:
@@ -161,9 +162,12 @@ class ProcessBackend(Backend):
     def start(self, spec):
         super().start(spec)
         self._spec_bytes = cloudpickle.dumps(spec)
+        self._failed_starts: list[str] = []
+        self._lost_at_start = 0
         try:
             self.pool = [self._spawn() for _ in range(self._workers)]
-            self._await_ready(self.pool)
+            while any(w.state != "ready" for w in self.pool):
+                self._collect(None)
         except BaseException:
             self.close()
             raise
@@ -171,27 +175,6 @@ class ProcessBackend(Backend):
     def _spawn(self) -> WorkerProcess:
         self._started += 1
         return WorkerProcess(self._started - 1, self._spec_bytes)
-
-    def _await_ready(self, workers, generation=None) -> None:
-        """Wait until ``workers`` have started; one that dies or fails on the way raises its reason."""
-        while any(w.state != "ready" for w in workers):
-            starting = [w for w in workers if w.state != "ready"]
-            ready = wait([w.connection for w in starting], timeout=self._wait_time(starting))
-            if not ready:
-                late = next(w for w in starting if self._overdue(w))
-                late.kill()
-                raise EvaluationError(f"{late.name} did not start within {self._limit(late):g} s", generation=generation)
-            for worker in (w for w in starting if w.connection in ready):
-                self._start_up_message(worker, worker.receive(), generation)
-
-    def _start_up_message(self, worker, message, generation) -> None:
-        if message is None:
-            raise EvaluationError(
-                f"{worker.name} {worker.cause()} while starting (its output, if any, is above)", generation=generation
-            )
-        if message[0] == "error":
-            worker.kill()
-            raise_report(message[1], f"{worker.name}, while starting")
 
     def close(self):
         for worker in self.pool:
@@ -212,6 +195,7 @@ class ProcessBackend(Backend):
         if not self.pool:
             raise RuntimeError("the process backend is not started: call start(spec) first")
         ledger = BlockLedger(request, self.blocks(request), self.spec.env_name, self.spec.behavior_name)
+        lost_at_start, self._lost_at_start, self._failed_starts = self._lost_at_start, 0, []
         self.workers_lost = 0
         try:
             for worker in list(self.pool):
@@ -224,7 +208,7 @@ class ProcessBackend(Backend):
             self.close()
             raise
         finally:
-            self.workers_lost = ledger.workers_lost
+            self.workers_lost = lost_at_start + ledger.workers_lost
         return ledger.result()
 
     def _deal(self, ledger, request) -> None:
@@ -239,16 +223,18 @@ class ProcessBackend(Backend):
                 worker.positions = [position for position, _ in chunk]
                 worker.heard = time.monotonic()
 
-    def _collect(self, ledger) -> None:
-        """Wait for the next messages, or for a worker holding work to fall silent for too long."""
+    def _collect(self, ledger: BlockLedger | None) -> None:
+        """Wait for the next messages, or for a worker holding work (or starting) to fall silent
+        for too long. Without a ledger, the backend is starting its workers."""
         holding = [w for w in self.pool if w.positions or w.state != "ready"]
         ready = wait([w.connection for w in self.pool], timeout=self._wait_time(holding))
         for worker in list(self.pool):
             if worker.connection in ready:
                 self._handle(worker, worker.receive(), ledger)
             elif (worker.positions or worker.state != "ready") and self._overdue(worker):
+                limit = "worker_timeout" if worker.state == "ready" else "start timeout"
                 worker.kill()
-                self._replace(worker, ledger, f"silent for {self._limit(worker):g} s (worker_timeout), killed")
+                self._replace(worker, ledger, f"silent for {self._limit(worker):g} s ({limit}), killed")
 
     def _limit(self, worker) -> float:
         """How long ``worker`` may stay silent: ``worker_timeout``, or longer while it starts."""
@@ -263,7 +249,6 @@ class ProcessBackend(Backend):
         return max(0.0, min(w.heard + self._limit(w) for w in workers) - time.monotonic())
 
     def _handle(self, worker, message, ledger) -> None:
-        generation = ledger.request.generation
         if message is None:
             self._replace(worker, ledger, worker.cause())
         elif message[0] == "block":
@@ -271,15 +256,35 @@ class ProcessBackend(Backend):
             ledger.done(position, result)
             worker.positions.remove(position)
         elif message[0] == "error":
-            if worker.state != "ready":
-                self._start_up_message(worker, message, generation)
-            raise_report(message[1], worker.name)
+            worker.kill()
+            raise_report(message[1], worker.name if worker.state == "ready" else f"{worker.name}, while starting")
 
     def _replace(self, worker, ledger, cause: str) -> None:
+        """Start a worker in the place of ``worker``, lost (``cause``) with its unfinished blocks;
+        one lost while starting counts against ``MAX_FAILED_STARTS``."""
         if worker.state != "ready":
-            self._start_up_message(worker, None, ledger.request.generation)
-        ledger.lost(worker.positions, worker.name, cause)
+            cause = f"{cause} while starting"
+            self._failed_start(worker, cause, ledger)
+        if ledger is None:
+            self._lost_at_start += 1
+            logger.warning("evoes: %s was lost (%s); another is started in its place", worker.name, cause)
+        else:
+            ledger.lost(worker.positions, worker.name, cause)
         self.pool[self.pool.index(worker)] = self._spawn()
+
+    def _failed_start(self, worker, cause: str, ledger) -> None:
+        """Count a start that failed; past ``MAX_FAILED_STARTS`` in one generation, the start
+        itself is what kills the workers, and the run stops naming each failure."""
+        self._failed_starts.append(f"{worker.name} {cause}")
+        if len(self._failed_starts) > MAX_FAILED_STARTS:
+            generation = None if ledger is None else ledger.request.generation
+            when = "while the workers started" if ledger is None else f"at generation {generation}"
+            raise EvaluationError(
+                f"{len(self._failed_starts)} worker starts failed {when}, more than the limit of {MAX_FAILED_STARTS} "
+                f"per generation (MAX_FAILED_STARTS): {'; '.join(self._failed_starts)}. Something in a worker's start "
+                f"(imports, unpickling the spec) kills it; its output, if any, is above",
+                generation=generation,
+            )
 
     def peak_rss(self) -> list[int]:
         """Each worker's peak resident memory, in bytes."""
