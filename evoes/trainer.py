@@ -10,7 +10,7 @@ import torch
 from tqdm.auto import tqdm
 
 from evoes import checkpoint, checks, resources, validation
-from evoes.backends import DEFAULT_WORKER_TIMEOUT, Backend, make_backend
+from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.engines import choose_engine
@@ -57,8 +57,9 @@ class Trainer:
     fast adaptation with a new objective or for ``GMMSplit``. ``backend`` is ``"process"`` (the
     default: ``workers`` processes, one per CPU this process may use unless given, see
     ``evoes.resources``), ``"serial"`` (this process; also ``workers=0``), ``"ray"`` (``workers``
-    Ray actors, on the cluster at ``ray_address`` or ``RAY_ADDRESS``, else a local Ray) or a
-    ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
+    Ray actors, on the cluster at ``ray_address`` or ``RAY_ADDRESS``, reached within
+    ``ray_connect_timeout`` seconds, else a local Ray on loopback, with its dashboard if
+    ``ray_dashboard``) or a ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
     workers are replaced and their blocks run again. The same ``seed`` gives the same run,
     whatever the backend and the number of workers. ``engine`` steps each block of episodes:
     ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs
@@ -80,6 +81,8 @@ class Trainer:
         workers: int | None = None,
         backend: str | Backend | None = None,
         ray_address: str | None = None,
+        ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+        ray_dashboard: bool = False,
         worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
         horizon: int | None = None,
         env_kwargs: dict | None = None,
@@ -140,7 +143,8 @@ class Trainer:
         if workers is None and backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
         envs = [self._env_instance] if self._env_instance is not None else None
-        self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout)
+        self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout,
+                                            ray_connect_timeout=ray_connect_timeout, ray_dashboard=ray_dashboard)
         self.workers = self._backend_choice.workers
         self.block_size = 1 if self._env_instance is not None else block_size or default_block_size(self.strategy.population_size)
         self.engine_threads = engine_threads

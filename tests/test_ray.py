@@ -1,10 +1,16 @@
 """The Ray backend on a 2-node cluster simulated on this machine: same runs, lost actors survived."""
 
 import functools
+import ipaddress
 import logging
 import os
 import re
 import signal
+import subprocess
+import sys
+import textwrap
+import time
+import uuid
 
 import numpy as np
 import pytest
@@ -15,6 +21,8 @@ from ray.cluster_utils import Cluster
 from evoes import Trainer
 from evoes.strategies import MaxEnt, MaxVar
 from fault_envs import TriggeredFaultEnv
+
+psutil = pytest.importorskip("psutil")  # Ray's own copy (ray/thirdparty_files), on the path once ray is imported
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +79,7 @@ def test_lost_actors_are_replaced_and_the_run_is_unchanged(cluster, tmp_path, ca
     assert [r["workers_lost"] for r in history] == [0, 2, 1, 0]
     warnings = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
     assert len(warnings) == 3
-    assert all(re.fullmatch(r"evoes: Ray actor \d+( \(pid \d+\))? was lost at generation 1 \(died: \w+\); [1-9]\d* block\(s\) re-run", w)
+    assert all(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost at generation 1 \(killed by signal SIGKILL\); [1-9]\d* block\(s\) re-run", w)
                for w in warnings[:2]), warnings
     assert re.fullmatch(r"evoes: Ray actor \d+.* was lost at generation 2 \(silent for 5 s \(worker_timeout\), killed\); [1-9]\d* block\(s\) re-run",
                         warnings[2]), warnings
@@ -91,3 +99,63 @@ def test_actors_read_the_noise_table_from_the_object_store_without_a_copy(cluste
     assert not large["table_owns_data"] and not large["table_writeable"]
     for kind in ("anon", "peak"):
         assert large[kind] - small[kind] < large["table_bytes"] / 4, (kind, large, small)
+
+
+LOCAL_DRIVER = textwrap.dedent(
+    """
+    import time
+    from evoes import Trainer
+    from evoes.strategies import StandardES
+
+    trainer = Trainer(StandardES(population_size=4, sigma=0.1), "CartPole-v1", backend="ray", workers=1, horizon=5)
+    trainer.fit(1, progress=False)
+    print("trained", flush=True)
+    time.sleep(600)
+    """
+)
+
+
+def _loopback(ip: str) -> bool:
+    address = ipaddress.ip_address(ip.split("%")[0])
+    return address.is_loopback or bool(getattr(address, "ipv4_mapped", None) and address.ipv4_mapped.is_loopback)
+
+
+def _alive(processes) -> list:
+    alive = []
+    for process in processes:
+        try:
+            if process.is_running() and process.status() != psutil.STATUS_ZOMBIE:
+                alive.append(process)
+        except psutil.NoSuchProcess:
+            pass
+    return alive
+
+
+def test_a_local_ray_listens_on_loopback_only_without_a_dashboard_and_ends_with_its_driver():
+    """The local Ray evoes starts for a run: every socket of its processes that listens is on a
+    loopback address, no dashboard runs, and all its processes (the agents the raylet starts
+    included) are gone within 30 s of the driver's SIGKILL."""
+    env = dict(os.environ, EVOES_TEST_RUN=uuid.uuid4().hex, PYTHONPATH=os.pathsep.join(sys.path))
+    env.pop("RAY_ADDRESS", None)
+    driver = subprocess.Popen([sys.executable, "-c", LOCAL_DRIVER], env=env, stdout=subprocess.PIPE, text=True)
+    processes = []
+    try:
+        assert driver.stdout.readline().strip() == "trained"
+        processes = psutil.Process(driver.pid).children(recursive=True)
+        names = sorted(p.name() for p in processes)
+        listening = [(p.name(), c.laddr.ip, c.laddr.port) for p in processes for c in p.net_connections("inet")
+                     if c.status == psutil.CONN_LISTEN]
+        assert "raylet" in names and "ray::DashboardAgent" in names and "ray::RolloutActor" in names, names
+        assert listening and all(_loopback(ip) for _, ip, _ in listening), listening
+        assert not [n for n in names if n.startswith("ray-dashboard")] and 8265 not in [port for _, _, port in listening]
+        driver.kill()
+        driver.wait()
+        deadline = time.monotonic() + 30.0
+        while _alive(processes) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert [(p.pid, p.name()) for p in _alive(processes)] == []
+    finally:
+        driver.kill()
+        driver.wait()
+        for process in _alive(processes):
+            process.kill()

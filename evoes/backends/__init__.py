@@ -1,23 +1,31 @@
 """Backends evaluate populations: in-process, on worker processes, or on Ray actors."""
 
+from evoes import validation
 from evoes.backends.base import Backend
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, ProcessBackend
+from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, check_address
 from evoes.backends.serial import SerialBackend
 
 NAMES = ("serial", "process", "ray")
 
 
 def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_address: str | None = None,
-                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT) -> Backend:
+                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT, ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+                 ray_dashboard: bool = False) -> Backend:
     """The backend a ``Trainer`` asked for: a name, or an instance passed through as it is.
 
     Without a name: ``"serial"`` for env instances (``envs``) and ``workers=0``, ``"process"``
     otherwise. ``workers`` is the number of processes or Ray actors (None: one per core or per CPU
-    of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray cluster.
+    of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray cluster, reached within
+    ``ray_connect_timeout`` seconds; ``ray_dashboard`` starts the dashboard of a local Ray.
     """
+    ray_address = check_address("ray_address", ray_address)
+    ray_connect_timeout = validation.finite_positive("ray_connect_timeout", ray_connect_timeout)
+    ray_dashboard = validation.boolean("ray_dashboard", ray_dashboard)
     if isinstance(backend, Backend):
-        if workers is not None or ray_address is not None:
-            raise ValueError("a Backend instance is configured when made: pass workers/ray_address to it, not to the Trainer")
+        if workers is not None or ray_address is not None or ray_dashboard:
+            raise ValueError("a Backend instance is configured when made: pass workers/ray_address/ray_dashboard to it, "
+                             "not to the Trainer")
         return backend
     if backend is not None and backend not in NAMES:
         raise ValueError(f"backend must be one of {', '.join(map(repr, NAMES))} or a Backend instance, got {backend!r}")
@@ -26,8 +34,8 @@ def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_add
                          "or an env id or factory to use worker processes or Ray")
     if backend is None:
         backend = "serial" if envs is not None or workers == 0 else "process"
-    if backend != "ray" and ray_address is not None:
-        raise ValueError(f"ray_address is for backend='ray', not {backend!r}")
+    if backend != "ray" and (ray_address is not None or ray_dashboard):
+        raise ValueError(f"{'ray_address' if ray_address is not None else 'ray_dashboard'} is for backend='ray', not {backend!r}")
     if backend == "serial":
         if workers not in (None, 0):
             raise ValueError(f"backend='serial' evaluates in this process: workers must be 0 or None, got {workers!r}")
@@ -36,10 +44,11 @@ def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_add
         return ProcessBackend(workers, worker_timeout=worker_timeout)
     from evoes.backends.ray import RayBackend
 
-    return RayBackend(workers, address=ray_address, worker_timeout=worker_timeout)
+    return RayBackend(workers, address=ray_address, worker_timeout=worker_timeout, connect_timeout=ray_connect_timeout,
+                      dashboard=ray_dashboard)
 
 
-__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT"]
+__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT", "DEFAULT_CONNECT_TIMEOUT"]
 
 
 def __getattr__(name):

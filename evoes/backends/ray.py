@@ -9,31 +9,27 @@ unfinished blocks run again, with the same results.
 
 import math
 import os
+import shlex
+import shutil
 import signal
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 from evoes import validation
+from evoes.backends import exits
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
+from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, INSTALL_HINT, Session, check_address, import_ray
 from evoes.backends.worker import describe, memory_status, peak_rss
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
 from evoes.rollout import RolloutWorker
 
-INSTALL_HINT = 'backend="ray" needs Ray, which is not installed: pip install "evoes[ray]"'
-
-
-def import_ray():
-    """The ``ray`` module, or an ImportError that says which extra brings it."""
-    try:
-        import ray
-    except ImportError as error:
-        raise ImportError(INSTALL_HINT) from error
-    return ray
+NOTE_WAIT_SECONDS = 2.0
 
 
 class RolloutActor:
@@ -87,9 +83,6 @@ def driver_code_paths() -> list[str]:
     return paths
 
 
-_started_here = {"by_us": False, "users": 0}
-
-
 class _Slot:
     """One actor position: the actor now filling it, what it holds, and when it last answered."""
 
@@ -107,25 +100,31 @@ class _Slot:
 
 class RayBackend(Backend):
     """``actors`` Ray actors (default: one per CPU of the cluster), one CPU each, spread over the
-    cluster's nodes. ``address`` is passed to ``ray.init`` (``"auto"``, ``"ray://host:port"``, or
-    None: ``RAY_ADDRESS`` if set, else a local Ray started for the run and stopped at ``close``).
-    A Ray session that is already initialised is used as it is."""
+    cluster's nodes. ``address`` (``"auto"``, ``"host:port"``, ``"ray://host:port"``, or None:
+    ``RAY_ADDRESS`` if set, else a local Ray for the run, on loopback, stopped at ``close``) is
+    checked, then reached within ``connect_timeout`` seconds; ``dashboard`` starts a local Ray's
+    dashboard. A Ray session that is already initialised is used as it is (``evoes.backends.ray_session``)."""
 
     name = "ray"
 
-    def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT):
+    def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
+                 connect_timeout: float = DEFAULT_CONNECT_TIMEOUT, dashboard: bool = False):
         super().__init__()
         import_ray()
         actors = validation.optional(validation.integer, "workers", actors)
         if actors is not None and actors < 1:
             raise ValueError(f"the Ray backend needs workers (actors) >= 1 or None, got {actors!r}")
-        if address is not None and not isinstance(address, str):
-            raise TypeError(f"ray_address must be a string such as 'auto' or 'ray://host:10001', got {address!r}")
-        self.actors, self.address = actors, address
+        self.actors, self.address = actors, check_address("ray_address", address)
         self.worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
+        self.connect_timeout = validation.finite_positive("ray_connect_timeout", connect_timeout)
+        self.dashboard = validation.boolean("ray_dashboard", dashboard)
+        if self.dashboard and self.address not in (None, "local"):
+            raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at {self.address!r}: "
+                             "its dashboard is the head's (`ray start --head --include-dashboard=true`)")
         self.slots: list[_Slot] = []
         self._uses_ray = False
         self._started = 0
+        self._notes: str | None = None
 
     @property
     def workers(self) -> int:
@@ -135,20 +134,16 @@ class RayBackend(Backend):
     def start(self, spec):
         ray = import_ray()
         super().start(spec)
-        if not ray.is_initialized():
-            ray.init(address=self.address)
-            _started_here["by_us"] = True
-        _started_here["users"] += 1
+        Session.open(self.address, self.connect_timeout, self.dashboard)
         self._uses_ray = True
         try:
             cpus = float(ray.cluster_resources().get("CPU", 1))
             count = self.actors or max(1, int(cpus))
             # Asked for more actors than the cluster has CPUs, they share them, as processes would.
             self._cpus_each = min(1.0, math.floor(cpus / count * 1e4) / 1e4)
-            paths = os.pathsep.join(driver_code_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
             self._actor_class = ray.remote(
                 num_cpus=self._cpus_each, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD",
-                runtime_env={"env_vars": {"PYTHONPATH": paths}} if paths else None,
+                runtime_env=self._runtime_env(ray),
             )(RolloutActor)
             self._spec_ref = ray.put(spec)
             self._noise_ref = ray.put(NoiseTable(spec.noise_size, spec.noise_seed).values)
@@ -163,6 +158,20 @@ class RayBackend(Backend):
         except BaseException:
             self.close()
             raise
+
+    def _runtime_env(self, ray) -> dict | None:
+        """The actors' import paths and, where every node is this machine (its paths are theirs),
+        the launcher that notes how each actor's process ends (``evoes.backends.exits``)."""
+        env = {}
+        paths = os.pathsep.join(driver_code_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+        if paths:
+            env["env_vars"] = {"PYTHONPATH": paths}
+        here = ray.util.get_node_ip_address()
+        if all(node["NodeManagerAddress"] == here for node in ray.nodes() if node["Alive"]):
+            self._notes = tempfile.mkdtemp(prefix="evoes-exits-")
+            env.setdefault("env_vars", {})[exits.NOTES_VARIABLE] = self._notes
+            env["py_executable"] = shlex.join([sys.executable, "-I", exits.__file__, sys.executable])
+        return env or None
 
     def _new_slot(self) -> _Slot:
         self._started += 1
@@ -195,12 +204,12 @@ class RayBackend(Backend):
             for slot in self.slots:
                 ray.kill(slot.actor)
         self.slots = []
+        if self._notes is not None:
+            shutil.rmtree(self._notes, ignore_errors=True)
+            self._notes = None
         if self._uses_ray:
             self._uses_ray = False
-            _started_here["users"] -= 1
-            if _started_here["users"] == 0 and _started_here["by_us"]:
-                _started_here["by_us"] = False
-                ray.shutdown()
+            Session.close()
 
     # -- evaluation ----------------------------------------------------------------------------
     def evaluate(self, request):
@@ -277,13 +286,25 @@ class RayBackend(Backend):
         try:
             status, payload = ray.get(call)
         except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError) as error:
-            self._replace(slot, ledger, f"died: {type(error).__name__}")
+            self._replace(slot, ledger, self._death(slot, error))
             return
         if status == "error":
             raise_report(payload, slot.name)
         for position, result in payload:
             ledger.done(position, result)
         slot.positions = []
+
+    def _death(self, slot, error) -> str:
+        """How a lost actor ended: its exit code or signal, as the launcher noted it, or what Ray
+        says where no note comes (a node of another machine, a process gone before it said its pid)."""
+        if self._notes is not None and slot.pid is not None:
+            deadline = time.monotonic() + NOTE_WAIT_SECONDS
+            while time.monotonic() < deadline:
+                note = exits.read_note(self._notes, slot.pid)
+                if note is not None:
+                    return note
+                time.sleep(0.05)
+        return f"died: {type(error).__name__}, Ray does not report its exit code or signal"
 
     def _replace(self, slot, ledger, cause: str, hung: bool = False) -> None:
         ray = import_ray()
