@@ -20,7 +20,7 @@ from ray.cluster_utils import Cluster
 
 from evoes import Trainer
 from evoes.strategies import MaxEnt, MaxVar
-from fault_envs import TriggeredFaultEnv
+from fault_envs import StartFaultFactory, TriggeredFaultEnv
 
 psutil = pytest.importorskip("psutil")  # Ray's own copy (ray/thirdparty_files), on the path once ray is imported
 
@@ -83,6 +83,24 @@ def test_lost_actors_are_replaced_and_the_run_is_unchanged(cluster, tmp_path, ca
                for w in warnings[:2]), warnings
     assert re.fullmatch(r"evoes: Ray actor \d+.* was lost at generation 2 \(silent for 5 s \(worker_timeout\), killed\); [1-9]\d* block\(s\) re-run",
                         warnings[2]), warnings
+
+
+def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_and_the_run_is_unchanged(cluster, tmp_path, caplog):
+    """One actor SIGKILLed while it starts, another exits (code 3) while it starts."""
+    make = functools.partial(Trainer, MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2)
+    with make(workers=0) as trainer:
+        undisturbed = trainer.fit(2, progress=False), trainer.population.mean.detach().clone()
+    for name in ("start-kill#1", "start-exit#1"):
+        (tmp_path / name).touch()
+    with caplog.at_level(logging.WARNING, logger="evoes"), make(backend="ray", workers=2) as trainer:
+        history = trainer.fit(2, progress=False)
+        mean = trainer.population.mean.detach().clone()
+    strip = lambda h: [{k: v for k, v in r.items() if k not in ("seconds", "workers_lost")} for r in h]  # noqa: E731
+    assert strip(history) == strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
+    assert sum(r["workers_lost"] for r in history) == 2
+    causes = sorted(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost at generation \d \((.*)\); \d+ block\(s\) re-run", r.getMessage())
+                    .group(1) for r in caplog.records if "was lost" in r.getMessage())
+    assert causes == ["exited with code 3", "killed by signal SIGKILL"], causes
 
 
 def test_actors_read_the_noise_table_from_the_object_store_without_a_copy(cluster):

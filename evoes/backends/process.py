@@ -8,7 +8,6 @@ blocks are run again, so a lost worker costs time, not results.
 
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -20,6 +19,7 @@ import cloudpickle
 
 from evoes import resources, validation
 from evoes.backends.base import Backend
+from evoes.backends.exits import describe_exit
 from evoes.backends.ledger import BlockLedger, logger
 from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE
 from evoes.errors import EvaluationError
@@ -29,18 +29,6 @@ DEFAULT_WORKER_TIMEOUT = 600.0
 START_TIMEOUT = 120.0  # a worker's start (imports, envs) may take longer than worker_timeout's blocks
 CLOSE_GRACE_SECONDS = 2.0
 MAX_FAILED_STARTS = 3  # worker starts that may fail (die, hang) per generation before the run stops
-
-
-def describe_exit(returncode: int | None) -> str:
-    """A process's end in words: its exit code, or the signal that killed it."""
-    if returncode is None:
-        return "still running"
-    if returncode < 0:
-        try:
-            return f"killed by signal {signal.Signals(-returncode).name}"
-        except ValueError:
-            return f"killed by signal {-returncode}"
-    return f"exited with code {returncode}"
 
 
 def raise_report(report: dict, where: str):

@@ -9,6 +9,7 @@ unfinished blocks run again, with the same results.
 
 import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -286,7 +287,7 @@ class RayBackend(Backend):
         try:
             status, payload = ray.get(call)
         except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError) as error:
-            self._replace(slot, ledger, self._death(slot, error))
+            self._replace(slot, ledger, self._death(slot, error, ray))
             return
         if status == "error":
             raise_report(payload, slot.name)
@@ -294,9 +295,14 @@ class RayBackend(Backend):
             ledger.done(position, result)
         slot.positions = []
 
-    def _death(self, slot, error) -> str:
+    def _death(self, slot, error, ray) -> str:
         """How a lost actor ended: its exit code or signal, as the launcher noted it, or what Ray
         says where no note comes (a node of another machine, a process gone before it said its pid)."""
+        if slot.pid is None and ray.wait([slot.place], timeout=0)[0]:
+            self._located(slot, ray)
+        if slot.pid is None:  # it died starting: Ray's message names its process
+            said = re.search(r"\bpid: (\d+)", str(error))
+            slot.pid = int(said.group(1)) if said else None
         if self._notes is not None and slot.pid is not None:
             deadline = time.monotonic() + NOTE_WAIT_SECONDS
             while time.monotonic() < deadline:

@@ -37,16 +37,23 @@ def _marked(pid: int, marker: bytes) -> bool:
         return False
 
 
-def session(marker: bytes, known: dict[int, int], exclude: set[int]) -> dict[int, int]:
+def session(marker: bytes, known: dict[int, int], exclude: set[int], others: dict[int, int]) -> dict[int, int]:
     """The session's live processes (pid: start time): the marked ones, those already known
-    (unless their pid now names another process), and the descendants of all of them."""
+    (unless their pid now names another process), and the descendants of all of them.
+    ``others`` remembers the processes found unmarked, whose environment is read only once;
+    not the children of the driver (``exclude``), which may not have run exec with theirs yet."""
     table = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit() and int(entry) not in exclude:
             stat = _stat(int(entry))
             if stat is not None:
                 table[int(entry)] = stat
-    found = {pid: start for pid, (_, start) in table.items() if known.get(pid) == start or _marked(pid, marker)}
+    found = {}
+    for pid, (parent, start) in table.items():
+        if known.get(pid) == start or (others.get(pid) != start and _marked(pid, marker)):
+            found[pid] = start
+        elif parent not in exclude:
+            others[pid] = start
     grew = True
     while grew:
         children = {pid: start for pid, (parent, start) in table.items() if parent in found and pid not in found}
@@ -55,11 +62,11 @@ def session(marker: bytes, known: dict[int, int], exclude: set[int]) -> dict[int
     return found
 
 
-def sweep(marker: bytes, known: dict[int, int], exclude: set[int]) -> None:
+def sweep(marker: bytes, known: dict[int, int], exclude: set[int], others: dict[int, int]) -> None:
     """SIGKILL the session's processes until none is left (or ``SWEEP_SECONDS`` have passed)."""
     deadline = time.monotonic() + SWEEP_SECONDS
     while time.monotonic() < deadline:
-        known = session(marker, known, exclude)
+        known = session(marker, known, exclude, others)
         if not known:
             return
         for pid in known:
@@ -74,12 +81,13 @@ def main(driver: int, marker: bytes) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's; we end when it does
     exclude = {os.getpid(), driver}
     known: dict[int, int] = {}
+    others: dict[int, int] = {}
     while os.getppid() == driver:
         readable, _, _ = select.select([sys.stdin], [], [], POLL_SECONDS)
         if readable and not os.read(sys.stdin.fileno(), 1024):
             break
-        known = session(marker, known, exclude)
-    sweep(marker, known, exclude)
+        known = session(marker, known, exclude, others)
+    sweep(marker, known, exclude, others)
 
 
 if __name__ == "__main__":
