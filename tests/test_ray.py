@@ -86,7 +86,8 @@ def test_lost_actors_are_replaced_and_the_run_is_unchanged(cluster, tmp_path, ca
 
 
 def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_and_the_run_is_unchanged(cluster, tmp_path, caplog):
-    """One actor SIGKILLed while it starts, another exits (code 3) while it starts."""
+    """One actor SIGKILLed while it starts, another exits (code 3) while it starts: both are
+    replaced before the first generation, their ends named."""
     make = functools.partial(Trainer, MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2)
     with make(workers=0) as trainer:
         undisturbed = trainer.fit(2, progress=False), trainer.population.mean.detach().clone()
@@ -98,9 +99,9 @@ def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_
     strip = lambda h: [{k: v for k, v in r.items() if k not in ("seconds", "workers_lost")} for r in h]  # noqa: E731
     assert strip(history) == strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
     assert sum(r["workers_lost"] for r in history) == 2
-    causes = sorted(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost at generation \d \((.*)\); \d+ block\(s\) re-run", r.getMessage())
-                    .group(1) for r in caplog.records if "was lost" in r.getMessage())
-    assert causes == ["exited with code 3", "killed by signal SIGKILL"], causes
+    lost = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
+    causes = sorted(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost \((.*)\); another is started in its place", w).group(1) for w in lost)
+    assert causes == ["exited with code 3 while starting", "killed by signal SIGKILL while starting"], lost
 
 
 def test_actors_read_the_noise_table_from_the_object_store_without_a_copy(cluster):

@@ -53,7 +53,8 @@ def main(command: list[str]) -> None:
         except OSError:
             pass
     if returncode < 0:
-        signal.signal(-returncode, signal.SIG_DFL)
+        if -returncode not in (signal.SIGKILL, signal.SIGSTOP):
+            signal.signal(-returncode, signal.SIG_DFL)
         os.kill(os.getpid(), -returncode)
     sys.exit(returncode if returncode >= 0 else 1)
 

@@ -15,6 +15,29 @@ from evoes.rollout import EvaluationResult
 logger = logging.getLogger("evoes")
 
 MAX_LOSSES = 3
+MAX_FAILED_STARTS = 3  # worker starts that may fail (die, hang) per generation before the run stops
+
+
+class StartLosses:
+    """The worker starts that failed in one generation (or while the backend started its
+    workers): each is a lost worker, replaced; past ``MAX_FAILED_STARTS`` the start itself is what
+    kills the workers, and the run stops with an ``EvaluationError`` naming each failure."""
+
+    def __init__(self):
+        self.failed: list[str] = []
+
+    def add(self, worker: str, cause: str, generation: int | None) -> None:
+        self.failed.append(f"{worker} {cause}")
+        if len(self.failed) > MAX_FAILED_STARTS:
+            when = "while the workers started" if generation is None else f"at generation {generation}"
+            raise EvaluationError(
+                f"{len(self.failed)} worker starts failed {when}, more than the limit of {MAX_FAILED_STARTS} "
+                f"per generation (MAX_FAILED_STARTS): {'; '.join(self.failed)}. Something in a worker's start "
+                f"(imports, unpickling the spec) kills it; its output, if any, is above",
+                generation=generation,
+            )
+        if generation is None:
+            logger.warning("evoes: %s was lost (%s); another is started in its place", worker, cause)
 
 
 class BlockLedger:

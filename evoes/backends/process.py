@@ -20,7 +20,7 @@ import cloudpickle
 from evoes import resources, validation
 from evoes.backends.base import Backend
 from evoes.backends.exits import describe_exit
-from evoes.backends.ledger import BlockLedger, logger
+from evoes.backends.ledger import BlockLedger, StartLosses, logger
 from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE
 from evoes.errors import EvaluationError
 
@@ -28,7 +28,6 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 DEFAULT_WORKER_TIMEOUT = 600.0
 START_TIMEOUT = 120.0  # a worker's start (imports, envs) may take longer than worker_timeout's blocks
 CLOSE_GRACE_SECONDS = 2.0
-MAX_FAILED_STARTS = 3  # worker starts that may fail (die, hang) per generation before the run stops
 
 
 def raise_report(report: dict, where: str):
@@ -132,6 +131,7 @@ class ProcessBackend(Backend):
         self.worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
         self.pool: list[WorkerProcess] = []
         self._started = 0
+        self._lost_at_start = 0
 
     @property
     def workers(self) -> int:
@@ -150,12 +150,12 @@ class ProcessBackend(Backend):
     def start(self, spec):
         super().start(spec)
         self._spec_bytes = cloudpickle.dumps(spec)
-        self._failed_starts: list[str] = []
-        self._lost_at_start = 0
+        self._failed_starts = StartLosses()
         try:
             self.pool = [self._spawn() for _ in range(self._workers)]
             while any(w.state != "ready" for w in self.pool):
                 self._collect(None)
+            self._lost_at_start = len(self._failed_starts.failed)  # counted in the next generation's workers_lost
         except BaseException:
             self.close()
             raise
@@ -183,7 +183,7 @@ class ProcessBackend(Backend):
         if not self.pool:
             raise RuntimeError("the process backend is not started: call start(spec) first")
         ledger = BlockLedger(request, self.blocks(request), self.spec.env_name, self.spec.behavior_name)
-        lost_at_start, self._lost_at_start, self._failed_starts = self._lost_at_start, 0, []
+        lost_at_start, self._lost_at_start, self._failed_starts = self._lost_at_start, 0, StartLosses()
         self.workers_lost = 0
         try:
             for worker in list(self.pool):
@@ -252,27 +252,10 @@ class ProcessBackend(Backend):
         one lost while starting counts against ``MAX_FAILED_STARTS``."""
         if worker.state != "ready":
             cause = f"{cause} while starting"
-            self._failed_start(worker, cause, ledger)
-        if ledger is None:
-            self._lost_at_start += 1
-            logger.warning("evoes: %s was lost (%s); another is started in its place", worker.name, cause)
-        else:
+            self._failed_starts.add(worker.name, cause, None if ledger is None else ledger.request.generation)
+        if ledger is not None:
             ledger.lost(worker.positions, worker.name, cause)
         self.pool[self.pool.index(worker)] = self._spawn()
-
-    def _failed_start(self, worker, cause: str, ledger) -> None:
-        """Count a start that failed; past ``MAX_FAILED_STARTS`` in one generation, the start
-        itself is what kills the workers, and the run stops naming each failure."""
-        self._failed_starts.append(f"{worker.name} {cause}")
-        if len(self._failed_starts) > MAX_FAILED_STARTS:
-            generation = None if ledger is None else ledger.request.generation
-            when = "while the workers started" if ledger is None else f"at generation {generation}"
-            raise EvaluationError(
-                f"{len(self._failed_starts)} worker starts failed {when}, more than the limit of {MAX_FAILED_STARTS} "
-                f"per generation (MAX_FAILED_STARTS): {'; '.join(self._failed_starts)}. Something in a worker's start "
-                f"(imports, unpickling the spec) kills it; its output, if any, is above",
-                generation=generation,
-            )
 
     def peak_rss(self) -> list[int]:
         """Each worker's peak resident memory, in bytes."""

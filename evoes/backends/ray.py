@@ -22,7 +22,7 @@ import numpy as np
 from evoes import validation
 from evoes.backends import exits
 from evoes.backends.base import Backend
-from evoes.backends.ledger import BlockLedger
+from evoes.backends.ledger import BlockLedger, StartLosses
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
 from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, INSTALL_HINT, Session, check_address, import_ray
 from evoes.backends.worker import describe, memory_status, peak_rss
@@ -125,6 +125,7 @@ class RayBackend(Backend):
         self.slots: list[_Slot] = []
         self._uses_ray = False
         self._started = 0
+        self._lost_at_start = 0
         self._notes: str | None = None
 
     @property
@@ -149,16 +150,36 @@ class RayBackend(Backend):
             self._spec_ref = ray.put(spec)
             self._noise_ref = ray.put(NoiseTable(spec.noise_size, spec.noise_seed).values)
             self.slots = [self._new_slot() for _ in range(count)]
-            try:
-                self.locations(timeout=max(self.worker_timeout, START_TIMEOUT))
-            except ray.exceptions.GetTimeoutError:
-                raise EvaluationError(
-                    f"{count} Ray actors of {self._cpus_each:g} CPU did not all start within {max(self.worker_timeout, START_TIMEOUT):g} s; "
-                    f"the cluster has {cpus:g} CPUs (ray.available_resources() tells how many are free)"
-                ) from None
+            self._await_started(ray, cpus)
         except BaseException:
             self.close()
             raise
+
+    def _await_started(self, ray, cpus: float) -> None:
+        """Wait until every actor has said where it runs; one that dies on the way is a lost
+        worker, replaced (``StartLosses``), and counted in the next generation's ``workers_lost``."""
+        failed, limit = StartLosses(), max(self.worker_timeout, START_TIMEOUT)
+        deadline = time.monotonic() + limit
+        waiting = list(self.slots)
+        while waiting:
+            done, _ = ray.wait([slot.place for slot in waiting], num_returns=1, timeout=max(0.0, deadline - time.monotonic()))
+            if not done:
+                raise EvaluationError(
+                    f"{len(self.slots)} Ray actors of {self._cpus_each:g} CPU did not all start within {limit:g} s; "
+                    f"the cluster has {cpus:g} CPUs (ray.available_resources() tells how many are free)"
+                )
+            for slot in [slot for slot in waiting if slot.place in done]:
+                waiting.remove(slot)
+                try:
+                    place = ray.get(slot.place)
+                    slot.pid, slot.node, slot.started = place["pid"], place["node"], True
+                except ray.exceptions.RayActorError as error:
+                    cause = f"{self._death(slot, error, ray)} while starting"
+                    failed.add(slot.name, cause, None)
+                    ray.kill(slot.actor)
+                    self.slots[self.slots.index(slot)] = replacement = self._new_slot()
+                    waiting.append(replacement)
+        self._lost_at_start = len(failed.failed)
 
     def _runtime_env(self, ray) -> dict | None:
         """The actors' import paths and, where every node is this machine (its paths are theirs),
@@ -219,6 +240,7 @@ class RayBackend(Backend):
         if not self.slots:
             raise RuntimeError("the Ray backend is not started: call start(spec) first")
         ledger = BlockLedger(request, self.blocks(request), self.spec.env_name, self.spec.behavior_name)
+        lost_at_start, self._lost_at_start = self._lost_at_start, 0
         self.workers_lost = 0
         request_ref = ray.put(request)
         try:
@@ -246,7 +268,7 @@ class RayBackend(Backend):
             self.close()
             raise
         finally:
-            self.workers_lost = ledger.workers_lost
+            self.workers_lost = lost_at_start + ledger.workers_lost
             del request_ref
         return ledger.result()
 
@@ -287,7 +309,9 @@ class RayBackend(Backend):
         try:
             status, payload = ray.get(call)
         except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError) as error:
-            self._replace(slot, ledger, self._death(slot, error, ray))
+            started = slot.started
+            cause = self._death(slot, error, ray)
+            self._replace(slot, ledger, cause if started else f"{cause} while starting")
             return
         if status == "error":
             raise_report(payload, slot.name)
