@@ -567,3 +567,14 @@ def test_ray_address_where_no_cluster_answers_fails_within_the_timeout(monkeypat
     assert time.monotonic() - start < 2 + 1.0 and not ray.is_initialized()
     assert trainer.generation == 0
     server.close()
+
+
+@pytest.mark.parametrize("value", ["garbage!!", "10.0.0.1", "ray://10.0.0.1:99999"])
+def test_ray_address_variable_of_a_bad_form_is_named(monkeypatch, value):
+    ray = pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_ADDRESS", value)
+    assert not ray.is_initialized()
+    trainer = Trainer(small(), ENV, init_params=[1.0], backend="ray")
+    with pytest.raises(ValueError, match=re.escape(f"RAY_ADDRESS must be {RAY_FORMS}") + r".*got " + re.escape(repr(value))):
+        trainer.fit(1, progress=False)
+    assert not ray.is_initialized() and trainer.generation == 0
