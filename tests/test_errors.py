@@ -519,7 +519,7 @@ def test_ray_dashboard_must_be_a_bool(value):
 @pytest.mark.parametrize("kwargs,message", [
     ({"backend": "process", "ray_dashboard": True}, "ray_dashboard is for backend='ray', not 'process'"),
     ({"backend": "ray", "ray_dashboard": True, "ray_address": "10.0.0.1:6379"},
-     "ray_dashboard=True is for a local Ray that evoes starts, not the cluster at '10.0.0.1:6379'"),
+     "ray_dashboard=True is for a local Ray that evoes starts, not the cluster at ray_address '10.0.0.1:6379'"),
     ({"backend": "ray", "ray_connect_timeout": 0}, "ray_connect_timeout must be positive (a finite number > 0), got 0.0"),
     ({"backend": "ray", "ray_connect_timeout": -3.0}, "ray_connect_timeout must be positive (a finite number > 0), got -3.0"),
     ({"backend": "ray", "ray_connect_timeout": NAN}, "ray_connect_timeout must be a finite number, got nan"),

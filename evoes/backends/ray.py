@@ -24,7 +24,7 @@ from evoes.backends import exits
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger, StartLosses
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
-from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, INSTALL_HINT, Session, check_address, import_ray
+from evoes.backends.ray_session import CLUSTER_DASHBOARD, DEFAULT_CONNECT_TIMEOUT, Session, check_address, import_ray
 from evoes.backends.worker import describe, memory_status, peak_rss
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
@@ -120,8 +120,8 @@ class RayBackend(Backend):
         self.connect_timeout = validation.finite_positive("ray_connect_timeout", connect_timeout)
         self.dashboard = validation.boolean("ray_dashboard", dashboard)
         if self.dashboard and self.address not in (None, "local"):
-            raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at {self.address!r}: "
-                             "its dashboard is the head's (`ray start --head --include-dashboard=true`)")
+            raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at ray_address "
+                             f"{self.address!r}: {CLUSTER_DASHBOARD}")
         self.slots: list[_Slot] = []
         self._uses_ray = False
         self._started = 0

@@ -21,6 +21,7 @@ ADDRESS_FORMS = ("'auto' (the cluster `ray start` made on this machine), 'HOST:P
                  "'10.0.0.1:6379') or 'ray://HOST:PORT' (Ray Client, e.g. 'ray://10.0.0.1:10001')")
 START_HINT = ("start a cluster with `ray start --head --port=6379` on the head (and `ray start --address=HEAD_IP:6379` "
               "on the other nodes), or leave ray_address and RAY_ADDRESS unset for a local Ray for this run")
+CLUSTER_DASHBOARD = "its dashboard is the head's (`ray start --head --include-dashboard=true`)"
 MARKER_VARIABLE = "EVOES_RAY_SESSION"
 SINGLE_MACHINE_VARIABLE = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 WATCH_SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "ray_watch.py")
@@ -108,8 +109,8 @@ class Session:
                 cls._start_local(ray, dashboard)
             else:
                 if dashboard:
-                    raise ValueError("ray_dashboard=True is for a local Ray that evoes starts; a cluster's dashboard "
-                                     "is the head's (`ray start --head --include-dashboard=true`)")
+                    raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at "
+                                     f"{name} {address!r}: {CLUSTER_DASHBOARD}")
                 cls._connect(ray, name, address, timeout)
             cls.by_us = True
         cls.users += 1
