@@ -10,7 +10,8 @@ class Backend:
     runs which block: outcomes are the same whatever the backend and the number of workers. A
     backend is configured when made (``ProcessBackend(workers=4)``) and bound to a run's
     ``WorkerSpec`` by ``start``; ``close`` stops its workers, and ``start`` may be called again.
-    ``workers_lost`` counts the workers lost (and replaced) during the last ``evaluate``.
+    ``workers_lost`` counts the workers lost (and replaced) during the last ``evaluate``, and for
+    the first after ``start`` those lost while ``start`` waited for them.
     """
 
     name = "backend"

@@ -2,8 +2,8 @@
 
 Workers are fresh interpreters (``evoes.backends.worker``), so they never import the user's
 ``__main__``. Blocks are dealt out as workers become free and joined in block order; a worker that
-dies (killed, crashed, or silent for ``worker_timeout`` seconds) is replaced and its unfinished
-blocks are run again, so a lost worker costs time, not results.
+dies (killed, crashed, or silent for ``worker_timeout`` seconds), while it starts too, is replaced
+and its unfinished blocks are run again, so a lost worker costs time, not results.
 """
 
 import json
