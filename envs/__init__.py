@@ -2,6 +2,7 @@
 
 import gymnasium as gym
 
+from evoes.envs import mujoco_messages
 from evoes.envs.interference_pattern import MOST_SENSITIVE_X, InterferencePatternEnv, interference
 from evoes.envs.presets import PRESETS, Preset, preset_for
 from evoes.envs.wrappers import FlatGoalEnv, ForwardProgressReward, GoalPositionInfo, make_maze
@@ -28,6 +29,7 @@ def make_env(env_id: str, **kwargs) -> gym.Env:
 
 
 register_envs()
+mujoco_messages.install()
 
 __all__ = [
     "make_env",

@@ -6,7 +6,7 @@ from typing import Callable
 
 import gymnasium as gym
 
-from evoes import checks
+from evoes import checks, validation
 from evoes.envs.presets import Preset, preset_for
 
 
@@ -34,7 +34,8 @@ def resolve_env(env, env_kwargs: dict | None = None) -> ResolvedEnv:
 
     if isinstance(env, str):
         if env not in gym.registry:
-            raise ValueError(f"unknown env id {env!r}: register it with gymnasium first")
+            raise ValueError(f"unknown env id {env!r}{validation.suggestion(env, gym.registry)}; "
+                             f"an id must be registered with gymnasium (gymnasium.register) first")
         return ResolvedEnv(None, functools.partial(make_env, env, **dict(env_kwargs or {})), env, preset_for(env))
     if isinstance(env, gym.Env):
         env_id = env.spec.id if env.spec is not None else None

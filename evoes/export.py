@@ -33,7 +33,8 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
     centers = population.centers()
     if component is None:
         if len(centers) > 1:
-            raise ValueError(f"the population is a mixture of {len(centers)} components: choose one with component= (0 to {len(centers) - 1})")
+            raise ValueError(f"the population is a mixture of {len(centers)} components: choose one with component= "
+                             f"(evoes export CHECKPOINT --component K), K from 0 to {len(centers) - 1}")
         component = 0
     if not (isinstance(component, int) and 0 <= component < len(centers)):
         raise ValueError(f"component must be in 0..{len(centers) - 1}, got {component!r}")

@@ -14,6 +14,10 @@ import numpy as np
 from evoes import validation
 
 
+#: The video formats ``record`` writes, by the suffix of its path.
+FORMATS = (".mp4", ".gif")
+
+
 def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int | None = None, seed: int = 0,
            fps: int | None = None, env_kwargs: dict | None = None) -> list[dict]:
     """Write one video of the mean policy (each component's centre for a mixture) followed by
@@ -25,6 +29,9 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     from evoes.envs import make_env
 
     validation.writable_file("path", path)
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"cannot write a video as {suffix or 'a file without a suffix'!r}: name a {' or '.join(FORMATS)} file")
     if trainer.env_id is None:
         raise ValueError("rendering needs an env id (the trainer was built from an env instance or a factory)")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
@@ -83,6 +90,12 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
             raise RuntimeError(f"RecordVideo wrote no video for {trainer.env_id}")
         path = os.fspath(path)
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        if suffix == ".gif":
+            from moviepy import VideoFileClip
+
+            with VideoFileClip(produced) as clip:
+                clip.write_gif(os.path.join(scratch, "video.gif"), logger=None)
+            produced = os.path.join(scratch, "video.gif")
         shutil.move(produced, path)
     finally:
         if recorder is None:

@@ -766,3 +766,16 @@ def test_ray_address_variable_of_a_bad_form_is_named(monkeypatch, value):
     with pytest.raises(ValueError, match=re.escape(f"RAY_ADDRESS must be {RAY_FORMS}") + r".*got " + re.escape(repr(value))):
         trainer.fit(1, progress=False)
     assert not ray.is_initialized() and trainer.generation == 0
+
+
+# -- issue 20: a first day's names ------------------------------------------------------------------
+@pytest.mark.parametrize("env_id, close", [("evoes/HalfCheeta-v5", "evoes/HalfCheetah-v5"), ("evoes/Ant-v4", "evoes/Ant-v5"),
+                                           ("CartPole-v9", "CartPole-v1")])
+def test_an_unknown_env_id_suggests_the_close_ones(env_id, close):
+    with pytest.raises(ValueError, match=f"unknown env id {re.escape(repr(env_id))}; did you mean .*{re.escape(repr(close))}"):
+        Trainer(MaxVar(population_size=4), env_id)
+
+
+def test_an_env_id_unlike_any_says_how_to_register_one():
+    with pytest.raises(ValueError, match=r"unknown env id 'zzzz'; an id must be registered with gymnasium"):
+        Trainer(MaxVar(population_size=4), "zzzz")

@@ -72,7 +72,7 @@ def test_constant_policy_exports_its_clipped_action(tmp_path):
 
 def test_mixtures_export_a_chosen_component_and_bad_files_are_refused(tmp_path, capsys):
     trainer = Trainer(GMM(base="maxvar", components=2, population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
-    with pytest.raises(ValueError, match="mixture of 2 components: choose one with component="):
+    with pytest.raises(ValueError, match="mixture of 2 components: choose one with component= \\(evoes export CHECKPOINT --component K\\)"):
         evoes.export_policy(trainer, tmp_path / "m.npz")
     policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "m.npz", component=1))
     assert policy(np.zeros(1)).tolist() == trainer.population.centers()[1].tolist()

@@ -32,3 +32,16 @@ def test_render_refuses_an_env_without_frames(tmp_path, capsys):
     assert main(["render", str(tmp_path / "ck.pt"), "--out", str(tmp_path / "v.mp4")]) == 2
     assert "evoes/InterferencePattern-v0 does not render rgb_array frames" in capsys.readouterr().err
     assert not (tmp_path / "v.mp4").exists()
+
+
+def test_render_writes_a_gif_for_a_gif_and_refuses_a_suffix_it_cannot_write(tmp_path, capsys):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", horizon=2, workers=0)
+    trainer.save(tmp_path / "ck.pt")
+    gif = tmp_path / "video.gif"
+    assert main(["render", str(tmp_path / "ck.pt"), "--samples", "1", "--size", "32", "24", "--out", str(gif)]) == 0
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    capsys.readouterr()
+    for name in ("video.avi", "video"):
+        assert main(["render", str(tmp_path / "ck.pt"), "--out", str(tmp_path / name)]) == 2
+        assert "name a .mp4 or .gif file" in capsys.readouterr().err
+        assert not (tmp_path / name).exists()

@@ -16,7 +16,7 @@ def add_commands(subparsers) -> None:
                      "MUJOCO_GL=osmesa evoes render runs/ant/checkpoint.pt --samples 2 --horizon 200 --out ant.mp4")
     render.add_argument("checkpoint", metavar="CHECKPOINT", help="a checkpoint, or a run directory (its checkpoint.pt)")
     render.add_argument("--samples", type=int, default=4, metavar="K", help="sampled perturbations after the mean (default 4)")
-    render.add_argument("--out", required=True, metavar="VIDEO.mp4")
+    render.add_argument("--out", required=True, metavar="VIDEO.mp4", help="an .mp4 or a .gif file")
     render.add_argument("--horizon", type=int, metavar="T", help="steps per episode (default: the run's horizon)")
     render.add_argument("--seed", type=int, default=0, help="seeds the perturbations and the episodes (default 0)")
     render.add_argument("--fps", type=int, help="default: the env's render_fps")

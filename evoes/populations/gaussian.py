@@ -47,7 +47,8 @@ class IsotropicGaussian(Population):
 
     @property
     def mean(self) -> torch.Tensor:
-        return self._mean
+        """θ, detached: a plain tensor (``.numpy()`` works); ``parameters()`` holds the learnable one."""
+        return self._mean.detach()
 
     def centers(self) -> np.ndarray:
         return self._mean.detach().numpy()[None, :].copy()

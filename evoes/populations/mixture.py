@@ -81,8 +81,8 @@ class GaussianMixture(Population):
 
     @property
     def mean(self) -> torch.Tensor:
-        """The mixture's mean, (1/K) Σ_k μ_k."""
-        return self.means.mean(0)
+        """The mixture's mean, (1/K) Σ_k μ_k, detached."""
+        return self.means.detach().mean(0)
 
     def centers(self) -> np.ndarray:
         return self.means.detach().numpy().copy()
