@@ -14,13 +14,28 @@ def heatmap_1d(ax, bcs: list[np.ndarray], bins: int = 60, limit: float | None = 
     edges = np.linspace(-limit, limit, bins + 1)
     image = np.stack([np.histogram(b[:, 0], edges)[0] / len(b) for b in bcs], axis=1)
     first = generations[0] if generations else 0
-    ax.imshow(image, origin="lower", aspect="auto", extent=(first, first + len(bcs), -limit, limit), cmap="magma")
+    shown = ax.imshow(image, origin="lower", aspect="auto", extent=(first, first + len(bcs), -limit, limit), cmap="magma")
+    ax.figure.colorbar(shown, ax=ax, label="share of the samples")
     ax.set(title=title, xlabel="generation", ylabel=ylabel)
+    integer_ticks(ax)
+
+
+def integer_ticks(ax) -> None:
+    """Generations on the x axis are whole numbers."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def line(ax, x, y, **kwargs):
+    """A curve over generations, with markers where there are few."""
+    return ax.plot(x, y, marker="o" if len(x) <= 20 else None, markersize=3, **kwargs)
 
 
 def heatmap_2d(ax, bc: np.ndarray, limit: float, title: str = "", bins: int = 50):
     """The 2-D histogram of final (x, y), as in figure 2."""
-    ax.hist2d(bc[:, 0], bc[:, 1], bins=bins, range=[[-limit, limit], [-limit, limit]], cmap="magma")
+    *_, shown = ax.hist2d(bc[:, 0], bc[:, 1], bins=bins, range=[[-limit, limit], [-limit, limit]], cmap="magma")
+    ax.figure.colorbar(shown, ax=ax, label="samples", fraction=0.046, pad=0.04)
     ax.set(title=title, xlabel="final x", ylabel="final y", aspect="equal")
 
 
@@ -55,10 +70,11 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
     with ``final`` = (BCs, components, generation) of evaluated samples, a fourth panel of them."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 4 if final is not None else 3, figsize=(20 if final is not None else 15, 4.2))
-    ax_bc, ax_fitness, ax_spread = axes[:3]
+    panels = 5 if final is not None else 4
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4.2))
+    ax_bc, ax_objective, ax_fitness, ax_spread = axes[:4]
     if final is not None:
-        final_population(axes[3], *final, scatter_up_to=scatter_up_to)
+        final_population(axes[4], *final, scatter_up_to=scatter_up_to)
     if bcs and bcs[0].shape[1] == 1:
         limit = float(np.percentile(np.abs(np.concatenate(bcs)), 99.5)) or 1.0
         heatmap_1d(ax_bc, bcs, limit=limit, generations=generations, ylabel="BC",
@@ -74,20 +90,24 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
     elif history:
         x = [r["generation"] for r in history]
         for j in range(len(history[0]["bc_mean"])):
-            ax_bc.plot(x, [r["bc_mean"][j] for r in history], label=f"BC {j} mean")
+            line(ax_bc, x, [r["bc_mean"][j] for r in history], label=f"BC {j} mean")
             ax_bc.fill_between(x, [r["bc_min"][j] for r in history], [r["bc_max"][j] for r in history], alpha=0.2)
         ax_bc.set(title="BC mean and range (no per-sample BCs kept)", xlabel="generation")
         ax_bc.legend(fontsize="small")
     if history:
         x = [r["generation"] for r in history]
-        ax_fitness.plot(x, [r["fitness_max"] for r in history], label="max")
-        ax_fitness.plot(x, [r["fitness_mean"] for r in history], label="mean")
+        line(ax_objective, x, [r.get("objective", np.nan) for r in history])
+        ax_objective.set(title="objective J (what the strategy maximises)", xlabel="generation")
+        line(ax_fitness, x, [r["fitness_max"] for r in history], label="max")
+        line(ax_fitness, x, [r["fitness_mean"] for r in history], label="mean")
         ax_fitness.set(title="fitness", xlabel="generation")
         ax_fitness.legend(fontsize="small")
         for j in range(len(history[0]["bc_std"])):
-            ax_spread.plot(x, [r["bc_std"][j] for r in history], label=f"BC {j}")
+            line(ax_spread, x, [r["bc_std"][j] for r in history], label=f"BC {j}")
         ax_spread.set(title="BC spread (std over the samples)", xlabel="generation")
         ax_spread.legend(fontsize="small")
+        for ax in (ax_objective, ax_fitness, ax_spread):
+            integer_ticks(ax)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
