@@ -5,6 +5,7 @@ possible (Gajewski et al., "Evolvability ES"), plus Standard ES, trained with Py
 through the nested-expectation operator ``evoes.expectation``.
 """
 
+from evoes.ask_tell import AskTell
 from evoes.checkpoint import CheckpointError
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.expectation import expectation, likelihood_ratio
@@ -28,6 +29,7 @@ __all__ = [
     "GaussianMixture",
     "Samples",
     "Trainer",
+    "AskTell",
     "EvaluationError",
     "CheckpointError",
     "register_policy",

@@ -63,10 +63,19 @@ class Budget:
         if self._origin is not None:
             self.spent_seconds = clock() - self._origin
 
+    def spent(self) -> dict:
+        """What has been spent against each limit, by the limit's name."""
+        return {"generations": self.spent_generations, "env_steps": self.spent_env_steps, "seconds": self.spent_seconds}
+
     def exhausted(self) -> str | None:
         """The first limit reached, if any."""
-        spent = {"generations": self.spent_generations, "env_steps": self.spent_env_steps, "seconds": self.spent_seconds}
+        spent = self.spent()
         return next((name for name in LIMITS if getattr(self, name) is not None and spent[name] >= getattr(self, name)), None)
+
+    def nearest(self) -> str | None:
+        """The limit with the largest share spent (the first of equals): the one likely to end the run."""
+        spent, limits = self.spent(), [name for name in LIMITS if getattr(self, name) is not None]
+        return max(limits, key=lambda name: spent[name] / getattr(self, name), default=None)
 
     def remaining_generations(self) -> int | None:
         return None if self.generations is None else max(self.generations - self.spent_generations, 0)

@@ -27,6 +27,8 @@ from safetensors.torch import save as save_tensors
 from evoes.registered import Unregistered, behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 FORMAT = "evoes-checkpoint"
+#: The description's format of an ``AskTell`` state, in the same container.
+ASK_TELL_FORMAT = "evoes-ask-tell"
 VERSION = 2
 TEMP_SUFFIX = ".evoes-tmp"
 HEADER_LIMIT = 100 * 2**20
@@ -178,8 +180,9 @@ def write(path, description: dict, tensors: dict) -> None:
         raise
 
 
-def read(path) -> tuple[dict, dict]:
-    """The description and tensors of a checkpoint, checked: never unpickles anything."""
+def read_container(path) -> tuple[dict, dict]:
+    """The description and tensors of any evoes file (a trainer's or an ``AskTell``'s), checksum
+    checked: never unpickles anything."""
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"a checkpoint path must be a str or os.PathLike, got {path!r}")
     if not os.path.exists(path):
@@ -188,7 +191,14 @@ def read(path) -> tuple[dict, dict]:
         raise CheckpointError(path, "a directory, not a checkpoint file")
     with open(path, "rb") as handle:
         blob = handle.read()
-    description, tensors = _unpack(path, blob)
+    return _unpack(path, blob)
+
+
+def read(path) -> tuple[dict, dict]:
+    """The description and tensors of a trainer's checkpoint, checked: never unpickles anything."""
+    description, tensors = read_container(path)
+    if description.get("format") == ASK_TELL_FORMAT:
+        raise CheckpointError(path, "the state of an evoes.AskTell, not of a trainer: open it with evoes.AskTell.load")
     if description.get("format") != FORMAT:
         raise CheckpointError(path, "not an evoes checkpoint")
     if description.get("version") != VERSION:
@@ -381,3 +391,26 @@ def _load_legacy(path) -> dict:
         "history": old["history"], "budget": None, "population": old["population"], "optimizer": old["optimizer"],
         "rng": old["rng"], "obs_stats": old["obs_stats"], "strategy_state": {},
     }
+
+
+# -- other evoes states in the same container (``AskTell``) ------------------------------------------
+def save_data(path, description: dict, tree: dict) -> None:
+    """Save ``description`` (JSON) with ``tree`` (tensors, arrays, numbers, lists and dicts: data
+    only, never pickles) under its ``"state"``, atomically."""
+    data = _Encoder(allow_pickle=False)
+    write(path, {**description, "state": data(tree, "state")}, data.tensors)
+
+
+def load_data(path, format_name: str, version: int) -> tuple[dict, dict]:
+    """The description and decoded ``"state"`` of a file that ``save_data`` wrote as ``format_name``."""
+    description, tensors = read_container(path)
+    if description.get("format") != format_name:
+        raise CheckpointError(path, f"not an {format_name} file (its format is {description.get('format')!r})")
+    if description.get("version") != version:
+        raise CheckpointError(path, f"{format_name} version {description.get('version')!r}; this evoes reads version {version}")
+    if not isinstance(description.get("state"), dict) or _pickles(description["state"]):
+        raise CheckpointError(path, "its 'state' is missing, or holds pickles")
+    try:
+        return description, _decode(description["state"], tensors)
+    except Exception as error:
+        raise CheckpointError(path, f"cannot read its state ({type(error).__name__}: {error})") from None

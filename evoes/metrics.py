@@ -1,18 +1,27 @@
-"""What a run reports: one record per generation, kept in ``history.jsonl`` and TensorBoard.
+"""What a run reports: one record per generation, kept in ``history.jsonl``, ``progress.csv``
+and TensorBoard.
 
 The trainer builds the records; ``MetricsWriter`` writes them. After a resume the log holds each
-generation once: ``history.jsonl`` is rewritten from the trainer's history (the checkpoint's) and
-TensorBoard purges the events of generations the resumed run will redo, so its steps never go back.
+generation once: ``history.jsonl`` and ``progress.csv`` are rewritten from the trainer's history
+(the checkpoint's) and TensorBoard purges the events of generations the resumed run will redo, so
+its steps never go back. TensorBoard's main run is stepped by generation; its ``by_env_steps`` run
+holds the same scalars stepped by the cumulative env steps, stable-baselines3's axis.
 """
 
+import csv
+import io
 import json
 import os
 
 import numpy as np
 
-#: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std.
-SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "seconds")
+#: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std and
+#: the namespaced keys callbacks add (``eval/...``).
+SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
 HISTORY = "history.jsonl"
+PROGRESS = "progress.csv"
+#: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
+BY_ENV_STEPS = "by_env_steps"
 
 
 def generation_record(generation: int, result, samples, components: int, loss: float, objective: float, seconds: float) -> dict:
@@ -55,9 +64,80 @@ def read_history(log_dir) -> list[dict]:
         return [json.loads(line) for line in handle if line.strip()]
 
 
+def total_env_steps(history: list[dict]) -> int:
+    """The env steps of all the generations in ``history`` (records of older runs may lack the total)."""
+    if not history:
+        return 0
+    last = history[-1]
+    return last["total_env_steps"] if "total_env_steps" in last else sum(r["env_steps"] for r in history)
+
+
+def scalars(record: dict) -> dict:
+    """The record's TensorBoard scalars: ``SCALARS``, the BC mean and std per dimension, the
+    cumulative seconds and the numbers (or lists of them) under namespaced keys such as ``eval/``."""
+    values = {key: record[key] for key in SCALARS if key in record}
+    for key in ("bc_mean", "bc_std"):
+        values.update({f"{key}/{j}": v for j, v in enumerate(record[key])})
+    if "total_seconds" in record:
+        values["time/total_seconds"] = record["total_seconds"]
+    for key, value in record.items():
+        if "/" in key and isinstance(value, (int, float)) and not isinstance(value, bool):
+            values[key] = value
+        elif "/" in key and isinstance(value, list):
+            values.update({f"{key}/{j}": v for j, v in enumerate(value) if isinstance(v, (int, float))})
+    return values
+
+
+def flat(record: dict, prefix: str = "") -> dict:
+    """The record as one row: lists and nested records spread over ``key/j`` columns."""
+    row = {}
+    for key, value in record.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            row.update(flat(value, f"{name}/"))
+        elif isinstance(value, list):
+            row.update(flat({str(j): v for j, v in enumerate(value)}, f"{name}/"))
+        else:
+            row[name] = "" if value is None else value
+    return row
+
+
+class ProgressCSV:
+    """``progress.csv``: one row a generation, as stable-baselines3's CSV logger writes it; the
+    file is rewritten with a wider header when a record brings new columns (a first evaluation)."""
+
+    def __init__(self, path: str, history: list[dict]):
+        self.path = path
+        self.rows = [flat(record) for record in history]
+        self.columns = list(dict.fromkeys(key for row in self.rows for key in row))
+        self._rewrite()
+
+    def _rewrite(self) -> None:
+        text = io.StringIO()
+        writer = csv.DictWriter(text, self.columns, restval="", lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        tmp = f"{self.path}.tmp"
+        with open(tmp, "w", newline="") as handle:
+            handle.write(text.getvalue())
+        os.replace(tmp, self.path)
+
+    def write(self, record: dict) -> None:
+        row = flat(record)
+        self.rows.append(row)
+        new = [key for key in row if key not in self.columns]
+        if new:
+            self.columns += new
+            self._rewrite()
+            return
+        with open(self.path, "a", newline="") as handle:
+            csv.DictWriter(handle, self.columns, restval="", lineterminator="\n").writerow(row)
+
+
 class MetricsWriter:
-    """Appends records to ``log_dir/history.jsonl`` and TensorBoard events, starting from ``history``
-    (the generations already run): the file is rewritten to hold exactly those first."""
+    """Appends records to ``log_dir/history.jsonl``, ``progress.csv`` and TensorBoard events,
+    starting from ``history`` (the generations already run): the files are rewritten to hold
+    exactly those first, and TensorBoard events past them are purged."""
 
     def __init__(self, log_dir, history: list[dict]):
         if not isinstance(log_dir, (str, os.PathLike)):
@@ -71,28 +151,40 @@ class MetricsWriter:
             handle.writelines(json.dumps(record) + "\n" for record in history)
         os.replace(tmp, path)
         self.file = open(path, "a", buffering=1)
+        self.total_seconds = 0.0
+        self.csv = ProgressCSV(os.path.join(log_dir, PROGRESS), [self._timed(record) for record in history])
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
-            self.writer = None
+            self.writer = self.by_env_steps = None
         else:
             self.writer = SummaryWriter(os.fspath(log_dir), purge_step=history[-1]["generation"] + 1 if history else 0)
+            purge = total_env_steps(history) + 1 if history else 0
+            self.by_env_steps = SummaryWriter(os.path.join(os.fspath(log_dir), BY_ENV_STEPS), purge_step=purge)
 
     def write(self, record: dict) -> None:
+        """Log one record; its cumulative ``total_seconds`` (the generations' own seconds) goes to
+        the CSV and TensorBoard only, so records stay equal between identical runs."""
         self.file.write(json.dumps(record) + "\n")
+        timed = self._timed(record)
+        self.csv.write(timed)
         if self.writer is not None:
-            g = record["generation"]
-            for key in SCALARS:
-                if key in record:
-                    self.writer.add_scalar(key, record[key], g)
-            for j, (m, s) in enumerate(zip(record["bc_mean"], record["bc_std"])):
-                self.writer.add_scalar(f"bc_mean/{j}", m, g)
-                self.writer.add_scalar(f"bc_std/{j}", s, g)
+            values = scalars(timed)
+            steps = record.get("total_env_steps")
+            for key, value in values.items():
+                self.writer.add_scalar(key, value, record["generation"])
+                if steps is not None:
+                    self.by_env_steps.add_scalar(f"{BY_ENV_STEPS}/{key}", value, steps)
+
+    def _timed(self, record: dict) -> dict:
+        self.total_seconds += record["seconds"]
+        return {**record, "total_seconds": self.total_seconds}
 
     def close(self) -> None:
         self.file.close()
         if self.writer is not None:
             self.writer.close()
+            self.by_env_steps.close()
 
     def __enter__(self):
         return self

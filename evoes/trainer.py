@@ -9,17 +9,19 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, checks, resources, validation
+from evoes import checkpoint, checks, generation, resources, validation
 from evoes.backends import DEFAULT_WORKER_TIMEOUT, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
+from evoes.callbacks import as_callbacks
 from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError
-from evoes.metrics import MetricsWriter, generation_record
+from evoes.metrics import MetricsWriter, generation_record, total_env_steps
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
+from evoes.progress import Progress
 from evoes.rollout import EvaluationRequest, WorkerSpec, default_block_size
 from evoes.strategies import Outcome, Strategy, get_strategy
 
@@ -145,14 +147,12 @@ class Trainer:
         self.block_size = 1 if self._env_instance is not None else block_size or default_block_size(self.strategy.population_size)
         self.engine_threads = engine_threads
 
-        seeds = np.random.SeedSequence(self.seed).spawn(3)
-        self.rng = np.random.default_rng(seeds[0])
+        seeds = generation.streams(self.seed)
+        self.rng = seeds.rng
         num_params = self.policy.num_params
-        size = noise_table_size or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
-        if size < num_params:
-            raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
+        size = generation.noise_table_size(noise_table_size, num_params)
         self._check_memory(num_params, size)
-        self.noise = NoiseTable(size, int(seeds[1].generate_state(1)[0]))
+        self.noise = NoiseTable(size, seeds.noise_seed)
         if source is not None:
             init = source["mean"]
             if init.numel() != num_params:
@@ -160,12 +160,12 @@ class Trainer:
         else:
             if init_params is None and preset is not None and policy_is_preset:
                 init_params = preset.init_params
-            init = self._initial_params(init_params, np.random.default_rng(seeds[2]))
+            init = self._initial_params(init_params, seeds.init_rng)
         self.population = self.strategy.make_population(
             init,
             self.noise,
             initializer=self._fresh_params,
-            rng=np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(7,))),
+            rng=seeds.mixture_rng,
             source_sigma=source["sigma"] if source else None,
         )
         self.optimizer = self.strategy.make_optimizer(self.population.parameters())
@@ -248,7 +248,7 @@ class Trainer:
         log_dir: str | os.PathLike | None = None,
         checkpoint_path: str | os.PathLike | None = None,
         checkpoint_every: int = 1,
-        callback: Callable[["Trainer", dict], None] | None = None,
+        callback=None,
         allow_pickle: bool = False,
     ) -> list[dict]:
         """Train until a budget runs out and return the whole history.
@@ -260,11 +260,13 @@ class Trainer:
         steps or seconds, ``fit`` finishes the budget of an interrupted ``fit`` (one restored from
         its checkpoint included), else trains ``default_generations()``.
 
-        With ``log_dir``, records go to ``log_dir/history.jsonl`` and TensorBoard. With
+        With ``log_dir``, records go to ``log_dir/history.jsonl``, ``progress.csv`` and
+        TensorBoard (by generation, and by env steps in the ``by_env_steps`` run). With
         ``checkpoint_path``, the trainer is saved every ``checkpoint_every`` generations and at
         the end (``allow_pickle`` as in ``save``); a path that cannot be written, or a trainer that
-        cannot be saved, fails before the first generation. ``callback(trainer, record)`` runs
-        after each generation.
+        cannot be saved, fails before the first generation. ``callback`` is a function
+        ``callback(trainer, record)``, run after each generation once the record is logged and
+        saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
         """
         budget = self._budget(generations, env_steps, seconds)
         if stop is not None and not callable(stop):
@@ -273,11 +275,11 @@ class Trainer:
         progress = validation.boolean("progress", progress)
         log_dir = validation.optional(validation.path, "log_dir", log_dir)
         checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-        if callback is not None and not callable(callback):
-            raise TypeError(f"callback must be a callable of (trainer, record), got {callback!r}")
+        callbacks, function = as_callbacks(callback)
         if checkpoint_path is not None:
             checkpoint.check_path(checkpoint_path)
             checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
+        callbacks.on_run_start(self)
         if progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
@@ -285,27 +287,23 @@ class Trainer:
             self._announced = True
         self.budget = budget
         logger = MetricsWriter(log_dir, self.history) if log_dir is not None else None
-        bar = tqdm(total=budget.remaining_generations(), disable=not progress, desc="generation", unit="gen")
+        bar = Progress(budget, progress)
         budget.start()
         try:
             while budget.exhausted() is None:
                 record = self.step()
                 budget.charge(record["env_steps"])
-                reason = "stop" if stop is not None and stop(record) else budget.exhausted()
+                go_on = callbacks.on_generation_end(self, record)
+                reason = "callback" if not go_on else "stop" if stop is not None and stop(record) else budget.exhausted()
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason
                 if logger:
                     logger.write(record)
-                bar.update(1)
-                bar.set_postfix(
-                    steps_per_s=f"{record['env_steps'] / max(record['seconds'], 1e-9):,.0f}",
-                    bc_std=f"{np.mean(record['bc_std']):.3g}",
-                    fitness_max=f"{record['fitness_max']:.3g}",
-                )
+                bar.advance(record)
                 if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
                     self.save(checkpoint_path, allow_pickle=allow_pickle)
-                if callback is not None:
-                    callback(self, record)
+                if function is not None:
+                    function(self, record)
                 if reason is not None:
                     break
         except BaseException:
@@ -315,6 +313,7 @@ class Trainer:
             bar.close()
             if logger:
                 logger.close()
+        callbacks.on_run_end(self)
         return self.history
 
     def _budget(self, generations, env_steps, seconds) -> Budget:
@@ -356,43 +355,24 @@ class Trainer:
 
     def _generation(self) -> dict:
         start = time.perf_counter()
-        n, g = self.strategy.population_size, self.generation
-        samples, env_seeds = self._draw(n, self.rng)
-        record_mask = self.rng.random(n) < self.obs_stats.probability
-        result = self._evaluate(g, samples, env_seeds, record_mask)
+        g = self.generation
+        drawn = generation.draw(self.population, self.strategy, self.rng, self.obs_stats.probability)
+        samples = drawn.samples
+        result = self._evaluate(g, samples, drawn.env_seeds, drawn.record)
         self._check(result, g)
-
         outcome = Outcome(torch.from_numpy(result.bc), torch.from_numpy(result.fitness))
-        log_prob = self.population.log_prob(samples)
-        loss = self.strategy.loss(outcome, log_prob)
-        if not torch.isfinite(loss):
-            raise EvaluationError(f"generation {g}: the {self.strategy.name} loss is not finite ({loss.item()})", generation=g)
-        objective = self._objective(outcome, loss)
-        self.optimizer.zero_grad()
-        loss.backward()
-        self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None])
-        self.optimizer.step()
-        self._check_update(g, "population mean", [p.detach() for p in self.population.parameters()])
-        self.strategy.update(outcome)
+        loss, objective = generation.update(self.strategy, self.population, self.optimizer, outcome, samples, g)
         self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
 
         self.generation += 1
         self.last_samples, self.last_result = samples, result
         record = generation_record(
-            g, result, samples, getattr(self.population, "components", 1), loss.item(), objective, time.perf_counter() - start,
+            g, result, samples, getattr(self.population, "components", 1), loss, objective, time.perf_counter() - start,
         )
+        record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
         record["workers_lost"] = self.backend.workers_lost
         self.history.append(record)
         return record
-
-    def _draw(self, n: int, rng: np.random.Generator):
-        """``n`` samples of the population and their env seeds; mirrored pairs share an env seed."""
-        samples = self.population.sample(n, rng)
-        if self.strategy.mirrored:
-            env_seeds = np.repeat(rng.integers(0, 2**31 - 1, n // 2), 2)
-        else:
-            env_seeds = rng.integers(0, 2**31 - 1, n)
-        return samples, env_seeds
 
     def _evaluate(self, g: int, samples, env_seeds, record_mask):
         obs_mean, obs_std = self.obs_stats.snapshot()
@@ -418,31 +398,12 @@ class Trainer:
         entropy = np.random.SeedSequence(self.seed, spawn_key=(9, self.generation)) if seed is None else seed
         rng = np.random.default_rng(entropy)
         drawn = n + (n % 2 if self.strategy.mirrored else 0)
-        samples, env_seeds = self._draw(drawn, rng)
+        samples, env_seeds = generation.draw_samples(self.population, self.strategy, drawn, rng)
         samples, env_seeds = samples.subset(np.arange(n)), env_seeds[:n]
         result = self._evaluate(self.generation, samples, env_seeds, np.zeros(n, dtype=bool))
         spec = self._spec()
         checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
-
-    def _objective(self, outcome: Outcome, loss: torch.Tensor) -> float:
-        """The strategy's objective, before ``update`` (an archive must not see this generation yet).
-        The default objective is the loss's forward value negated, bit for bit: no second pass."""
-        if type(self.strategy).objective is Strategy.objective:
-            return -loss.item()
-        return self.strategy.objective(outcome)
-
-    def _check_update(self, g: int, what: str, tensors) -> None:
-        """Raise, naming the generation, if the gradient or the updated mean is not finite."""
-        bad = sum(int((~torch.isfinite(t)).sum()) for t in tensors)
-        if bad:
-            size = sum(t.numel() for t in tensors)
-            happened = "the gradient is" if what == "gradient" else "the update made the population mean"
-            raise EvaluationError(
-                f"generation {g}: {happened} non-finite under {self.strategy.name} ({bad} of {size} values; "
-                f"lr {self.strategy.lr} may be too large); nothing was saved over the last checkpoint",
-                generation=g,
-            )
 
     def _check(self, result, g: int) -> None:
         spec = self._spec()

@@ -153,6 +153,31 @@ def real_array(name: str, value) -> np.ndarray:
     return array
 
 
+def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarray:
+    """An array of finite real numbers of ``shape`` (``None``: any positive size), as float64:
+    one row per sample for ask/tell (numpy, lists, tensors, JAX arrays). ``what`` names a row."""
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{name} must be an array of real numbers, got {_short(value)} ({type(value).__name__})")
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be an array of real numbers, got {_short(value)}: {error}") from None
+    if array.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
+    wanted = "(" + ", ".join("D" if size is None else str(size) for size in shape) + ("," if len(shape) == 1 else "") + ")"
+    if array.ndim != len(shape) or any(size is not None and got != size for got, size in zip(array.shape, shape)) or 0 in array.shape:
+        raise ValueError(f"{name} must have shape {wanted}, {what}, got shape {array.shape}")
+    array = array.astype(np.float64)
+    finite = np.isfinite(array).reshape(len(array), -1).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise ValueError(f"{name} must be finite, got {array[bad[0]].tolist()} for sample {bad[0]} "
+                         f"({len(bad)} of {len(array)} samples not finite)")
+    return array
+
+
 def _short(value, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

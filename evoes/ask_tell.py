@@ -1,0 +1,240 @@
+"""Ask/tell: a strategy and its population without the trainer, for evaluation evoes does not run
+(a JAX/MJX or Brax batch on an accelerator, a real robot, a cluster job), as evosax's ``ask`` /
+``tell`` and EvoTorch's searchers give it."""
+
+import copy
+import os
+import time
+
+import numpy as np
+import torch
+
+from evoes import checkpoint, generation, validation
+from evoes.metrics import generation_record, total_env_steps
+from evoes.noise_table import NoiseTable
+from evoes.populations import Samples
+from evoes.registered import build_strategy, strategy_spec
+from evoes.rollout import EvaluationResult
+from evoes.strategies import Outcome, Strategy, get_strategy
+
+VERSION = 1
+
+
+class AskTell:
+    """``es = AskTell(MaxEnt(population_size=8, sigma=0.02), init_params=theta0, seed=0)``, then
+    each generation ``params = es.ask()`` (an (N, P) float32 array), your evaluation, and
+    ``record = es.tell(bcs=..., fitness=...)`` (the strategy's update; the record ``fit`` logs).
+
+    ``init_params`` is the initial mean, (P,); for ``GMM`` one mean per component, (K, P).
+    ``ask(dense=False)`` returns the samples' noise descriptors instead (``Samples``: memory stays
+    flat however large the population), and ``parameters_of(i)`` rebuilds any of them;
+    ``env_seeds`` are the seeds ``Trainer`` would reset each sample's env with.
+
+    The draws and the update are ``Trainer``'s (``evoes.generation``), in the same order from the
+    same seed, so when the BCs and fitnesses told are the ones a ``Trainer`` run got, the means are
+    that run's, bit for bit. There is no observation normalisation: you evaluate, so inputs are
+    yours to normalise (the trainer's draws for its observation statistics are still taken, and
+    dropped, to keep the stream).
+    """
+
+    def __init__(self, strategy: Strategy | str, init_params, *, seed: int = 0, noise_table_size: int | None = None):
+        strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
+        if not isinstance(strategy, Strategy):
+            raise TypeError(f"strategy must be a Strategy instance or a registered name, got {strategy!r}")
+        self.strategy = strategy
+        self.seed = validation.non_negative_int("seed", seed)
+        noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
+        means = self._initial_means(init_params)
+        seeds = generation.streams(self.seed)
+        self.rng = seeds.rng
+        self.noise = NoiseTable(generation.noise_table_size(noise_table_size, means.shape[1]), seeds.noise_seed)
+        self.population = strategy.make_population(
+            means[0], self.noise, initializer=lambda k: means[k], rng=seeds.mixture_rng,
+        )
+        self.optimizer = strategy.make_optimizer(self.population.parameters())
+        self.generation = 0
+        self.history: list[dict] = []
+        self._pending = None
+        self._asked_at = None
+        self._bc_dim = None
+
+    def _initial_means(self, init_params) -> torch.Tensor:
+        """``init_params`` as (K, P) float32 rows: one for a Gaussian (or a GMMSplit, which seeds its
+        components from it), one per component for a GMM."""
+        shape = np.shape(init_params.detach() if hasattr(init_params, "detach") else init_params)
+        values = validation.real_array("init_params", init_params)
+        if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
+            raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
+        components = 1 if self.strategy.requires_source else getattr(self.strategy, "components", 1)
+        rows = shape[0] if len(shape) == 2 else 1
+        if len(shape) not in (1, 2) or rows != components or values.size == 0:
+            wanted = "(P,)" if components == 1 else f"({components}, P), one mean per component"
+            raise ValueError(f"init_params must have shape {wanted} for {type(self.strategy).__name__}, got shape {shape}")
+        return torch.from_numpy(values.astype(np.float32).reshape(rows, -1))
+
+    # -- ask ---------------------------------------------------------------------------------------
+    def ask(self, dense: bool = True):
+        """This generation's samples: their parameters, (N, P) float32, or with ``dense=False``
+        their ``Samples`` (noise descriptors; ``parameters_of`` rebuilds them)."""
+        dense = validation.boolean("dense", dense)
+        if self._pending is not None:
+            raise RuntimeError(f"ask() was called twice without tell(): tell the BCs and fitnesses of generation "
+                               f"{self.generation}'s samples first (es.samples and es.parameters_of() still give them)")
+        self._pending = generation.draw(self.population, self.strategy, self.rng, 0.0)
+        self._asked_at = time.perf_counter()
+        return self.parameters_of() if dense else self._pending.samples
+
+    def _asked(self):
+        if self._pending is None:
+            raise RuntimeError("no samples asked for: call ask() first, evaluate its samples, then tell() their results")
+        return self._pending
+
+    @property
+    def samples(self) -> Samples:
+        """The noise descriptors of the samples last asked for."""
+        return self._asked().samples
+
+    @property
+    def env_seeds(self) -> np.ndarray:
+        """The env seed of each sample last asked for (mirrored pairs share one), as ``Trainer`` uses them."""
+        return self._asked().env_seeds
+
+    def parameters_of(self, index=None) -> np.ndarray:
+        """The parameters of sample ``index`` (an int: (P,)), of several (an array: (k, P)) or of
+        all samples last asked for (``None``: (N, P)), float32."""
+        samples = self._asked().samples
+        if index is None:
+            return self.population.parameters_of(samples)
+        rows = np.asarray(index)
+        if rows.dtype.kind not in "iu" or rows.ndim > 1:
+            raise TypeError(f"index must be an integer or a 1-D array of integers, got {index!r}")
+        if rows.size and (rows.min() < -len(samples) or rows.max() >= len(samples)):
+            raise ValueError(f"index must be within the {len(samples)} samples, got {index!r}")
+        params = self.population.parameters_of(samples.subset(np.atleast_1d(rows)))
+        return params[0] if rows.ndim == 0 else params
+
+    # -- tell --------------------------------------------------------------------------------------
+    def tell(self, *, bcs, fitness, lengths=None) -> dict:
+        """Update from the samples' behaviours ``bcs`` (N, D) and ``fitness`` (N,); ``lengths``
+        (N,), the episodes' steps, fills the record's ``env_steps`` (0 without). Returns the
+        generation's record, as ``fit`` logs it. Bad input is refused before anything changes; an
+        update that is not finite leaves the state as it was, the samples still asked for."""
+        asked = self._asked()
+        n = self.strategy.population_size
+        bcs = validation.real_batch("bcs", bcs, (n, None), "one row of behaviour values per sample")
+        if self._bc_dim is not None and bcs.shape[1] != self._bc_dim:
+            raise ValueError(f"bcs must have {self._bc_dim} values per sample, as in earlier generations, got {bcs.shape[1]}")
+        fitness = validation.real_batch("fitness", fitness, (n,), "one value per sample")
+        lengths = np.zeros(n, dtype=np.int64) if lengths is None else self._lengths(lengths, n)
+        before = copy.deepcopy(self._run_state())
+        outcome = Outcome(torch.from_numpy(bcs), torch.from_numpy(fitness))
+        try:
+            loss, objective = generation.update(self.strategy, self.population, self.optimizer, outcome, asked.samples, self.generation)
+        except BaseException:
+            self._load_run_state(before)
+            raise
+        result = EvaluationResult(bcs, fitness, lengths)
+        components = getattr(self.population, "components", 1)
+        record = generation_record(self.generation, result, asked.samples, components, loss, objective,
+                                   time.perf_counter() - self._asked_at)
+        record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
+        self.history.append(record)
+        self.generation += 1
+        self._bc_dim = bcs.shape[1]
+        self._pending = None
+        return record
+
+    @staticmethod
+    def _lengths(lengths, n: int) -> np.ndarray:
+        values = validation.real_batch("lengths", lengths, (n,), "one episode length per sample")
+        if (values < 0).any() or (values != np.round(values)).any():
+            raise ValueError(f"lengths must be non-negative whole numbers of steps, got {values[(values < 0) | (values != np.round(values))][0]}")
+        return values.astype(np.int64)
+
+    @property
+    def mean(self) -> torch.Tensor:
+        """The population's mean, detached."""
+        return self.population.mean.detach().clone()
+
+    # -- state -------------------------------------------------------------------------------------
+    def _run_state(self) -> dict:
+        return {
+            "population": self.population.state_dict(),
+            "optimizer": self.optimizer.state_dict()["state"],
+            "rng": self.rng.bit_generator.state,
+            "strategy_state": self.strategy.state_dict(),
+        }
+
+    def _load_run_state(self, state: dict) -> None:
+        self.population.load_state_dict(state["population"])
+        self.optimizer.load_state_dict({"state": state["optimizer"], "param_groups": self.optimizer.state_dict()["param_groups"]})
+        self.rng.bit_generator.state = state["rng"]
+        self.strategy.load_state_dict(state["strategy_state"] or {})
+
+    def state_dict(self) -> dict:
+        """Everything an ask/tell run needs to go on: the population, the optimizer's
+        per-parameter state (its settings are the strategy's), the RNG, the strategy's state, the
+        history and the samples asked for and not yet told, if any."""
+        pending = self._pending
+        return {
+            **self._run_state(),
+            "seed": self.seed,
+            "noise": {"size": self.noise.size, "seed": self.noise.seed},
+            "generation": self.generation,
+            "history": list(self.history),
+            "bc_dim": self._bc_dim,
+            "pending": None if pending is None else {
+                "noise_index": pending.samples.noise_index, "sign": pending.samples.sign,
+                "component": pending.samples.component, "env_seeds": pending.env_seeds,
+            },
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what ``state_dict`` returned, checked against this population first."""
+        current = self.population.state_dict()
+        given = state["population"]
+        if set(given) != set(current) or any(not isinstance(given[k], torch.Tensor) or given[k].shape != v.shape
+                                             or not torch.isfinite(given[k]).all() for k, v in current.items()):
+            shapes = {k: tuple(v.shape) for k, v in current.items()}
+            raise ValueError(f"the population state must be finite tensors of shapes {shapes}")
+        if state["noise"] != {"size": self.noise.size, "seed": self.noise.seed}:
+            raise ValueError(f"the noise table {state['noise']} is not this one's (seed {self.seed}: {self.noise.seed})")
+        parameters = self.population.parameters()
+        for i, values in dict(state["optimizer"]).items():
+            if not 0 <= i < len(parameters) or any(k != "step" and v.shape != parameters[i].shape for k, v in values.items()):
+                raise ValueError(f"the optimizer state of parameter {i} does not fit the population's parameters")
+        self._load_run_state(state)
+        self.generation = int(state["generation"])
+        self.history = list(state["history"])
+        self._bc_dim = state["bc_dim"]
+        pending = state["pending"]
+        self._pending = None if pending is None else generation.Draw(
+            Samples(pending["noise_index"], pending["sign"], pending["component"]), pending["env_seeds"],
+            np.zeros(len(pending["env_seeds"]), dtype=bool),
+        )
+        self._asked_at = time.perf_counter()
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Save atomically in evoes' checkpoint container (data only, never pickles; the strategy by
+        its registered name and hyperparameters); ``AskTell.load`` goes on bit for bit."""
+        path = validation.path("path", path)
+        if not all(torch.isfinite(p).all() for p in self.population.parameters()):
+            raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")
+        description = {"format": checkpoint.ASK_TELL_FORMAT, "version": VERSION, "strategy": strategy_spec(self.strategy)}
+        checkpoint.save_data(path, description, self.state_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "AskTell":
+        """The ``AskTell`` saved at ``path``; nothing in the file is run (the strategy is rebuilt
+        from the registry). A file that does not fit raises a ``CheckpointError`` naming the problem."""
+        path = validation.path("path", path)
+        description, state = checkpoint.load_data(path, checkpoint.ASK_TELL_FORMAT, VERSION)
+        try:
+            strategy = build_strategy(description["strategy"])
+            means = next(iter(state["population"].values()))
+            es = cls(strategy, means[0] if strategy.requires_source else means, seed=state["seed"],
+                     noise_table_size=state["noise"]["size"])
+            es.load_state_dict(state)
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, StopIteration) as error:
+            raise checkpoint.CheckpointError(path, f"does not describe an AskTell ({type(error).__name__}: {error})") from None
+        return es
