@@ -1,0 +1,135 @@
+"""Ask/tell: the trainer's run replayed from its own BCs, dense and memory-flat samples, the update
+left as it was when it fails, and save/load between an ask and its tell."""
+
+import numpy as np
+import pytest
+import torch
+
+from evoes import GMM, AskTell, CheckpointError, EvaluationError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes.populations import Samples
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def replayed(strategy, env, generations=3, **trainer_kwargs):
+    """A trainer run and what it evaluated each generation: (trainer, its initial population
+    state, [(samples, bcs, fitness, lengths)])."""
+    trainer = Trainer(strategy(), env, workers=0, seed=5, **trainer_kwargs)
+    initial = {k: v.clone() for k, v in trainer.population.state_dict().items()}
+    seen = []
+    trainer.fit(generations, progress=False, callback=lambda t, r: seen.append(
+        (t.last_samples, t.last_result.bc.copy(), t.last_result.fitness.copy(), t.last_result.length.copy())))
+    return trainer, next(iter(initial.values())), seen
+
+
+CASES = {
+    "maxent-interference-preset": (lambda: MaxEnt(population_size=8, sigma=0.5), ENV, {}),
+    "maxvar-cartpole-linear-unmirrored": (lambda: MaxVar(population_size=7, sigma=0.1, mirrored=False), "CartPole-v1",
+                                          {"policy": "linear", "horizon": 15, "obs_probability": 0.5}),
+    "standard-es-cartpole": (lambda: StandardES(population_size=6, sigma=0.1), "CartPole-v1",
+                             {"policy": "linear", "horizon": 15, "obs_probability": 1.0}),
+    "gmm-two-components": (lambda: GMM(base="maxvar", components=2, population_size=8, sigma=0.5), ENV, {}),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_ask_tell_with_the_trainers_bcs_is_the_trainers_run(case):
+    strategy, env, kwargs = CASES[case]
+    trainer, initial, seen = replayed(strategy, env, **kwargs)
+    es = AskTell(strategy(), init_params=initial, seed=5)
+    for samples, bcs, fitness, lengths in seen:
+        params = es.ask()
+        assert np.array_equal(es.samples.noise_index, samples.noise_index) and np.array_equal(es.samples.sign, samples.sign)
+        assert np.array_equal(es.samples.component, samples.component)
+        assert params.shape == (len(samples), trainer.policy.num_params)
+        es.tell(bcs=bcs, fitness=fitness, lengths=lengths)
+    for key, value in trainer.population.state_dict().items():
+        assert torch.equal(value, es.population.state_dict()[key]), key
+    assert not torch.equal(trainer.population.mean.detach(), initial.reshape(-1, trainer.population.dim).mean(0))
+    assert es.rng.bit_generator.state == trainer.rng.bit_generator.state
+    skip = ("seconds", "stopped_by", "workers_lost")
+    assert [{k: v for k, v in r.items() if k not in skip} for r in trainer.history] == \
+           [{k: v for k, v in r.items() if k not in skip} for r in es.history]
+
+
+def test_ask_gives_dense_parameters_or_descriptors_that_rebuild_them():
+    theta = np.linspace(-1.0, 1.0, 12)
+    dense = AskTell(MaxEnt(population_size=10, sigma=0.1), init_params=theta, seed=1)
+    flat = AskTell(MaxEnt(population_size=10, sigma=0.1), init_params=theta, seed=1)
+    params = dense.ask()
+    samples = flat.ask(dense=False)
+    assert params.shape == (10, 12) and params.dtype == np.float32 and isinstance(samples, Samples)
+    assert np.array_equal(flat.parameters_of(), params)
+    assert np.array_equal(flat.parameters_of(3), params[3]) and np.array_equal(flat.parameters_of([0, 9]), params[[0, 9]])
+    expected = theta.astype(np.float32) + np.float32(0.1) * flat.noise.get(samples.noise_index[3], 12) * samples.sign[3]
+    assert np.array_equal(params[3], expected)
+    assert np.allclose(params[0] + params[1], 2 * theta) and not np.allclose(params[0], theta)  # a mirrored pair
+    assert np.array_equal(dense.env_seeds[0::2], dense.env_seeds[1::2])  # mirrored pairs share an env seed
+
+
+def test_a_numpy_evaluation_loop_climbs():
+    target = np.array([1.5, -0.5])
+    es = AskTell(StandardES(population_size=20, sigma=0.2, lr=0.1), init_params=np.zeros(2), seed=0)
+    for _ in range(60):
+        params = es.ask()
+        fitness = -((params - target) ** 2).sum(axis=1)
+        record = es.tell(bcs=params, fitness=fitness)
+    assert np.linalg.norm(es.mean.numpy() - target) < 0.3 < np.linalg.norm(target)
+    assert record["generation"] == 59 and record["env_steps"] == 0 and len(es.history) == 60
+
+
+def test_an_update_that_is_not_finite_changes_nothing_and_the_samples_stay_asked():
+    es = AskTell(StandardES(population_size=8, sigma=0.01, optimizer="sgd", lr=3e38), init_params=[1.0], seed=2)
+    twin = AskTell(StandardES(population_size=8, sigma=0.01, optimizer="sgd", lr=0.01), init_params=[1.0], seed=2)
+    params, _ = es.ask(), twin.ask()
+    fitness = params[:, 0].astype(np.float64)  # the fitness follows the noise: a steep gradient
+    with pytest.raises(EvaluationError, match="generation 0: the update made the population mean non-finite"):
+        es.tell(bcs=params, fitness=fitness)
+    assert es.generation == 0 and es.history == [] and es.mean.tolist() == [1.0] and np.array_equal(es.parameters_of(), params)
+    es.optimizer.param_groups[0]["lr"] = 0.01
+    es.tell(bcs=params, fitness=fitness)
+    twin.tell(bcs=params, fitness=fitness)
+    assert torch.equal(es.mean, twin.mean) and es.mean.tolist() != [1.0] and es.generation == 1
+
+
+@pytest.mark.parametrize("strategy", [lambda: MaxEnt(population_size=8, sigma=0.3),
+                                      lambda: GMM(base="maxent", components=2, population_size=8, sigma=0.3)])
+def test_save_and_load_between_an_ask_and_its_tell_goes_on_bit_for_bit(tmp_path, strategy):
+    init = np.zeros((2, 3)) + [[0.0], [1.0]] if isinstance(strategy(), GMM) else np.zeros(3)
+    straight, interrupted = AskTell(strategy(), init_params=init, seed=4), AskTell(strategy(), init_params=init, seed=4)
+
+    def evaluate(params):
+        return np.stack([np.sin(params).sum(1), params[:, 0]], axis=1)
+
+    for es in (straight, interrupted):
+        for _ in range(2):
+            params = es.ask()
+            es.tell(bcs=evaluate(params), fitness=params[:, 1])
+    interrupted.ask()
+    interrupted.save(tmp_path / "es.ckpt")
+    resumed = AskTell.load(tmp_path / "es.ckpt")
+    assert resumed.generation == 2 and resumed.history == interrupted.history
+    for es in (straight, resumed):
+        params = es.ask() if es is straight else es.parameters_of()
+        es.tell(bcs=evaluate(params), fitness=params[:, 1])
+        params = es.ask()
+        es.tell(bcs=evaluate(params), fitness=params[:, 1])
+    assert torch.equal(straight.population.state_dict().popitem()[1], resumed.population.state_dict().popitem()[1])
+    assert straight.history[-1]["objective"] == resumed.history[-1]["objective"]
+    assert resumed.optimizer.param_groups[0]["lr"] == straight.strategy.lr
+
+
+def test_ask_tell_and_trainer_files_are_told_apart(tmp_path):
+    es = AskTell(MaxVar(population_size=8), init_params=[0.0])
+    es.save(tmp_path / "es.ckpt")
+    trainer = Trainer(MaxVar(population_size=8), ENV, workers=0)
+    trainer.save(tmp_path / "trainer.ckpt")
+    with pytest.raises(CheckpointError, match="AskTell.load"):
+        Trainer.load(tmp_path / "es.ckpt")
+    with pytest.raises(CheckpointError, match="not an evoes-ask-tell file"):
+        AskTell.load(tmp_path / "trainer.ckpt")
+    blob = bytearray((tmp_path / "es.ckpt").read_bytes())
+    blob[-3] ^= 1
+    (tmp_path / "bad.ckpt").write_bytes(bytes(blob))
+    with pytest.raises(CheckpointError, match="checksum"):
+        AskTell.load(tmp_path / "bad.ckpt")
