@@ -134,8 +134,8 @@ def path(name: str, value) -> str | os.PathLike:
     return value
 
 
-def real_array(name: str, value) -> np.ndarray:
-    """An array-like of finite real numbers (lists, numpy arrays, tensors) as a flat float64 array."""
+def _numbers(name: str, value) -> np.ndarray:
+    """An array-like of real numbers (lists, numpy and JAX arrays, tensors) as a numpy array."""
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if isinstance(value, (str, bytes)) or value is None:
@@ -146,7 +146,12 @@ def real_array(name: str, value) -> np.ndarray:
         raise TypeError(f"{name} must be an array of real numbers, got {value!r}: {error}") from None
     if array.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
-    array = array.astype(np.float64).reshape(-1)
+    return array
+
+
+def real_array(name: str, value) -> np.ndarray:
+    """An array-like of finite real numbers (lists, numpy arrays, tensors) as a flat float64 array."""
+    array = _numbers(name, value).astype(np.float64).reshape(-1)
     if array.size and not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array))[0])
         raise ValueError(f"{name} must be finite, got {array[bad]} at index {bad}")
@@ -156,16 +161,7 @@ def real_array(name: str, value) -> np.ndarray:
 def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarray:
     """An array of finite real numbers of ``shape`` (``None``: any positive size), as float64:
     one row per sample for ask/tell (numpy, lists, tensors, JAX arrays). ``what`` names a row."""
-    if hasattr(value, "detach"):
-        value = value.detach().cpu().numpy()
-    if isinstance(value, (str, bytes)) or value is None:
-        raise TypeError(f"{name} must be an array of real numbers, got {_short(value)} ({type(value).__name__})")
-    try:
-        array = np.asarray(value)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be an array of real numbers, got {_short(value)}: {error}") from None
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
+    array = _numbers(name, value)
     wanted = "(" + ", ".join("D" if size is None else str(size) for size in shape) + ("," if len(shape) == 1 else "") + ")"
     if array.ndim != len(shape) or any(size is not None and got != size for got, size in zip(array.shape, shape)) or 0 in array.shape:
         raise ValueError(f"{name} must have shape {wanted}, {what}, got shape {array.shape}")
