@@ -27,7 +27,8 @@ from evoes.rollout import EvaluationRequest, RolloutWorker, blocks
 class Callback:
     """Hooks into ``fit``: ``on_run_start(trainer)`` before the first generation,
     ``on_generation_end(trainer, record)`` after each (return ``False`` to stop the run: its last
-    record's ``stopped_by`` is then ``"callback"``) and ``on_run_end(trainer)`` once it stops."""
+    record's ``stopped_by`` is then ``"callback"``) and ``on_run_end(trainer)`` once it stops
+    (not when a generation raised)."""
 
     def on_run_start(self, trainer) -> None:
         pass
@@ -152,13 +153,18 @@ class EvalCallback(Callback):
         if (record["generation"] + 1) % self.every == 0:
             record.update(self.evaluate(trainer, record["generation"]))
 
+    def evaluate(self, trainer, at: int) -> dict:
+        """The ``eval/`` values of the current population, seeded by generation ``at``."""
+        if self.worker is None:
+            self.on_run_start(trainer)
+        return self._evaluate(trainer, at)
+
     def on_run_end(self, trainer) -> None:
         if self.worker is not None and self.resolved.instance is None:
             self.worker.close()
         self.worker = None
 
-    def evaluate(self, trainer, at: int) -> dict:
-        """The ``eval/`` values of the current population, seeded by generation ``at``."""
+    def _evaluate(self, trainer, at: int) -> dict:
         population = trainer.population
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(at,)))
         seeds = rng.integers(0, 2**31 - 1, self.episodes)

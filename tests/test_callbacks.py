@@ -132,6 +132,8 @@ def test_eval_callback_evaluates_the_mean_policy_itself():
                 break
         lengths.append(t + 1)
     assert trainer.history[0]["eval/length_mean"] == np.mean(lengths)
+    instance = EvalCallback(gym.make("CartPole-v1"), episodes=2, seed=7)  # an env instance, stepped in turn
+    assert instance.evaluate(trainer, 0) == callback.evaluate(trainer, 0)
 
 
 def test_checkpoint_callback_keeps_the_last_files_and_the_best(tmp_path):
