@@ -5,6 +5,7 @@ possible (Gajewski et al., "Evolvability ES"), plus Standard ES, trained with Py
 through the nested-expectation operator ``evoes.expectation``.
 """
 
+from evoes.ask_tell import AskTell
 from evoes.checkpoint import CheckpointError
 from evoes.episode import Episode
 from evoes.errors import EvaluationError, InsufficientMemoryError
@@ -33,6 +34,7 @@ __all__ = [
     "Episode",
     "Trajectory",
     "trajectory",
+    "AskTell",
     "EvaluationError",
     "CheckpointError",
     "register_policy",

@@ -165,8 +165,8 @@ def writable_file(name: str, value) -> str:
     return target
 
 
-def real_array(name: str, value) -> np.ndarray:
-    """An array-like of finite real numbers (lists, numpy arrays, tensors) as a flat float64 array."""
+def _numbers(name: str, value) -> np.ndarray:
+    """An array-like of real numbers (lists, numpy and JAX arrays, tensors) as a numpy array."""
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if isinstance(value, (str, bytes)) or value is None:
@@ -177,10 +177,31 @@ def real_array(name: str, value) -> np.ndarray:
         raise TypeError(f"{name} must be an array of real numbers, got {value!r}: {error}") from None
     if array.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
-    array = array.astype(np.float64).reshape(-1)
+    return array
+
+
+def real_array(name: str, value) -> np.ndarray:
+    """An array-like of finite real numbers (lists, numpy arrays, tensors) as a flat float64 array."""
+    array = _numbers(name, value).astype(np.float64).reshape(-1)
     if array.size and not np.isfinite(array).all():
         bad = int(np.flatnonzero(~np.isfinite(array))[0])
         raise ValueError(f"{name} must be finite, got {array[bad]} at index {bad}")
+    return array
+
+
+def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarray:
+    """An array of finite real numbers of ``shape`` (``None``: any positive size), as float64:
+    one row per sample for ask/tell (numpy, lists, tensors, JAX arrays). ``what`` names a row."""
+    array = _numbers(name, value)
+    wanted = "(" + ", ".join("D" if size is None else str(size) for size in shape) + ("," if len(shape) == 1 else "") + ")"
+    if array.ndim != len(shape) or any(size is not None and got != size for got, size in zip(array.shape, shape)) or 0 in array.shape:
+        raise ValueError(f"{name} must have shape {wanted}, {what}, got shape {array.shape}")
+    array = array.astype(np.float64)
+    finite = np.isfinite(array).reshape(len(array), -1).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise ValueError(f"{name} must be finite, got {array[bad[0]].tolist()} for sample {bad[0]} "
+                         f"({len(bad)} of {len(array)} samples not finite)")
     return array
 
 
