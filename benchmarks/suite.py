@@ -97,26 +97,17 @@ def run_dir(out: str, *parts) -> str:
 def train(make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
 
-    Writes ``checkpoint.pt`` after every generation, the trainer's log (``history.jsonl`` and
-    TensorBoard events, each generation once after a resume) and each generation's per-sample BCs
-    (and mixture components) in ``bcs/gen_NNNN.npz`` for the heat-maps; then the BCs of
+    Writes ``checkpoint.pt`` after every generation and the trainer's log (``history.jsonl``,
+    TensorBoard events, each generation once after a resume, and each generation's per-sample
+    BCs and mixture components in ``bcs/gen_NNNN.npz`` for the heat-maps); then the BCs of
     ``final_samples`` fresh samples of the final population in ``final_samples.npz``.
     """
     path = os.path.join(directory, "checkpoint.pt")
     kwargs = {} if workers is None else {"workers": workers}
     trainer = Trainer.load(path, **kwargs) if os.path.exists(path) else make_trainer()
-    os.makedirs(os.path.join(directory, "bcs"), exist_ok=True)
-
-    def keep_bcs(t, record):
-        np.savez_compressed(
-            os.path.join(directory, "bcs", f"gen_{record['generation']:04d}.npz"),
-            bc=t.last_result.bc.astype(np.float32),
-            component=t.last_samples.component.astype(np.int8),
-        )
-
     remaining = generations - trainer.generation
     if remaining > 0:
-        trainer.fit(remaining, progress=False, log_dir=directory, checkpoint_path=path, callback=keep_bcs)
+        trainer.fit(remaining, progress=False, log_dir=directory, checkpoint_path=path)
     if final_samples:
         keep_final_samples(trainer, directory, final_samples)
     trainer.close()

@@ -19,6 +19,8 @@ import numpy as np
 #: the namespaced keys callbacks add (``eval/...``).
 SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
 HISTORY = "history.jsonl"
+#: The folder of per-generation BC files under a log directory.
+BCS = "bcs"
 PROGRESS = "progress.csv"
 #: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
 BY_ENV_STEPS = "by_env_steps"
@@ -62,6 +64,17 @@ def read_history(log_dir) -> list[dict]:
         return []
     with open(path) as handle:
         return [json.loads(line) for line in handle if line.strip()]
+
+
+def save_bcs(log_dir, generation: int, bc: np.ndarray, component: np.ndarray | None = None) -> str:
+    """Keep one generation's per-sample BCs (float32) and mixture components (int8) in
+    ``log_dir/bcs/gen_NNNN.npz``; returns the path."""
+    directory = os.path.join(log_dir, BCS)
+    os.makedirs(directory, exist_ok=True)
+    path = os.path.join(directory, f"gen_{generation:04d}.npz")
+    component = np.zeros(len(bc), dtype=np.int8) if component is None else component
+    np.savez_compressed(path, bc=np.asarray(bc).astype(np.float32), component=np.asarray(component).astype(np.int8))
+    return path
 
 
 def total_env_steps(history: list[dict]) -> int:
@@ -145,6 +158,7 @@ class MetricsWriter:
         if os.path.exists(log_dir) and not os.path.isdir(log_dir):
             raise ValueError(f"log_dir {os.fspath(log_dir)} is a file, not a directory")
         os.makedirs(log_dir, exist_ok=True)
+        self.log_dir = log_dir
         path = os.path.join(log_dir, HISTORY)
         tmp = f"{path}.tmp"
         with open(tmp, "w") as handle:
@@ -162,10 +176,14 @@ class MetricsWriter:
             purge = total_env_steps(history) + 1 if history else 0
             self.by_env_steps = SummaryWriter(os.path.join(os.fspath(log_dir), BY_ENV_STEPS), purge_step=purge)
 
-    def write(self, record: dict) -> None:
-        """Log one record; its cumulative ``total_seconds`` (the generations' own seconds) goes to
-        the CSV and TensorBoard only, so records stay equal between identical runs."""
+    def write(self, record: dict, bc: np.ndarray | None = None, component: np.ndarray | None = None) -> None:
+        """Log one record, and the generation's per-sample BCs (and mixture components) in
+        ``bcs/gen_NNNN.npz`` where ``evoes plot`` reads them; its cumulative ``total_seconds``
+        (the generations' own seconds) goes to the CSV and TensorBoard only, so records stay
+        equal between identical runs."""
         self.file.write(json.dumps(record) + "\n")
+        if bc is not None:
+            save_bcs(self.log_dir, record["generation"], bc, component)
         timed = self._timed(record)
         self.csv.write(timed)
         if self.writer is not None:

@@ -294,7 +294,7 @@ class Trainer:
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason
                 if logger:
-                    logger.write(record)
+                    logger.write(record, self.last_result.bc, self.last_samples.component)
                 bar.advance(record)
                 if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
                     self.save(checkpoint_path, allow_pickle=allow_pickle)

@@ -79,3 +79,16 @@ def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(t
         steps = [e.step for e in events.Scalars(tag)]
         assert steps == [0, 1, 2, 3, 4, 5], tag
     assert [e.value for e in events.Scalars("objective")] == pytest.approx([r["objective"] for r in resumed.history])
+
+
+def test_a_python_run_with_a_log_dir_plots_like_a_cli_run(tmp_path):
+    from evoes.cli import main
+    from evoes.cli.run_directory import load_bcs
+
+    trainer = Trainer(GMM(base="maxvar", components=2, population_size=6, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
+    trainer.fit(2, progress=False, log_dir=tmp_path)
+    generations, bcs, components = load_bcs(tmp_path)
+    assert generations == [0, 1] and bcs[-1].shape == (6, 1)
+    assert np.array_equal(bcs[-1], trainer.last_result.bc.astype(np.float32))
+    assert np.array_equal(components[-1], trainer.last_samples.component)
+    assert main(["plot", str(tmp_path)]) == 0 and (tmp_path / "plot.png").exists()

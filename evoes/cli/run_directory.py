@@ -5,6 +5,7 @@
     RUN_DIR/events.out.tfevents.*  TensorBoard
     RUN_DIR/checkpoint.pt      the last checkpoint
     RUN_DIR/bcs/gen_NNNN.npz   each generation's per-sample BCs and mixture components, for plots
+                               (``Trainer.fit(log_dir=)`` writes them, so a Python run plots too)
 
 The ``bcs/`` layout is the one the benchmarks write, so ``evoes plot`` reads their runs too.
 """
@@ -15,25 +16,10 @@ import zipfile
 
 import numpy as np
 
+from evoes.metrics import BCS, HISTORY  # noqa: F401  (the run directory's names)
+
 CONFIG = "config.yaml"
 CHECKPOINT = "checkpoint.pt"
-HISTORY = "history.jsonl"
-BCS = "bcs"
-
-
-class BCArchive:
-    """A ``fit`` callback keeping each generation's BCs in ``RUN_DIR/bcs/gen_NNNN.npz``."""
-
-    def __init__(self, run_dir: str | os.PathLike):
-        self.directory = os.path.join(run_dir, BCS)
-        os.makedirs(self.directory, exist_ok=True)
-
-    def __call__(self, trainer, record: dict) -> None:
-        np.savez_compressed(
-            os.path.join(self.directory, f"gen_{record['generation']:04d}.npz"),
-            bc=trainer.last_result.bc.astype(np.float32),
-            component=trainer.last_samples.component.astype(np.int8),
-        )
 
 
 def load_bcs(run_dir: str | os.PathLike) -> tuple[list[int], list[np.ndarray], list[np.ndarray]]:

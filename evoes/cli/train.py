@@ -6,7 +6,7 @@ import sys
 from evoes import Trainer, __version__
 from evoes.cli import config as configs
 from evoes.cli.help import command
-from evoes.cli.run_directory import CHECKPOINT, CONFIG, BCArchive
+from evoes.cli.run_directory import CHECKPOINT, CONFIG
 
 TRAIN_HELP = """\
 CONFIG is a YAML file (see configs/ for the paper's experiments):
@@ -95,7 +95,7 @@ def run_resume(args) -> int:
 def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
     checkpoint = os.path.join(run_dir, CHECKPOINT)
     with trainer:
-        trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet, callback=BCArchive(run_dir))
+        trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet)
     last = trainer.history[-1] if trainer.history else {}
     print(f"{run_dir}: generation {trainer.generation}"
           + (f", fitness max {last['fitness_max']:.4g}, BC std {[round(s, 4) for s in last['bc_std']]}" if last else "")
