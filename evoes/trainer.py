@@ -59,7 +59,9 @@ class Trainer:
     checkpoint path) starts from that population's mean, policy and observation statistics, for
     fast adaptation with a new objective or for ``GMMSplit``. ``backend`` is ``"process"`` (the
     default: ``workers`` processes, one per CPU this process may use unless given, see
-    ``evoes.resources``), ``"serial"`` (this process; also ``workers=0``), ``"ray"`` (``workers``
+    ``evoes.resources``; a generation smaller than ``evoes.backends.IN_PROCESS_STEPS``
+    policy-steps runs serially unless workers are asked for), ``"serial"`` (this process; also
+    ``workers=0``), ``"ray"`` (``workers``
     Ray actors, on the cluster at ``ray_address`` or ``RAY_ADDRESS``, reached within
     ``ray_connect_timeout`` seconds, else a local Ray on loopback, with its dashboard if
     ``ray_dashboard``) or a ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
@@ -135,6 +137,7 @@ class Trainer:
             policy_is_preset = policy is None
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
             self.engine = choose_engine(engine, probe, self.env_id, instance=self._env_instance is not None)
+            episode_limit = getattr(probe.spec, "max_episode_steps", None)
         finally:
             if self._env_instance is None:
                 probe.close()
@@ -146,8 +149,10 @@ class Trainer:
         if workers is None and backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
         envs = [self._env_instance] if self._env_instance is not None else None
+        limit = min(filter(None, (self.horizon, episode_limit)), default=None)
         self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout,
-                                            ray_connect_timeout=ray_connect_timeout, ray_dashboard=ray_dashboard)
+                                            ray_connect_timeout=ray_connect_timeout, ray_dashboard=ray_dashboard,
+                                            generation_steps=None if limit is None else limit * self.strategy.population_size)
         self.workers = self._backend_choice.workers
         self.block_size = 1 if self._env_instance is not None else block_size or default_block_size(self.strategy.population_size)
         self.engine_threads = engine_threads

@@ -8,7 +8,7 @@ import torch
 
 from evoes import Trainer
 from evoes.backends import ProcessBackend, SerialBackend, make_backend
-from evoes.strategies import MaxEnt
+from evoes.strategies import MaxEnt, MaxVar
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -76,3 +76,22 @@ def test_the_block_size_does_not_change_the_run(env, engine):
             trainer.fit(2, progress=False)
             means.append(trainer.population.mean.detach().clone())
     assert torch.equal(*means)
+
+
+@pytest.mark.parametrize("population, horizon, kwargs, backend", [
+    (8, 20, {}, "serial"),  # 160 policy-steps: not worth starting workers
+    (40, 1000, {}, "process"),  # 40,000
+    (8, None, {}, "serial"),  # the preset's 1,000-step limit: 8,000
+    (8, 20, {"workers": 2}, "process"),  # asked for
+    (8, 20, {"backend": "process"}, "process"),
+])
+def test_a_small_generation_runs_in_process_unless_workers_are_asked_for(population, horizon, kwargs, backend):
+    trainer = Trainer(MaxVar(population_size=population), "evoes/HalfCheetah-v5", horizon=horizon, **kwargs)
+    assert trainer._backend_choice.name == backend
+
+
+def test_an_env_without_a_known_episode_limit_keeps_the_process_default():
+    from helpers import QuadraticEnv
+
+    trainer = Trainer(MaxVar(population_size=8), QuadraticEnv, policy="constant")
+    assert trainer._backend_choice.name == "process"

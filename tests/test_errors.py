@@ -346,7 +346,8 @@ def test_available_cpus_follow_affinity_and_cgroup_quota(monkeypatch, tmp_path):
     (tmp_path / "cpu.cfs_period_us").write_text("100000")
     assert resources.available_cpus() == 1
     monkeypatch.setattr(resources, "available_cpus", lambda: 3)
-    assert Trainer(small(), "CartPole-v1").workers == 3  # workers start lazily: nothing is spawned here
+    # workers start lazily: nothing is spawned here; 100 x 500 steps is a generation large enough for workers
+    assert Trainer(small(population_size=100), "CartPole-v1").workers == 3
 
 
 def test_available_memory_is_capped_by_the_cgroup(monkeypatch, tmp_path):

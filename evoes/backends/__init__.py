@@ -7,15 +7,20 @@ from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, check_address
 from evoes.backends.serial import SerialBackend
 
 NAMES = ("serial", "process", "ray")
+#: A generation of fewer policy-steps than this runs in the driver's process unless a backend or
+#: workers are asked for: starting worker processes (each imports torch and builds the noise
+#: table, seconds apiece) would cost more than they save.
+IN_PROCESS_STEPS = 20_000
 
 
 def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_address: str | None = None,
                  worker_timeout: float = DEFAULT_WORKER_TIMEOUT, ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
-                 ray_dashboard: bool = False) -> Backend:
+                 ray_dashboard: bool = False, generation_steps: int | None = None) -> Backend:
     """The backend a ``Trainer`` asked for: a name, or an instance passed through as it is.
 
-    Without a name: ``"serial"`` for env instances (``envs``) and ``workers=0``, ``"process"``
-    otherwise. ``workers`` is the number of processes or Ray actors (None: one per core or per CPU
+    Without a name: ``"serial"`` for env instances (``envs``), ``workers=0`` and, when no
+    ``workers`` are given either, a generation of fewer than ``IN_PROCESS_STEPS`` policy-steps
+    (``generation_steps``, population × episode limit, when known); ``"process"`` otherwise. ``workers`` is the number of processes or Ray actors (None: one per core or per CPU
     of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray cluster, reached within
     ``ray_connect_timeout`` seconds; ``ray_dashboard`` starts the dashboard of a local Ray.
     """
@@ -33,7 +38,8 @@ def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_add
         raise ValueError("an env instance is evaluated in this process: pass workers=0 (backend='serial'), "
                          "or an env id or factory to use worker processes or Ray")
     if backend is None:
-        backend = "serial" if envs is not None or workers == 0 else "process"
+        small = workers is None and generation_steps is not None and generation_steps < IN_PROCESS_STEPS
+        backend = "serial" if envs is not None or workers == 0 or small else "process"
     if backend != "ray" and (ray_address is not None or ray_dashboard):
         raise ValueError(f"{'ray_address' if ray_address is not None else 'ray_dashboard'} is for backend='ray', not {backend!r}")
     if backend == "serial":
@@ -48,7 +54,7 @@ def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_add
                       dashboard=ray_dashboard)
 
 
-__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT", "DEFAULT_CONNECT_TIMEOUT"]
+__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT", "IN_PROCESS_STEPS", "DEFAULT_CONNECT_TIMEOUT"]
 
 
 def __getattr__(name):
