@@ -178,3 +178,17 @@ def test_a_local_ray_listens_on_loopback_only_without_a_dashboard_and_ends_with_
         driver.wait()
         for process in _alive(processes):
             process.kill()
+
+
+def test_a_local_ray_run_prints_nothing_of_its_own():
+    """No Ray start-up line, no MuJoCo warning forwarded from the actors, no blank actor lines."""
+    code = textwrap.dedent("""
+        from evoes import MaxVar, Trainer
+        with Trainer(MaxVar(population_size=4), "evoes/HalfCheetah-v5", horizon=3, backend="ray", workers=1) as trainer:
+            trainer.fit(1, progress=False)
+        print("done")
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "done\n" and done.stderr == "", (done.stdout, done.stderr)

@@ -8,12 +8,16 @@ unless asked, and ends with the driver, even a driver killed by SIGKILL (``ray_w
 
 import contextlib
 import ipaddress
+import logging
 import os
 import re
 import secrets
 import socket
 import subprocess
 import sys
+
+#: Ray's own log level in the driver: its warnings and errors, not a line at every start.
+QUIET = logging.WARNING
 
 INSTALL_HINT = 'backend="ray" needs Ray, which is not installed: pip install "evoes[ray]"'
 DEFAULT_CONNECT_TIMEOUT = 30.0
@@ -127,7 +131,7 @@ class Session:
         else:
             reach(name, address, timeout)
         try:
-            ray.init(address=address)
+            ray.init(address=address, logging_level=QUIET)
         except (ConnectionError, RuntimeError, ValueError, TimeoutError) as error:
             raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: {error}; {START_HINT}") from error
 
@@ -138,7 +142,7 @@ class Session:
         cls.watcher = subprocess.Popen([sys.executable, "-I", WATCH_SCRIPT, str(os.getpid()), marker], stdin=subprocess.PIPE)
         try:
             with _set_environment({MARKER_VARIABLE: marker, SINGLE_MACHINE_VARIABLE: "0"}), _single_machine(ray):
-                ray.init(address="local", include_dashboard=dashboard)
+                ray.init(address="local", include_dashboard=dashboard, logging_level=QUIET)
         except BaseException:
             cls._stop_watcher()
             raise
