@@ -23,7 +23,7 @@ import numpy as np
 
 from benchmarks import ant, cheetah, suite
 from benchmarks.locomotion import make_strategy
-from evoes import StandardES, Trainer
+from evoes import StandardES, Trainer, run_folder
 
 STARTS = ("maxvar", "maxent", "random")
 CAPTION = "Evolvability pre-training is not counted (as in meta-learning comparisons); PPO starts from scratch."
@@ -59,13 +59,13 @@ TINY_PPO_STEPS = 256
 
 def pretrained(env: str, name: str, seed: int, scale: suite.Scale, source: str, out: str) -> str:
     """The checkpoint of a pre-trained population: from ``source`` if finished there, else trained."""
-    candidate = os.path.join(source, name, f"seed{seed}", "checkpoint.pt")
+    candidate = run_folder.checkpoint_path(os.path.join(source, name, f"seed{seed}"))
     if os.path.exists(candidate) and Trainer.load(candidate, workers=0).generation >= scale.generations:
         return candidate
     directory = suite.run_dir(out, "pretrain", name, f"seed{seed}")
     suite.train(lambda: Trainer(make_strategy(name, scale), env, horizon=scale.horizon, seed=seed, workers=scale.workers),
                 scale.generations, directory)
-    return os.path.join(directory, "checkpoint.pt")
+    return run_folder.checkpoint_path(directory)
 
 
 def adapt(domain: Domain, direction: str, start: str, seed: int, scale: suite.Scale, source: str, out: str) -> str:

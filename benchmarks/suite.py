@@ -9,7 +9,7 @@ import numpy as np
 
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
-from evoes.metrics import read_history
+from evoes import run_folder
 from evoes.plotting import heatmap_1d, heatmap_2d  # noqa: F401  (the experiments' figures)
 
 
@@ -97,12 +97,12 @@ def run_dir(out: str, *parts) -> str:
 def train(make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
 
-    Writes ``checkpoint.pt`` after every generation and the trainer's log (``history.jsonl``,
+    Writes ``checkpoint.evoes`` (or goes on with an earlier run's ``checkpoint.pt``) after every generation and the trainer's log (``history.jsonl``,
     TensorBoard events, each generation once after a resume, and each generation's per-sample
     BCs and mixture components in ``bcs/gen_NNNN.npz`` for the heat-maps); then the BCs of
     ``final_samples`` fresh samples of the final population in ``final_samples.npz``.
     """
-    path = os.path.join(directory, "checkpoint.pt")
+    path = run_folder.checkpoint_path(directory)
     kwargs = {} if workers is None else {"workers": workers}
     trainer = Trainer.load(path, **kwargs) if os.path.exists(path) else make_trainer()
     remaining = generations - trainer.generation
@@ -133,13 +133,12 @@ def load_final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    files = sorted(f for f in os.listdir(os.path.join(directory, "bcs")) if f.endswith(".npz"))
-    data = [np.load(os.path.join(directory, "bcs", f)) for f in files]
-    return [d["bc"] for d in data], [d["component"] for d in data]
+    """Each generation's per-sample BCs and mixture components, in generation order."""
+    _, bcs, components = run_folder.load_bcs(directory)
+    return bcs, components
 
 
-def load_history(directory: str) -> list[dict]:
-    return read_history(directory)
+load_history = run_folder.load_history
 
 
 # -- statistics --------------------------------------------------------------------------------

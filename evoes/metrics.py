@@ -15,12 +15,12 @@ import os
 
 import numpy as np
 
+from evoes.run_folder import HISTORY, save_bcs
+
 #: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std and
 #: the namespaced keys callbacks add (``eval/...``).
 SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
-HISTORY = "history.jsonl"
-#: The folder of per-generation BC files under a log directory.
-BCS = "bcs"
+
 PROGRESS = "progress.csv"
 #: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
 BY_ENV_STEPS = "by_env_steps"
@@ -55,26 +55,6 @@ def generation_record(generation: int, result, samples, components: int, loss: f
             for mask in [np.asarray(samples.component) == k]
         ]
     return record
-
-
-def read_history(log_dir) -> list[dict]:
-    """The records of ``log_dir/history.jsonl`` (an empty list if there is none)."""
-    path = os.path.join(log_dir, HISTORY)
-    if not os.path.exists(path):
-        return []
-    with open(path) as handle:
-        return [json.loads(line) for line in handle if line.strip()]
-
-
-def save_bcs(log_dir, generation: int, bc: np.ndarray, component: np.ndarray | None = None) -> str:
-    """Keep one generation's per-sample BCs (float32) and mixture components (int8) in
-    ``log_dir/bcs/gen_NNNN.npz``; returns the path."""
-    directory = os.path.join(log_dir, BCS)
-    os.makedirs(directory, exist_ok=True)
-    path = os.path.join(directory, f"gen_{generation:04d}.npz")
-    component = np.zeros(len(bc), dtype=np.int8) if component is None else component
-    np.savez_compressed(path, bc=np.asarray(bc).astype(np.float32), component=np.asarray(component).astype(np.int8))
-    return path
 
 
 def total_env_steps(history: list[dict]) -> int:

@@ -76,7 +76,7 @@ def ant_runs(tmp_path_factory):
 
 
 def test_ant_smoke(ant_runs):
-    assert (ant_runs / "heatmaps.png").exists() and (ant_runs / "maxent" / "seed0" / "checkpoint.pt").exists()
+    assert (ant_runs / "heatmaps.png").exists() and (ant_runs / "maxent" / "seed0" / "checkpoint.evoes").exists()
     bcs, _ = suite.load_bcs(ant_runs / "maxent" / "seed0")
     assert bcs[-1].shape == (8, 2)
 
@@ -93,7 +93,7 @@ def test_adaptation_smoke_reuses_pretrained_populations(ant_runs, tmp_path, caps
 
 
 def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_path, capsys):
-    assert adaptation.main(["--scale", "tiny", "--out", str(tmp_path)]) == 0
+    assert adaptation.main(["--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(tmp_path / "none")]) == 0
     summary = _check_summary(capsys, tmp_path, ["directions"])
     assert summary["env"] == "evoes/HalfCheetah-v5" and set(summary["directions"]) == {"+x", "-x"}
     for direction, entry in summary["directions"].items():
@@ -102,7 +102,7 @@ def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_pa
         assert starts["ppo"]["env_steps"] == adaptation.TINY_PPO_STEPS
     history = suite.load_history(tmp_path / "-x" / "maxent" / "seed0")
     assert len(history) == adaptation.TINY.adapt_generations
-    assert (tmp_path / "pretrain" / "maxent" / "seed0" / "checkpoint.pt").exists()
+    assert (tmp_path / "pretrain" / "maxent" / "seed0" / "checkpoint.evoes").exists()
     assert (tmp_path / "ppo" / "backward-seed0.json").exists() and (tmp_path / "ppo" / "seed0.json").exists()
 
 
@@ -129,7 +129,7 @@ def test_gmm_smoke(ant_runs, tmp_path, capsys):
 
 
 def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, capsys):
-    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxent"]) == 0
+    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxent", "--pretrained", str(tmp_path / "none")]) == 0
     summary = _check_summary(capsys, tmp_path, ["variants"])
     assert set(summary["variants"]) == {"maxent"}
     split = summary["variants"]["maxent"]["split"]["per_component"][0]

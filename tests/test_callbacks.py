@@ -13,7 +13,8 @@ import torch
 from evoes import MaxEnt, MaxVar, Trainer
 from evoes import budget as budget_module
 from evoes.callbacks import Callback, CheckpointCallback, EvalCallback, StopOnThreshold
-from evoes.metrics import BY_ENV_STEPS, PROGRESS, read_history, total_env_steps
+from evoes.metrics import BY_ENV_STEPS, PROGRESS, total_env_steps
+from evoes.run_folder import load_history
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps
 
@@ -57,20 +58,20 @@ def test_callback_objects_lists_and_plain_functions_each_get_their_hooks(tmp_pat
     logged_when_called = []
     trainer = make()
     trainer.fit(2, progress=False, log_dir=tmp_path, callback=lambda t, r: logged_when_called.append(
-        [line["generation"] for line in read_history(tmp_path)]))
+        [line["generation"] for line in load_history(tmp_path)]))
     assert logged_when_called == [[0], [0, 1]]  # a plain function runs after the record is logged, as before
 
     seen = []
 
     class BeforeLogging(Callback):
         def on_generation_end(self, trainer, record):
-            seen.append([line["generation"] for line in read_history(tmp_path / "objects")])
+            seen.append([line["generation"] for line in load_history(tmp_path / "objects")])
             record["eval/extra"] = 2.0 * record["generation"]
 
     trainer = make()
     trainer.fit(2, progress=False, log_dir=tmp_path / "objects", callback=BeforeLogging())
     assert seen == [[], [0]]
-    assert [line["eval/extra"] for line in read_history(tmp_path / "objects")] == [0.0, 2.0]
+    assert [line["eval/extra"] for line in load_history(tmp_path / "objects")] == [0.0, 2.0]
 
 
 def test_a_callback_that_returns_false_stops_the_run_and_says_so():

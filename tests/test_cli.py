@@ -10,7 +10,7 @@ import yaml
 from evoes import MaxVar, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
 from evoes.cli import main
-from evoes.cli.run_directory import load_bcs, load_history
+from evoes.run_folder import load_bcs, load_history
 from evoes.strategies import STRATEGIES
 
 # The minimal config, as it is.
@@ -47,7 +47,7 @@ def test_minimal_config_trains_into_a_run_directory(tmp_path, capsys):
     run_dir = tmp_path / "run"
     assert main(["train", config_file(tmp_path, MINIMAL), "--out", str(run_dir), "--quiet"]) == 0
     files = os.listdir(run_dir)
-    assert {"config.yaml", "history.jsonl", "checkpoint.pt", "bcs"} <= set(files)
+    assert {"config.yaml", "history.jsonl", "checkpoint.evoes", "bcs"} <= set(files)
     assert any(f.startswith("events.out.tfevents") for f in files)
     assert [r["generation"] for r in load_history(run_dir)] == [0, 1]
     generations, bcs, _ = load_bcs(run_dir)
@@ -55,7 +55,7 @@ def test_minimal_config_trains_into_a_run_directory(tmp_path, capsys):
     resolved = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert resolved["strategy"]["kernel_std"] == 1.0 and resolved["strategy"]["l2"] == 0.0  # the API's defaults
     assert resolved["behavior"] == "final_x" and resolved["policy"] == "mlp" and resolved["horizon"] == 10
-    trainer = Trainer.load(run_dir / "checkpoint.pt", workers=0)
+    trainer = Trainer.load(run_dir / "checkpoint.evoes", workers=0)
     assert trainer.generation == 2 and trainer.history[-1]["bc_std"] == load_history(run_dir)[-1]["bc_std"]
     assert "generation 2" in capsys.readouterr().out
 
@@ -66,21 +66,21 @@ def test_train_two_then_resume_two_equals_train_four(tmp_path):
     assert main(["train", config, "--set", "generations=4", "--out", str(straight), "--quiet"]) == 0
     assert main(["train", config, "--out", str(resumed), "--quiet"]) == 0
     assert main(["resume", str(resumed), "--generations", "2", "--quiet"]) == 0
-    a, b = Trainer.load(straight / "checkpoint.pt", workers=0), Trainer.load(resumed / "checkpoint.pt", workers=0)
+    a, b = Trainer.load(straight / "checkpoint.evoes", workers=0), Trainer.load(resumed / "checkpoint.evoes", workers=0)
     assert b.generation == 4 and a.population.mean.tolist() == b.population.mean.tolist()
     assert strip(load_history(straight)) == strip(load_history(resumed))
     assert all(np.array_equal(x, y) for x, y in zip(load_bcs(straight)[1], load_bcs(resumed)[1]))
     assert yaml.safe_load((resumed / "config.yaml").read_text())["generations"] == 4
     # At its target, a plain resume says so and runs nothing.
     assert main(["resume", str(resumed), "--quiet"]) == 0
-    assert Trainer.load(resumed / "checkpoint.pt", workers=0).generation == 4
+    assert Trainer.load(resumed / "checkpoint.evoes", workers=0).generation == 4
     # A run stopped before its target (the config asks for 4, the checkpoint is at 2) goes on to it.
     stopped = tmp_path / "stopped"
     assert main(["train", config, "--out", str(stopped), "--quiet"]) == 0
     full = yaml.safe_load((stopped / "config.yaml").read_text())
     (stopped / "config.yaml").write_text(yaml.safe_dump({**full, "generations": 4}))
     assert main(["resume", str(stopped), "--quiet"]) == 0
-    assert Trainer.load(stopped / "checkpoint.pt", workers=0).population.mean.tolist() == a.population.mean.tolist()
+    assert Trainer.load(stopped / "checkpoint.evoes", workers=0).population.mean.tolist() == a.population.mean.tolist()
 
 
 def test_train_refuses_a_used_run_directory_and_bad_configs(tmp_path, capsys):
@@ -198,3 +198,13 @@ def test_a_checkpoint_of_an_earlier_evoes_exports_through_the_command(tmp_path, 
 
     policy = load_policy(tmp_path / "p.npz")
     assert policy.env_id == "CartPole-v1" and policy(np.zeros(4, dtype=np.float32)) in (0, 1)
+
+
+def test_a_run_folder_of_an_earlier_evoes_with_checkpoint_pt_still_resumes_and_plots(tmp_path, capsys):
+    run_dir = tmp_path / "old"
+    assert main(["train", config_file(tmp_path, INTERFERENCE), "--out", str(run_dir), "--quiet"]) == 0
+    (run_dir / "checkpoint.evoes").rename(run_dir / "checkpoint.pt")
+    assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 0
+    assert Trainer.load(run_dir / "checkpoint.pt", workers=0).generation == 3
+    assert not (run_dir / "checkpoint.evoes").exists()
+    assert main(["plot", str(run_dir), "--samples", "4", "--workers", "0"]) == 0

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from evoes import GMM, MaxEnt, MaxVar, StandardES, Trainer
-from evoes.metrics import read_history
+from evoes.run_folder import load_history
 from evoes.strategies import Outcome
 
 ENV = "evoes/InterferencePattern-v0"
@@ -65,7 +65,7 @@ def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(t
 
     with pytest.raises(Interrupt):
         trainer.fit(6, progress=False, log_dir=log, checkpoint_path=path, checkpoint_every=2, callback=crash)
-    assert [r["generation"] for r in read_history(log)] == [0, 1, 2]  # generation 2 is not in the checkpoint
+    assert [r["generation"] for r in load_history(log)] == [0, 1, 2]  # generation 2 is not in the checkpoint
     resumed = Trainer.load(path, workers=0)
     assert resumed.generation == 2
     resumed.fit(progress=False, log_dir=log)
@@ -83,7 +83,7 @@ def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(t
 
 def test_a_python_run_with_a_log_dir_plots_like_a_cli_run(tmp_path):
     from evoes.cli import main
-    from evoes.cli.run_directory import load_bcs
+    from evoes.run_folder import load_bcs
 
     trainer = Trainer(GMM(base="maxvar", components=2, population_size=6, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
     trainer.fit(2, progress=False, log_dir=tmp_path)

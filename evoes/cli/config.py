@@ -434,9 +434,9 @@ def load_trainer(path: str, **overrides) -> Trainer:
 
 def checkpoint_in(path: str, what: str = "checkpoint") -> str:
     """``path`` itself, or the checkpoint of the run directory ``path``."""
-    from evoes.cli.run_directory import CHECKPOINT
+    from evoes.run_folder import checkpoint_path
 
-    candidate = os.path.join(path, CHECKPOINT) if os.path.isdir(path) else path
+    candidate = checkpoint_path(path) if os.path.isdir(path) else path
     if not os.path.isfile(candidate):
         raise ConfigError(f"{what}: no checkpoint at {candidate}")
     return candidate

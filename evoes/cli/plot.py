@@ -27,7 +27,7 @@ def run(args) -> int:
     import matplotlib.pyplot as plt
 
     from evoes.cli.config import ConfigError
-    from evoes.cli.run_directory import load_bcs, load_history
+    from evoes.run_folder import load_bcs, load_history
     from evoes.plotting import run_figure
 
     history = load_history(args.run_dir)

@@ -13,8 +13,8 @@ Writing mp4 needs moviepy: pip install 'evoes[render]'."""
 def add_commands(subparsers) -> None:
     render = command(subparsers, "render", "record a video of the mean policy and K sampled perturbations", DESCRIPTION,
                      "evoes render runs/cheetah --samples 4 --out cheetah.mp4",
-                     "MUJOCO_GL=osmesa evoes render runs/ant/checkpoint.pt --samples 2 --horizon 200 --out ant.mp4")
-    render.add_argument("checkpoint", metavar="CHECKPOINT", help="a checkpoint, or a run directory (its checkpoint.pt)")
+                     "MUJOCO_GL=osmesa evoes render runs/ant/checkpoint.evoes --samples 2 --horizon 200 --out ant.mp4")
+    render.add_argument("checkpoint", metavar="CHECKPOINT", help="a checkpoint, or a run directory (its checkpoint.evoes)")
     render.add_argument("--samples", type=int, default=4, metavar="K", help="sampled perturbations after the mean (default 4)")
     render.add_argument("--out", required=True, metavar="VIDEO.mp4", help="an .mp4 or a .gif file")
     render.add_argument("--horizon", type=int, metavar="T", help="steps per episode (default: the run's horizon)")

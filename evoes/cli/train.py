@@ -6,7 +6,7 @@ import sys
 from evoes import Trainer, __version__
 from evoes.cli import config as configs
 from evoes.cli.help import command
-from evoes.cli.run_directory import CHECKPOINT, CONFIG
+from evoes.run_folder import CONFIG, checkpoint_path
 
 TRAIN_HELP = """\
 CONFIG is a YAML file (see configs/ for the paper's experiments):
@@ -24,7 +24,7 @@ CONFIG is a YAML file (see configs/ for the paper's experiments):
 
 Any keyword argument of Trainer (policy, behavior, seed, workers, horizon, init_from, ...) and of
 Trainer.fit (generations, checkpoint_every) is a key; omitted keys take the Python API's defaults.
-RUN_DIR receives the resolved config, history.jsonl, TensorBoard events, checkpoint.pt and each
+RUN_DIR receives the resolved config, history.jsonl, TensorBoard events, checkpoint.evoes and each
 generation's BCs (bcs/)."""
 
 
@@ -52,10 +52,10 @@ def add_commands(subparsers) -> None:
 def run_train(args) -> int:
     config = configs.read(args.config, args.overrides)
     run_dir = args.out or os.path.join("runs", os.path.splitext(os.path.basename(args.config))[0])
-    if os.path.exists(os.path.join(run_dir, CONFIG)) or os.path.exists(os.path.join(run_dir, CHECKPOINT)):
+    if os.path.exists(os.path.join(run_dir, CONFIG)) or os.path.exists(checkpoint_path(run_dir)):
         raise configs.ConfigError(f"{run_dir} already holds a run: `evoes resume {run_dir}` goes on with it, or pass another --out")
     trainer = configs.build_trainer(config, args.config)
-    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    checkpoint = checkpoint_path(run_dir)
     try:  # everything fit would refuse, refused before the run directory is made
         trainer.check_fit(**configs.fit_arguments(config), log_dir=run_dir, checkpoint_path=checkpoint)
     except (TypeError, ValueError) as error:
@@ -93,7 +93,7 @@ def run_resume(args) -> int:
 
 
 def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
-    checkpoint = os.path.join(run_dir, CHECKPOINT)
+    checkpoint = checkpoint_path(run_dir)
     with trainer:
         trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet)
     last = trainer.history[-1] if trainer.history else {}

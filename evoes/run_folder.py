@@ -1,0 +1,84 @@
+"""A run folder: what ``Trainer.fit(log_dir=)``, ``evoes train`` and the benchmarks write, and
+what ``resume``, ``plot``, ``render``, ``export`` and the experiments' figures read.
+
+    RUN_DIR/config.yaml          the resolved config (``evoes train``: every key, defaults filled in)
+    RUN_DIR/history.jsonl        one record per generation
+    RUN_DIR/progress.csv         the same, one column per value
+    RUN_DIR/events.out.tfevents.*  TensorBoard (and RUN_DIR/by_env_steps/)
+    RUN_DIR/checkpoint.evoes     the last checkpoint (``checkpoint.pt`` in runs of evoes before 0.2,
+                                 still read: the name of torch's pickles, which the file is not)
+    RUN_DIR/bcs/gen_NNNN.npz     each generation's per-sample BCs and mixture components
+"""
+
+import json
+import os
+import zipfile
+
+import numpy as np
+
+CONFIG = "config.yaml"
+CHECKPOINT = "checkpoint.evoes"
+LEGACY_CHECKPOINT = "checkpoint.pt"
+HISTORY = "history.jsonl"
+BCS = "bcs"
+
+
+def checkpoint_path(run_dir: str | os.PathLike) -> str:
+    """The run folder's checkpoint: ``checkpoint.evoes``, or ``checkpoint.pt`` where only that
+    one exists (a run of an earlier evoes); the new name for a run that has none yet."""
+    current, legacy = os.path.join(run_dir, CHECKPOINT), os.path.join(run_dir, LEGACY_CHECKPOINT)
+    return legacy if os.path.exists(legacy) and not os.path.exists(current) else current
+
+
+def save_bcs(log_dir, generation: int, bc: np.ndarray, component: np.ndarray | None = None) -> str:
+    """Keep one generation's per-sample BCs (float32) and mixture components (int8) in
+    ``log_dir/bcs/gen_NNNN.npz``; returns the path."""
+    directory = os.path.join(log_dir, BCS)
+    os.makedirs(directory, exist_ok=True)
+    path = os.path.join(directory, f"gen_{generation:04d}.npz")
+    component = np.zeros(len(bc), dtype=np.int8) if component is None else component
+    np.savez_compressed(path, bc=np.asarray(bc).astype(np.float32), component=np.asarray(component).astype(np.int8))
+    return path
+
+
+def load_bcs(run_dir: str | os.PathLike) -> tuple[list[int], list[np.ndarray], list[np.ndarray]]:
+    """(generations, BCs (N, D) per generation, components (N,) per generation); empty lists when
+    the run kept none."""
+    directory = os.path.join(run_dir, BCS)
+    if not os.path.isdir(directory):
+        return [], [], []
+    files = sorted(f for f in os.listdir(directory) if f.startswith("gen_") and f.endswith(".npz"))
+    generations, bcs, components = [], [], []
+    for name in files:
+        path = os.path.join(directory, name)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                bc = data["bc"]
+                component = data["component"] if "component" in data else np.zeros(len(bc), dtype=np.int8)
+            generation = int(name[4:-4])
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+            raise ValueError(f"{path}: not a BC file of an evoes run ({type(error).__name__}: {error})") from None
+        generations.append(generation)
+        bcs.append(bc)
+        components.append(component)
+    return generations, bcs, components
+
+
+def load_history(run_dir: str | os.PathLike) -> list[dict]:
+    """The records of ``history.jsonl``, one per generation in order (a generation logged twice,
+    as after resuming from an older checkpoint, keeps its last record)."""
+    path = os.path.join(run_dir, HISTORY)
+    if not os.path.exists(path):
+        return []
+    records, number = {}, 0
+    try:
+        with open(path, encoding="utf-8") as handle:
+            for number, line in enumerate(handle, 1):
+                if line.strip():
+                    record = json.loads(line)
+                    records[record["generation"]] = record
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a history of an evoes run (not UTF-8 text)") from None
+    except (ValueError, KeyError, TypeError, IndexError, RecursionError) as error:
+        raise ValueError(f"{path}: line {number} is not a history record of an evoes run ({type(error).__name__}: {error})") from None
+    return [records[g] for g in sorted(records)]
