@@ -14,6 +14,10 @@ WORKER_BASELINE = 200 * 2**20
 # Per sample on the driver: descriptors (offset, sign, component), env seed, record mask,
 # fitness, length, log-density and its gradient, rank buffers: ~13 float64-sized values.
 DRIVER_PER_SAMPLE = 13 * 8
+# What the driver's first trainer allocates beside the parts counted: the env probe, MuJoCo's
+# model, torch's and numpy's first-use buffers (measured 85-105 MB on HalfCheetah-v5, see
+# benchmarks/memory.py --generation).
+FIRST_USE = 128 * 2**20
 
 
 def _cgroup_paths(controller: str) -> list[str]:
@@ -84,9 +88,11 @@ def available_memory() -> int | None:
 
 @dataclass
 class MemoryEstimate:
-    """Bytes a run allocates at least, by part; rollouts' envs and the policy's activations are not counted."""
+    """Bytes a run allocates, by part, and by the argument that sizes them (``knobs``), an upper
+    bound calibrated against measured peaks (benchmarks/memory.py --generation)."""
 
     parts: dict
+    knobs: dict
 
     @property
     def total(self) -> int:
@@ -95,32 +101,50 @@ class MemoryEstimate:
     def describe(self) -> str:
         return ", ".join(f"{name} {_format(size)}" for name, size in self.parts.items() if size)
 
+    def hint(self) -> str:
+        """``"; lower block_size or population_size"``: the arguments sizing a tenth of the total or
+        more, the largest first."""
+        knobs = sorted((size, name) for name, size in self.knobs.items() if size >= self.total / 10)
+        return "; lower " + " or ".join(name for _, name in reversed(knobs)) if knobs else ""
+
 
 def estimate(*, population_size: int, bc_dim: int, num_params: int, components: int, noise_size: int,
              workers: int, block_size: int, update_bytes: int) -> MemoryEstimate:
-    """What one generation allocates at least: the driver's per-sample arrays and BCs, the
+    """What one generation allocates at most: the driver's per-sample arrays and BCs, the
     strategy's update (``update_bytes``, e.g. MaxEnt's kernel blocks), the driver's parameters with
-    Adam's state, and per process (the driver, and each worker) the noise table and a block of
-    parameter vectors."""
+    Adam's state and its noise table, and per evaluating process (each worker, or with
+    ``workers=0`` the serial backend's worker in the driver) its own noise table and a block of
+    parameter vectors, and a worker's interpreter."""
     n, p = population_size, num_params
-    per_worker = 4 * noise_size + 3 * 4 * block_size * p + WORKER_BASELINE
-    return MemoryEstimate({
-        "samples": n * (DRIVER_PER_SAMPLE + 3 * 8 * bc_dim),
-        "update": update_bytes,
-        "parameters": components * p * 4 * 4 + 8 * p,
-        "noise table": 4 * noise_size,
-        f"{workers} workers": workers * per_worker,
-        "block": 0 if workers else 3 * 4 * block_size * p,
-    })
+    table, block = 4 * noise_size, 3 * 4 * block_size * p
+    processes = max(workers, 1)
+    samples = n * (DRIVER_PER_SAMPLE + 3 * 8 * bc_dim)
+    return MemoryEstimate(
+        {
+            "samples": samples,
+            "update": update_bytes,
+            "parameters": components * p * 4 * 4 + 8 * p,
+            "noise table": table,
+            f"{workers} workers" if workers else "serial worker": processes * (table + block) + workers * WORKER_BASELINE,
+            "first use": FIRST_USE,
+        },
+        {
+            "population_size": samples + update_bytes,
+            "noise_table_size": (1 + processes) * table,
+            "block_size": processes * block,
+            "workers": workers * (WORKER_BASELINE + table + block),
+            "the policy's size": components * p * 4 * 4 + 8 * p,
+        },
+    )
 
 
-def check_fits(estimate: MemoryEstimate, hint: str = "") -> None:
-    """Refuse a run whose estimate exceeds the memory available now."""
+def check_fits(estimate: MemoryEstimate) -> None:
+    """Refuse a run whose estimate exceeds the memory available now, naming the arguments to lower."""
     limit = available_memory()
     if limit is not None and estimate.total > limit:
         raise InsufficientMemoryError(
-            f"this run needs at least {_format(estimate.total)} ({estimate.describe()}) but only "
-            f"{_format(limit)} of memory is available{hint}"
+            f"this run needs up to {_format(estimate.total)} ({estimate.describe()}) but only "
+            f"{_format(limit)} of memory is available{estimate.hint()}"
         )
 
 

@@ -320,7 +320,7 @@ def sixteen_gib(monkeypatch):
     ],
 )
 def test_runs_that_cannot_fit_are_refused_with_the_figure_and_the_limit(sixteen_gib, make, words):
-    error = raises(InsufficientMemoryError, make, "needs at least", "only 17.2 GB", *words)
+    error = raises(InsufficientMemoryError, make, "needs up to", "only 17.2 GB", *words)
     assert isinstance(error, MemoryError) and isinstance(error, ValueError)
 
 
