@@ -12,7 +12,7 @@ import numbers
 import gymnasium as gym
 import numpy as np
 
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, user_code_error
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
@@ -25,6 +25,21 @@ def describe_factory(factory) -> str:
     name = getattr(factory, "__qualname__", None) or type(factory).__qualname__
     module = getattr(factory, "__module__", None)
     return f"{module}.{name}" if module and module != "builtins" else name
+
+
+def describe_callable(fn) -> str:
+    """A user's function by its name, in quotes: ``'mybc'``, ``'functools.partial(f, 1)'``."""
+    return repr(getattr(fn, "__name__", None) or describe_factory(fn))
+
+
+def call(what: str, fn, *args, when: str = ""):
+    """``fn(*args)`` for a function the user passed; an exception it raises comes back as a
+    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``), chained to it."""
+    try:
+        return fn(*args)
+    except Exception as error:
+        message = f"{what} {describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
+        raise user_code_error(message, error) from error
 
 
 def env_from_factory(factory) -> gym.Env:

@@ -1,4 +1,5 @@
-"""Errors of evoes beyond the built-in ones: a failed evaluation, a run too large for the machine."""
+"""Errors of evoes beyond the built-in ones: a failed evaluation, a run too large for the machine,
+a function of the user's that raised."""
 
 
 class EvaluationError(RuntimeError):
@@ -16,3 +17,35 @@ class EvaluationError(RuntimeError):
 class InsufficientMemoryError(ValueError, MemoryError):
     """A run whose estimated allocation exceeds the memory this process may use: refused
     before anything is allocated, rather than failing (or swapping) after hours of rollouts."""
+
+
+class UserCodeError(Exception):
+    """A function the user passed (a policy factory, a ``stop`` criterion, a callback) raised.
+
+    The message names the function; ``__cause__`` is the exception it raised, whose traceback is
+    printed above this one. ``user_code_error`` makes it an instance of that exception's class
+    too, so ``except ThatError`` still catches it."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+    def __reduce__(self):
+        return UserCodeError, self.args
+
+
+_COMBINED: dict[type, type] = {}
+
+
+def user_code_error(message: str, error: Exception) -> UserCodeError:
+    """A ``UserCodeError`` with ``message`` that is also an instance of ``type(error)``; a plain
+    one where that class cannot be combined (raise it ``from error``)."""
+    cls = type(error)
+    try:
+        if cls not in _COMBINED:
+            _COMBINED[cls] = type(cls.__name__, (UserCodeError, cls), {"__module__": cls.__module__, "__qualname__": cls.__qualname__})
+        combined = _COMBINED[cls]
+        wrapped = combined.__new__(combined)
+    except Exception:
+        wrapped = UserCodeError.__new__(UserCodeError)
+    wrapped.args = (message,)
+    return wrapped

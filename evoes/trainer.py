@@ -11,10 +11,10 @@ import torch
 from tqdm.auto import tqdm
 
 from evoes import checkpoint, checks, resources, validation
-from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, Backend, make_backend
+from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, NAMES as BACKENDS, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
-from evoes.engines import choose_engine
+from evoes.engines import CHOICES as ENGINES, choose_engine
 from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record
@@ -107,6 +107,13 @@ class Trainer:
         obs_clip = validation.finite_positive("obs_clip", obs_clip)
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
         env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
+        for key in env_kwargs or ():
+            if not isinstance(key, str):
+                raise TypeError(f"env_kwargs keys must be argument names (str), got {key!r} ({type(key).__name__})")
+        engine = validation.one_of("engine", engine, ENGINES)
+        if backend is not None and not isinstance(backend, (str, Backend)):
+            raise TypeError(f"backend must be one of {', '.join(map(repr, BACKENDS))} or a Backend instance, "
+                            f"got {backend!r} ({type(backend).__name__})")
         if env_kwargs and not isinstance(env, str):
             raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
         if behavior is not None:
@@ -156,7 +163,8 @@ class Trainer:
         size = noise_table_size or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
         if size < num_params:
             raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
-        self._check_memory(num_params, size)
+        self._noise_size = size
+        resources.check_fits(self.memory_estimate())
         self.noise = NoiseTable(size, int(seeds[1].generate_state(1)[0]))
         if source is not None:
             init = source["mean"]
@@ -186,20 +194,20 @@ class Trainer:
         self._announced = False
 
     # -- construction helpers ---------------------------------------------------------------
-    def _check_memory(self, num_params: int, noise_size: int) -> None:
-        """Refuse, before allocating anything, a run whose first generation cannot fit in memory."""
+    def memory_estimate(self) -> resources.MemoryEstimate:
+        """What the first generation allocates (see ``evoes.resources.estimate``): checked before
+        anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
         bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
-        needed = resources.estimate(
-            population_size=n, bc_dim=bc_dim, num_params=num_params, components=getattr(self.strategy, "components", 1),
-            noise_size=noise_size, workers=self.workers, block_size=self.block_size,
-            update_bytes=self.strategy.loss_memory(n, bc_dim),
+        return resources.estimate(
+            population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
+            components=getattr(self.strategy, "components", 1), noise_size=self._noise_size, workers=self.workers,
+            block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
-        resources.check_fits(needed, "; lower population_size, workers or noise_table_size")
 
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
-            return torch.from_numpy(self.policy.initial_params(rng))
+            return self._policy_params(rng)
         values = validation.real_array("init_params", init_params)
         if len(values) != self.policy.num_params:
             raise ValueError(f"init_params has {len(values)} values but the policy has {self.policy.num_params} parameters")
@@ -209,8 +217,18 @@ class Trainer:
 
     def _fresh_params(self, k: int) -> torch.Tensor:
         """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k)))
-        return torch.from_numpy(self.policy.initial_params(rng))
+        return self._policy_params(np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k))))
+
+    def _policy_params(self, rng) -> torch.Tensor:
+        """The policy's own initialisation, refused unless it is ``num_params`` finite values."""
+        params = np.asarray(self.policy.initial_params(rng))
+        if params.shape != (self.policy.num_params,):
+            raise ValueError(f"{type(self.policy).__name__}.initial_params returned shape {params.shape}, "
+                             f"not ({self.policy.num_params},)")
+        bad = int((~np.isfinite(params)).sum())
+        if bad:
+            raise ValueError(f"{type(self.policy).__name__}.initial_params returned {bad} non-finite values of {params.size}")
+        return torch.from_numpy(params)
 
     def _spec(self) -> WorkerSpec:
         return WorkerSpec(
@@ -286,7 +304,7 @@ class Trainer:
             while budget.exhausted() is None:
                 record = self.step()
                 budget.charge(record["env_steps"])
-                reason = "stop" if stop is not None and stop(record) else budget.exhausted()
+                reason = "stop" if stop is not None and self._stopped(stop, record) else budget.exhausted()
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason
                 if logger:
@@ -300,7 +318,7 @@ class Trainer:
                 if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
                     self.save(checkpoint_path, allow_pickle=allow_pickle)
                 if callback is not None:
-                    callback(self, record)
+                    checks.call("callback", callback, self, record, when=f" after generation {record['generation']}")
                 if reason is not None:
                     break
         except BaseException:
@@ -336,6 +354,16 @@ class Trainer:
             checkpoint.check_path(checkpoint_path)
             checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
         return budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle
+
+    @staticmethod
+    def _stopped(stop, record: dict) -> bool:
+        """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
+        when = f" after generation {record['generation']}"
+        answer = checks.call("stop", stop, record, when=when)
+        if not isinstance(answer, (bool, np.bool_)):
+            raise TypeError(f"stop {checks.describe_callable(stop)} must return True or False, got {answer!r} "
+                            f"({type(answer).__name__}){when}")
+        return bool(answer)
 
     def _budget(self, generations, env_steps, seconds) -> Budget:
         if generations is None and env_steps is None and seconds is None:
@@ -379,6 +407,7 @@ class Trainer:
     def _generation(self) -> dict:
         start = time.perf_counter()
         n, g = self.strategy.population_size, self.generation
+        self._check_start(g)
         samples, env_seeds = self._draw(n, self.rng)
         record_mask = self.rng.random(n) < self.obs_stats.probability
         result = self._evaluate(g, samples, env_seeds, record_mask)
@@ -392,9 +421,9 @@ class Trainer:
         objective = self._objective(outcome, loss)
         self.optimizer.zero_grad()
         loss.backward()
-        self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None])
+        self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None], loss)
         self.optimizer.step()
-        self._check_update(g, "population mean", [p.detach() for p in self.population.parameters()])
+        self._check_update(g, "population mean", [p.detach() for p in self.population.parameters()], loss)
         self.strategy.update(outcome)
         self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
 
@@ -454,15 +483,41 @@ class Trainer:
             return -loss.item()
         return self.strategy.objective(outcome)
 
-    def _check_update(self, g: int, what: str, tensors) -> None:
-        """Raise, naming the generation, if the gradient or the updated mean is not finite."""
+    def _check_start(self, g: int) -> None:
+        """Before generation ``g`` is evaluated: the population mean, the observation statistics
+        the policy's inputs are normalised with and the optimizer's hyperparameters (which the user
+        may have changed since construction) are finite, so that no NaN is blamed on the fitness."""
+        centers = self.population.centers()
+        if not np.isfinite(centers).all():
+            raise EvaluationError(f"generation {g}: the population mean is not finite ({int((~np.isfinite(centers)).sum())} "
+                                  f"of {centers.size} values) before evaluation", generation=g)
+        for what, values in zip(("mean", "standard deviation"), self.obs_stats.snapshot()):
+            if not np.isfinite(values).all():
+                raise EvaluationError(
+                    f"env {self.env_name}: the observation {what} (of the observations recorded so far, which normalise the "
+                    f"policy's inputs) is not finite at generation {g}: {values.tolist()}", generation=g)
+        for i, group in enumerate(self.optimizer.param_groups):
+            for key in ("lr", "weight_decay", "eps", "momentum", "dampening"):
+                if key in group:
+                    validation.non_negative(f"optimizer param_groups[{i}]['{key}']", group[key])
+            if "betas" in group:
+                validation.sequence(f"optimizer param_groups[{i}]['betas']", group["betas"], validation.probability, length=2)
+
+    def _check_update(self, g: int, what: str, tensors, loss: torch.Tensor) -> None:
+        """Raise, naming the generation, if the gradient or the updated mean is not finite: the
+        gradient of a finite loss overflowed in its backward; a finite step that made the mean
+        non-finite was too large for it."""
         bad = sum(int((~torch.isfinite(t)).sum()) for t in tensors)
         if bad:
             size = sum(t.numel() for t in tensors)
-            happened = "the gradient is" if what == "gradient" else "the update made the population mean"
+            if what == "gradient":
+                happened, cause = "the gradient is", f"the loss {loss.item():.6g} is finite, so its backward overflowed"
+            else:
+                rates = sorted({group["lr"] for group in self.optimizer.param_groups})
+                happened, cause = "the update made the population mean", f"lr {', '.join(map(str, rates))} may be too large"
             raise EvaluationError(
                 f"generation {g}: {happened} non-finite under {self.strategy.name} ({bad} of {size} values; "
-                f"lr {self.strategy.lr} may be too large); nothing was saved over the last checkpoint",
+                f"{cause}); nothing was saved over the last checkpoint",
                 generation=g,
             )
 

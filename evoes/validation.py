@@ -58,6 +58,17 @@ def real(name: str, value) -> float:
     return value
 
 
+def extended_real(name: str, value) -> float:
+    """A real number that may be infinite (an open end of a range), but not NaN."""
+    value = _scalar(value)
+    if _is_bool(value) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    if math.isnan(value):
+        raise ValueError(f"{name} must be a number or ±inf, got {value}")
+    return value
+
+
 def finite_positive(name: str, value) -> float:
     value = real(name, value)
     if not value > 0:
@@ -84,6 +95,17 @@ def boolean(name: str, value) -> bool:
     if not _is_bool(value):
         raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
     return bool(value)
+
+
+def sequence(name: str, value, check, *, length: int | None = None) -> tuple:
+    """A list or tuple (or 1-D array) whose items each pass ``check``, named ``name[i]``, as a tuple."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = list(value)
+    if not isinstance(value, (list, tuple)):
+        raise TypeError(f"{name} must be a list or tuple, got {value!r} ({type(value).__name__})")
+    if length is not None and len(value) != length:
+        raise ValueError(f"{name} must have {length} values, got {len(value)}: {_short(value)}")
+    return tuple(check(f"{name}[{i}]", item) for i, item in enumerate(value))
 
 
 def optional(check, name: str, value):

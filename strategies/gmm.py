@@ -32,6 +32,11 @@ class GMM(Strategy):
         elif hyperparameters:
             raise ValueError("pass hyperparameters to the base strategy, not to GMM, when base is a Strategy")
         super().__init__(**{key: getattr(base, key) for key in SHARED})
+        per_component = 2 if self.mirrored else 1
+        if self.population_size < per_component * components:
+            pairs = " (a mirrored pair each)" if self.mirrored else ""
+            raise ValueError(f"components must be at most population_size // {per_component} = {self.population_size // per_component} so that "
+                             f"each component can get samples{pairs}, got {components} components for population_size {self.population_size}")
         self.base = base
         self.components = components
 
@@ -49,6 +54,7 @@ class GMM(Strategy):
 
     def load_state_dict(self, state):
         self.base.load_state_dict(state)
+
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """The base's, plus the responsibilities of each sample for each component."""
         return self.base.loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components

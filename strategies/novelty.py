@@ -9,16 +9,6 @@ from evoes.normalize import centered_ranks
 from evoes.strategies.base import Outcome, Strategy
 
 
-def _check_int(name: str, value, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an integer of at least {low}, got {value!r}")
-
-
-def _check_fraction(name: str, value) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
-        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
-
-
 class NoveltyES(Strategy):
     """J(θ) = E_z[N̂(z)]: N(z) is the mean distance of B(z) to its ``k`` nearest neighbours in the
     archive, N̂ its centred ranks over the generation.
@@ -34,13 +24,13 @@ class NoveltyES(Strategy):
     name = "novelty"
 
     def __init__(self, *, k: int = 10, archive_samples: int = 0, seed: int = 0, **kwargs):
-        _check_int("k", k, 1)
-        _check_int("archive_samples", archive_samples, 0)
-        _check_int("seed", seed, 0)
+        k = validation.positive_int("k", k)
+        archive_samples = validation.non_negative_int("archive_samples", archive_samples)
+        seed = validation.non_negative_int("seed", seed)
         super().__init__(**kwargs)
-        self.k = int(k)
-        self.archive_samples = int(archive_samples)
-        self.seed = int(seed)
+        self.k = k
+        self.archive_samples = archive_samples
+        self.seed = seed
         self._archive = torch.zeros(0, 0, dtype=torch.float64)
         self._generations = 0
 
@@ -104,15 +94,15 @@ class NSRES(NoveltyES):
     name = "nsr"
 
     def __init__(self, *, fitness_weight: float = 0.5, adaptive: bool = False, weight_step: float = 0.05, patience: int = 10, **kwargs):
-        _check_fraction("fitness_weight", fitness_weight)
-        _check_fraction("weight_step", weight_step)
-        _check_int("patience", patience, 1)
+        fitness_weight = validation.probability("fitness_weight", fitness_weight)
+        weight_step = validation.probability("weight_step", weight_step)
+        patience = validation.positive_int("patience", patience)
         adaptive = validation.boolean("adaptive", adaptive)
         super().__init__(**kwargs)
-        self.fitness_weight = float(fitness_weight)
+        self.fitness_weight = fitness_weight
         self.adaptive = adaptive
-        self.weight_step = float(weight_step)
-        self.patience = int(patience)
+        self.weight_step = weight_step
+        self.patience = patience
         self._weight = self.fitness_weight
         self._best = -np.inf
         self._stagnant = 0

@@ -2,6 +2,8 @@
 
 import torch
 
+from evoes import validation
+from evoes.normalize import NORMALIZERS
 from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.maxent import KERNELS, MaxEnt
 from evoes.strategies.maxvar import MaxVar
@@ -31,22 +33,19 @@ class QualityEvolvability(Strategy):
         bc_normalizer: str = "whiten",
         **kwargs,
     ):
-        if evolvability not in EVOLVABILITY:
-            raise ValueError(f"evolvability must be one of {EVOLVABILITY}, got {evolvability!r}")
-        if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0:
-            raise ValueError(f"weight must be a non-negative number, got {weight!r}")
+        evolvability = validation.one_of("evolvability", evolvability, EVOLVABILITY)
+        weight = validation.non_negative("weight", weight)
+        kernel_std = validation.finite_positive("kernel_std", kernel_std)
+        kernel = validation.one_of("kernel", kernel, KERNELS)
+        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
         if evolvability == "maxent":
             term = MaxEnt(kernel_std=kernel_std, kernel=kernel, bc_normalizer=bc_normalizer, **kwargs)
         else:
-            if kernel not in KERNELS:
-                raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-            if isinstance(kernel_std, bool) or not isinstance(kernel_std, (int, float)) or not kernel_std > 0:
-                raise ValueError(f"kernel_std must be a positive number, got {kernel_std!r}")
             term = MaxVar(bc_normalizer=bc_normalizer, **kwargs)
         super().__init__(**kwargs)
         self.evolvability = evolvability
-        self.weight = float(weight)
-        self.kernel_std = float(kernel_std)
+        self.weight = weight
+        self.kernel_std = kernel_std
         self.kernel = kernel
         self.bc_normalizer = bc_normalizer
         self._quality = StandardES(**kwargs)
@@ -58,3 +57,7 @@ class QualityEvolvability(Strategy):
     def objective(self, outcome: Outcome) -> float:
         """Mean fitness + λ × the evolvability strategy's objective."""
         return float(outcome.fitness.mean()) + self.weight * self._evolvability.objective(outcome)
+
+    def loss_memory(self, population_size: int, bc_dim: int) -> int:
+        """Both terms' (MaxEnt's kernel blocks, where it is the evolvability term)."""
+        return self._quality.loss_memory(population_size, bc_dim) + self._evolvability.loss_memory(population_size, bc_dim)

@@ -238,20 +238,20 @@ def test_registered_through_entry_points():
     assert "archive=" not in repr(NoveltyES()) and "weight=1.0" in repr(QualityEvolvability())
 
 
-@pytest.mark.parametrize("make,message", [
-    (lambda: NoveltyES(k=0), "k must be an integer of at least 1"),
-    (lambda: NoveltyES(k=2.5), "k must be an integer"),
-    (lambda: NoveltyES(archive_samples=-1), "archive_samples"),
-    (lambda: NSRES(fitness_weight=1.5), r"fitness_weight must be a number in \[0, 1\]"),
-    (lambda: NSRES(patience=0), "patience"),
-    (lambda: QualityEvolvability(evolvability="maxnov"), "evolvability must be one of"),
-    (lambda: QualityEvolvability(weight=-1.0), "weight must be a non-negative number"),
-    (lambda: QualityEvolvability(kernel_std=0.0), "kernel_std must be a positive number"),
-    (lambda: QualityEvolvability(evolvability="maxent", kernel="box"), "kernel must be one of"),
-    (lambda: QualityEvolvability(sigma=-1.0), "sigma must be positive"),
+@pytest.mark.parametrize("make,error,message", [
+    (lambda: NoveltyES(k=0), ValueError, r"k must be positive \(an integer >= 1\), got 0"),
+    (lambda: NoveltyES(k=2.5), TypeError, "k must be an integer"),
+    (lambda: NoveltyES(archive_samples=-1), ValueError, "archive_samples"),
+    (lambda: NSRES(fitness_weight=1.5), ValueError, r"fitness_weight must be a probability in \[0, 1\]"),
+    (lambda: NSRES(patience=0), ValueError, "patience"),
+    (lambda: QualityEvolvability(evolvability="maxnov"), ValueError, "evolvability must be one of"),
+    (lambda: QualityEvolvability(weight=-1.0), ValueError, "weight must be non-negative"),
+    (lambda: QualityEvolvability(kernel_std=0.0), ValueError, "kernel_std must be positive"),
+    (lambda: QualityEvolvability(evolvability="maxent", kernel="box"), ValueError, "kernel must be one of"),
+    (lambda: QualityEvolvability(sigma=-1.0), ValueError, "sigma must be positive"),
 ])
-def test_bad_hyperparameters(make, message):
-    with pytest.raises(ValueError, match=message):
+def test_bad_hyperparameters(make, error, message):
+    with pytest.raises(error, match=message):
         make()
 
 

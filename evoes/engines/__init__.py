@@ -8,6 +8,7 @@ locomotion envs (HalfCheetah, Ant, Hopper, Walker2d v5, so the evoes presets too
 
 import gymnasium as gym
 
+from evoes import validation
 from evoes.engines.base import Engine, StateMoments
 from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
@@ -33,9 +34,9 @@ def make_engine(spec: WorkerSpec, envs: list | None = None) -> Engine:
 def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False) -> str:
     """The engine to run ``probe``'s env with: ``engine`` itself, or for ``"auto"`` mujoco where
     the env comes from an id the mujoco engine supports. ``ValueError`` if ``"mujoco"`` cannot
-    reproduce the env, saying why."""
-    if engine not in CHOICES:
-        raise ValueError(f"engine must be one of {', '.join(map(repr, CHOICES))}, got {engine!r}")
+    reproduce the env, saying why; ``TypeError``/``ValueError`` naming an env argument (such as
+    ``forward_reward_weight``) that mujoco's task of the env cannot compute with."""
+    engine = validation.one_of("engine", engine, CHOICES)
     if engine == "gymnasium":
         return engine
     if instance:
@@ -47,6 +48,7 @@ def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: boo
         return "gymnasium"
     reason = unsupported_reason(probe)
     if reason is None:
+        task_for(probe)  # refuses, naming it, an env argument the task cannot compute with
         return "mujoco"
     if engine == "mujoco":
         raise ValueError(f"engine='mujoco' cannot run {env_id or 'this env'}: {reason}; use engine='gymnasium'")

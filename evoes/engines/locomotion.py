@@ -20,6 +20,8 @@ from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 from gymnasium.utils import seeding
 
+from evoes import validation
+
 #: The wrappers ``gymnasium.make`` adds, which change nothing the engine computes.
 MAKE_WRAPPERS = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)
 
@@ -38,6 +40,11 @@ class Kinematics:
     cfrc_ext: np.ndarray | None = None
 
 
+def _range(name: str, value) -> tuple[float, float]:
+    """A (low, high) pair of numbers, either end possibly infinite, neither NaN."""
+    return validation.sequence(name, value, validation.extended_real, length=2)
+
+
 def _square_sum(action: np.ndarray) -> np.ndarray:
     """``np.sum(np.square(a))`` of each row: the same pairwise sums numpy does for one row."""
     return np.sum(np.square(action), axis=1)
@@ -49,8 +56,19 @@ class LocomotionTask:
     env_class: type = gym.Env
     reads_xpos = False
     reads_contact_forces = False
+    #: The env's attributes the task computes with, each set from the constructor argument of the
+    #: same name (less the underscore), and the check each must pass for the task to reproduce the env.
+    settings = {
+        "frame_skip": validation.positive_int,
+        "_reset_noise_scale": validation.real,
+        "_forward_reward_weight": validation.real,
+        "_ctrl_cost_weight": validation.real,
+        "_exclude_current_positions_from_observation": validation.boolean,
+    }
 
     def __init__(self, env: gym.Env):
+        for attribute, check in self.settings.items():
+            check(f"{attribute.lstrip('_')} (an argument of {type(env).__name__})", getattr(env, attribute))
         self.model = env.model
         self.frame_skip = int(env.frame_skip)
         self.dt = env.dt
@@ -114,10 +132,23 @@ class AntTask(LocomotionTask):
 
     env_class = AntEnv
     reads_xpos = True
+    settings = {
+        **LocomotionTask.settings,
+        "_contact_cost_weight": validation.real,
+        "_healthy_reward": validation.real,
+        "_terminate_when_unhealthy": validation.boolean,
+        "_healthy_z_range": _range,
+        "_contact_force_range": _range,
+        "_include_cfrc_ext_in_observation": validation.boolean,
+    }
 
     def __init__(self, env):
         super().__init__(env)
-        self.main_body = env.model.body(env._main_body).id
+        try:
+            self.main_body = env.model.body(env._main_body).id
+        except (KeyError, TypeError, ValueError, IndexError) as error:
+            raise ValueError(f"main_body (an argument of {type(env).__name__}) must name or index a body of its model, "
+                             f"got {env._main_body!r}: {error}") from None
         self.contact_weight = env._contact_cost_weight
         self.healthy_reward = env._healthy_reward
         self.terminate_when_unhealthy = env._terminate_when_unhealthy
@@ -186,6 +217,14 @@ class _PlanarWalkerTask(LocomotionTask):
     """Hopper-v5 and Walker2d-v5: x from qpos, velocities clipped to ±10 in the observation,
     uniform reset noise on qvel too, termination outside the healthy ranges."""
 
+    settings = {
+        **LocomotionTask.settings,
+        "_healthy_reward": validation.real,
+        "_terminate_when_unhealthy": validation.boolean,
+        "_healthy_z_range": _range,
+        "_healthy_angle_range": _range,
+    }
+
     def __init__(self, env):
         super().__init__(env)
         self.healthy_reward = env._healthy_reward
@@ -232,6 +271,7 @@ class _PlanarWalkerTask(LocomotionTask):
 
 class HopperTask(_PlanarWalkerTask):
     env_class = HopperEnv
+    settings = {**_PlanarWalkerTask.settings, "_healthy_state_range": _range}
 
     def __init__(self, env):
         super().__init__(env)

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from evoes import validation
 from evoes.policies.base import Policy
 
 
@@ -11,8 +12,11 @@ class ConstantPolicy(Policy):
     uses_observations = False
 
     def __init__(self, observation_space, action_space, init: float = 0.0):
+        init = validation.real("init", init)
+        if abs(init) > np.finfo(np.float32).max:
+            raise ValueError(f"init must fit in float32 (|x| <= 3.4e38), got {init:.3g}")
         super().__init__(observation_space, action_space)
-        self.init = float(init)
+        self.init = init
 
     @property
     def num_params(self) -> int:

@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from evoes import validation
 from evoes.policies.base import Policy
 
 
@@ -20,9 +21,11 @@ class MLPPolicy(Policy):
     """
 
     def __init__(self, observation_space, action_space, hidden=(256, 256), init_std=(1.0, 0.01)):
+        hidden = validation.sequence("hidden", hidden, validation.positive_int)
+        init_std = validation.sequence("init_std", init_std, validation.non_negative, length=2)
         super().__init__(observation_space, action_space)
-        self.hidden = tuple(int(h) for h in hidden)
-        self.init_std = tuple(float(s) for s in init_std)
+        self.hidden = hidden
+        self.init_std = init_std
         self.sizes = (self.obs_dim, *self.hidden, self.action_dim)
         self._layers = []
         offset = 0
@@ -71,6 +74,7 @@ class LinearPolicy(MLPPolicy):
     """A linear map from observations to actions (no hidden layer), zero-initialised output."""
 
     def __init__(self, observation_space, action_space, init_std=0.01):
+        init_std = validation.non_negative("init_std", init_std)
         super().__init__(observation_space, action_space, hidden=(), init_std=(1.0, init_std))
 
     def arguments(self) -> dict:
