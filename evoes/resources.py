@@ -132,7 +132,7 @@ def estimate(*, population_size: int, bc_dim: int, num_params: int, components: 
             "population_size": samples + update_bytes,
             "noise_table_size": (1 + processes) * table,
             "block_size": processes * block,
-            "workers": workers * (WORKER_BASELINE + table + block),
+            "workers": workers * (WORKER_BASELINE + table),
             "the policy's size": components * p * 4 * 4 + 8 * p,
         },
     )

@@ -422,7 +422,11 @@ class Trainer:
         self.optimizer.zero_grad()
         loss.backward()
         self._check_update(g, "gradient", [p.grad for p in self.population.parameters() if p.grad is not None], loss)
-        self.optimizer.step()
+        try:
+            self.optimizer.step()
+        except RuntimeError as error:  # torch's own refusals, e.g. a step size that overflows float32
+            raise EvaluationError(f"generation {g}: the {type(self.optimizer).__name__} step failed under {self.strategy.name} "
+                                  f"(lr {self._learning_rates()}): {error}", generation=g) from error
         self._check_update(g, "population mean", [p.detach() for p in self.population.parameters()], loss)
         self.strategy.update(outcome)
         self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
@@ -513,13 +517,16 @@ class Trainer:
             if what == "gradient":
                 happened, cause = "the gradient is", f"the loss {loss.item():.6g} is finite, so its backward overflowed"
             else:
-                rates = sorted({group["lr"] for group in self.optimizer.param_groups})
-                happened, cause = "the update made the population mean", f"lr {', '.join(map(str, rates))} may be too large"
+                happened, cause = "the update made the population mean", f"lr {self._learning_rates()} may be too large"
             raise EvaluationError(
                 f"generation {g}: {happened} non-finite under {self.strategy.name} ({bad} of {size} values; "
                 f"{cause}); nothing was saved over the last checkpoint",
                 generation=g,
             )
+
+    def _learning_rates(self) -> str:
+        """The learning rates the optimizer steps with (the user may have changed the strategy's)."""
+        return ", ".join(map(str, sorted({float(group["lr"]) for group in self.optimizer.param_groups})))
 
     def _check(self, result, g: int) -> None:
         spec = self._spec()

@@ -766,3 +766,332 @@ def test_ray_address_variable_of_a_bad_form_is_named(monkeypatch, value):
     with pytest.raises(ValueError, match=re.escape(f"RAY_ADDRESS must be {RAY_FORMS}") + r".*got " + re.escape(repr(value))):
         trainer.fit(1, progress=False)
     assert not ray.is_initialized() and trainer.generation == 0
+
+
+# -- issue 17: validation and memory (policies, strategies, Trainer, MuJoCo env kwargs, user code) --
+import functools  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from evoes import GMMSplit, NSRES, NoveltyES, QualityEvolvability  # noqa: E402
+from evoes.errors import UserCodeError  # noqa: E402
+from evoes.policies import ConstantPolicy, LinearPolicy, MLPPolicy, Policy  # noqa: E402
+
+CHEETAH = "evoes/HalfCheetah-v5"
+OBS, ACT = gym.spaces.Box(-1, 1, (3,)), gym.spaces.Box(-1, 1, (2,))
+
+POLICY_CASES = (
+    [(MLPPolicy, "hidden", v, ValueError) for v in [(-5,), (0,), (64, 0), [8, -1], (np.int64(-3),)]]
+    + [(MLPPolicy, "hidden", v, TypeError) for v in [(2.5,), ("64",), (True,), (np.bool_(True),), "64", 64, None, {64}, (None,)]]
+    + [(MLPPolicy, "init_std", v, ValueError) for v in [(NAN, 0.01), (1.0, INF), (-1.0, 0.01), (1.0, -INF), (1.0,), (1.0, 0.1, 0.1)]]
+    + [(MLPPolicy, "init_std", v, TypeError) for v in [1.0, ("1", 0.01), (True, 0.01), None, (1.0, None)]]
+    + [(LinearPolicy, "init_std", v, ValueError) for v in [NAN, INF, -0.1, np.float32("nan")]]
+    + [(LinearPolicy, "init_std", v, TypeError) for v in ["0.01", True, None, (0.01,)]]
+    + [(ConstantPolicy, "init", v, ValueError) for v in [NAN, INF, -INF, 1e39]]
+    + [(ConstantPolicy, "init", v, TypeError) for v in ["0", True, None, [0.0]]]
+)
+
+
+@pytest.mark.parametrize("cls,name,value,error", POLICY_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in POLICY_CASES])
+def test_policy_argument_refused(cls, name, value, error):
+    raises(error, lambda: cls(OBS, ACT, **{name: value}), name)
+    factory = functools.partial(cls, **{name: value})
+    raises(error, lambda: Trainer(small(), bad_env(), policy=factory, workers=0), name)  # the same through the Trainer
+
+
+def test_policy_arguments_accept_numpy_and_build_what_they_say():
+    policy = MLPPolicy(OBS, ACT, hidden=np.array([4, 5]), init_std=(np.float32(0.5), np.float64(0.0)))
+    assert policy.hidden == (4, 5) and all(type(h) is int for h in policy.hidden)
+    assert policy.num_params == 3 * 4 + 4 + 4 * 5 + 5 + 5 * 2 + 2 and policy.init_std == (0.5, 0.0)
+    assert LinearPolicy(OBS, ACT, init_std=np.float32(0.25)).init_std == (1.0, 0.25)
+    assert ConstantPolicy(OBS, ACT, init=np.int64(2)).initial_params(np.random.default_rng(0)).tolist() == [2.0, 2.0]
+
+
+class NaNPolicy(LinearPolicy):
+    def initial_params(self, rng):
+        params = super().initial_params(rng)
+        params[1] = np.nan
+        return params
+
+
+def test_policy_whose_initial_parameters_are_not_finite_is_refused_at_construction():
+    raises(ValueError, lambda: Trainer(small(), bad_env(), policy=NaNPolicy, workers=0), "NaNPolicy.initial_params", "1 non-finite")
+
+
+FACTORY_RETURNS = [3, None, "mlp", MLPPolicy, OBS, [LinearPolicy(OBS, ACT)]]
+
+
+@pytest.mark.parametrize("value", FACTORY_RETURNS, ids=[repr(v)[:30] for v in FACTORY_RETURNS])
+def test_policy_factory_returning_a_non_policy_is_named(value):
+    def factory(observation_space, action_space):
+        return value
+
+    error = raises(TypeError, lambda: Trainer(small(), bad_env(), policy=factory, workers=0), "policy factory 'factory' returned", "not a Policy")
+    assert type(value).__name__ in str(error)
+
+
+ENGINE_BACKEND_CASES = (
+    [("engine", v, TypeError) for v in (3, 3.0, None, ["mujoco"], b"auto", True)]
+    + [("engine", v, ValueError) for v in ("mujco", "MuJoCo", "")]
+    + [("backend", v, TypeError) for v in (3.0, 3, ["process"], object(), True, b"serial")]
+    + [("backend", v, ValueError) for v in ("proces", "threads")]
+    + [("env_kwargs", v, TypeError) for v in ({1: 2}, {None: 1}, {("a",): 1}, {b"x": 1})]
+)
+
+
+@pytest.mark.parametrize("name,value,error", ENGINE_BACKEND_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in ENGINE_BACKEND_CASES])
+def test_engine_backend_and_env_kwargs_of_the_wrong_kind(name, value, error):
+    raises(error, lambda: Trainer(small(), ENV, **{name: value}), name)
+
+
+STRATEGY_ARGUMENT_CASES = (
+    [(NoveltyES, "k", v, TypeError) for v in ("3", 3.0, True, None, np.float64(3))]
+    + [(NoveltyES, "k", v, ValueError) for v in (0, -1)]
+    + [(NoveltyES, "archive_samples", v, TypeError) for v in ("1", 1.5, False)]
+    + [(NoveltyES, "archive_samples", -1, ValueError)]
+    + [(NoveltyES, "seed", v, TypeError) for v in (True, "0", 0.0)]
+    + [(NoveltyES, "seed", -1, ValueError)]
+    + [(NSRES, name, v, ValueError) for name in ("fitness_weight", "weight_step") for v in (1.5, -0.1, NAN, INF)]
+    + [(NSRES, name, v, TypeError) for name in ("fitness_weight", "weight_step") for v in ("0.5", True, None)]
+    + [(NSRES, "patience", v, e) for v, e in ((0, ValueError), (-2, ValueError), (1.5, TypeError), ("3", TypeError))]
+    + [(NSRES, "adaptive", v, TypeError) for v in ("yes", 1, 0, None)]
+    + [(QualityEvolvability, "weight", v, ValueError) for v in (INF, NAN, -1.0, -INF)]
+    + [(QualityEvolvability, "weight", v, TypeError) for v in ("1", True, None, [1.0])]
+    + [(QualityEvolvability, "evolvability", v, ValueError) for v in ("maxnet", "novelty")]
+    + [(QualityEvolvability, "evolvability", v, TypeError) for v in (1, None)]
+    + [(QualityEvolvability, "kernel_std", v, ValueError) for v in (0.0, -1.0, INF, NAN)]
+    + [(QualityEvolvability, "kernel_std", v, TypeError) for v in ("1", True)]
+    + [(QualityEvolvability, "kernel", v, ValueError) for v in ("rbf", "Gaussian")]
+    + [(QualityEvolvability, "bc_normalizer", v, ValueError) for v in ("whitten", "z")]
+    + [(QualityEvolvability, "bc_normalizer", v, TypeError) for v in (None, 0)]
+)
+
+
+@pytest.mark.parametrize("cls,name,value,error", STRATEGY_ARGUMENT_CASES,
+                         ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in STRATEGY_ARGUMENT_CASES])
+def test_novelty_and_quality_arguments_refused_in_validation_words(cls, name, value, error):
+    message = str(raises(error, lambda: cls(population_size=8, **{name: value}), name))
+    assert re.search(r"must be (an integer|a real number|positive|non-negative|a probability|True or False|a finite|one of)", message)
+
+
+@pytest.mark.parametrize("evolvability", ["maxvar", "maxent"])
+def test_novelty_and_quality_accept_numpy_numbers(evolvability):
+    assert NoveltyES(k=np.int64(3), archive_samples=np.int32(2), seed=np.uint8(1)).k == 3
+    nsr = NSRES(fitness_weight=np.float64(0.25), weight_step=np.float32(0.5), patience=np.int64(3), adaptive=np.bool_(True))
+    assert (nsr.fitness_weight, nsr.weight_step, nsr.patience, nsr.adaptive) == (0.25, 0.5, 3, True)
+    quality = QualityEvolvability(evolvability=evolvability, weight=np.float64(2.0), kernel_std=np.float32(0.5))
+    assert type(quality.weight) is float and quality.weight == 2.0 and quality.kernel_std == 0.5
+
+
+MIXTURE_CASES = [
+    lambda: GMM(population_size=4, components=3),
+    lambda: GMM(population_size=6, components=4),
+    lambda: GMM(population_size=8, components=5, base="maxent"),
+    lambda: GMM(population_size=3, mirrored=False, components=4),
+    lambda: GMMSplit(population_size=4, components=3),
+    lambda: GMM(base=MaxVar(population_size=4), components=3),
+    lambda: GMM(population_size=2, components=2),
+]
+
+
+@pytest.mark.parametrize("make", MIXTURE_CASES)
+def test_mixture_with_more_components_than_the_population_can_sample_is_refused(make):
+    raises(ValueError, make, "components", "population_size", "each component can get samples")
+
+
+def test_mixture_with_enough_samples_per_component_is_accepted():
+    assert GMM(population_size=4, components=2).components == 2
+    assert GMM(population_size=3, mirrored=False, components=3).components == 3
+
+
+MUJOCO_KWARG_CASES = [
+    (CHEETAH, "forward_reward_weight", "a", TypeError),
+    (CHEETAH, "forward_reward_weight", NAN, ValueError),
+    (CHEETAH, "ctrl_cost_weight", None, TypeError),
+    (CHEETAH, "ctrl_cost_weight", INF, ValueError),
+    (CHEETAH, "reset_noise_scale", "0.1", TypeError),
+    (CHEETAH, "frame_skip", 2.5, TypeError),
+    (CHEETAH, "frame_skip", "5", TypeError),
+    ("evoes/Ant-v5", "healthy_z_range", (0.2, NAN), ValueError),
+    ("evoes/Ant-v5", "healthy_z_range", "ab", TypeError),
+    ("evoes/Ant-v5", "contact_force_range", (-1.0, "x"), TypeError),
+    ("evoes/Ant-v5", "contact_cost_weight", "x", TypeError),
+    ("evoes/Ant-v5", "terminate_when_unhealthy", "yes", TypeError),
+    ("evoes/Ant-v5", "main_body", "nobody", ValueError),
+    ("Hopper-v5", "healthy_state_range", (NAN, 100.0), ValueError),
+    ("Hopper-v5", "healthy_reward", "1", TypeError),
+    ("Walker2d-v5", "healthy_angle_range", (-1.0,), ValueError),
+]
+
+
+@pytest.mark.parametrize("env,name,value,error", MUJOCO_KWARG_CASES, ids=[f"{e}-{n}={v!r}"[:50] for e, n, v, _ in MUJOCO_KWARG_CASES])
+def test_env_kwargs_the_mujoco_engine_cannot_use_are_named_at_construction(env, name, value, error):
+    raises(error, lambda: Trainer(small(StandardES), env, env_kwargs={name: value}, policy="linear", workers=0,
+                                  noise_table_size=2**14), name)
+
+
+def test_mujoco_engine_accepts_numpy_env_kwargs_and_open_ranges():
+    trainer = Trainer(small(StandardES), "Hopper-v5", policy="linear", workers=0, noise_table_size=2**14,
+                      env_kwargs={"forward_reward_weight": np.float32(2.0), "healthy_z_range": (0.7, INF), "frame_skip": np.int64(4)})
+    assert trainer.engine == "mujoco"
+
+
+class UserBug(Exception):
+    def __init__(self, code):  # an exception class whose constructor the wrapper must not call again
+        super().__init__(f"user bug {code}")
+
+
+USER_EXCEPTIONS = [ValueError("bad value"), KeyError("missing"), ZeroDivisionError("division by zero"), UserBug(7), OSError(5, "io")]
+
+
+def _raising(error, name):
+    def fn(*args):
+        raise error
+
+    fn.__name__ = name
+    return fn
+
+
+@pytest.mark.parametrize("exception", USER_EXCEPTIONS, ids=[type(e).__name__ for e in USER_EXCEPTIONS])
+@pytest.mark.parametrize("where", ["behavior", "fitness"])
+def test_behaviour_or_fitness_that_raises_is_named_as_the_users_with_its_traceback(exception, where):
+    fn = _raising(exception, "mybc")
+    strategy = small(StandardES, fitness=fn) if where == "fitness" else small()
+    trainer = on_bad_env(strategy, **({"behavior": fn} if where == "behavior" else {}))
+    kind = "fitness" if where == "fitness" else "behaviour"
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), f"{kind} 'mybc'", f"raised {type(exception).__name__}")
+    assert error.__cause__ is exception and trainer.generation == 0
+
+
+@pytest.mark.parametrize("exception", USER_EXCEPTIONS, ids=[type(e).__name__ for e in USER_EXCEPTIONS])
+@pytest.mark.parametrize("where", ["policy factory", "stop", "callback"])
+def test_user_function_that_raises_is_named_and_chained_and_still_its_class(exception, where):
+    fn = _raising(exception, "mine")
+    if where == "policy factory":
+        call = lambda: Trainer(small(), bad_env(), policy=fn, workers=0)  # noqa: E731
+    else:
+        trainer = on_bad_env(small())
+        call = lambda: trainer.fit(2, progress=False, **{where: fn})  # noqa: E731
+    error = raises(UserCodeError, call, f"{where} 'mine' raised {type(exception).__name__}")
+    assert error.__cause__ is exception and isinstance(error, type(exception))
+    if where != "policy factory":
+        assert "after generation 0" in str(error)
+
+
+def test_behaviour_that_raises_on_a_worker_process_is_named_with_its_traceback():
+    trainer = on_bad_env(small(), behavior=_raising(ValueError("no x here"), "mybc"), workers=2, block_size=2)
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "behaviour 'mybc'", "raised ValueError", "no x here")
+    assert "Traceback" in str(error)
+    trainer.close()
+
+
+STOP_ANSWERS = [1, 0, "yes", None, np.float64(1.0), [True], np.array([True]), torch.tensor(True)]
+
+
+@pytest.mark.parametrize("answer", STOP_ANSWERS, ids=[repr(v)[:30] for v in STOP_ANSWERS])
+def test_stop_must_return_a_real_bool(answer):
+    def criterion(record):
+        return answer
+
+    trainer = on_bad_env(small())
+    error = raises(TypeError, lambda: trainer.fit(3, progress=False, stop=criterion), "stop 'criterion' must return True or False",
+                   type(answer).__name__)
+    assert trainer.generation == 1 and "after generation 0" in str(error)
+
+
+@pytest.mark.parametrize("answer", [True, np.bool_(True)])
+def test_stop_accepts_python_and_numpy_booleans(answer):
+    trainer = on_bad_env(small())
+    history = trainer.fit(3, progress=False, stop=lambda record: answer)
+    assert len(history) == 1 and history[-1]["stopped_by"] == "stop"
+
+
+OPTIMIZER_CASES = [("lr", NAN), ("lr", INF), ("lr", -1.0), ("weight_decay", NAN), ("weight_decay", -0.5), ("eps", NAN),
+                   ("betas", (0.9, 1.5)), ("betas", (NAN, 0.999)), ("lr", "0.1")]
+
+
+@pytest.mark.parametrize("key,value", OPTIMIZER_CASES, ids=[f"{k}={v!r}" for k, v in OPTIMIZER_CASES])
+def test_optimizer_hyperparameters_changed_by_the_user_are_named_not_blamed_on_the_lr_being_large(key, value):
+    trainer = on_bad_env(small())
+    trainer.optimizer.param_groups[0][key] = value
+    error = raises((ValueError, TypeError), lambda: trainer.fit(1, progress=False), f"param_groups[0]['{key}']")
+    assert "too large" not in str(error) and trainer.generation == 0
+
+
+def test_a_finite_step_too_large_for_the_mean_names_the_lr_actually_used():
+    trainer = Trainer(small(optimizer="sgd"), ENV, workers=0)
+    trainer.optimizer.param_groups[0]["lr"] = 3e38  # the strategy's lr stays 0.05
+    raises(EvaluationError, lambda: trainer.fit(1, progress=False), "population mean non-finite", "lr 3e+38 may be too large")
+
+
+@pytest.mark.parametrize("lr", [1e38, 3e38])
+def test_a_step_torch_refuses_is_named_with_the_lr(lr):
+    trainer = on_bad_env(small(lr=lr))
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "the Adam step failed", f"lr {lr}")
+    assert isinstance(error.__cause__, RuntimeError) and trainer.generation == 0
+
+
+class InfiniteGradient(StandardES):
+    """A loss whose value is finite (0) but whose gradient is not (the derivative of √x at 0)."""
+
+    def loss(self, outcome, log_prob):
+        return torch.sqrt((log_prob - log_prob.detach()).sum())
+
+
+def test_a_non_finite_gradient_of_a_finite_loss_is_not_blamed_on_the_lr():
+    trainer = on_bad_env(InfiniteGradient(population_size=4))
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "the gradient is non-finite", "backward overflowed")
+    assert "lr" not in str(error)
+
+
+@pytest.mark.parametrize("field,value,words", [
+    ("mean", INF, "observation mean"), ("mean", NAN, "observation mean"),
+    ("var", INF, "observation standard deviation"), ("var", NAN, "observation standard deviation"),
+])
+def test_non_finite_observation_statistics_name_the_observations_not_the_fitness(field, value, words):
+    trainer = on_bad_env(small(StandardES))
+    getattr(trainer.obs_stats.rms, field)[1] = value
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "env BadEnv", words, "generation 0")
+    assert "fitness" not in str(error)
+
+
+def test_a_population_mean_made_non_finite_by_the_user_is_named_before_evaluation():
+    trainer = on_bad_env(small(StandardES))
+    with torch.no_grad():
+        trainer.population.mean[0] = NAN
+    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "population mean is not finite", "before evaluation")
+    assert "fitness" not in str(error)
+
+
+@pytest.mark.parametrize("make,words", [
+    (lambda: Trainer(MaxEnt(population_size=10**8), ENV, workers=0), ["update", "population_size"]),
+    (lambda: Trainer(MaxEnt(population_size=10**6), ENV, workers=0), ["update", "population_size"]),
+    (lambda: Trainer(QualityEvolvability(evolvability="maxent", population_size=10**7), ENV, workers=0), ["update", "population_size"]),
+    (lambda: Trainer(GMM(base="maxent", population_size=10**7), ENV, workers=0), ["update", "population_size"]),
+    (lambda: Trainer(NoveltyES(population_size=10**11), ENV, workers=0), ["samples", "population_size"]),
+])
+def test_populations_that_cannot_fit_on_this_machine_are_refused_before_allocating(monkeypatch, make, words):
+    monkeypatch.setattr("evoes.trainer.NoiseTable", lambda *args: pytest.fail("the noise table was allocated"))
+    raises(InsufficientMemoryError, make, "needs up to", *words)  # the machine's real available memory
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Trainer(small(), ENV, workers=0, block_size=10**10),
+    lambda: Trainer(small(StandardES), CHEETAH, workers=0, block_size=10**6),
+    lambda: Trainer(small(StandardES), CHEETAH, workers=4, block_size=10**5),
+])
+def test_a_block_size_too_large_is_refused_with_a_hint_naming_block_size(sixteen_gib, make):
+    raises(InsufficientMemoryError, make, "lower block_size")
+
+
+@pytest.mark.parametrize("strategy,population", [("standard", 1000), ("maxent", 1000), ("gmm", 200)])
+def test_memory_estimate_is_an_upper_bound_within_one_and_a_half_of_a_measured_first_generation(strategy, population):
+    """Measured in a fresh interpreter (benchmarks/memory.py's --generation child): the peak RSS
+    over the RSS before the trainer, for its construction and first generation on HalfCheetah."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    done = subprocess.run([sys.executable, "-m", "benchmarks.memory", "--child", strategy, "--generation", "--population",
+                           str(population), "--horizon", "1"], cwd=root, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    line = json.loads(done.stdout.strip().splitlines()[-1])
+    assert line["measured_mb"] <= line["estimate_mb"] <= 1.5 * line["measured_mb"], line

@@ -13,7 +13,7 @@ class ConstantPolicy(Policy):
 
     def __init__(self, observation_space, action_space, init: float = 0.0):
         init = validation.real("init", init)
-        if abs(init) > np.finfo(np.float32).max:
+        if abs(init) > float(np.finfo(np.float32).max):
             raise ValueError(f"init must fit in float32 (|x| <= 3.4e38), got {init:.3g}")
         super().__init__(observation_space, action_space)
         self.init = init
