@@ -21,7 +21,9 @@ class Registry:
         return self._entry_points
 
     def register(self, name: str, obj: Any, *, overwrite: bool = False) -> Any:
-        if not isinstance(name, str) or not name:
+        if not isinstance(name, str):
+            raise TypeError(f"{self.kind} name must be a non-empty string, got {name!r} ({type(name).__name__})")
+        if not name:
             raise ValueError(f"{self.kind} name must be a non-empty string, got {name!r}")
         overwrite = validation.boolean("overwrite", overwrite)
         if not overwrite and name in self._items and self._items[name] is not obj:

@@ -23,6 +23,9 @@ def get_strategy(name: str, **hyperparameters) -> Strategy:
 
 
 def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
+    """Register a ``Strategy`` class by name, so that ``Trainer(name, ...)`` and checkpoints can name it."""
+    if not (isinstance(cls, type) and issubclass(cls, Strategy)):
+        raise TypeError(f"strategy {name!r} must be a Strategy subclass, got {cls!r}")
     return STRATEGIES.register(name, cls, overwrite=overwrite)
 
 

@@ -63,10 +63,10 @@ class MaxEnt(Strategy):
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """A block of at most ``block_entries`` float64 kernel values, a few alive at once
         (distances, kernel, the backward's recomputed copy), beside the base's per-sample arrays;
-        and per block one N-long float64 vector: each block's N-long temporaries (the likelihood
-        ratio, the weighted row) leave that much of the heap behind, fragmented (one update at
-        N = 10⁵, 1,924 blocks, was measured raising the peak RSS by 1.56 GB)."""
+        and per block 10 bytes a sample: each block's N-long temporaries (the likelihood ratio,
+        the weighted row) leave about that much of the heap behind, fragmented (measured: 52 MB
+        over 173 blocks at N = 3·10⁴; 1.56 GB over 1,924 blocks for one update at N = 10⁵)."""
         n = population_size
         rows = n if self.block_entries is None else min(n, max(1, self.block_entries // n))
         blocks = -(-n // rows)
-        return super().loss_memory(n, bc_dim) + 4 * 8 * rows * n + (8 * n * blocks if blocks > 1 else 0)
+        return super().loss_memory(n, bc_dim) + 4 * 8 * rows * n + (10 * n * blocks if blocks > 1 else 0)
