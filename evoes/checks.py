@@ -43,8 +43,9 @@ def call(what: str, fn, *args, when: str = ""):
 
 
 def env_from_factory(factory) -> gym.Env:
-    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts)."""
-    env = factory()
+    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts); a factory that
+    raises is named (see ``call``)."""
+    env = call("env factory", factory)
     if not isinstance(env, gym.Env):
         raise TypeError(
             f"env factory {describe_factory(factory)} returned {_short(env)} ({type(env).__name__}), not a gymnasium.Env; "

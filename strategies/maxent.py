@@ -45,13 +45,18 @@ class MaxEnt(Strategy):
     def density(self, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
         """The kernel-density estimate E_z'[φ(B̂(z') - B̂(z))] at each sample z (eq. 2), block by block."""
         n = b.shape[0]
-        rows = n if self.block_entries is None else max(1, self.block_entries // n)
+        rows = self.block_rows(n)
         if rows >= n:
             return self._density_at(b, b, log_prob)
         return torch.cat([
             checkpoint(self._density_at, b[start : start + rows], b, log_prob, use_reentrant=False, preserve_rng_state=False)
             for start in range(0, n, rows)
         ])
+
+    def block_rows(self, n: int) -> int:
+        """Rows z of the kernel per block: ``block_entries // n`` (at least 1, at most ``n``; ``n`` when dense)."""
+        entries = validation.optional(validation.positive_int, "block_entries", self.block_entries)
+        return n if entries is None else min(n, max(1, entries // n))
 
     def _density_at(self, rows: torch.Tensor, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
         return expectation(self.kernel_matrix(rows, b), log_prob, dim=1)  # over z′, along the columns
@@ -67,6 +72,6 @@ class MaxEnt(Strategy):
         the weighted row) leave about that much of the heap behind, fragmented (measured: 52 MB
         over 173 blocks at N = 3·10⁴; 1.56 GB over 1,924 blocks for one update at N = 10⁵)."""
         n = population_size
-        rows = n if self.block_entries is None else min(n, max(1, self.block_entries // n))
+        rows = self.block_rows(n)
         blocks = -(-n // rows)
         return super().loss_memory(n, bc_dim) + 4 * 8 * rows * n + (10 * n * blocks if blocks > 1 else 0)

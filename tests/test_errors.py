@@ -774,6 +774,8 @@ import json  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 
+import evoes  # noqa: E402
+import evoes.populations  # noqa: E402
 from evoes import GMMSplit, NSRES, NoveltyES, QualityEvolvability  # noqa: E402
 from evoes.errors import UserCodeError  # noqa: E402
 from evoes.policies import ConstantPolicy, LinearPolicy, MLPPolicy, Policy  # noqa: E402
@@ -965,17 +967,19 @@ def test_behaviour_or_fitness_that_raises_is_named_as_the_users_with_its_traceba
 
 
 @pytest.mark.parametrize("exception", USER_EXCEPTIONS, ids=[type(e).__name__ for e in USER_EXCEPTIONS])
-@pytest.mark.parametrize("where", ["policy factory", "stop", "callback"])
+@pytest.mark.parametrize("where", ["policy factory", "env factory", "stop", "callback"])
 def test_user_function_that_raises_is_named_and_chained_and_still_its_class(exception, where):
     fn = _raising(exception, "mine")
     if where == "policy factory":
         call = lambda: Trainer(small(), bad_env(), policy=fn, workers=0)  # noqa: E731
+    elif where == "env factory":
+        call = lambda: Trainer(small(), fn, policy="linear", workers=0)  # noqa: E731
     else:
         trainer = on_bad_env(small())
         call = lambda: trainer.fit(2, progress=False, **{where: fn})  # noqa: E731
     error = raises(UserCodeError, call, f"{where} 'mine' raised {type(exception).__name__}")
     assert error.__cause__ is exception and isinstance(error, type(exception))
-    if where != "policy factory":
+    if where in ("stop", "callback"):
         assert "after generation 0" in str(error)
 
 
@@ -1039,6 +1043,7 @@ class InfiniteGradient(StandardES):
         return torch.sqrt((log_prob - log_prob.detach()).sum())
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # the noise table's weighted sum of inf
 def test_a_non_finite_gradient_of_a_finite_loss_is_not_blamed_on_the_lr():
     trainer = on_bad_env(InfiniteGradient(population_size=4))
     error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "the gradient is non-finite", "backward overflowed")
@@ -1095,3 +1100,39 @@ def test_memory_estimate_is_an_upper_bound_within_one_and_a_half_of_a_measured_f
     assert done.returncode == 0, done.stderr
     line = json.loads(done.stdout.strip().splitlines()[-1])
     assert line["measured_mb"] <= line["estimate_mb"] <= 1.5 * line["measured_mb"], line
+
+
+REGISTER_CASES = [
+    (lambda: evoes.register_strategy(3, MaxVar), TypeError, "strategy name"),
+    (lambda: evoes.register_strategy("", MaxVar), ValueError, "strategy name"),
+    (lambda: evoes.register_strategy("x-test", MaxVar, overwrite="yes"), TypeError, "overwrite"),
+    (lambda: evoes.register_strategy("x-test", MaxVar()), TypeError, "Strategy subclass"),
+    (lambda: evoes.register_strategy("x-test", print), TypeError, "Strategy subclass"),
+    (lambda: evoes.register_policy(None, MLPPolicy), TypeError, "policy name"),
+    (lambda: evoes.register_policy("x-test", MLPPolicy, overwrite=1), TypeError, "overwrite"),
+    (lambda: evoes.register_behavior(b"x", lambda episode: 0.0), TypeError, "behaviour name"),
+]
+
+
+@pytest.mark.parametrize("call,error,words", REGISTER_CASES)
+def test_registering_under_a_bad_name_or_switch_is_refused(call, error, words):
+    raises(error, call, words)
+
+
+@pytest.mark.parametrize("value,error", [("x", TypeError), (2.5, TypeError), (True, TypeError), (0, ValueError), (-4, ValueError)])
+def test_maxent_block_entries_set_by_the_user_is_checked_at_construction(value, error):
+    strategy = MaxEnt(population_size=8)
+    strategy.block_entries = value
+    raises(error, lambda: Trainer(strategy, ENV, workers=0), "block_entries")
+
+
+@pytest.mark.parametrize("make", [
+    lambda noise: evoes.populations.IsotropicGaussian(torch.tensor([0.0, NAN]), 0.1, noise),
+    lambda noise: evoes.populations.IsotropicGaussian(np.array([INF, 0.0]), 0.1, noise),
+    lambda noise: evoes.populations.IsotropicGaussian([1e39, 0.0], 0.1, noise),
+    lambda noise: evoes.populations.GaussianMixture(torch.tensor([[0.0, 0.0], [NAN, 0.0]]), 0.1, noise),
+])
+def test_population_with_a_non_finite_mean_is_refused(make):
+    from evoes.noise_table import NoiseTable
+
+    raises(ValueError, lambda: make(NoiseTable(64, 0)), "must be finite", "1 non-finite")

@@ -6,6 +6,13 @@ import numpy as np
 import torch
 
 
+def check_finite(name: str, values: torch.Tensor) -> None:
+    """Refuse a population's initial mean(s) unless every value is finite (in float32)."""
+    bad = int((~torch.isfinite(values)).sum())
+    if bad:
+        raise ValueError(f"{name} must be finite, got {bad} non-finite values of {values.numel()}")
+
+
 @dataclass(frozen=True)
 class Samples:
     """N perturbations, each described by a noise-table offset, a sign and a component.

@@ -7,7 +7,7 @@ import torch
 
 from evoes import validation
 from evoes.noise_table import NoiseTable
-from evoes.populations.base import Population, Samples
+from evoes.populations.base import Population, Samples, check_finite
 
 
 class _GaussianLogProb(torch.autograd.Function):
@@ -36,6 +36,7 @@ class IsotropicGaussian(Population):
         sigma = validation.finite_positive("sigma", sigma)
         mirrored = validation.boolean("mirrored", mirrored)
         self._mean = torch.nn.Parameter(torch.as_tensor(mean, dtype=torch.float32).detach().clone().flatten())
+        check_finite("mean", self._mean)
         self.sigma = float(sigma)
         self.noise = noise
         self.mirrored = mirrored

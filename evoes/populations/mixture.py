@@ -7,7 +7,7 @@ import torch
 
 from evoes import validation
 from evoes.noise_table import NoiseTable
-from evoes.populations.base import Population, Samples
+from evoes.populations.base import Population, Samples, check_finite
 
 
 class _MixtureLogProb(torch.autograd.Function):
@@ -66,6 +66,7 @@ class GaussianMixture(Population):
         if means.dim() != 2 or means.shape[0] < 1:
             raise ValueError(f"means must have shape (components, dim), got {tuple(means.shape)}")
         self.means = torch.nn.Parameter(means)
+        check_finite("means", self.means)
         self.sigma = float(sigma)
         self.noise = noise
         self.mirrored = mirrored
