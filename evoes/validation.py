@@ -11,7 +11,7 @@ import math
 import numbers
 import os
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -98,10 +98,11 @@ def boolean(name: str, value) -> bool:
 
 
 def sequence(name: str, value, check, *, length: int | None = None) -> tuple:
-    """A list or tuple (or 1-D array) whose items each pass ``check``, named ``name[i]``, as a tuple."""
+    """A list, tuple or other sequence (a 1-D array too, not a string) whose items each pass
+    ``check``, named ``name[i]``, as a tuple."""
     if isinstance(value, np.ndarray) and value.ndim == 1:
         value = list(value)
-    if not isinstance(value, (list, tuple)):
+    if not isinstance(value, Sequence) or isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must be a list or tuple, got {value!r} ({type(value).__name__})")
     if length is not None and len(value) != length:
         raise ValueError(f"{name} must have {length} values, got {len(value)}: {_short(value)}")

@@ -69,9 +69,11 @@ class Strategy:
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)
 
     def make_optimizer(self, params) -> torch.optim.Optimizer:
-        if self.optimizer == "adam":
-            return torch.optim.Adam(params, lr=self.lr, weight_decay=self.l2)
-        return torch.optim.SGD(params, lr=self.lr, weight_decay=self.l2)
+        """Adam or SGD with ``lr`` and ``l2``, checked again: they may have been set since construction."""
+        lr, l2 = validation.finite_positive("lr", self.lr), validation.non_negative("l2", self.l2)
+        if validation.one_of("optimizer", self.optimizer, OPTIMIZERS) == "adam":
+            return torch.optim.Adam(params, lr=lr, weight_decay=l2)
+        return torch.optim.SGD(params, lr=lr, weight_decay=l2)
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError

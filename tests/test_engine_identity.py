@@ -192,7 +192,7 @@ def test_mujoco_engine_on_an_unsupported_env_says_why(env, pattern):
 
 
 def test_bad_engine_arguments_are_named():
-    with pytest.raises(ValueError, match="engine must be one of 'auto', 'gymnasium', 'mujoco', got 'bullet'"):
+    with pytest.raises(ValueError, match="engine must be one of 'auto', 'gymnasium', 'mujoco'; got 'bullet'"):
         _trainer("evoes/HalfCheetah-v5", engine="bullet")
     with pytest.raises(ValueError, match=r"engine_threads must be positive \(an integer >= 1\), got 0"):
         _trainer("evoes/HalfCheetah-v5", engine_threads=0)

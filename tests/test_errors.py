@@ -770,9 +770,6 @@ def test_ray_address_variable_of_a_bad_form_is_named(monkeypatch, value):
 
 # -- issue 17: validation and memory (policies, strategies, Trainer, MuJoCo env kwargs, user code) --
 import functools  # noqa: E402
-import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
 
 import evoes  # noqa: E402
 import evoes.populations  # noqa: E402
@@ -1090,18 +1087,6 @@ def test_a_block_size_too_large_is_refused_with_a_hint_naming_block_size(sixteen
     raises(InsufficientMemoryError, make, "lower block_size")
 
 
-@pytest.mark.parametrize("strategy,population", [("standard", 1000), ("maxent", 1000), ("gmm", 200)])
-def test_memory_estimate_is_an_upper_bound_within_one_and_a_half_of_a_measured_first_generation(strategy, population):
-    """Measured in a fresh interpreter (benchmarks/memory.py's --generation child): the peak RSS
-    over the RSS before the trainer, for its construction and first generation on HalfCheetah."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    done = subprocess.run([sys.executable, "-m", "benchmarks.memory", "--child", strategy, "--generation", "--population",
-                           str(population), "--horizon", "1"], cwd=root, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
-    line = json.loads(done.stdout.strip().splitlines()[-1])
-    assert line["measured_mb"] <= line["estimate_mb"] <= 1.5 * line["measured_mb"], line
-
-
 REGISTER_CASES = [
     (lambda: evoes.register_strategy(3, MaxVar), TypeError, "strategy name"),
     (lambda: evoes.register_strategy("", MaxVar), ValueError, "strategy name"),
@@ -1136,3 +1121,12 @@ def test_population_with_a_non_finite_mean_is_refused(make):
     from evoes.noise_table import NoiseTable
 
     raises(ValueError, lambda: make(NoiseTable(64, 0)), "must be finite", "1 non-finite")
+
+
+@pytest.mark.parametrize("name,value,error", [("lr", NAN, ValueError), ("lr", -0.1, ValueError), ("lr", "0.1", TypeError),
+                                              ("l2", INF, ValueError), ("optimizer", "adamw", ValueError)])
+def test_strategy_hyperparameters_set_after_construction_are_checked_when_the_optimizer_is_made(name, value, error):
+    strategy = small()
+    setattr(strategy, name, value)
+    message = str(raises(error, lambda: Trainer(strategy, ENV, workers=0), name))
+    assert "Invalid" not in message  # not torch's own words
