@@ -12,7 +12,7 @@ import numbers
 import gymnasium as gym
 import numpy as np
 
-from evoes.errors import EvaluationError, user_code_error
+from evoes.errors import EvaluationError, UserCodeError, user_code_error
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
@@ -34,10 +34,14 @@ def describe_callable(fn) -> str:
 
 def call(what: str, fn, *args, when: str = ""):
     """``fn(*args)`` for a function the user passed; an exception it raises comes back as a
-    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``), chained to it."""
+    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``), chained to it. One of
+    evoes's own errors (raised by evoes code the function called, already naming its problem,
+    or by a factory of evoes's such as a checkpoint's policy) passes unchanged."""
     try:
         return fn(*args)
     except Exception as error:
+        if isinstance(error, UserCodeError) or type(error).__module__.split(".")[0] == "evoes":
+            raise
         message = f"{what} {describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
         raise user_code_error(message, error) from error
 

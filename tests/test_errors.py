@@ -1140,3 +1140,15 @@ def test_an_env_returning_non_finite_observations_is_named_not_the_fitness(fault
     trainer.fit(1, progress=False)
     error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "env BadEnv", "non-finite observation", "generation 1")
     assert "fitness" not in str(error) and np.isfinite(trainer.obs_stats.snapshot()[0]).all()
+
+
+def test_an_error_of_evoes_raised_inside_a_user_function_passes_unchanged():
+    def factory(observation_space, action_space):
+        return Trainer(small(), ENV, workers=-1)  # evoes's own ValueError is a plain ValueError, not evoes's module
+
+    def checked(record):
+        raise EvaluationError("already named", generation=0)
+
+    raises(UserCodeError, lambda: Trainer(small(), bad_env(), policy=factory, workers=0), "policy factory 'factory' raised ValueError")
+    error = raises(EvaluationError, lambda: on_bad_env(small()).fit(1, progress=False, stop=checked), "already named")
+    assert not isinstance(error, UserCodeError)
