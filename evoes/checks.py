@@ -12,7 +12,7 @@ import numbers
 import gymnasium as gym
 import numpy as np
 
-from evoes.errors import EvaluationError
+from evoes.errors import EvaluationError, UserCodeError, user_code_error
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
@@ -27,9 +27,29 @@ def describe_factory(factory) -> str:
     return f"{module}.{name}" if module and module != "builtins" else name
 
 
+def describe_callable(fn) -> str:
+    """A user's function by its name, in quotes: ``'mybc'``, ``'functools.partial(f, 1)'``."""
+    return repr(getattr(fn, "__name__", None) or describe_factory(fn))
+
+
+def call(what: str, fn, *args, when: str = ""):
+    """``fn(*args)`` for a function the user passed; an exception it raises comes back as a
+    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``), chained to it. One of
+    evoes's own errors (raised by evoes code the function called, already naming its problem,
+    or by a factory of evoes's such as a checkpoint's policy) passes unchanged."""
+    try:
+        return fn(*args)
+    except Exception as error:
+        if isinstance(error, UserCodeError) or type(error).__module__.split(".")[0] == "evoes":
+            raise
+        message = f"{what} {describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
+        raise user_code_error(message, error) from error
+
+
 def env_from_factory(factory) -> gym.Env:
-    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts)."""
-    env = factory()
+    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts); a factory that
+    raises is named (see ``call``)."""
+    env = call("env factory", factory)
     if not isinstance(env, gym.Env):
         raise TypeError(
             f"env factory {describe_factory(factory)} returned {_short(env)} ({type(env).__name__}), not a gymnasium.Env; "

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from evoes import validation
 from evoes.errors import EvaluationError
 from evoes.populations import Samples
 from evoes.strategies import Outcome, Strategy
@@ -85,9 +86,13 @@ def update(strategy: Strategy, population, optimizer, outcome: Outcome, samples:
     objective = _objective(strategy, outcome, loss)
     optimizer.zero_grad()
     loss.backward()
-    _check_update(strategy, generation, "gradient", [p.grad for p in population.parameters() if p.grad is not None])
-    optimizer.step()
-    _check_update(strategy, generation, "population mean", [p.detach() for p in population.parameters()])
+    _check_update(strategy, optimizer, generation, "gradient", [p.grad for p in population.parameters() if p.grad is not None], loss)
+    try:
+        optimizer.step()
+    except RuntimeError as error:  # torch's own refusals, e.g. a step size that overflows float32
+        raise EvaluationError(f"generation {generation}: the {type(optimizer).__name__} step failed under {strategy.name} "
+                              f"(lr {learning_rates(optimizer)}): {error}", generation=generation) from error
+    _check_update(strategy, optimizer, generation, "population mean", [p.detach() for p in population.parameters()], loss)
     strategy.update(outcome)
     return loss.item(), objective
 
@@ -100,14 +105,45 @@ def _objective(strategy: Strategy, outcome: Outcome, loss: torch.Tensor) -> floa
     return strategy.objective(outcome)
 
 
-def _check_update(strategy: Strategy, g: int, what: str, tensors) -> None:
-    """Raise, naming the generation, if the gradient or the updated mean is not finite."""
+def check_start(population, obs_stats, optimizer, env_name: str, g: int) -> None:
+    """Before generation ``g`` is evaluated: the population mean, the observation statistics the
+    policy's inputs are normalised with and the optimizer's hyperparameters (which the user may
+    have changed since construction) are finite, so that no NaN is blamed on the fitness."""
+    centers = population.centers()
+    if not np.isfinite(centers).all():
+        raise EvaluationError(f"generation {g}: the population mean is not finite ({int((~np.isfinite(centers)).sum())} "
+                              f"of {centers.size} values) before evaluation", generation=g)
+    for what, values in zip(("mean", "standard deviation"), obs_stats.snapshot()):
+        if not np.isfinite(values).all():
+            raise EvaluationError(
+                f"env {env_name}: the observation {what} (of the observations recorded so far, which normalise the "
+                f"policy's inputs) is not finite at generation {g}: {values.tolist()}", generation=g)
+    for i, group in enumerate(optimizer.param_groups):
+        for key in ("lr", "weight_decay", "eps", "momentum", "dampening"):
+            if key in group:
+                validation.non_negative(f"optimizer param_groups[{i}]['{key}']", group[key])
+        if "betas" in group:
+            validation.sequence(f"optimizer param_groups[{i}]['betas']", group["betas"], validation.probability, length=2)
+
+
+def learning_rates(optimizer) -> str:
+    """The learning rates the optimizer steps with (the user may have changed the strategy's)."""
+    return ", ".join(map(str, sorted({float(group["lr"]) for group in optimizer.param_groups})))
+
+
+def _check_update(strategy: Strategy, optimizer, g: int, what: str, tensors, loss: torch.Tensor) -> None:
+    """Raise, naming the generation, if the gradient or the updated mean is not finite: the
+    gradient of a finite loss overflowed in its backward; a finite step that made the mean
+    non-finite was too large for it."""
     bad = sum(int((~torch.isfinite(t)).sum()) for t in tensors)
     if bad:
         size = sum(t.numel() for t in tensors)
-        happened = "the gradient is" if what == "gradient" else "the update made the population mean"
+        if what == "gradient":
+            happened, cause = "the gradient is", f"the loss {loss.item():.6g} is finite, so its backward overflowed"
+        else:
+            happened, cause = "the update made the population mean", f"lr {learning_rates(optimizer)} may be too large"
         raise EvaluationError(
             f"generation {g}: {happened} non-finite under {strategy.name} ({bad} of {size} values; "
-            f"lr {strategy.lr} may be too large); nothing was saved over the last checkpoint",
+            f"{cause}); nothing was saved over the last checkpoint",
             generation=g,
         )

@@ -11,11 +11,11 @@ import torch
 from tqdm.auto import tqdm
 
 from evoes import checkpoint, checks, generation, resources, validation
-from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, Backend, make_backend
+from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, NAMES as BACKENDS, Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.callbacks import as_callbacks
-from evoes.engines import choose_engine
+from evoes.engines import CHOICES as ENGINES, choose_engine
 from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record, total_env_steps
@@ -111,6 +111,13 @@ class Trainer:
         obs_clip = validation.finite_positive("obs_clip", obs_clip)
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
         env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
+        for key in env_kwargs or ():
+            if not isinstance(key, str):
+                raise TypeError(f"env_kwargs keys must be argument names (str), got {key!r} ({type(key).__name__})")
+        engine = validation.one_of("engine", engine, ENGINES)
+        if backend is not None and not isinstance(backend, (str, Backend)):
+            raise TypeError(f"backend must be one of {', '.join(map(repr, BACKENDS))} or a Backend instance, "
+                            f"got {backend!r} ({type(backend).__name__})")
         if env_kwargs and not isinstance(env, str):
             raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
         if behavior is not None:
@@ -161,7 +168,8 @@ class Trainer:
         self.rng = seeds.rng
         num_params = self.policy.num_params
         size = generation.noise_table_size(noise_table_size, num_params)
-        self._check_memory(num_params, size)
+        self._noise_size = size
+        resources.check_fits(self.memory_estimate())
         self.noise = NoiseTable(size, seeds.noise_seed)
         if source is not None:
             init = source["mean"]
@@ -191,20 +199,20 @@ class Trainer:
         self._announced = False
 
     # -- construction helpers ---------------------------------------------------------------
-    def _check_memory(self, num_params: int, noise_size: int) -> None:
-        """Refuse, before allocating anything, a run whose first generation cannot fit in memory."""
+    def memory_estimate(self) -> resources.MemoryEstimate:
+        """What the first generation allocates (see ``evoes.resources.estimate``): checked before
+        anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
         bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
-        needed = resources.estimate(
-            population_size=n, bc_dim=bc_dim, num_params=num_params, components=getattr(self.strategy, "components", 1),
-            noise_size=noise_size, workers=self.workers, block_size=self.block_size,
-            update_bytes=self.strategy.loss_memory(n, bc_dim),
+        return resources.estimate(
+            population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
+            components=getattr(self.strategy, "components", 1), noise_size=self._noise_size, workers=self.workers,
+            block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
-        resources.check_fits(needed, "; lower population_size, workers or noise_table_size")
 
     def _initial_params(self, init_params, rng) -> torch.Tensor:
         if init_params is None:
-            return torch.from_numpy(self.policy.initial_params(rng))
+            return self._policy_params(rng)
         values = validation.real_array("init_params", init_params)
         if len(values) != self.policy.num_params:
             raise ValueError(f"init_params has {len(values)} values but the policy has {self.policy.num_params} parameters")
@@ -214,8 +222,18 @@ class Trainer:
 
     def _fresh_params(self, k: int) -> torch.Tensor:
         """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k)))
-        return torch.from_numpy(self.policy.initial_params(rng))
+        return self._policy_params(np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k))))
+
+    def _policy_params(self, rng) -> torch.Tensor:
+        """The policy's own initialisation, refused unless it is ``num_params`` finite values."""
+        params = np.asarray(self.policy.initial_params(rng))
+        if params.shape != (self.policy.num_params,):
+            raise ValueError(f"{type(self.policy).__name__}.initial_params returned shape {params.shape}, "
+                             f"not ({self.policy.num_params},)")
+        bad = int((~np.isfinite(params)).sum())
+        if bad:
+            raise ValueError(f"{type(self.policy).__name__}.initial_params returned {bad} non-finite values of {params.size}")
+        return torch.from_numpy(params)
 
     def _spec(self) -> WorkerSpec:
         return WorkerSpec(
@@ -295,7 +313,7 @@ class Trainer:
                 record = self.step()
                 budget.charge(record["env_steps"])
                 go_on = callbacks.on_generation_end(self, record)
-                reason = "callback" if not go_on else "stop" if stop is not None and stop(record) else budget.exhausted()
+                reason = "callback" if not go_on else "stop" if stop is not None and self._stopped(stop, record) else budget.exhausted()
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason
                 if logger:
@@ -304,7 +322,7 @@ class Trainer:
                 if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
                     self.save(checkpoint_path, allow_pickle=allow_pickle)
                 if function is not None:
-                    function(self, record)
+                    checks.call("callback", function, self, record, when=f" after generation {record['generation']}")
                 if reason is not None:
                     break
         except BaseException:
@@ -341,6 +359,16 @@ class Trainer:
             checkpoint.check_path(checkpoint_path)
             checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
         return budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function
+
+    @staticmethod
+    def _stopped(stop, record: dict) -> bool:
+        """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
+        when = f" after generation {record['generation']}"
+        answer = checks.call("stop", stop, record, when=when)
+        if not isinstance(answer, (bool, np.bool_)):
+            raise TypeError(f"stop {checks.describe_callable(stop)} must return True or False, got {answer!r} "
+                            f"({type(answer).__name__}){when}")
+        return bool(answer)
 
     def _budget(self, generations, env_steps, seconds) -> Budget:
         if generations is None and env_steps is None and seconds is None:
@@ -384,6 +412,7 @@ class Trainer:
     def _generation(self) -> dict:
         start = time.perf_counter()
         g = self.generation
+        generation.check_start(self.population, self.obs_stats, self.optimizer, self.env_name, g)
         drawn = generation.draw(self.population, self.strategy, self.rng, self.obs_stats.probability)
         samples = drawn.samples
         result = self._evaluate(g, samples, drawn.env_seeds, drawn.record)
