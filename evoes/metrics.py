@@ -65,6 +65,16 @@ def total_env_steps(history: list[dict]) -> int:
     return last["total_env_steps"] if "total_env_steps" in last else sum(r["env_steps"] for r in history)
 
 
+def with_totals(history: list[dict]) -> list[dict]:
+    """``history`` with ``total_env_steps`` in every record: records of checkpoints written before
+    evoes kept the total get the running sum, so a resumed run's records are a fresh run's."""
+    total, out = 0, []
+    for record in history:
+        total = record.get("total_env_steps", total + record["env_steps"])
+        out.append(record if "total_env_steps" in record else {**record, "total_env_steps": total})
+    return out
+
+
 def scalars(record: dict) -> dict:
     """The record's TensorBoard scalars: ``SCALARS``, the BC mean and std per dimension, the
     cumulative seconds and the numbers (or lists of them) under namespaced keys such as ``eval/``."""

@@ -18,7 +18,7 @@ from evoes.callbacks import as_callbacks
 from evoes.engines import CHOICES as ENGINES, choose_engine
 from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError, InsufficientMemoryError
-from evoes.metrics import MetricsWriter, generation_record, total_env_steps
+from evoes.metrics import MetricsWriter, generation_record, total_env_steps, with_totals
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
@@ -569,7 +569,7 @@ class Trainer:
             self.population.noise = self.noise
             self.close()
         self._load_run_state(state)
-        self.history = list(state["history"])
+        self.history = with_totals(list(state["history"]))
         self.generation = state["generation"]
         self.budget = Budget.from_state(state["budget"]) if state.get("budget") else None
 

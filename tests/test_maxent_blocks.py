@@ -68,9 +68,9 @@ def test_blocks_give_the_dense_gradient_of_the_population_mean(sampled, rows):
     outcome = Outcome(bc, bc[:, 0])
     gradients = []
     for strategy in (blocked("gaussian", rows), MaxEnt(kernel_std=0.7, population_size=N)):
-        population.mean.grad = None
+        population.parameters()[0].grad = None
         strategy.loss(outcome, population.log_prob(samples)).backward()
-        gradients.append(population.mean.grad.clone())
+        gradients.append(population.parameters()[0].grad.clone())
     assert gradients[1].abs().max() > 1e-3
     torch.testing.assert_close(gradients[0], gradients[1], rtol=1e-6, atol=1e-7)
 

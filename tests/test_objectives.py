@@ -25,9 +25,9 @@ def batch():
 
 
 def gradient(strategy, population, samples, bc, fitness):
-    population.mean.grad = None
+    population.parameters()[0].grad = None
     strategy.loss(Outcome(torch.from_numpy(bc), torch.from_numpy(fitness)), population.log_prob(samples)).backward()
-    return population.mean.grad.double().numpy()
+    return population.parameters()[0].grad.double().numpy()
 
 
 def ranks(x):

@@ -26,7 +26,7 @@ def test_log_prob_and_gradient_match_dense(mirrored):
     dense = Normal(theta, population.sigma).log_prob(z).sum(-1)
     (weights * dense).sum().backward()
     assert torch.allclose(log_prob, dense.detach(), rtol=1e-5, atol=1e-4)  # z is float32
-    assert torch.allclose(population.mean.grad.double(), theta.grad, rtol=1e-4, atol=1e-5)
+    assert torch.allclose(population.parameters()[0].grad.double(), theta.grad, rtol=1e-4, atol=1e-5)
 
 
 def test_mirrored_samples_come_in_antithetic_pairs():

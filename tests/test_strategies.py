@@ -23,9 +23,9 @@ def batch():
 
 
 def gradient(strategy, population, samples, outcome):
-    population.mean.grad = None
+    population.parameters()[0].grad = None
     strategy.loss(outcome, population.log_prob(samples)).backward()
-    return population.mean.grad.double()
+    return population.parameters()[0].grad.double()
 
 
 def test_standard_es_gradient(batch):
