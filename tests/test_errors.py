@@ -589,17 +589,17 @@ CLI_CASES = {
     "NUL bytes": ({"run.yaml": b"strategy: maxvar\x00\n"}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
     "directory config": ({"conf/a": ""}, ["train", "conf"], ["conf is a directory, not a config file"]),
     "unwritable run directory": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--out", "/proc/evoes-run"],
-                                 ["checkpoint_path /proc/evoes-run/checkpoint.pt cannot be written"]),
+                                 ["checkpoint_path /proc/evoes-run/checkpoint.evoes cannot be written"]),
     "export --out a directory": ({"out/a": ""}, ["export", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
     "render --out a directory": ({"out/a": ""}, ["render", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
     "export a binary file": ({"x.ckpt": bytes(range(256))}, ["export", "x.ckpt", "--out", "p.npz"], ["x.ckpt: not an evoes checkpoint"]),
     "export a tampered file": ({"x.ckpt": "generation=-1"}, ["export", "x.ckpt", "--out", "p.npz"],
                                ["x.ckpt: the field 'generation' must be non-negative"]),
     "render a tampered file": ({"x.ckpt": "horizon=0"}, ["render", "x.ckpt", "--out", "v.mp4"], ["x.ckpt: the field 'horizon'"]),
-    "resume a tampered run": ({"run/x": "run", "run/checkpoint.pt": "observation.clip=-1"}, ["resume", "run"],
-                              ["checkpoint.pt: the field 'observation.clip'"]),
-    "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.pt": "deep"}, ["resume", "run"],
-                              ["checkpoint.pt: its description nests arrays or objects more than 64 deep"]),
+    "resume a tampered run": ({"run/x": "run", "run/checkpoint.evoes": "observation.clip=-1"}, ["resume", "run"],
+                              ["checkpoint.evoes: the field 'observation.clip'"]),
+    "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.evoes": "deep"}, ["resume", "run"],
+                              ["checkpoint.evoes: its description nests arrays or objects more than 64 deep"]),
     "plot a history that is not JSON lines": ({"run/history.jsonl": '{"generation": 0}\nnot json\n'}, ["plot", "run"],
                                               ["run/history.jsonl: line 2 is not a history record"]),
     "plot a history nested without bound": ({"run/history.jsonl": "[" * 100_000 + "]" * 100_000 + "\n"}, ["plot", "run"],
@@ -633,10 +633,10 @@ def _write_case(tmp_path, files: dict) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         if content == "run":  # a run directory of `evoes train` (2 generations), its checkpoint the fixture
             assert cli(["train", str(write_run(tmp_path)), "--out", str(path.parent), "--quiet"]) == 0
-            shutil.copy(FIXTURE, path.parent / "checkpoint.pt")
+            shutil.copy(FIXTURE, path.parent / "checkpoint.evoes")
         elif isinstance(content, bytes):
             path.write_bytes(content)
-        elif name.endswith((".ckpt", ".pt")):
+        elif name.endswith((".ckpt", ".pt", ".evoes")):
             _tampered(path, content)
         else:
             path.write_text(content)
