@@ -19,7 +19,7 @@ import numpy as np
 
 from benchmarks import adaptation, ant, cheetah, suite
 from benchmarks.adaptation import pretrained
-from benchmarks.locomotion import final_bcs, spread
+from benchmarks.locomotion import spread
 from evoes import GMM, GMMSplit, Trainer
 
 BASES = ("maxvar", "maxent")
@@ -48,15 +48,6 @@ def hyperparameters(base: str, scale: suite.Scale) -> dict:
     return values
 
 
-def final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:
-    """The final population's evaluated samples and their components (the last generation's, for
-    a run that kept none)."""
-    if os.path.exists(os.path.join(directory, suite.FINAL_SAMPLES)):
-        return suite.load_final_samples(directory)
-    bcs, components = suite.load_bcs(directory)
-    return final_bcs(directory), components[-1]
-
-
 def component_statistics(bc: np.ndarray, component: np.ndarray, two_d: bool, distance: float) -> list[dict]:
     return [{"component": int(k), "samples": int((component == k).sum()),
              "mean_final_position": bc[component == k].mean(0).tolist(), **spread(bc[component == k], two_d, distance)}
@@ -78,7 +69,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                                         init_from=one, workers=scale.workers),
                         scale.adapt_generations, split, final_samples=scale.final_samples)
             for variant, directory in (("one", os.path.dirname(one)), ("vanilla", vanilla), ("split", split)):
-                finals[base].setdefault(variant, []).append(final_samples(directory))
+                finals[base].setdefault(variant, []).append(suite.final_population(directory))
         for variant, items in finals[base].items():
             stats = [spread(bc, domain.two_d, scale.distance) for bc, _ in items]
             keys = [k for k in stats[0] if k not in ("d", "r")]

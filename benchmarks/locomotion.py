@@ -57,7 +57,7 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
     bands, summary = {}, {}
     for name, directories in runs.items():
         per_seed = [suite.load_bcs(d)[0] for d in directories]
-        finals = [final_bcs(d) for d in directories]
+        finals = [suite.final_population(d)[0] for d in directories]
         curves = [[spread(b, two_d, distance) for b in bcs] for bcs in per_seed]
         keys = [k for k, v in curves[0][0].items() if k not in ("d", "r")]
         bands[name] = {"max_distance": suite.band([[suite.max_distance(b) for b in bcs] for bcs in per_seed]),
@@ -81,19 +81,12 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
     return bands, summary
 
 
-def final_bcs(directory: str) -> np.ndarray:
-    """The final population's evaluated samples, or, for a run without them, its last generation's."""
-    if os.path.exists(os.path.join(directory, suite.FINAL_SAMPLES)):
-        return suite.load_final_samples(directory)[0]
-    return suite.load_bcs(directory)[0][-1]
-
-
 def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, distance: float) -> list[str]:
     import matplotlib.pyplot as plt
 
     paths = []
     first = {name: suite.load_bcs(directories[0])[0] for name, directories in runs.items()}
-    finals = {name: final_bcs(directories[0]) for name, directories in runs.items()}
+    finals = {name: suite.final_population(directories[0])[0] for name, directories in runs.items()}
     limit = float(np.percentile(np.abs(np.concatenate([np.concatenate(b) for b in first.values()])), 99.5)) or 1.0
     if two_d:
         generations = len(next(iter(first.values())))

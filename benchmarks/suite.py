@@ -132,6 +132,15 @@ def load_final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:
         return kept["bc"], kept["component"]
 
 
+def final_population(directory: str) -> tuple[np.ndarray, np.ndarray]:
+    """The final population's evaluated samples and their components, or, for a run that kept
+    none, its last generation's training samples."""
+    if os.path.exists(os.path.join(directory, FINAL_SAMPLES)):
+        return load_final_samples(directory)
+    bcs, components = load_bcs(directory)
+    return bcs[-1], components[-1]
+
+
 def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Each generation's per-sample BCs and mixture components, in generation order."""
     _, bcs, components = run_folder.load_bcs(directory)
