@@ -524,3 +524,38 @@ def test_a_header_over_the_limit_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(checkpoint, "HEADER_LIMIT", 1000)
     with pytest.raises(CheckpointError, match=f"{FIXTURE}: .*header is \\d+ bytes, more than the 1000"):
         Trainer.load(FIXTURE)
+
+
+def fixture_mixture_run() -> Trainer:
+    """The run that wrote ``tests/data/main-issue18-mixture.evoes`` (2 generations, evoes main before
+    issue 18's redesign): a mirrored MaxEnt mixture with observation statistics."""
+    from functools import partial
+
+    from evoes.policies import MLPPolicy
+
+    return Trainer(GMM(base="maxent", components=2, population_size=8, sigma=0.1, lr=0.05), "Pendulum-v1",
+                   policy=partial(MLPPolicy, hidden=(8,)), workers=0, horizon=15, seed=5, obs_probability=0.5,
+                   noise_table_size=4096)
+
+
+def fixture_locomotion_run() -> Trainer:
+    """The run that wrote ``tests/data/main-issue18-locomotion.evoes``: MaxEnt on HalfCheetah's
+    MuJoCo batch engine."""
+    from functools import partial
+
+    from evoes.policies import MLPPolicy
+
+    return Trainer(MaxEnt(population_size=8, sigma=0.05, lr=0.02), "evoes/HalfCheetah-v5",
+                   policy=partial(MLPPolicy, hidden=(16,)), workers=0, horizon=12, seed=2, engine="mujoco",
+                   obs_probability=0.5, noise_table_size=1 << 14)
+
+
+@pytest.mark.parametrize("name,make", [("mixture", fixture_mixture_run), ("locomotion", fixture_locomotion_run)])
+def test_a_checkpoint_written_before_the_redesign_resumes_bit_exact(name, make):
+    straight = make()
+    straight.fit(3, progress=False)
+    resumed = Trainer.load(FIXTURE.parent / f"main-issue18-{name}.evoes", workers=0)
+    assert resumed.generation == 2
+    resumed.fit(1, progress=False)
+    assert torch.equal(resumed.population.mean, straight.population.mean)
+    assert_same_state(resumed, straight)
