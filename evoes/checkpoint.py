@@ -30,7 +30,7 @@ import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
-from evoes import checkpoint_fields, validation
+from evoes import checkpoint_fields, run_config, validation
 from evoes.registered import Unregistered, behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 FORMAT = "evoes-checkpoint"
@@ -51,6 +51,10 @@ REQUIRED = {
     "pickled": list,
 }
 STATE = ("population", "optimizer", "rng", "obs_stats", "strategy_state")
+#: Plain settings and counters, kept as they are under their names in ``Trainer.state_dict()``
+#: (the run's settings from ``evoes.run_config``; objects and the env are described separately).
+PLAIN = tuple(dict.fromkeys([*(f.metadata["saved"][0] for f in run_config.saved_fields() if not f.metadata["named"]),
+                             "noise", "generation", "bc_dim"]))
 PICKLE_HINT = "only if you trust where it came from, open it with allow_pickle=True (pickles can run any code)"
 
 
@@ -370,7 +374,7 @@ def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
         "env": {"id": state["env_id"], "kwargs": data(state["env_kwargs"], "env_kwargs")},
         "population_sigma": state["population_sigma"],
     }
-    for key in ("seed", "horizon", "block_size", "noise", "observation", "generation", "bc_dim"):
+    for key in PLAIN:
         description[key] = data(state[key], key)
     description["history"] = data(state["history"], "history")
     description["budget"] = data(state["budget"], "budget")
@@ -405,8 +409,7 @@ def load(path, *, allow_pickle: bool = False) -> dict:
             "env_id": description["env"].get("id"),
             "env_kwargs": _decode(description["env"].get("kwargs", {}), tensors),
             "population_sigma": description.get("population_sigma"),
-            **{key: _decode(description.get(key), tensors) for key in
-               ("seed", "horizon", "block_size", "noise", "observation", "generation", "bc_dim", "history", "budget")},
+            **{key: _decode(description.get(key), tensors) for key in (*PLAIN, "history", "budget")},
             **{key: _decode(description["state"][key], tensors) for key in STATE},
         }
     except CheckpointError:

@@ -14,7 +14,7 @@ import numbers
 import numpy as np
 import torch
 
-from evoes import validation
+from evoes import run_config, validation
 from evoes.budget import LIMITS, Budget
 
 #: Optimizer state entries that are running averages of squares: never negative.
@@ -83,16 +83,10 @@ def _finite_tree(name: str, value) -> None:
 
 def check_settings(state: dict) -> None:
     """The settings, counters and arrays of a decoded checkpoint (``checkpoint.load``'s form)."""
-    _check(validation.non_negative_int, "seed", state["seed"])
-    if state["horizon"] is not None:
-        _check(validation.positive_int, "horizon", state["horizon"])
-    _check(validation.positive_int, "block_size", state["block_size"])
     _keys("noise", state["noise"], {"size", "seed"})
-    _check(validation.positive_int, "noise.size", state["noise"]["size"])
-    _check(validation.non_negative_int, "noise.seed", state["noise"]["seed"])
     _keys("observation", state["observation"], {"probability", "clip"})
-    _check(validation.probability, "observation.probability", state["observation"]["probability"])
-    _check(validation.finite_positive, "observation.clip", state["observation"]["clip"])
+    run_config.check_saved(state, _check)
+    _check(validation.non_negative_int, "noise.seed", state["noise"]["seed"])
     _check(validation.finite_positive, "population_sigma", state["population_sigma"])
     if state["bc_dim"] is not None:
         _check(validation.positive_int, "bc_dim", state["bc_dim"])

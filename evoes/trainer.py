@@ -1,6 +1,7 @@
 """The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
 
 import copy
+import dataclasses
 import inspect
 import os
 import time
@@ -10,12 +11,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, checks, generation, resources, validation
-from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, NAMES as BACKENDS, Backend, make_backend
+from evoes import checkpoint, checks, generation, initialization, resources, run_config, validation
+from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.callbacks import as_callbacks
-from evoes.engines import CHOICES as ENGINES, choose_engine
+from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
 from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record, total_env_steps, with_totals
@@ -23,29 +24,18 @@ from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.progress import Progress
+from evoes.run_config import Execution, RunConfig
 from evoes.rollout import EvaluationRequest, WorkerSpec, default_block_size
 from evoes.strategies import Outcome, Strategy, get_strategy
 
-_RESTORING = object()
-
-
-def _source(source) -> dict:
-    """The mean, σ, policy and observation statistics of a trained uni-modal population:
-    a ``Trainer`` or the path of its checkpoint."""
-    if isinstance(source, Trainer):
-        population, policy, obs, sigma = source.population.state_dict(), source.policy, source.obs_stats.state_dict(), source.population.sigma
-    elif isinstance(source, (str, os.PathLike)):
-        try:
-            state = checkpoint.load(source)
-        except checkpoint.PickleRefused as error:
-            raise checkpoint.PickleRefused(source, f"{error.problem}; for init_from, pass init_from=Trainer.load(path, allow_pickle=True)") from None
-        population, policy, obs, sigma = state["population"], state["policy"], state["obs_stats"], state["population_sigma"]
-    else:
-        raise TypeError(f"init_from must be a Trainer or a checkpoint path, got {source!r}")
-    if "mean" not in population:
-        raise ValueError("init_from must be a uni-modal (Gaussian) population, not a mixture")
-    name = f"init_from {os.fspath(source)}" if isinstance(source, (str, os.PathLike)) else "init_from"
-    return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs, "name": name}
+def _strategy(strategy) -> Strategy:
+    """A ``Strategy`` instance, or the registered strategy named ``strategy`` with its defaults."""
+    if isinstance(strategy, type) and issubclass(strategy, Strategy):
+        raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
+    built = get_strategy(strategy) if isinstance(strategy, str) else strategy
+    if not isinstance(built, Strategy):
+        raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
+    return built
 
 
 class Trainer:
@@ -73,66 +63,26 @@ class Trainer:
     of ``block_size`` samples (default: ``evoes.rollout.default_block_size`` of the population).
     """
 
-    def __init__(
-        self,
-        strategy: Strategy | str,
-        env,
-        *,
-        policy=None,
-        behavior: str | Callable | None = None,
-        seed: int = 0,
-        init_params=None,
-        init_from=None,
-        workers: int | None = None,
-        backend: str | Backend | None = None,
-        ray_address: str | None = None,
-        ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
-        ray_dashboard: bool = False,
-        worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
-        horizon: int | None = None,
-        env_kwargs: dict | None = None,
-        obs_probability: float = 0.01,
-        obs_clip: float = 5.0,
-        noise_table_size: int | None = None,
-        block_size: int | None = None,
-        engine: str = "auto",
-        engine_threads: int = 1,
-    ):
-        self.strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
-        if isinstance(strategy, type) and issubclass(strategy, Strategy):
-            raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
-        if not isinstance(self.strategy, Strategy):
-            raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
-        seed = validation.non_negative_int("seed", seed)
-        workers = validation.optional(validation.non_negative_int, "workers", workers)
-        horizon = validation.optional(validation.positive_int, "horizon", horizon)
-        block_size = validation.optional(validation.positive_int, "block_size", block_size)
-        obs_probability = validation.probability("obs_probability", obs_probability)
-        obs_clip = validation.finite_positive("obs_clip", obs_clip)
-        noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
-        env_kwargs = validation.optional(validation.mapping, "env_kwargs", env_kwargs)
-        for key in env_kwargs or ():
-            if not isinstance(key, str):
-                raise TypeError(f"env_kwargs keys must be argument names (str), got {key!r} ({type(key).__name__})")
-        engine = validation.one_of("engine", engine, ENGINES)
-        if backend is not None and not isinstance(backend, (str, Backend)):
-            raise TypeError(f"backend must be one of {', '.join(map(repr, BACKENDS))} or a Backend instance, "
-                            f"got {backend!r} ({type(backend).__name__})")
-        if env_kwargs and not isinstance(env, str):
+    def __init__(self, strategy: Strategy | str, env, **settings):
+        strategy = _strategy(strategy)
+        config, execution = run_config.split(settings)
+        self._build(strategy, env, config, execution, restoring=False)
+
+    def _build(self, strategy: Strategy, env, config: RunConfig, execution: Execution, restoring: bool) -> None:
+        """Everything ``__init__`` sets up; ``Trainer.load`` calls it with ``restoring=True``, for a
+        run whose population, optimizer and statistics come from the file instead of a source."""
+        self.strategy = strategy
+        if config.env_kwargs and not isinstance(env, str):
             raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
-        if behavior is not None:
-            validation.callable_or_name("behavior", behavior, "a behaviour name")
-        engine_threads = validation.positive_int("engine_threads", engine_threads)
-        worker_timeout = validation.finite_positive("worker_timeout", worker_timeout)
-        self.seed = seed
-        self.env_kwargs = dict(env_kwargs or {})
-        source = None
-        if init_from is not _RESTORING:
-            if init_from is not None and init_params is not None:
+        self.seed = config.seed
+        self.env_kwargs = dict(config.env_kwargs or {})
+        source, policy, init_params = None, config.policy, config.init_params
+        if not restoring:
+            if config.init_from is not None and init_params is not None:
                 raise ValueError("pass init_params or init_from, not both")
-            if init_from is None and self.strategy.requires_source:
+            if config.init_from is None and self.strategy.requires_source:
                 raise ValueError(f"{type(self.strategy).__name__} starts from a trained population: pass init_from=")
-            source = _source(init_from) if init_from is not None else None
+            source = initialization.source(config.init_from) if config.init_from is not None else None
             if source is not None and policy is None:
                 policy = source["policy"]
         resolved = resolve_env(env, self.env_kwargs)
@@ -143,34 +93,36 @@ class Trainer:
             self.env_name = resolved.name(probe)
             policy_is_preset = policy is None
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
-            self.engine = choose_engine(engine, probe, self.env_id, instance=self._env_instance is not None)
+            self.engine = choose_engine(execution.engine, probe, self.env_id, instance=self._env_instance is not None)
             episode_limit = getattr(probe.spec, "max_episode_steps", None)
         finally:
             if self._env_instance is None:
                 probe.close()
-        self.behavior = behavior or (preset.behavior if preset else "final_obs")
+        self.behavior = config.behavior or (preset.behavior if preset else "final_obs")
         self._behavior_fn = get_behavior(self.behavior)
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
-        self.horizon = horizon if horizon is not None else (preset.horizon if preset else None)
-        if workers is None and backend is None and preset is not None and preset.workers is not None:
+        self.horizon = config.horizon if config.horizon is not None else (preset.horizon if preset else None)
+        workers = execution.workers
+        if workers is None and execution.backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
         envs = [self._env_instance] if self._env_instance is not None else None
         limit = min(filter(None, (self.horizon, episode_limit)), default=None)
-        self._backend_choice = make_backend(backend, workers, envs=envs, ray_address=ray_address, worker_timeout=worker_timeout,
-                                            ray_connect_timeout=ray_connect_timeout, ray_dashboard=ray_dashboard,
+        self._backend_choice = make_backend(execution.backend, workers, envs=envs, ray_address=execution.ray_address,
+                                            worker_timeout=execution.worker_timeout, ray_connect_timeout=execution.ray_connect_timeout,
+                                            ray_dashboard=execution.ray_dashboard,
                                             generation_steps=None if limit is None else limit * self.strategy.population_size)
         self.workers = self._backend_choice.workers
-        self.block_size = 1 if self._env_instance is not None else block_size or default_block_size(self.strategy.population_size)
-        self.engine_threads = engine_threads
+        self.block_size = 1 if self._env_instance is not None else config.block_size or default_block_size(self.strategy.population_size)
+        self.engine_threads = execution.engine_threads
+        self.execution = execution
 
         seeds = generation.streams(self.seed)
         self.rng = seeds.rng
         num_params = self.policy.num_params
-        size = generation.noise_table_size(noise_table_size, num_params)
-        self._noise_size = size
+        self._noise_size = generation.noise_table_size(config.noise_table_size, num_params)
         resources.check_fits(self.memory_estimate())
-        self.noise = NoiseTable(size, seeds.noise_seed)
+        self.noise = NoiseTable(self._noise_size, seeds.noise_seed)
         if source is not None:
             init = source["mean"]
             if init.numel() != num_params:
@@ -178,18 +130,18 @@ class Trainer:
         else:
             if init_params is None and preset is not None and policy_is_preset:
                 init_params = preset.init_params
-            init = self._initial_params(init_params, seeds.init_rng)
+            init = initialization.initial_params(self.policy, init_params, seeds.init_rng)
         self.population = self.strategy.make_population(
-            init,
-            self.noise,
-            initializer=self._fresh_params,
-            rng=seeds.mixture_rng,
-            source_sigma=source["sigma"] if source else None,
+            init, self.noise, initializer=lambda k: initialization.component_params(self.policy, self.seed, k),
+            rng=seeds.mixture_rng, source_sigma=source["sigma"] if source else None,
         )
         self.optimizer = self.strategy.make_optimizer(self.population.parameters())
-        self.obs_stats = ObservationStatistics((self.policy.obs_dim,), obs_probability, obs_clip)
+        self.obs_stats = ObservationStatistics((self.policy.obs_dim,), config.obs_probability, config.obs_clip)
         if source is not None:
             self.obs_stats.load_state_dict(source["obs_stats"])
+        self.config = dataclasses.replace(config, policy=self.policy, behavior=self.behavior, horizon=self.horizon,
+                                          env_kwargs=dict(self.env_kwargs), noise_table_size=self.noise.size,
+                                          block_size=self.block_size, init_params=None, init_from=None)
         self.history: list[dict] = []
         self.generation = 0
         self.last_result = None
@@ -209,31 +161,6 @@ class Trainer:
             components=getattr(self.strategy, "components", 1), noise_size=self._noise_size, workers=self.workers,
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
-
-    def _initial_params(self, init_params, rng) -> torch.Tensor:
-        if init_params is None:
-            return self._policy_params(rng)
-        values = validation.real_array("init_params", init_params)
-        if len(values) != self.policy.num_params:
-            raise ValueError(f"init_params has {len(values)} values but the policy has {self.policy.num_params} parameters")
-        if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
-            raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
-        return torch.from_numpy(values.astype(np.float32))
-
-    def _fresh_params(self, k: int) -> torch.Tensor:
-        """The policy's own initialisation, for mixture component ``k``, seeded from the trainer's seed."""
-        return self._policy_params(np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(8, k))))
-
-    def _policy_params(self, rng) -> torch.Tensor:
-        """The policy's own initialisation, refused unless it is ``num_params`` finite values."""
-        params = np.asarray(self.policy.initial_params(rng))
-        if params.shape != (self.policy.num_params,):
-            raise ValueError(f"{type(self.policy).__name__}.initial_params returned shape {params.shape}, "
-                             f"not ({self.policy.num_params},)")
-        bad = int((~np.isfinite(params)).sum())
-        if bad:
-            raise ValueError(f"{type(self.policy).__name__}.initial_params returned {bad} non-finite values of {params.size}")
-        return torch.from_numpy(params)
 
     def _spec(self) -> WorkerSpec:
         return WorkerSpec(
@@ -482,17 +409,11 @@ class Trainer:
         population, optimizer, RNG, observation statistics, strategy state, history and budget."""
         return {
             "strategy": self.strategy,
-            "policy": self.policy,
-            "behavior": self.behavior,
             "fitness": self.fitness,
             "env_id": self.env_id,
-            "env_kwargs": dict(self.env_kwargs),
             "population_sigma": self.population.sigma,
-            "seed": self.seed,
-            "horizon": self.horizon,
-            "block_size": self.block_size,
+            **self.config.state(),
             "noise": {"size": self.noise.size, "seed": self.noise.seed},
-            "observation": {"probability": self.obs_stats.probability, "clip": self.obs_stats.clip},
             **self._run_state(),
             "history": list(self.history),
             "generation": self.generation,
@@ -522,21 +443,11 @@ class Trainer:
         env = env if env is not None else state["env_id"]
         if env is None:
             raise ValueError(f"{os.fspath(path)} was trained on an env without an id: pass env= to Trainer.load")
-        kwargs = dict(
-            init_from=_RESTORING,
-            policy=state["policy"],
-            behavior=state["behavior"],
-            seed=state["seed"],
-            horizon=state["horizon"],
-            env_kwargs=state["env_kwargs"],
-            obs_probability=state["observation"]["probability"],
-            obs_clip=state["observation"]["clip"],
-            noise_table_size=state["noise"]["size"],
-            block_size=state["block_size"],
-        )
-        kwargs.update(overrides)
+        settings = {**run_config.restored(state), **overrides}
+        trainer = cls.__new__(cls)
         try:
-            trainer = cls(state["strategy"], env, **kwargs)
+            config, execution = run_config.split(settings, "Trainer.load")
+            trainer._build(state["strategy"], env, config, execution, restoring=True)
         except (checkpoint.CheckpointError, InsufficientMemoryError):  # the machine's limit, not the file's fault
             raise
         except ValueError as error:  # a type error can only be the caller's: the file's types are checked
@@ -591,3 +502,11 @@ class Trainer:
             self.close()
         except Exception:
             pass
+
+
+Trainer.__init__.__signature__ = inspect.Signature([
+    inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+    inspect.Parameter("strategy", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=Strategy | str),
+    inspect.Parameter("env", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+    *run_config.parameters().values(),
+])

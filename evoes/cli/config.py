@@ -1,9 +1,10 @@
 """YAML run configurations, checked against the code they configure.
 
 A config names the strategy (and its hyperparameters), the env (an id, or an id and kwargs), the
-policy (a name, or a name and its constructor arguments) and any keyword argument of ``Trainer``
-and ``Trainer.fit``. The allowed keys and their types are read from those signatures, so a new
-argument is a new key without touching this file; omitted keys take the Python API's defaults.
+policy (a name, or a name and its constructor arguments), any setting of a run
+(``evoes.run_config``) and any keyword argument of ``Trainer.fit``. The allowed keys and their
+types are read from those declarations, so a new setting is a new key without touching this file;
+omitted keys take the Python API's defaults.
 """
 
 import collections.abc
@@ -16,16 +17,12 @@ import typing
 
 import yaml
 
-from evoes import CheckpointError, Trainer
+from evoes import CheckpointError, Trainer, run_config
 
-# Arguments that the config spells differently (strategy, env, env_kwargs: sections of their
-# own) or that belong to the command, not to the run (where it logs and checkpoints).
-TRAINER_SECTIONS = ("strategy", "env", "env_kwargs", "policy")
+# Settings that the config spells as sections of their own (env_kwargs is env.kwargs), or that
+# belong to the command, not to the run (where it logs and checkpoints).
+TRAINER_SECTIONS = ("env_kwargs", "policy")
 FIT_OWNED_BY_COMMAND = ("progress", "log_dir", "checkpoint_path", "callback", "stop")
-# Passed to Trainer only when set: Trainer versions without them still run configs that omit them.
-OPTIONAL_TRAINER_KEYS = {"backend": str | None, "engine": str | None}
-# How a run is executed rather than what it computes: given again when a run is resumed.
-EXECUTION_KEYS = ("workers", "backend", "engine", "ray_address", "worker_timeout")
 #: The most nodes a YAML document may expand to through its aliases (a plain config has hundreds;
 #: a 1 kB "billion laughs" of nested aliases, billions), and the deepest nesting it may have.
 YAML_NODES = 1_000_000
@@ -146,7 +143,8 @@ def _keyword_parameters(fn, skip=()) -> dict[str, inspect.Parameter]:
 
 
 def trainer_parameters() -> dict[str, inspect.Parameter]:
-    return _keyword_parameters(Trainer.__init__, TRAINER_SECTIONS)
+    """The run's settings that are top-level keys (``evoes.run_config``)."""
+    return {name: p for name, p in run_config.parameters().items() if name not in TRAINER_SECTIONS}
 
 
 def fit_parameters() -> dict[str, inspect.Parameter]:
@@ -155,10 +153,7 @@ def fit_parameters() -> dict[str, inspect.Parameter]:
 
 def top_level_keys() -> dict[str, tuple]:
     """Key → (annotation, default) of every top-level setting but the three sections."""
-    keys = {name: (p.annotation, p.default) for name, p in {**trainer_parameters(), **fit_parameters()}.items()}
-    for name, annotation in OPTIONAL_TRAINER_KEYS.items():
-        keys.setdefault(name, (annotation, None))
-    return keys
+    return {name: (p.annotation, p.default) for name, p in {**trainer_parameters(), **fit_parameters()}.items()}
 
 
 def strategy_parameters(cls: type, hyperparameters: dict) -> dict[str, inspect.Parameter]:
@@ -460,18 +455,13 @@ def trainer_arguments(config: dict, source: str) -> dict:
         policy = config["policy"]
         options = {k: v for k, v in policy.items() if k != "name"}
         arguments["policy"] = functools.partial(policy_class(policy["name"]), **options) if options else policy["name"]
-    for key, value in config.items():
-        if key in accepted:
-            arguments[key] = value
-        elif key in OPTIONAL_TRAINER_KEYS and value is not None:
-            raise ConfigError(f"{source}: {key}: this version of evoes's Trainer takes no {key}= argument; remove the key")
+    arguments.update((key, value) for key, value in config.items() if key in accepted)
     return arguments
 
 
 def execution_arguments(config: dict) -> dict:
     """The settings of how to run (workers, backend, engine) to give again when resuming."""
-    accepted = trainer_parameters()
-    return {k: config[k] for k in EXECUTION_KEYS if k in config and k in accepted and (config[k] is not None or k == "workers")}
+    return {k: config[k] for k in run_config.execution_names() if k in config and (config[k] is not None or k == "workers")}
 
 
 def fit_arguments(config: dict) -> dict:

@@ -1,0 +1,154 @@
+"""A run's settings, each declared once with its type, default, check and place in a checkpoint.
+
+``RunConfig`` is what a run computes: with the strategy and the env, it fixes every number of the
+run. ``Execution`` is how it is executed (backend, workers, engine, timeouts): it never changes a
+result, is not saved, and is given again when a run is resumed. ``Trainer``'s keyword arguments
+(and their checks), the settings its checkpoint keeps and the YAML config's top-level keys are all
+read from these two declarations, so a new setting is one field here plus the code that uses it.
+"""
+
+import dataclasses
+import inspect
+import typing
+from collections.abc import Callable
+
+from evoes import validation
+from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, NAMES as BACKENDS, Backend
+from evoes.backends.ray_session import check_address
+from evoes.engines import CHOICES as ENGINES
+
+
+def setting(default, check=None, *, saved: tuple[str, ...] | None = None, resolved: bool = False, named: bool = False):
+    """A declared setting: ``check(name, value)`` returns the normalised value or raises;
+    ``saved`` is its place in ``Trainer.state_dict()`` (None: not kept); ``resolved`` settings
+    are saved as the run resolved them, never None; ``named`` ones are objects that a checkpoint
+    keeps by registered name (or as a mapping) and checks as such."""
+    return dataclasses.field(default=default, metadata={"check": check, "saved": saved, "resolved": resolved, "named": named})
+
+
+def _optional(check):
+    return lambda name, value: validation.optional(check, name, value)
+
+
+def _behavior(name, value):
+    return None if value is None else validation.callable_or_name(name, value, "a behaviour name")
+
+
+def _env_kwargs(name, value):
+    value = validation.optional(validation.mapping, name, value)
+    for key in value or ():
+        if not isinstance(key, str):
+            raise TypeError(f"{name} keys must be argument names (str), got {key!r} ({type(key).__name__})")
+    return value
+
+
+def _backend(name, value):
+    if value is not None and not isinstance(value, (str, Backend)):
+        raise TypeError(f"{name} must be one of {', '.join(map(repr, BACKENDS))} or a Backend instance, "
+                        f"got {value!r} ({type(value).__name__})")
+    return value
+
+
+class _Declared:
+    """Each field's declared check applied at construction, in declaration order."""
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            check = field.metadata["check"]
+            if check is not None:
+                object.__setattr__(self, field.name, check(field.name, getattr(self, field.name)))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig(_Declared):
+    """What a run computes, apart from its strategy and env (see ``Trainer`` for each setting)."""
+
+    policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True)
+    behavior: str | Callable | None = setting(None, _behavior, saved=("behavior",), resolved=True, named=True)
+    seed: int = setting(0, validation.non_negative_int, saved=("seed",))
+    init_params: typing.Any = setting(None)
+    init_from: typing.Any = setting(None)
+    horizon: int | None = setting(None, _optional(validation.positive_int), saved=("horizon",))
+    env_kwargs: dict | None = setting(None, _env_kwargs, saved=("env_kwargs",), resolved=True, named=True)
+    obs_probability: float = setting(0.01, validation.probability, saved=("observation", "probability"))
+    obs_clip: float = setting(5.0, validation.finite_positive, saved=("observation", "clip"))
+    noise_table_size: int | None = setting(None, _optional(validation.positive_int), saved=("noise", "size"), resolved=True)
+    block_size: int | None = setting(None, _optional(validation.positive_int), saved=("block_size",), resolved=True)
+
+    def state(self) -> dict:
+        """The saved settings, nested as ``Trainer.state_dict()`` holds them."""
+        out: dict = {}
+        for field in saved_fields():
+            *parents, leaf = field.metadata["saved"]
+            node = out
+            for key in parents:
+                node = node.setdefault(key, {})
+            node[leaf] = getattr(self, field.name)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Execution(_Declared):
+    """How a run is executed: never changes a result, never saved, given again on resume."""
+
+    workers: int | None = setting(None, _optional(validation.non_negative_int))
+    backend: str | Backend | None = setting(None, _backend)
+    ray_address: str | None = setting(None, check_address)
+    ray_connect_timeout: float = setting(DEFAULT_CONNECT_TIMEOUT, validation.finite_positive)
+    ray_dashboard: bool = setting(False, validation.boolean)
+    worker_timeout: float = setting(DEFAULT_WORKER_TIMEOUT, validation.finite_positive)
+    engine: str = setting("auto", lambda name, value: validation.one_of(name, value, ENGINES))
+    engine_threads: int = setting(1, validation.positive_int)
+
+
+def saved_fields() -> list[dataclasses.Field]:
+    return [f for f in dataclasses.fields(RunConfig) if f.metadata["saved"] is not None]
+
+
+def saved_value(state: dict, field: dataclasses.Field):
+    """The value of a saved setting in a ``Trainer.state_dict()``-shaped ``state``."""
+    value = state
+    for key in field.metadata["saved"]:
+        value = value[key]
+    return value
+
+
+def restored(state: dict) -> dict:
+    """The settings of the run ``state`` saved, as ``Trainer`` keyword arguments."""
+    return {field.name: saved_value(state, field) for field in saved_fields()}
+
+
+def check_saved(state: dict, check) -> None:
+    """Every saved setting of a decoded checkpoint through its declared check (``check(fn, name,
+    value)`` names the field); resolved ones must be set."""
+    for field in saved_fields():
+        name, value = ".".join(field.metadata["saved"]), saved_value(state, field)
+        if field.metadata["resolved"] and value is None:
+            raise ValueError(f"the field {name!r} must be set, got None")
+        if field.metadata["check"] is not None and not (field.metadata["resolved"] and field.name in ("policy", "behavior")):
+            check(field.metadata["check"], name, value)
+
+
+def split(settings: dict, owner: str = "Trainer") -> tuple[RunConfig, Execution]:
+    """``settings`` (keyword arguments) as a checked ``RunConfig`` and ``Execution``; an unknown
+    name is a ``TypeError`` with the closest known one."""
+    known = parameters()
+    for name in settings:
+        if name not in known:
+            hint = validation.suggestion(name, known)
+            raise TypeError(f"{owner}() got an unexpected keyword argument {name!r}{hint}")
+    run = {f.name for f in dataclasses.fields(RunConfig)}
+    return (RunConfig(**{k: v for k, v in settings.items() if k in run}),
+            Execution(**{k: v for k, v in settings.items() if k not in run}))
+
+
+def parameters() -> dict[str, inspect.Parameter]:
+    """Every setting as a keyword-only parameter (name, default, annotation), run settings first."""
+    return {
+        f.name: inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=f.type)
+        for cls in (RunConfig, Execution) for f in dataclasses.fields(cls)
+    }
+
+
+def execution_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(Execution))
