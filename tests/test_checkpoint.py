@@ -521,7 +521,7 @@ def test_a_description_too_deep_to_read_back_is_never_written(tmp_path):
 
 
 def test_a_header_over_the_limit_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(checkpoint, "HEADER_LIMIT", 1000)
+    monkeypatch.setattr(checkpoint.container, "HEADER_LIMIT", 1000)  # moved to the container (issue 18)
     with pytest.raises(CheckpointError, match=f"{FIXTURE}: .*header is \\d+ bytes, more than the 1000"):
         Trainer.load(FIXTURE)
 
