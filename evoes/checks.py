@@ -172,3 +172,14 @@ def _samples(index) -> str:
 def _short(value, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def same_width(bc: np.ndarray, width: int | None, behaviour_name: str, env: str, generation: int) -> int:
+    """The number of values per sample of ``bc``, refused unless it is the earlier generations' ``width``."""
+    if width is not None and bc.shape[1] != width:
+        raise EvaluationError(
+            f"env {env}: behaviour {behaviour_name!r} returned {bc.shape[1]} values at generation {generation}, {width} in "
+            f"earlier generations; a behaviour must return the same number of values for every sample",
+            generation=generation,
+        )
+    return bc.shape[1]

@@ -34,6 +34,16 @@ def source(init_from) -> dict:
     return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs, "name": name}
 
 
+def start(policy, source: dict | None, init_params, preset_params, rng) -> torch.Tensor:
+    """The initial mean: the trained ``source``'s, else ``init_params``, else the preset's
+    ``preset_params``, else the policy's own initialisation from ``rng``."""
+    if source is not None:
+        if source["mean"].numel() != policy.num_params:
+            raise ValueError(f"{source['name']} has {source['mean'].numel()} parameters but the policy has {policy.num_params}")
+        return source["mean"]
+    return initial_params(policy, preset_params if init_params is None else init_params, rng)
+
+
 def initial_params(policy, init_params, rng) -> torch.Tensor:
     """``init_params`` checked against ``policy``, or the policy's own initialisation from ``rng``."""
     if init_params is None:

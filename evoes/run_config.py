@@ -61,7 +61,20 @@ class _Declared:
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig(_Declared):
-    """What a run computes, apart from its strategy and env (see ``Trainer`` for each setting)."""
+    """What a run computes, apart from its strategy and env.
+
+    ``policy`` is ``"mlp"``, ``"linear"``, ``"constant"``, a ``Policy`` or a factory of
+    (observation_space, action_space); ``behavior`` a registered name or a callable of an
+    ``Episode``. Both default to the env's preset, else an MLP and the final observation.
+    ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
+    checkpoint path) starts from that population's mean, policy and observation statistics, for
+    fast adaptation with a new objective or for ``GMMSplit``. ``horizon`` caps episodes (default:
+    the preset's); ``env_kwargs`` go to ``gymnasium.make``. Observations are normalised by running
+    statistics fed by a share ``obs_probability`` of the samples, clipped at ``obs_clip``
+    standard deviations. Workers roll out fixed blocks of ``block_size`` samples (default:
+    ``evoes.rollout.default_block_size`` of the population), perturbed from a shared noise table of
+    ``noise_table_size`` values (default: ``evoes.generation.noise_table_size``).
+    """
 
     policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True)
     behavior: str | Callable | None = setting(None, _behavior, saved=("behavior",), resolved=True, named=True)
@@ -89,7 +102,20 @@ class RunConfig(_Declared):
 
 @dataclasses.dataclass(frozen=True)
 class Execution(_Declared):
-    """How a run is executed: never changes a result, never saved, given again on resume."""
+    """How a run is executed: never changes a result, never saved, given again on resume.
+
+    ``backend`` is ``"process"`` (the default: ``workers`` processes, one per CPU this process may
+    use unless given, see ``evoes.resources``; a generation smaller than
+    ``evoes.backends.IN_PROCESS_STEPS`` policy-steps runs serially unless workers are asked for),
+    ``"serial"`` (this process; also ``workers=0``), ``"ray"`` (``workers`` Ray actors, on the
+    cluster at ``ray_address`` or ``RAY_ADDRESS``, reached within ``ray_connect_timeout``
+    seconds, else a local Ray on loopback, with its dashboard if ``ray_dashboard``) or a
+    ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
+    workers are replaced and their blocks run again. ``engine`` steps each block of episodes:
+    ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs
+    on ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
+    ids it supports, else gymnasium); both give the same episodes.
+    """
 
     workers: int | None = setting(None, _optional(validation.non_negative_int))
     backend: str | Backend | None = setting(None, _backend)

@@ -11,14 +11,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, checks, generation, initialization, resources, run_config, validation
+from evoes import checkpoint, checks, fit_arguments, generation, initialization, resources, run_config, trainer_state, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
-from evoes.callbacks import as_callbacks
 from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
-from evoes.errors import EvaluationError, InsufficientMemoryError
 from evoes.metrics import MetricsWriter, generation_record, total_env_steps, with_totals
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
@@ -41,26 +39,12 @@ def _strategy(strategy) -> Strategy:
 class Trainer:
     """Train a population with a strategy on a Gymnasium env: ``Trainer(strategy, env).fit()``.
 
-    ``env`` is a Gymnasium id (evoes presets included), an env instance (evaluated in this
-    process) or a factory. ``policy`` is ``"mlp"``, ``"linear"``, ``"constant"``, a ``Policy`` or
-    a factory of (observation_space, action_space); ``behavior`` a registered name or a callable
-    of an ``Episode``. Both default to the env's preset, else an MLP and the final observation.
-    ``init_params`` (flat) sets the initial mean; ``init_from`` (a trained ``Trainer`` or its
-    checkpoint path) starts from that population's mean, policy and observation statistics, for
-    fast adaptation with a new objective or for ``GMMSplit``. ``backend`` is ``"process"`` (the
-    default: ``workers`` processes, one per CPU this process may use unless given, see
-    ``evoes.resources``; a generation smaller than ``evoes.backends.IN_PROCESS_STEPS``
-    policy-steps runs serially unless workers are asked for), ``"serial"`` (this process; also
-    ``workers=0``), ``"ray"`` (``workers``
-    Ray actors, on the cluster at ``ray_address`` or ``RAY_ADDRESS``, reached within
-    ``ray_connect_timeout`` seconds, else a local Ray on loopback, with its dashboard if
-    ``ray_dashboard``) or a ``Backend`` instance. A worker silent for ``worker_timeout`` seconds is treated as lost; lost
-    workers are replaced and their blocks run again. The same ``seed`` gives the same run,
-    whatever the backend and the number of workers. ``engine`` steps each block of episodes:
-    ``"gymnasium"`` (any env, its own ``step``), ``"mujoco"`` (gymnasium's MuJoCo locomotion envs
-    on ``mujoco.batch.Batch``, ``engine_threads`` threads each) or ``"auto"`` (mujoco for the env
-    ids it supports, else gymnasium); both give the same episodes. Workers roll out fixed blocks
-    of ``block_size`` samples (default: ``evoes.rollout.default_block_size`` of the population).
+    ``strategy`` is a ``Strategy`` or a registered name; ``env`` a Gymnasium id (evoes presets
+    included), an env instance (evaluated in this process) or a factory. The keyword settings are
+    declared in ``evoes.run_config``: ``RunConfig``'s fix what the run computes (policy, behaviour,
+    seed, starting point, horizon, observation statistics, noise table, blocks) and are saved with
+    it; ``Execution``'s say how it runs (backend, workers, Ray, timeouts, engine) and never change
+    a result: the same ``seed`` gives the same run whatever the backend, engine and workers.
     """
 
     def __init__(self, strategy: Strategy | str, env, **settings):
@@ -119,18 +103,11 @@ class Trainer:
 
         seeds = generation.streams(self.seed)
         self.rng = seeds.rng
-        num_params = self.policy.num_params
-        self._noise_size = generation.noise_table_size(config.noise_table_size, num_params)
+        self._noise_size = generation.noise_table_size(config.noise_table_size, self.policy.num_params)
         resources.check_fits(self.memory_estimate())
         self.noise = NoiseTable(self._noise_size, seeds.noise_seed)
-        if source is not None:
-            init = source["mean"]
-            if init.numel() != num_params:
-                raise ValueError(f"{source['name']} has {init.numel()} parameters but the policy has {num_params}")
-        else:
-            if init_params is None and preset is not None and policy_is_preset:
-                init_params = preset.init_params
-            init = initialization.initial_params(self.policy, init_params, seeds.init_rng)
+        preset_params = preset.init_params if preset is not None and policy_is_preset else None
+        init = initialization.start(self.policy, source, init_params, preset_params, seeds.init_rng)
         self.population = self.strategy.make_population(
             init, self.noise, initializer=lambda k: initialization.component_params(self.policy, self.seed, k),
             rng=seeds.mixture_rng, source_sigma=source["sigma"] if source else None,
@@ -223,33 +200,34 @@ class Trainer:
         ``callback(trainer, record)``, run after each generation once the record is logged and
         saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
         """
-        budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function = self._fit_arguments(
-            generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every, callback, allow_pickle)
-        callbacks.on_run_start(self)
-        if progress and not self._announced:
+        args = fit_arguments.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
+                                     checkpoint_every, callback, allow_pickle)
+        args.callbacks.on_run_start(self)
+        if args.progress and not self._announced:
             tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
                        f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
                        f"engine {self.engine}")
             self._announced = True
-        self.budget = budget
-        logger = MetricsWriter(log_dir, self.history) if log_dir is not None else None
-        bar = Progress(budget, progress)
+        self.budget = budget = args.budget
+        logger = MetricsWriter(args.log_dir, self.history) if args.log_dir is not None else None
+        bar = Progress(budget, args.progress)
         budget.start()
         try:
             while budget.exhausted() is None:
                 record = self.step()
                 budget.charge(record["env_steps"])
-                go_on = callbacks.on_generation_end(self, record)
-                reason = "callback" if not go_on else "stop" if stop is not None and self._stopped(stop, record) else budget.exhausted()
+                go_on = args.callbacks.on_generation_end(self, record)
+                reason = ("callback" if not go_on else "stop" if stop is not None and fit_arguments.stopped(stop, record)
+                          else budget.exhausted())
                 if reason is not None:
                     budget.stopped_by = record["stopped_by"] = reason
                 if logger:
                     logger.write(record, self.last_result.bc, self.last_samples.component)
                 bar.advance(record)
-                if checkpoint_path is not None and (budget.spent_generations % checkpoint_every == 0 or reason is not None):
-                    self.save(checkpoint_path, allow_pickle=allow_pickle)
-                if function is not None:
-                    checks.call("callback", function, self, record, when=f" after generation {record['generation']}")
+                if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
+                    self.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
+                if args.function is not None:
+                    checks.call("callback", args.function, self, record, when=f" after generation {record['generation']}")
                 if reason is not None:
                     break
         except BaseException:
@@ -259,7 +237,7 @@ class Trainer:
             bar.close()
             if logger:
                 logger.close()
-        callbacks.on_run_end(self)
+        args.callbacks.on_run_end(self)
         return self.history
 
     def check_fit(self, **arguments) -> None:
@@ -267,42 +245,7 @@ class Trainer:
         nothing (the CLI checks a config so before it writes a run directory)."""
         bound = inspect.signature(self.fit).bind(**arguments)
         bound.apply_defaults()
-        self._fit_arguments(**bound.arguments)
-
-    def _fit_arguments(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
-                       callback, allow_pickle) -> tuple:
-        """``fit``'s arguments checked: (budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle,
-        callbacks, the plain callback function)."""
-        budget = self._budget(generations, env_steps, seconds)
-        if stop is not None and not callable(stop):
-            raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
-        checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
-        progress = validation.boolean("progress", progress)
-        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
-        log_dir = validation.optional(validation.path, "log_dir", log_dir)
-        checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-        callbacks, function = as_callbacks(callback)
-        if checkpoint_path is not None:
-            checkpoint.check_path(checkpoint_path)
-            checkpoint.encode(self.state_dict(), allow_pickle=allow_pickle)
-        return budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function
-
-    @staticmethod
-    def _stopped(stop, record: dict) -> bool:
-        """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
-        when = f" after generation {record['generation']}"
-        answer = checks.call("stop", stop, record, when=when)
-        if not isinstance(answer, (bool, np.bool_)):
-            raise TypeError(f"stop {checks.describe_callable(stop)} must return True or False, got {answer!r} "
-                            f"({type(answer).__name__}){when}")
-        return bool(answer)
-
-    def _budget(self, generations, env_steps, seconds) -> Budget:
-        if generations is None and env_steps is None and seconds is None:
-            if self.budget is not None and not self.budget.finished:
-                return self.budget
-            generations = self.default_generations()
-        return Budget.of(generations, env_steps, seconds)
+        fit_arguments.checked(self, **bound.arguments)
 
     def step(self) -> dict:
         """One generation: sample, evaluate, update; returns its history record. A generation that
@@ -315,26 +258,10 @@ class Trainer:
             raise
 
     def _run_state(self) -> dict:
-        """What a generation changes: the RNG, population, optimizer, observation statistics,
-        strategy state and BC size (part of ``state_dict``)."""
-        return {
-            "population": self.population.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "rng": self.rng.bit_generator.state,
-            "obs_stats": self.obs_stats.state_dict(),
-            "strategy_state": self.strategy.state_dict(),
-            "bc_dim": self._bc_dim,
-        }
+        return trainer_state.run_state(self)
 
     def _load_run_state(self, state: dict) -> None:
-        """The inverse of ``_run_state``; the optimizer keeps its settings (the strategy's) and
-        takes only the per-parameter state."""
-        self.population.load_state_dict(state["population"])
-        self.optimizer.load_state_dict({"state": state["optimizer"]["state"], "param_groups": self.optimizer.state_dict()["param_groups"]})
-        self.rng.bit_generator.state = state["rng"]
-        self.obs_stats.load_state_dict(state["obs_stats"])
-        self.strategy.load_state_dict(state.get("strategy_state") or {})
-        self._bc_dim = state["bc_dim"]
+        trainer_state.load_run_state(self, state)
 
     def _generation(self) -> dict:
         start = time.perf_counter()
@@ -393,15 +320,7 @@ class Trainer:
         spec = self._spec()
         checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
         checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
-        if self._bc_dim is None:
-            self._bc_dim = result.bc.shape[1]
-        elif result.bc.shape[1] != self._bc_dim:
-            raise EvaluationError(
-                f"env {self.env_name}: behaviour {spec.behavior_name!r} returned {result.bc.shape[1]} values at "
-                f"generation {g}, {self._bc_dim} in earlier generations; a behaviour must return the same number of values "
-                f"for every sample",
-                generation=g,
-            )
+        self._bc_dim = checks.same_width(result.bc, self._bc_dim, spec.behavior_name, self.env_name, g)
 
     # -- persistence -------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -438,43 +357,11 @@ class Trainer:
         for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
         (such as ``workers``) are passed to the constructor. Every field of the file is checked
         first; the optimizer's settings are the strategy's, whatever the file says."""
-        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
-        state = checkpoint.load(path, allow_pickle=allow_pickle)
-        env = env if env is not None else state["env_id"]
-        if env is None:
-            raise ValueError(f"{os.fspath(path)} was trained on an env without an id: pass env= to Trainer.load")
-        settings = {**run_config.restored(state), **overrides}
-        trainer = cls.__new__(cls)
-        try:
-            config, execution = run_config.split(settings, "Trainer.load")
-            trainer._build(state["strategy"], env, config, execution, restoring=True)
-        except (checkpoint.CheckpointError, InsufficientMemoryError):  # the machine's limit, not the file's fault
-            raise
-        except ValueError as error:  # a type error can only be the caller's: the file's types are checked
-            given = f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}" if overrides else ""
-            raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes{given}: {error}") from None
-        checkpoint.check_optimizer(path, state, trainer)
-        try:
-            trainer.load_state_dict(state)
-        except (ValueError, KeyError, TypeError, RuntimeError) as error:
-            raise checkpoint.CheckpointError(path, f"does not fit the trainer it describes ({error})") from None
-        return trainer
+        return trainer_state.load(cls, path, env, allow_pickle, overrides)
 
     def load_state_dict(self, state: dict) -> None:
         """Restore what ``state_dict`` returned (the objects themselves are not replaced)."""
-        current = self.population.state_dict()
-        if set(state["population"]) != set(current):
-            raise ValueError(f"population state has {sorted(state['population'])}, this population {sorted(current)}")
-        for key, value in state["population"].items():
-            if not isinstance(value, torch.Tensor) or value.shape != current[key].shape:
-                shape = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
-                raise ValueError(f"population {key} has shape {shape}, the policy's {self.policy.num_params} parameters "
-                                 f"need {tuple(current[key].shape)}")
-            if not torch.isfinite(value).all():
-                raise ValueError(f"population {key} is not finite")
-        obs = state["obs_stats"]
-        if np.shape(obs["mean"]) != self.obs_stats.shape or np.shape(obs["var"]) != self.obs_stats.shape:
-            raise ValueError(f"observation statistics have shape {np.shape(obs['mean'])}, observations {self.obs_stats.shape}")
+        trainer_state.check(self, state)
         if state["noise"]["seed"] != self.noise.seed or state["noise"]["size"] != self.noise.size:
             self.noise = NoiseTable(state["noise"]["size"], state["noise"]["seed"])
             self.population.noise = self.noise
