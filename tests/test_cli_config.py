@@ -7,6 +7,7 @@ import yaml
 
 from evoes import Strategy, register_strategy
 from evoes.cli import config as configs
+from evoes.cli import safe_yaml  # YAML_NODES moved there (issue 18)
 from evoes.cli.config import ConfigError
 from evoes.strategies import STRATEGIES
 
@@ -142,9 +143,9 @@ def test_anchors_aliases_and_merge_keys_still_read(tmp_path):
 
 def test_the_expanded_size_is_counted_with_aliases_and_bounded(monkeypatch):
     text = "a: &a [1, 2, 3]\nb: [*a, *a, *a, *a]\n"  # 1 + (1 + 1 + 3) + (1 + 1 + 4 * 4) = 24 nodes expanded
-    monkeypatch.setattr(configs, "YAML_NODES", 24)
+    monkeypatch.setattr(safe_yaml, "YAML_NODES", 24)
     assert configs.load_yaml(text, "x.yaml")["b"][3] == [1, 2, 3]
-    monkeypatch.setattr(configs, "YAML_NODES", 23)
+    monkeypatch.setattr(safe_yaml, "YAML_NODES", 23)
     with pytest.raises(ConfigError, match=r"x.yaml: its aliases expand to more than 23 values"):
         configs.load_yaml(text, "x.yaml")
 

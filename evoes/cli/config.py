@@ -7,130 +7,21 @@ types are read from those declarations, so a new setting is a new key without to
 omitted keys take the Python API's defaults.
 """
 
-import collections.abc
 import difflib
 import functools
 import inspect
 import os
-import types
-import typing
 
 import yaml
 
 from evoes import CheckpointError, Trainer, run_config
+from evoes.cli import config_types
+from evoes.cli.safe_yaml import YAML_DEPTH, YAML_NODES, ConfigError, load_yaml, read_yaml  # noqa: F401 (part of this module's API)
 
 # Settings that the config spells as sections of their own (env_kwargs is env.kwargs), or that
 # belong to the command, not to the run (where it logs and checkpoints).
 TRAINER_SECTIONS = ("env_kwargs", "policy")
 FIT_OWNED_BY_COMMAND = ("progress", "log_dir", "checkpoint_path", "callback", "stop")
-#: The most nodes a YAML document may expand to through its aliases (a plain config has hundreds;
-#: a 1 kB "billion laughs" of nested aliases, billions), and the deepest nesting it may have.
-YAML_NODES = 1_000_000
-YAML_DEPTH = 64
-
-
-class ConfigError(ValueError):
-    """A config that cannot describe a run; the message names the file, the key and the fix."""
-
-
-class _Refused(yaml.MarkedYAMLError):
-    """YAML that parses but that a config may not be: a duplicate key, too deep, too large."""
-
-
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing duplicate keys, nesting deeper than ``YAML_DEPTH`` and
-    documents whose aliases expand past ``YAML_NODES`` nodes, all before anything is constructed."""
-
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
-
-    def compose_node(self, parent, index):
-        self._depth += 1
-        try:
-            if self._depth > YAML_DEPTH:
-                raise _Refused(problem=f"nested more than {YAML_DEPTH} levels deep", problem_mark=self.peek_event().start_mark)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def compose_document(self):
-        node = super().compose_document()
-        _expanded_size(node)
-        return node
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue  # merged keys may be overridden: that is what merging is for
-            key = self.construct_object(key_node, deep=True)
-            if isinstance(key, collections.abc.Hashable):
-                if key in seen:
-                    raise _Refused(problem=f"the key {key!r} is given twice", problem_mark=key_node.start_mark)
-                seen.add(key)
-        return super().construct_mapping(node, deep)
-
-
-def _expanded_size(root) -> int:
-    """The number of nodes ``root`` stands for with every alias expanded, counted once per
-    distinct node (without recursion); refuses more than ``YAML_NODES`` and recursive aliases."""
-    sizes, open_nodes, stack = {}, set(), [(root, False)]
-    while stack:
-        node, children_done = stack.pop()
-        children = [c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode) else (
-            node.value if isinstance(node, yaml.SequenceNode) else [])
-        if children_done:
-            open_nodes.discard(id(node))
-            sizes[id(node)] = 1 + sum(sizes[id(c)] for c in children)
-            if sizes[id(node)] > YAML_NODES:
-                raise _Refused(problem=f"its aliases expand to more than {YAML_NODES:,} values (an alias bomb?)",
-                               problem_mark=node.start_mark)
-            continue
-        if id(node) in sizes:
-            continue
-        if id(node) in open_nodes:
-            raise _Refused(problem="an alias refers to a node that contains it", problem_mark=node.start_mark)
-        open_nodes.add(id(node))
-        stack.append((node, True))
-        stack.extend((c, False) for c in children if id(c) not in sizes)
-    return sizes[id(root)]
-
-
-def load_yaml(text: str, source: str):
-    """The YAML document ``text``, safely (see ``_Loader``); errors as one-line ``ConfigError``
-    naming ``source``, the line and the column."""
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 (_Loader is a SafeLoader)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        if isinstance(error, _Refused):
-            raise ConfigError(f"{source}: {problem}{where}") from None
-        raise ConfigError(f"{source} is not valid YAML: {problem}{where}") from None
-
-
-def read_yaml(path: str | os.PathLike):
-    """The YAML document in the text file ``path``; a directory, a binary or non-UTF-8 file or an
-    unreadable one is a ``ConfigError`` naming it."""
-    path = os.fspath(path)
-    if os.path.isdir(path):
-        raise ConfigError(f"{path} is a directory, not a config file (a YAML file)")
-    try:
-        with open(path, "rb") as handle:
-            blob = handle.read()
-    except FileNotFoundError:
-        raise ConfigError(f"no config file at {path}") from None
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read it ({error.strerror})") from None
-    try:
-        text = blob.decode("utf-8")
-    except UnicodeDecodeError:
-        text = None
-    if text is None or "\0" in text:
-        raise ConfigError(f"{path} is not a text file: a config is YAML text (UTF-8)")
-    return load_yaml(text, path)
 
 
 # -- the allowed keys, from the signatures -----------------------------------------------------
@@ -199,82 +90,6 @@ def policy_class(name: str):
         return None
 
 
-# -- types, read from annotations (or the default's type where there is none) ------------------
-def _describe(annotation, default) -> str:
-    if annotation is inspect.Parameter.empty:
-        return "any value" if default is None or default is inspect.Parameter.empty else _describe(type(default), None)
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        return " or ".join(dict.fromkeys(_describe(a, None) for a in typing.get_args(annotation)))
-    names = {int: "an integer", float: "a number", bool: "true or false", str: "a string", type(None): "null",
-             dict: "a mapping", list: "a list", tuple: "a list"}
-    if origin is not None:
-        annotation = origin
-    if annotation in names:
-        return names[annotation]
-    if annotation is collections.abc.Callable:
-        return "a registered name"
-    if isinstance(annotation, type) and issubclass(annotation, os.PathLike):
-        return "a path"
-    return getattr(annotation, "__name__", str(annotation))
-
-
-def _coerce(annotation, default, value):
-    """``value`` as the annotation wants it, or raise TypeError. YAML reads ``1e-2`` as a string;
-    a number-like string is taken as the number a float argument asks for."""
-    if annotation is inspect.Parameter.empty:
-        if default is None or default is inspect.Parameter.empty:
-            return value
-        annotation = float if isinstance(default, float) else list if isinstance(default, tuple) else type(default)
-    if annotation is typing.Any:
-        return value
-    origin = typing.get_origin(annotation)
-    if origin in (typing.Union, types.UnionType):
-        for member in typing.get_args(annotation):
-            try:
-                return _coerce(member, None, value)
-            except TypeError:
-                pass
-        raise TypeError
-    if origin is not None:
-        annotation = origin
-    if annotation is type(None):
-        if value is None:
-            return None
-    elif annotation is bool:
-        if isinstance(value, bool):
-            return value
-    elif annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif annotation is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return value
-        if isinstance(value, str):
-            try:
-                return float(value)
-            except ValueError:
-                pass
-    elif annotation is str or annotation is collections.abc.Callable:
-        if isinstance(value, str):
-            return value
-    elif isinstance(annotation, type) and issubclass(annotation, os.PathLike):
-        if isinstance(value, str):
-            return value
-    elif annotation in (list, tuple, collections.abc.Sequence):
-        if isinstance(value, (list, tuple)):
-            return list(value)
-    elif annotation in (dict, collections.abc.Mapping):
-        if isinstance(value, dict):
-            return value
-    elif isinstance(annotation, type):
-        if isinstance(value, annotation):
-            return value
-    else:
-        return value
-    raise TypeError
-
-
 def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
     for key in given:
         if key not in allowed:
@@ -286,9 +101,9 @@ def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
 
 def _check_type(key: str, value, annotation, default, source: str):
     try:
-        return _coerce(annotation, default, value)
+        return config_types.coerce(annotation, default, value)
     except TypeError:
-        raise ConfigError(f"{source}: {key} must be {_describe(annotation, default)}, got {value!r}") from None
+        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {value!r}") from None
 
 
 def _unknown_name(kind: str, key: str, name, known: list[str], source: str) -> ConfigError:
