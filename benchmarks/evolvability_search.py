@@ -25,9 +25,10 @@ from benchmarks import suite
 from benchmarks.common import command_line, emit, machine
 from benchmarks.interference import ENV, TOLERANCE, variants
 from evoes import MaxEnt, NoiseTable, Samples, Trainer, get_behavior
+from evoes.backends.rollout_worker import RolloutWorker
 from evoes.envs import MOST_SENSITIVE_X, make_env
+from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.policies import make_policy
-from evoes.rollout import EvaluationRequest, RolloutWorker, WorkerSpec
 
 START = 1.0
 

@@ -10,11 +10,11 @@ import numpy as np
 import torch
 
 from evoes import checkpoint, generation, validation
+from evoes.evaluation import EvaluationResult
 from evoes.metrics import generation_record, total_env_steps
 from evoes.noise_table import NoiseTable
 from evoes.populations import Samples
 from evoes.registered import build_strategy, strategy_spec
-from evoes.rollout import EvaluationResult
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 VERSION = 1

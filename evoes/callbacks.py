@@ -16,12 +16,13 @@ import re
 import numpy as np
 
 from evoes import checkpoint, generation, validation
+from evoes.backends.rollout_worker import RolloutWorker
 from evoes.behaviors import get_behavior
 from evoes.engines import choose_engine
 from evoes.envs.resolve import resolve_env
+from evoes.evaluation import EvaluationRequest, blocks
 from evoes.policies import make_policy
 from evoes.populations import Samples
-from evoes.rollout import EvaluationRequest, RolloutWorker, blocks
 
 
 class Callback:

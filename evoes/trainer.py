@@ -25,7 +25,7 @@ from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.progress import Progress
 from evoes.run_config import Execution, RunConfig
-from evoes.rollout import EvaluationRequest, WorkerSpec, default_block_size
+from evoes.evaluation import EvaluationRequest, WorkerSpec, default_block_size
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 def _strategy(strategy) -> Strategy:

@@ -25,10 +25,10 @@ from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger, StartLosses
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
 from evoes.backends.ray_session import CLUSTER_DASHBOARD, DEFAULT_CONNECT_TIMEOUT, Session, check_address, import_ray
+from evoes.backends.rollout_worker import RolloutWorker
 from evoes.backends.worker import describe, memory_status, peak_rss
 from evoes.errors import EvaluationError
 from evoes.noise_table import NoiseTable
-from evoes.rollout import RolloutWorker
 
 NOTE_WAIT_SECONDS = 2.0
 

@@ -1,7 +1,7 @@
 """Evaluation in the driver's own process: for cheap envs, debugging, and env instances."""
 
 from evoes.backends.base import Backend
-from evoes.rollout import RolloutWorker
+from evoes.backends.rollout_worker import RolloutWorker
 
 
 class SerialBackend(Backend):

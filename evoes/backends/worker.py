@@ -86,7 +86,7 @@ def main(boot: dict) -> None:
         import cloudpickle
         import torch
 
-        from evoes.rollout import RolloutWorker
+        from evoes.backends.rollout_worker import RolloutWorker
 
         torch.set_num_threads(1)
         worker = RolloutWorker(cloudpickle.loads(connection.recv_bytes()))

@@ -14,7 +14,7 @@ from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
 from evoes.engines.mujoco_engine import MujocoEngine
-from evoes.rollout import WorkerSpec
+from evoes.evaluation import WorkerSpec
 
 ENGINES = {"gymnasium": GymnasiumEngine, "mujoco": MujocoEngine}
 CHOICES = ("auto", *ENGINES)

@@ -7,7 +7,7 @@ import numpy as np
 from evoes import checks
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
-from evoes.rollout import Block, EvaluationResult, WorkerSpec
+from evoes.evaluation import Block, EvaluationResult, WorkerSpec
 from evoes.trajectory import MissingInfo, Recorder, needs_of
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from evoes import checks
 from evoes.engines.base import Engine, StateMoments
-from evoes.rollout import Block, EvaluationResult, WorkerSpec
+from evoes.evaluation import Block, EvaluationResult, WorkerSpec
 
 
 class GymnasiumEngine(Engine):

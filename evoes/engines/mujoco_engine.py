@@ -7,7 +7,7 @@ from mujoco.batch import SimulationError
 
 from evoes.engines.base import Engine, StateMoments
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, ResetError
-from evoes.rollout import Block, EvaluationResult, WorkerSpec
+from evoes.evaluation import Block, EvaluationResult, WorkerSpec
 
 
 class MujocoEngine(Engine):

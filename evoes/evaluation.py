@@ -1,0 +1,125 @@
+"""What crosses between the driver, the backends and the engines, and nothing that runs it.
+
+The worker spec (sent once), a generation's request and its per-sample result, the block an
+engine is given, and the fixed cut of a generation into blocks. A leaf: it imports nothing of
+evoes but its errors, so engines, backends and the trainer all build on it without a circle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from evoes.errors import EvaluationError
+
+if TYPE_CHECKING:
+    from evoes.policies import Policy
+    from evoes.populations import Samples
+
+
+@dataclass
+class WorkerSpec:
+    """Everything a worker needs once, at start: how to build envs, the policy, the extractors,
+    and the engine that steps a block (``"gymnasium"`` or ``"mujoco"``, with ``engine_threads``
+    threads of its MuJoCo batch)."""
+
+    env_factory: Callable
+    env_name: str
+    policy: Policy
+    behavior: Callable
+    behavior_name: str
+    fitness: Callable
+    fitness_name: str
+    noise_size: int
+    noise_seed: int
+    horizon: int | None = None
+    block_size: int = 8
+    engine: str = "gymnasium"
+    engine_threads: int = 1
+
+
+@dataclass
+class EvaluationRequest:
+    """One generation's work: the component means, σ, the sample descriptors, the fixed stats."""
+
+    generation: int
+    centers: np.ndarray
+    sigma: float
+    samples: Samples
+    env_seeds: np.ndarray
+    record: np.ndarray
+    obs_mean: np.ndarray
+    obs_std: np.ndarray
+    obs_clip: float
+
+
+@dataclass
+class EvaluationResult:
+    """Per-sample outcomes; ``moments`` maps a recorded sample to its (count, mean, var) of states;
+    ``timings`` the engine seconds spent on it (physics, policy, total; cpu: process CPU time),
+    summed over workers."""
+
+    bc: np.ndarray
+    fitness: np.ndarray
+    length: np.ndarray
+    moments: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    @staticmethod
+    def concat(parts: list[EvaluationResult]) -> EvaluationResult:
+        """Results of consecutive pieces of work, joined in order."""
+        dims = {part.bc.shape[1] for part in parts}
+        if len(dims) > 1:
+            raise EvaluationError(f"the behaviour returned {sorted(dims)} values for different samples; it must be of fixed length")
+        moments, timings = {}, {}
+        for part in parts:
+            moments.update(part.moments)
+            for name, seconds in part.timings.items():
+                timings[name] = timings.get(name, 0.0) + seconds
+        return EvaluationResult(
+            np.concatenate([p.bc for p in parts]),
+            np.concatenate([p.fitness for p in parts]),
+            np.concatenate([p.length for p in parts]),
+            moments,
+            timings,
+        )
+
+
+@dataclass
+class Block:
+    """One block of samples to roll out: all an engine is given besides the worker's spec.
+
+    ``params`` holds the block's policy parameters, (B, num_params) float32; ``record`` marks the
+    rollouts whose states feed the observation statistics; the policy sees
+    ``clip((obs - obs_mean) / obs_std, ±obs_clip)``.
+    """
+
+    generation: int
+    index: np.ndarray
+    params: np.ndarray
+    env_seeds: np.ndarray
+    record: np.ndarray
+    obs_mean: np.ndarray
+    obs_std: np.ndarray
+    obs_clip: float
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+def default_block_size(population: int) -> int:
+    """Samples per block when none is given: ``population // 16`` within [8, 32].
+
+    Larger blocks spread an engine's per-step Python work over more rollouts; at least 16 blocks
+    (once past 128 samples) keep every worker busy to the end of a generation. It depends on the
+    population only, never on the workers; the built-in policies and engines give the same
+    episodes whatever the block size.
+    """
+    return min(32, max(8, population // 16))
+
+
+def blocks(n: int, block_size: int) -> list[np.ndarray]:
+    """The fixed partition of sample indices into blocks: the unit of work, whatever the workers."""
+    return [np.arange(start, min(start + block_size, n)) for start in range(0, n, block_size)]
