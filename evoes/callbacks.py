@@ -18,7 +18,7 @@ import numpy as np
 from evoes import checkpoint, generation, validation
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.behaviors import get_behavior
-from evoes.engines import choose_engine
+from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
 from evoes.evaluation import EvaluationRequest, blocks
 from evoes.policies import make_policy
@@ -134,7 +134,7 @@ class EvalCallback(Callback):
         try:
             make_policy(trainer.policy, probe.observation_space, probe.action_space)
             name = resolved.name(probe)
-            engine = choose_engine("auto", probe, resolved.env_id, instance=resolved.instance is not None)
+            plan = execution_plan(resolved, probe, "auto", trainer.block_size)
         finally:
             if resolved.instance is None:
                 probe.close()
@@ -145,10 +145,9 @@ class EvalCallback(Callback):
         spec = dataclasses.replace(
             trainer._spec(), env_factory=factory, env_name=f"{name} (evaluation)", fitness=get_behavior("episode_return"),
             fitness_name="episode_return", horizon=self.horizon or trainer.horizon,
-            block_size=1 if resolved.instance is not None else trainer.block_size, engine=engine,
+            block_size=plan.block_size, engine=plan.engine,
         )
-        envs = [resolved.instance] if resolved.instance is not None else None
-        self.worker = RolloutWorker(spec, envs, noise=trainer.noise)
+        self.worker = RolloutWorker(spec, plan.envs, noise=trainer.noise)
 
     def on_generation_end(self, trainer, record: dict) -> None:
         if (record["generation"] + 1) % self.every == 0:

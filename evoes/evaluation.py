@@ -1,8 +1,9 @@
 """What crosses between the driver, the backends and the engines, and nothing that runs it.
 
 The worker spec (sent once), a generation's request and its per-sample result, the block an
-engine is given, and the fixed cut of a generation into blocks. A leaf: it imports nothing of
-evoes but its errors, so engines, backends and the trainer all build on it without a circle.
+engine is given, the fixed cut of a generation into blocks, and an env's execution plan (engine,
+block size, whether it runs in the driver's process). A leaf: it imports nothing of evoes but its
+errors, so engines, backends and the trainer all build on it without a circle.
 """
 
 from __future__ import annotations
@@ -107,6 +108,19 @@ class Block:
 
     def __len__(self) -> int:
         return len(self.index)
+
+
+@dataclass(frozen=True)
+class ExecutionPlan:
+    """How a run's env is executed, decided once when the env is resolved
+    (``evoes.engines.execution_plan``): the engine that steps its blocks and their size, and
+    ``envs``, the env instances the run was given (None for an id or a factory). An instance is
+    one object in the driver's process, so its episodes run there (the serial backend), one at
+    a time (blocks of one), on the gymnasium engine."""
+
+    engine: str
+    block_size: int
+    envs: list | None = None
 
 
 def default_block_size(population: int) -> int:

@@ -5,6 +5,7 @@ from evoes.backends.base import Backend
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, ProcessBackend
 from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, check_address
 from evoes.backends.serial import SerialBackend
+from evoes.evaluation import ExecutionPlan
 
 NAMES = ("serial", "process", "ray")
 #: A generation of fewer policy-steps than this runs in the driver's process unless a backend or
@@ -13,17 +14,32 @@ NAMES = ("serial", "process", "ray")
 IN_PROCESS_STEPS = 20_000
 
 
-def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_address: str | None = None,
-                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT, ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
-                 ray_dashboard: bool = False, generation_steps: int | None = None) -> Backend:
+def check_backend(name: str, value):
+    """A backend name (a string, checked by ``make_backend``), a ``Backend`` instance or None; ``TypeError`` otherwise."""
+    if value is not None and not isinstance(value, (str, Backend)):
+        raise TypeError(f"{name} must be one of {', '.join(map(repr, NAMES))} or a Backend instance, "
+                        f"got {value!r} ({type(value).__name__})")
+    return value
+
+
+def make_backend(backend=None, workers: int | None = None, *, plan: ExecutionPlan | None = None, envs=None,
+                 ray_address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
+                 ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT, ray_dashboard: bool = False,
+                 generation_steps: int | None = None) -> Backend:
     """The backend a ``Trainer`` asked for: a name, or an instance passed through as it is.
 
-    Without a name: ``"serial"`` for env instances (``envs``), ``workers=0`` and, when no
-    ``workers`` are given either, a generation of fewer than ``IN_PROCESS_STEPS`` policy-steps
-    (``generation_steps``, population × episode limit, when known); ``"process"`` otherwise. ``workers`` is the number of processes or Ray actors (None: one per core or per CPU
-    of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray cluster, reached within
-    ``ray_connect_timeout`` seconds; ``ray_dashboard`` starts the dashboard of a local Ray.
+    ``plan`` is the env's ``ExecutionPlan``: one that runs in the driver's process (an env
+    instance) allows the serial backend only, and is its default. ``envs`` (the plan's instances,
+    for callers without a plan) is the older spelling of the same. Without a name: ``"serial"``
+    too for ``workers=0`` and, when no ``workers`` are given either, a generation of fewer than
+    ``IN_PROCESS_STEPS`` policy-steps (``generation_steps``, population × episode limit, when
+    known); ``"process"`` otherwise. ``workers`` is the number of processes or Ray actors (None:
+    one per core or per CPU of the Ray cluster); ``ray_address`` (or ``RAY_ADDRESS``) picks a Ray
+    cluster, reached within ``ray_connect_timeout`` seconds; ``ray_dashboard`` starts the
+    dashboard of a local Ray.
     """
+    check_backend("backend", backend)
+    envs = plan.envs if plan is not None else envs
     ray_address = check_address("ray_address", ray_address)
     ray_connect_timeout = validation.finite_positive("ray_connect_timeout", ray_connect_timeout)
     ray_dashboard = validation.boolean("ray_dashboard", ray_dashboard)
@@ -54,7 +70,8 @@ def make_backend(backend=None, workers: int | None = None, *, envs=None, ray_add
                       dashboard=ray_dashboard)
 
 
-__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "DEFAULT_WORKER_TIMEOUT", "IN_PROCESS_STEPS", "DEFAULT_CONNECT_TIMEOUT"]
+__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "check_backend", "DEFAULT_WORKER_TIMEOUT", "IN_PROCESS_STEPS",
+           "DEFAULT_CONNECT_TIMEOUT"]
 
 
 def __getattr__(name):

@@ -3,8 +3,14 @@
 ``gymnasium`` steps any env through its own ``env.step``; ``mujoco`` steps gymnasium's MuJoCo
 locomotion envs (HalfCheetah, Ant, Hopper, Walker2d v5, so the evoes presets too) as one
 ``mujoco.batch.Batch``, with the same observations, rewards and terminations. ``"auto"`` picks
-``mujoco`` for an env id it supports and ``gymnasium`` for everything else.
+``mujoco`` for an env id it supports and ``gymnasium`` for everything else. ``execution_plan``
+decides, once per resolved env, its engine, its block size and whether it runs in the driver's
+process (an env instance).
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
@@ -14,7 +20,10 @@ from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
 from evoes.engines.mujoco_engine import MujocoEngine
-from evoes.evaluation import WorkerSpec
+from evoes.evaluation import ExecutionPlan, WorkerSpec, default_block_size
+
+if TYPE_CHECKING:
+    from evoes.envs.resolve import ResolvedEnv
 
 ENGINES = {"gymnasium": GymnasiumEngine, "mujoco": MujocoEngine}
 CHOICES = ("auto", *ENGINES)
@@ -31,12 +40,29 @@ def make_engine(spec: WorkerSpec, envs: list | None = None) -> Engine:
     return MujocoEngine(spec, nthread=spec.engine_threads)
 
 
+def check_engine(name: str, value) -> str:
+    """One of ``CHOICES``: ``TypeError`` for a value that is not a string, ``ValueError`` for an unknown name."""
+    return validation.one_of(name, value, CHOICES)
+
+
+def execution_plan(resolved: ResolvedEnv, probe: gym.Env, engine: str = "auto", block_size: int | None = None,
+                   population_size: int | None = None) -> ExecutionPlan:
+    """How ``resolved``'s env (``probe`` is one of it) is executed: on ``choose_engine``'s engine,
+    in blocks of ``block_size`` (None: ``default_block_size(population_size)``). An env instance
+    is one object in the driver's process: it runs there, in blocks of one, on the gymnasium engine."""
+    instance = resolved.instance is not None
+    engine = choose_engine(engine, probe, resolved.env_id, instance=instance)
+    if instance:
+        return ExecutionPlan(engine, 1, [resolved.instance])
+    return ExecutionPlan(engine, block_size or default_block_size(population_size))
+
+
 def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False) -> str:
-    """The engine to run ``probe``'s env with: ``engine`` itself, or for ``"auto"`` mujoco where
-    the env comes from an id the mujoco engine supports. ``ValueError`` if ``"mujoco"`` cannot
-    reproduce the env, saying why; ``TypeError``/``ValueError`` naming an env argument (such as
-    ``forward_reward_weight``) that mujoco's task of the env cannot compute with."""
-    engine = validation.one_of("engine", engine, CHOICES)
+    """The engine of ``execution_plan``: ``engine`` itself, or for ``"auto"`` mujoco where the env
+    comes from an id the mujoco engine supports; gymnasium for an env ``instance``. ``ValueError``
+    if ``"mujoco"`` cannot reproduce the env, saying why; ``TypeError``/``ValueError`` naming an
+    env argument (such as ``forward_reward_weight``) that mujoco's task of the env cannot compute with."""
+    engine = check_engine("engine", engine)
     if engine == "gymnasium":
         return engine
     if instance:
@@ -66,7 +92,9 @@ __all__ = [
     "ENGINES",
     "CHOICES",
     "make_engine",
+    "check_engine",
     "choose_engine",
+    "execution_plan",
     "task_for",
     "unsupported_reason",
 ]
