@@ -4,7 +4,8 @@ The noise table is put in the object store once and each actor reads it there wi
 (one copy per node, shared by the node's actors). Per generation the request is put once and
 shared by all actors; each call carries only the positions and sample indices of its blocks.
 A lost actor (killed, its node gone, or silent for ``worker_timeout`` seconds) is replaced and its
-unfinished blocks run again, with the same results.
+unfinished blocks run again, with the same results: the scheduling is ``evoes.backends.pool``'s,
+this module only starts, calls and kills the actors.
 """
 
 import math
@@ -21,9 +22,7 @@ import numpy as np
 
 from evoes import validation
 from evoes.backends import exits
-from evoes.backends.base import Backend
-from evoes.backends.ledger import BlockLedger, StartLosses
-from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, START_TIMEOUT, raise_report
+from evoes.backends.pool import DEFAULT_WORKER_TIMEOUT, PoolBackend
 from evoes.backends.ray_session import CLUSTER_DASHBOARD, DEFAULT_CONNECT_TIMEOUT, Session, check_address, import_ray
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.backends.worker import describe, memory_status, peak_rss
@@ -99,14 +98,15 @@ class _Slot:
         return f"Ray actor {self.number}" + (f" (pid {self.pid})" if self.pid else "")
 
 
-class RayBackend(Backend):
+class RayBackend(PoolBackend):
     """``actors`` Ray actors (default: one per CPU of the cluster), one CPU each, spread over the
     cluster's nodes. ``address`` (``"auto"``, ``"host:port"``, ``"ray://host:port"``, or None:
     ``RAY_ADDRESS`` if set, else a local Ray for the run, on loopback, stopped at ``close``) is
     checked, then reached within ``connect_timeout`` seconds; ``dashboard`` starts a local Ray's
     dashboard. A Ray session that is already initialised is used as it is (``evoes.backends.ray_session``)."""
 
-    name = "ray"
+    name, title = "ray", "Ray"
+    queues_before_start = True
 
     def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
                  connect_timeout: float = DEFAULT_CONNECT_TIMEOUT, dashboard: bool = False):
@@ -122,15 +122,14 @@ class RayBackend(Backend):
         if self.dashboard and self.address not in (None, "local"):
             raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at ray_address "
                              f"{self.address!r}: {CLUSTER_DASHBOARD}")
-        self.slots: list[_Slot] = []
         self._uses_ray = False
-        self._started = 0
-        self._lost_at_start = 0
         self._notes: str | None = None
+        self._request_ref = None
+        self._done: list = []
 
     @property
     def workers(self) -> int:
-        return len(self.slots) if self.slots else (self.actors or 0)
+        return len(self.pool) if self.pool else (self.actors or 0)
 
     # -- lifecycle -----------------------------------------------------------------------------
     def start(self, spec):
@@ -139,47 +138,20 @@ class RayBackend(Backend):
         Session.open(self.address, self.connect_timeout, self.dashboard)
         self._uses_ray = True
         try:
-            cpus = float(ray.cluster_resources().get("CPU", 1))
-            count = self.actors or max(1, int(cpus))
+            self._cpus = float(ray.cluster_resources().get("CPU", 1))
+            count = self.actors or max(1, int(self._cpus))
             # Asked for more actors than the cluster has CPUs, they share them, as processes would.
-            self._cpus_each = min(1.0, math.floor(cpus / count * 1e4) / 1e4)
+            self._cpus_each = min(1.0, math.floor(self._cpus / count * 1e4) / 1e4)
             self._actor_class = ray.remote(
                 num_cpus=self._cpus_each, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD",
                 runtime_env=self._runtime_env(ray),
             )(RolloutActor)
             self._spec_ref = ray.put(spec)
             self._noise_ref = ray.put(NoiseTable(spec.noise_size, spec.noise_seed).values)
-            self.slots = [self._new_slot() for _ in range(count)]
-            self._await_started(ray, cpus)
+            self._start_pool(count)
         except BaseException:
             self.close()
             raise
-
-    def _await_started(self, ray, cpus: float) -> None:
-        """Wait until every actor has said where it runs; one that dies on the way is a lost
-        worker, replaced (``StartLosses``), and counted in the next generation's ``workers_lost``."""
-        failed, limit = StartLosses(), max(self.worker_timeout, START_TIMEOUT)
-        deadline = time.monotonic() + limit
-        waiting = list(self.slots)
-        while waiting:
-            done, _ = ray.wait([slot.place for slot in waiting], num_returns=1, timeout=max(0.0, deadline - time.monotonic()))
-            if not done:
-                raise EvaluationError(
-                    f"{len(self.slots)} Ray actors of {self._cpus_each:g} CPU did not all start within {limit:g} s; "
-                    f"the cluster has {cpus:g} CPUs (ray.available_resources() tells how many are free)"
-                )
-            for slot in [slot for slot in waiting if slot.place in done]:
-                waiting.remove(slot)
-                try:
-                    place = ray.get(slot.place)
-                    slot.pid, slot.node, slot.started = place["pid"], place["node"], True
-                except ray.exceptions.RayActorError as error:
-                    cause = f"{self._death(slot, error, ray)} while starting"
-                    failed.add(slot.name, cause, None)
-                    ray.kill(slot.actor)
-                    self.slots[self.slots.index(slot)] = replacement = self._new_slot()
-                    waiting.append(replacement)
-        self._lost_at_start = len(failed.failed)
 
     def _runtime_env(self, ray) -> dict | None:
         """The actors' import paths and, where every node is this machine (its paths are theirs),
@@ -195,37 +167,33 @@ class RayBackend(Backend):
             env["py_executable"] = shlex.join([sys.executable, "-I", exits.__file__, sys.executable])
         return env or None
 
-    def _new_slot(self) -> _Slot:
-        self._started += 1
-        return _Slot(self._started - 1, self._actor_class.remote(self._spec_ref, self._noise_ref))
-
     def locations(self, timeout: float | None = None) -> list[dict]:
         """Each actor's process id and node id (waits for the actors to have started)."""
         ray = import_ray()
-        places = ray.get([slot.place for slot in self.slots], timeout=timeout or self.worker_timeout)
-        for slot, place in zip(self.slots, places):
+        places = ray.get([slot.place for slot in self.pool], timeout=timeout or self.worker_timeout)
+        for slot, place in zip(self.pool, places):
             slot.pid, slot.node, slot.started = place["pid"], place["node"], True
         return places
 
     def memory(self) -> list[dict]:
         """Each actor's resident memory by kind (see ``evoes.backends.worker.memory_status``) and how it holds the table."""
         ray = import_ray()
-        return ray.get([slot.actor.memory.remote() for slot in self.slots], timeout=self.worker_timeout)
+        return ray.get([slot.actor.memory.remote() for slot in self.pool], timeout=self.worker_timeout)
 
     def peak_rss(self) -> list[int]:
         ray = import_ray()
-        return ray.get([slot.actor.peak_rss.remote() for slot in self.slots], timeout=self.worker_timeout)
+        return ray.get([slot.actor.peak_rss.remote() for slot in self.pool], timeout=self.worker_timeout)
 
     def close(self):
         ray = import_ray()
-        if self.slots and ray.is_initialized():
+        if self.pool and ray.is_initialized():
             try:
-                ray.get([slot.actor.close.remote() for slot in self.slots], timeout=2)
+                ray.get([slot.actor.close.remote() for slot in self.pool], timeout=2)
             except Exception:
                 pass
-            for slot in self.slots:
+            for slot in self.pool:
                 ray.kill(slot.actor)
-        self.slots = []
+        self.pool = []
         if self._notes is not None:
             shutil.rmtree(self._notes, ignore_errors=True)
             self._notes = None
@@ -233,59 +201,67 @@ class RayBackend(Backend):
             self._uses_ray = False
             Session.close()
 
-    # -- evaluation ----------------------------------------------------------------------------
-    def evaluate(self, request):
-        """Deal the blocks out to actors, replace lost ones, join the results in block order."""
+    # -- what the scheduler asks of the actors -------------------------------------------------
+    def _start_worker(self, number: int) -> _Slot:
+        return _Slot(number, self._actor_class.remote(self._spec_ref, self._noise_ref))
+
+    def _open_generation(self, ledger) -> None:
+        """The request goes to the object store once a generation; every call shares it."""
+        self._request_ref = import_ray().put(ledger.request)
+
+    def _close_generation(self) -> None:
+        self._request_ref = None
+
+    def _send(self, slot, request, chunk) -> None:
+        slot.call = slot.actor.evaluate.remote(self._request_ref, chunk)
+
+    def _wait(self, timeout):
         ray = import_ray()
-        if not self.slots:
-            raise RuntimeError("the Ray backend is not started: call start(spec) first")
-        ledger = BlockLedger(request, self.blocks(request), self.spec.env_name, self.spec.behavior_name)
-        lost_at_start, self._lost_at_start = self._lost_at_start, 0
-        self.workers_lost = 0
-        request_ref = ray.put(request)
+        calls = [slot.call for slot in self.pool if slot.call is not None]
+        places = [slot.place for slot in self.pool if not slot.started]
+        self._done, _ = ray.wait(calls + places, num_returns=1, timeout=timeout)
+        return [slot for slot in self.pool if self._finished_call(slot) or (not slot.started and slot.place in self._done)]
+
+    def _finished_call(self, slot) -> bool:
+        return slot.call is not None and slot.call in self._done
+
+    def _receive(self, slot):
+        """What a finished call returned, else the answer of an actor that has started."""
+        ray = import_ray()
+        if not self._finished_call(slot):
+            return self._located(slot, ray)
+        call, slot.call = slot.call, None
         try:
-            while not ledger.finished:
-                for slot in self.slots:
-                    if slot.call is None:
-                        chunk = ledger.deal(len(self.slots))
-                        if not chunk:
-                            break
-                        slot.call = slot.actor.evaluate.remote(request_ref, chunk)
-                        slot.positions, slot.heard = [position for position, _ in chunk], time.monotonic()
-                busy = [slot for slot in self.slots if slot.call is not None]
-                starting = [slot for slot in self.slots if not slot.started]
-                timeout = max(0.0, min(slot.heard + self._limit(slot) for slot in busy) - time.monotonic())
-                done, _ = ray.wait([slot.call for slot in busy] + [slot.place for slot in starting], num_returns=1, timeout=timeout)
-                for slot in starting:
-                    if slot.place in done:
-                        self._located(slot, ray)
-                for slot in busy:
-                    if slot.call in done:
-                        self._receive(slot, ledger, ray)
-                    elif time.monotonic() - slot.heard >= self._limit(slot):
-                        self._replace(slot, ledger, f"silent for {self._limit(slot):g} s (worker_timeout), killed", hung=True)
-        except BaseException:
-            self.close()
-            raise
-        finally:
-            self.workers_lost = lost_at_start + ledger.workers_lost
-            del request_ref
-        return ledger.result()
+            status, payload = ray.get(call)
+        except _losses(ray) as error:
+            return "lost", self._death(slot, error, ray)
+        if not slot.started:  # its call ran, so it has started
+            self._located(slot, ray)
+        return ("error", payload) if status == "error" else ("results", payload)
 
-    def _limit(self, slot) -> float:
-        """How long a busy actor may stay silent: ``worker_timeout`` once it has started (its
-        imports and envs may take longer)."""
-        return self.worker_timeout if slot.started else max(self.worker_timeout, START_TIMEOUT)
+    def _kill(self, slot, hung: bool) -> None:
+        ray = import_ray()
+        ray.kill(slot.actor)
+        if hung:
+            self._kill_if_local(slot, ray)
 
-    @staticmethod
-    def _located(slot, ray) -> None:
-        """The actor has started: its clock starts now."""
-        slot.started, slot.heard = True, time.monotonic()
+    def _silent(self, slot, ledger) -> None:
+        """While the backend starts, an actor that has not started in time means the cluster lacks CPUs."""
+        if ledger is None:
+            raise EvaluationError(
+                f"{len(self.pool)} Ray actors of {self._cpus_each:g} CPU did not all start within {self._limit(slot):g} s; "
+                f"the cluster has {self._cpus:g} CPUs (ray.available_resources() tells how many are free)"
+            )
+        super()._silent(slot, ledger)
+
+    def _located(self, slot, ray):
+        """The actor has said where it runs: it has started, and its clock starts now; or it died on the way."""
         try:
             place = ray.get(slot.place)
-            slot.pid, slot.node = place["pid"], place["node"]
-        except ray.exceptions.RayError:
-            pass  # it died starting: its call fails too, and it is replaced then
+        except _losses(ray) as error:
+            return "lost", self._death(slot, error, ray)
+        slot.pid, slot.node, slot.started, slot.heard = place["pid"], place["node"], True, time.monotonic()
+        return None
 
     @staticmethod
     def _kill_if_local(slot, ray) -> None:
@@ -304,26 +280,15 @@ class RayBackend(Backend):
             except ProcessLookupError:
                 pass
 
-    def _receive(self, slot, ledger, ray) -> None:
-        call, slot.call = slot.call, None
-        try:
-            status, payload = ray.get(call)
-        except (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError) as error:
-            started = slot.started
-            cause = self._death(slot, error, ray)
-            self._replace(slot, ledger, cause if started else f"{cause} while starting")
-            return
-        if status == "error":
-            raise_report(payload, slot.name)
-        for position, result in payload:
-            ledger.done(position, result)
-        slot.positions = []
-
     def _death(self, slot, error, ray) -> str:
         """How a lost actor ended: its exit code or signal, as the launcher noted it, or what Ray
         says where no note comes (a node of another machine, a process gone before it said its pid)."""
         if slot.pid is None and ray.wait([slot.place], timeout=0)[0]:
-            self._located(slot, ray)
+            try:
+                place = ray.get(slot.place)
+                slot.pid, slot.node = place["pid"], place["node"]
+            except ray.exceptions.RayError:
+                pass
         if slot.pid is None:  # it died starting: Ray's message names its process
             said = re.search(r"\bpid: (\d+)", str(error))
             slot.pid = int(said.group(1)) if said else None
@@ -336,10 +301,7 @@ class RayBackend(Backend):
                 time.sleep(0.05)
         return f"died: {type(error).__name__}, Ray does not report its exit code or signal"
 
-    def _replace(self, slot, ledger, cause: str, hung: bool = False) -> None:
-        ray = import_ray()
-        ray.kill(slot.actor)
-        if hung:
-            self._kill_if_local(slot, ray)
-        ledger.lost(slot.positions, slot.name, cause)
-        self.slots[self.slots.index(slot)] = self._new_slot()
+
+def _losses(ray) -> tuple:
+    """The errors of a call or an actor's start that mean the actor is gone."""
+    return ray.exceptions.RayActorError, ray.exceptions.ObjectLostError
