@@ -3,6 +3,7 @@
 from evoes import validation
 from evoes.backends.base import Backend
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, ProcessBackend
+from evoes.backends.ray import RayBackend
 from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, check_address
 from evoes.backends.serial import SerialBackend
 from evoes.evaluation import ExecutionPlan
@@ -64,19 +65,9 @@ def make_backend(backend=None, workers: int | None = None, *, plan: ExecutionPla
         return SerialBackend(envs)
     if backend == "process":
         return ProcessBackend(workers, worker_timeout=worker_timeout)
-    from evoes.backends.ray import RayBackend
-
     return RayBackend(workers, address=ray_address, worker_timeout=worker_timeout, connect_timeout=ray_connect_timeout,
                       dashboard=ray_dashboard)
 
 
-__all__ = ["Backend", "SerialBackend", "ProcessBackend", "make_backend", "check_backend", "DEFAULT_WORKER_TIMEOUT", "IN_PROCESS_STEPS",
-           "DEFAULT_CONNECT_TIMEOUT"]
-
-
-def __getattr__(name):
-    if name == "RayBackend":
-        from evoes.backends.ray import RayBackend
-
-        return RayBackend
-    raise AttributeError(f"module 'evoes.backends' has no attribute {name!r}")
+__all__ = ["Backend", "SerialBackend", "ProcessBackend", "RayBackend", "make_backend", "check_backend", "DEFAULT_WORKER_TIMEOUT",
+           "IN_PROCESS_STEPS", "DEFAULT_CONNECT_TIMEOUT"]
