@@ -1,4 +1,7 @@
-"""Backends evaluate populations: in-process, on worker processes, or on Ray actors."""
+"""Backends evaluate populations: in-process (``serial``), on worker processes (``process``) or on
+Ray actors (``ray``), each block on a ``RolloutWorker`` (``rollout_worker``). The process and Ray
+backends share one scheduler (``pool``) over the generation's ``ledger``; ``make_backend`` picks
+one for a run, within what the env's ``ExecutionPlan`` allows."""
 
 from evoes import validation
 from evoes.backends.base import Backend
