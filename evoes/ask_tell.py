@@ -134,8 +134,7 @@ class AskTell:
             self._load_run_state(before)
             raise
         result = EvaluationResult(bcs, fitness, lengths)
-        components = getattr(self.population, "components", 1)
-        record = generation_record(self.generation, result, asked.samples, components, loss, objective,
+        record = generation_record(self.generation, result, asked.samples, self.population.components, loss, objective,
                                    time.perf_counter() - self._asked_at)
         record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
         self.history.append(record)
@@ -209,7 +208,7 @@ class AskTell:
         self._bc_dim = state["bc_dim"]
         pending = state["pending"]
         self._pending = None if pending is None else generation.Draw(
-            Samples(pending["noise_index"], pending["sign"], pending["component"]), pending["env_seeds"],
+            Samples(pending["noise_index"], pending["sign"], pending["component"], pending["env_seeds"]),
             np.zeros(len(pending["env_seeds"]), dtype=bool),
         )
         self._asked_at = time.perf_counter()

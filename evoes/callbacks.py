@@ -172,8 +172,7 @@ class EvalCallback(Callback):
         means = Samples(np.zeros(len(centers), dtype=np.int64), np.zeros(len(centers), dtype=np.float32), np.arange(len(centers)))
         values = self._run(trainer, at, centers, 0.0, means, seeds, "eval")
         if self.samples:
-            drawn = self.samples + (self.samples % 2 if trainer.strategy.mirrored else 0)
-            samples = generation.draw_samples(population, trainer.strategy, drawn, rng)[0].subset(np.arange(self.samples))
+            samples = generation.sample(population, self.samples, rng)
             values.update(self._run(trainer, at, centers, population.sigma, samples, seeds, "eval/samples"))
         return values
 

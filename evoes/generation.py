@@ -49,30 +49,36 @@ def noise_table_size(given: int | None, num_params: int) -> int:
 
 @dataclass
 class Draw:
-    """A generation's samples, their env seeds (mirrored pairs share one) and the rollouts whose
-    states feed the observation statistics."""
+    """A generation's samples (their env seeds with them: mirrored pairs share one) and the
+    rollouts whose states feed the observation statistics."""
 
     samples: Samples
-    env_seeds: np.ndarray
     record: np.ndarray
+
+    @property
+    def env_seeds(self) -> np.ndarray:
+        return self.samples.env_seed
+
+
+def sample(population, n: int, rng: np.random.Generator) -> Samples:
+    """``n`` samples of ``population``, any ``n``: whole groups (mirrored pairs) are drawn, the
+    last cut short, so the first ``n`` are those of the next even draw (``sample_behaviors``)."""
+    size = population.group_size
+    return population.sample(-(-n // size) * size, rng).subset(np.arange(n))
 
 
 def draw_samples(population, strategy: Strategy, n: int, rng: np.random.Generator) -> tuple[Samples, np.ndarray]:
-    """``n`` samples of ``population`` and their env seeds."""
+    """``n`` samples of ``population`` and their env seeds (for ``Trainer.sample_behaviors`` until
+    it calls ``sample``, which draws the same)."""
     samples = population.sample(n, rng)
-    if strategy.mirrored:
-        env_seeds = np.repeat(rng.integers(0, 2**31 - 1, n // 2), 2)
-    else:
-        env_seeds = rng.integers(0, 2**31 - 1, n)
-    return samples, env_seeds
+    return samples, samples.env_seed
 
 
 def draw(population, strategy: Strategy, rng: np.random.Generator, record_probability: float) -> Draw:
     """A generation's draws, in the order every driver takes them (the record draws are taken even
     when nothing is recorded, so the stream stays the same)."""
     n = strategy.population_size
-    samples, env_seeds = draw_samples(population, strategy, n, rng)
-    return Draw(samples, env_seeds, rng.random(n) < record_probability)
+    return Draw(population.sample(n, rng), rng.random(n) < record_probability)
 
 
 def update(strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int) -> tuple[float, float]:

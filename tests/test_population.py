@@ -72,3 +72,40 @@ def test_mixture_log_density_and_gradient_match_dense(mirrored):
     (weights * dense).sum().backward()
     assert torch.allclose(log_prob, dense.detach(), atol=1e-4)
     assert torch.allclose(population.means.grad.double(), dense_means.grad, rtol=1e-4, atol=1e-4)
+
+
+def old_draws(rng, n, high, mirrored, components=None):
+    """The draws as they were written before the population decided pairing alone: the noise, the
+    mixture's components, then (in the trainer's draw functions) the env seeds."""
+    half = n // 2 if mirrored else n
+    widen = (lambda x: np.repeat(x, 2)) if mirrored else (lambda x: x)
+    index = widen(rng.integers(0, high, half))
+    component = widen(rng.integers(0, components, half)) if components else np.zeros(n, dtype=np.int64)
+    return index, component, widen(rng.integers(0, 2**31 - 1, half))
+
+
+@pytest.mark.parametrize("mirrored", [True, False])
+@pytest.mark.parametrize("mixture", [False, True])
+def test_samples_carry_their_pairs_components_and_env_seeds_drawn_as_before(mirrored, mixture):
+    from evoes.populations import GaussianMixture
+
+    noise = NoiseTable(10_000, seed=3)
+    population = (GaussianMixture(torch.zeros(3, 5), 0.3, noise, mirrored=mirrored) if mixture
+                  else IsotropicGaussian(torch.zeros(5), 0.3, noise, mirrored=mirrored))
+    rng, before = np.random.default_rng(8), np.random.default_rng(8)
+    samples = population.sample(12, rng)
+    index, component, env_seed = old_draws(before, 12, noise.max_index(5), mirrored, 3 if mixture else None)
+    assert np.array_equal(samples.noise_index, index) and np.array_equal(samples.component, component)
+    assert np.array_equal(samples.env_seed, env_seed) and rng.random() == before.random()
+    assert samples.sign.tolist() == ([1.0, -1.0] * 6 if mirrored else [1.0] * 12)
+    assert population.components == (3 if mixture else 1) and population.group_size == (2 if mirrored else 1)
+    assert np.array_equal(samples.subset([3, 4]).env_seed, env_seed[[3, 4]])
+
+
+def test_any_number_of_samples_is_the_start_of_a_draw_of_whole_pairs():
+    from evoes.generation import sample
+
+    population = make()
+    odd, even = sample(population, 7, np.random.default_rng(1)), population.sample(8, np.random.default_rng(1))
+    for field in ("noise_index", "sign", "component", "env_seed"):
+        assert np.array_equal(getattr(odd, field), getattr(even, field)[:7])

@@ -57,10 +57,6 @@ class IsotropicGaussian(Population):
     def parameters(self) -> list[torch.Tensor]:
         return [self._mean]
 
-    def sample(self, n: int, rng: np.random.Generator) -> Samples:
-        index, sign = self._draw_noise(n, rng, self.mirrored)
-        return Samples(index, sign, np.zeros(n, dtype=np.int64))
-
     def log_prob(self, samples: Samples) -> torch.Tensor:
         return _GaussianLogProb.apply(self._mean, self, samples)
 

@@ -91,13 +91,9 @@ class GaussianMixture(Population):
     def parameters(self) -> list[torch.Tensor]:
         return [self.means]
 
-    def sample(self, n: int, rng: np.random.Generator) -> Samples:
-        index, sign = self._draw_noise(n, rng, self.mirrored)
-        if self.mirrored:
-            component = np.repeat(rng.integers(0, self.components, n // 2), 2)
-        else:
-            component = rng.integers(0, self.components, n)
-        return Samples(index, sign, component.astype(np.int64))
+    def _draw_components(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """Each group's component, equally likely."""
+        return rng.integers(0, self.components, count)
 
     def log_prob(self, samples: Samples) -> torch.Tensor:
         return _MixtureLogProb.apply(self.means, self, samples)
