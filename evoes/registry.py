@@ -39,6 +39,20 @@ class Registry:
             raise validation.unknown(self.kind, name, self.names())
         return self._items.setdefault(name, entry.load())
 
+    def name_of(self, obj: Any, preferred: str | None = None) -> str | None:
+        """The name ``obj`` is registered under (by code or by entry point), ``preferred`` first;
+        None if it is not registered."""
+        if preferred and self._items.get(preferred) is obj:
+            return preferred
+        for name, item in self._items.items():
+            if item is obj:
+                return name
+        target = f"{getattr(obj, '__module__', '')}:{getattr(obj, '__qualname__', '')}"
+        for name, entry in self._discover().items():
+            if entry.value == target and self.get(name) is obj:
+                return name
+        return None
+
     def names(self) -> list[str]:
         return sorted(set(self._items) | set(self._discover()))
 

@@ -5,6 +5,8 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
+from evoes.signatures import constructor_arguments
+
 
 class Policy:
     """Maps a flat float32 parameter vector and an observation to an action.
@@ -60,8 +62,6 @@ class Policy:
     def arguments(self) -> dict:
         """The constructor arguments besides the two spaces: what a checkpoint needs to rebuild it.
         By default the attributes named as the constructor's parameters."""
-        from evoes.registered import constructor_arguments
-
         return constructor_arguments(self, skip=("observation_space", "action_space"))
 
     def describe(self) -> str:
