@@ -65,7 +65,7 @@ class AskTell:
         values = validation.real_array("init_params", init_params)
         if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
             raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
-        components = 1 if self.strategy.requires_source else getattr(self.strategy, "components", 1)
+        components = 1 if self.strategy.requires_source else self.strategy.components
         rows = shape[0] if len(shape) == 2 else 1
         if len(shape) not in (1, 2) or rows != components or values.size == 0:
             wanted = "(P,)" if components == 1 else f"({components}, P), one mean per component"

@@ -1,11 +1,16 @@
-"""What every strategy shares: validated hyperparameters, an optimizer, and a loss to minimise."""
+"""What every strategy shares: declared hyperparameters, an optimizer, and a loss to minimise."""
 
+import inspect
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import torch
 
 from evoes import validation
+from evoes.populations import IsotropicGaussian
+from evoes.populations.base import groups
+from evoes.strategies.hyperparameters import Hyperparameter, declare
 
 OPTIMIZERS = ("adam", "sgd")
 
@@ -24,48 +29,81 @@ class Strategy:
     ``population_size``, ``sigma`` (fixed), ``lr`` and ``l2`` (Adam's coupled weight decay, as in
     the authors' code) are shared by all strategies; ``fitness`` names the behaviour (or gives the
     callable of an episode) reported as fitness, the episode return by default.
+
+    A subclass declares its own hyperparameters as ``Hyperparameter`` class attributes (see
+    ``evoes.strategies.hyperparameters``) and sets up anything derived from them in
+    ``__post_init__``. A strategy made of others names them in ``parts``: their ``update``, state
+    and loss memory are its own.
     """
 
     name = "strategy"
+    population_size = Hyperparameter(1000, int, partial(validation.integer, minimum=2))
+    sigma = Hyperparameter(0.02, float, validation.finite_positive)
+    lr = Hyperparameter(0.01, float, validation.finite_positive)
+    l2 = Hyperparameter(0.0, float, validation.non_negative)
+    mirrored = Hyperparameter(True, bool, validation.boolean)
+    optimizer = Hyperparameter("adam", str, partial(validation.one_of, choices=OPTIMIZERS))
+    fitness = Hyperparameter(None, str | Callable | None,
+                             partial(validation.optional, partial(validation.callable_or_name, what="a behaviour name")))
 
-    def __init__(
-        self,
-        *,
-        population_size: int = 1000,
-        sigma: float = 0.02,
-        lr: float = 0.01,
-        l2: float = 0.0,
-        mirrored: bool = True,
-        optimizer: str = "adam",
-        fitness: str | Callable | None = None,
-    ):
-        population_size = validation.integer("population_size", population_size, minimum=2)
-        sigma = validation.finite_positive("sigma", sigma)
-        lr = validation.finite_positive("lr", lr)
-        l2 = validation.non_negative("l2", l2)
-        mirrored = validation.boolean("mirrored", mirrored)
-        optimizer = validation.one_of("optimizer", optimizer, OPTIMIZERS)
-        if fitness is not None:
-            validation.callable_or_name("fitness", fitness, "a behaviour name")
-        if mirrored and population_size % 2:
-            raise ValueError(f"population_size must be even with mirrored sampling, got {population_size}")
-        self.population_size = population_size
-        self.sigma = sigma
-        self.lr = lr
-        self.l2 = l2
-        self.mirrored = mirrored
-        self.optimizer = optimizer
-        self.fitness = fitness
-
+    #: The number of components of the population the strategy trains (a mixture's K).
+    components = 1
+    #: Whether the strategy starts from a trained population (``Trainer(init_from=...)``).
     requires_source = False
+    #: Attributes holding the strategies this one is made of.
+    parts: tuple[str, ...] = ()
+
+    def __init__(self, **hyperparameters):
+        """Check each declared hyperparameter (its default where none is given) and keep it under
+        its name, then ``__post_init__``."""
+        rows = type(self)._assigned
+        rest = {key: value for key, value in hyperparameters.items() if key not in rows}
+        if rest and not any(row.takes_rest for row in rows.values()):
+            raise TypeError(f"{type(self).__name__}() got an unexpected keyword argument {next(iter(rest))!r}")
+        for key, row in rows.items():
+            value = hyperparameters.get(key, row.default)
+            setattr(self, key, row.build(self, value, rest) if row.takes_rest else row.validate(value))
+        self.__post_init__()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        declare(cls, super(cls, cls)._rows, super(cls, cls)._assigned)
+
+    def __post_init__(self) -> None:
+        """Checks across hyperparameters, once each has passed its own; state derived from them."""
+        groups(self.population_size, self.mirrored, "population_size")
+
+    @classmethod
+    def keywords(cls, given: dict | None = None) -> dict[str, Hyperparameter]:
+        """The keywords ``cls(**given)`` accepts, by name: its hyperparameters and, where one is a
+        base strategy (a mixture's), those of the base that ``given`` names (or the default)."""
+        keywords = {}
+        for row in cls._rows.values():
+            keywords.update(row.schema(given or {}))
+        return keywords
+
+    def arguments(self) -> dict:
+        """The constructor's keywords with the values this strategy holds: what rebuilds it."""
+        return {key: getattr(self, key) for key in type(self)._rows if hasattr(self, key)}
+
+    def hyperparameters(self) -> dict:
+        """``arguments()`` as plain values: a callable by its name, a base strategy by its
+        registered name followed by its own hyperparameters (as ``GMM(base="maxent", sigma=...)``
+        takes them), so that ``type(s)(**s.hyperparameters())`` builds it again."""
+        values = {}
+        for key, value in self.arguments().items():
+            values.update(type(self)._rows[key].plain(value))
+        return values
+
+    def shared(self) -> dict:
+        """The hyperparameters every strategy has, as this one holds them."""
+        return {key: getattr(self, key) for key in Strategy._rows}
 
     def make_population(self, init_mean: torch.Tensor, noise, *, initializer=None, rng=None, source_sigma=None):
         """The search distribution this strategy trains, centred on ``init_mean``.
 
         Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
         ``rng`` and the σ of the population they start from, if any."""
-        from evoes.populations import IsotropicGaussian
-
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)
 
     def make_optimizer(self, params) -> torch.optim.Optimizer:
@@ -87,30 +125,47 @@ class Strategy:
         away what J measures (MaxVar, Standard ES) override this."""
         return -float(self.loss(outcome, torch.zeros(len(outcome.fitness), dtype=torch.float64)))
 
+    def _parts(self) -> dict:
+        return {key: getattr(self, key) for key in self.parts}
+
     def update(self, outcome: Outcome) -> None:
-        """Called after each generation's optimizer step; a strategy with state (an archive) grows it here."""
+        """Called after each generation's optimizer step; a strategy with state (an archive) grows
+        it here. By default the parts' updates."""
+        for part in self._parts().values():
+            part.update(outcome)
 
     def state_dict(self) -> dict:
-        """The strategy's own state (tensors, arrays, numbers), saved with the checkpoint."""
-        return {}
+        """The strategy's own state (tensors, arrays, numbers), saved with the checkpoint: none, or
+        its parts' (one part's as its own; several parts', each that has any under its name)."""
+        states = {key: part.state_dict() for key, part in self._parts().items()}
+        if len(states) == 1:
+            return next(iter(states.values()))
+        return {key: state for key, state in states.items() if state}
 
     def load_state_dict(self, state: dict) -> None:
-        if state:
-            raise ValueError(f"{type(self).__name__} keeps no state, but was given {sorted(state)}")
+        parts = self._parts()
+        if len(parts) == 1:
+            return next(iter(parts.values())).load_state_dict(state)
+        unknown = sorted(set(state) - set(parts))
+        if unknown:
+            raise ValueError(f"{type(self).__name__} keeps no state, but was given {unknown}")
+        for key, part in parts.items():
+            part.load_state_dict(state.get(key, {}))
 
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """Bytes ``loss`` and its backward allocate at least: here a few float64 copies of the
-        BCs (normalised, squared) and of the per-sample values; checked before the first generation."""
+        BCs (normalised, squared) and of the per-sample values, or the parts' together; checked
+        before the first generation."""
+        parts = self._parts().values()
+        if parts:
+            return sum(part.loss_memory(population_size, bc_dim) for part in parts)
         return 8 * population_size * (3 * bc_dim + 4)
-
-    def hyperparameters(self) -> dict:
-        return {
-            key: (value if not callable(value) else getattr(value, "__name__", repr(value)))
-            for key, value in vars(self).items()
-            if not key.startswith("_")
-        }
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.hyperparameters().items())
         return f"{type(self).__name__}({args})"
 
+
+declare(Strategy, {}, {})
+Strategy.__init__.__signature__ = inspect.Signature(
+    [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *Strategy.__signature__.parameters.values()])

@@ -4,9 +4,49 @@ import numpy as np
 import torch
 
 from evoes import validation
+from evoes.populations import GaussianMixture
+from evoes.populations.base import group_size
 from evoes.strategies.base import Strategy
+from evoes.strategies.hyperparameters import Hyperparameter
+from evoes.strategies.registry import STRATEGIES, get_strategy
 
-SHARED = ("population_size", "sigma", "lr", "l2", "mirrored", "optimizer", "fitness")
+
+class BaseStrategy(Hyperparameter):
+    """A strategy, or the registered name of one, built with the keywords that its owner does not
+    declare; the owner's shared hyperparameters (population, σ, optimizer, fitness) are its."""
+
+    takes_rest = True
+
+    def build(self, owner: Strategy, value, rest: dict) -> Strategy:
+        value = self.validate(value)
+        if isinstance(value, str):
+            if value not in STRATEGIES:
+                raise validation.unknown(f"{self.name} strategy", value, STRATEGIES.names())
+            value = self.validate(get_strategy(value, **rest))
+        elif rest:
+            raise ValueError(f"pass hyperparameters to the {self.name} strategy, not to {type(owner).__name__}, "
+                             f"when {self.name} is a Strategy")
+        for key, shared in value.shared().items():
+            setattr(owner, key, Strategy.keywords()[key].validate(shared))
+        return value
+
+    def plain(self, base: Strategy) -> dict:
+        """The base by its registered name and its hyperparameters; itself where it has no name."""
+        name = STRATEGIES.name_of(type(base), type(base).name)
+        return {self.name: base} if name is None else {self.name: name, **base.hyperparameters()}
+
+    def schema(self, given: dict) -> dict:
+        """This row, after the keywords of the base strategy ``given`` names (or the default)."""
+        base = given.get(self.name, self.default)
+        known = isinstance(base, str) and base in STRATEGIES
+        return {**(STRATEGIES.get(base).keywords() if known else {}), self.name: self}
+
+
+def non_mixture(name: str, value):
+    """A strategy (or its name) that is not itself a mixture."""
+    if not isinstance(value, (str, Strategy)) or isinstance(value, GMM):
+        raise TypeError(f"{name} must be a non-mixture Strategy or its name, got {value!r}")
+    return value
 
 
 class GMM(Strategy):
@@ -16,29 +56,17 @@ class GMM(Strategy):
     """
 
     name = "gmm"
+    base = BaseStrategy("maxvar", str | Strategy, non_mixture)
+    components = Hyperparameter(2, int, validation.positive_int)
+    parts = ("base",)
 
-    def __init__(self, *, base: str | Strategy = "maxvar", components: int = 2, **hyperparameters):
-        components = validation.positive_int("components", components)
-        if not isinstance(base, (str, Strategy)) or isinstance(base, GMM):
-            raise TypeError(f"base must be a non-mixture Strategy or its name, got {base!r}")
-        if isinstance(base, str):
-            from evoes.strategies import STRATEGIES, get_strategy
-
-            if base not in STRATEGIES:
-                raise validation.unknown("base strategy", base, STRATEGIES.names())
-            base = get_strategy(base, **hyperparameters)
-            if isinstance(base, GMM):
-                raise TypeError(f"base must be a non-mixture strategy, got {type(base).__name__}")
-        elif hyperparameters:
-            raise ValueError("pass hyperparameters to the base strategy, not to GMM, when base is a Strategy")
-        super().__init__(**{key: getattr(base, key) for key in SHARED})
-        per_component = 2 if self.mirrored else 1
-        if self.population_size < per_component * components:
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        per_component = group_size(self.mirrored)
+        if self.population_size < per_component * self.components:
             pairs = " (a mirrored pair each)" if self.mirrored else ""
             raise ValueError(f"components must be at most population_size // {per_component} = {self.population_size // per_component} so that "
-                             f"each component can get samples{pairs}, got {components} components for population_size {self.population_size}")
-        self.base = base
-        self.components = components
+                             f"each component can get samples{pairs}, got {self.components} components for population_size {self.population_size}")
 
     def loss(self, outcome, log_prob):
         return self.base.loss(outcome, log_prob)
@@ -46,33 +74,17 @@ class GMM(Strategy):
     def objective(self, outcome):
         return self.base.objective(outcome)
 
-    def update(self, outcome):
-        self.base.update(outcome)
-
-    def state_dict(self):
-        return self.base.state_dict()
-
-    def load_state_dict(self, state):
-        self.base.load_state_dict(state)
-
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """The base's, plus the responsibilities of each sample for each component."""
-        return self.base.loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
+        return super().loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
     def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
         """Component 0 starts at ``init_mean``; the others at fresh random initialisations."""
         return torch.stack([init_mean] + [initializer(k) for k in range(1, self.components)])
 
     def make_population(self, init_mean, noise, *, initializer=None, rng=None, source_sigma=None):
-        from evoes.populations import GaussianMixture
-
         means = self.initial_means(init_mean, initializer, rng, source_sigma)
         return GaussianMixture(means, self.sigma, noise, mirrored=self.mirrored)
-
-    def hyperparameters(self) -> dict:
-        values = super().hyperparameters()
-        values["base"] = type(self.base).__name__
-        return values
 
 
 class GMMSplit(GMM):

@@ -1,12 +1,16 @@
 """MaxEnt Evolvability ES: maximise a kernel-density entropy estimate of behaviour (eq. 3, 20)."""
 
+from functools import partial
+
 import torch
 from torch.utils.checkpoint import checkpoint
 
 from evoes import validation
 from evoes.expectation import expectation
-from evoes.normalize import NORMALIZERS, get_normalizer
+from evoes.normalize import get_normalizer
 from evoes.strategies.base import Outcome, Strategy
+from evoes.strategies.hyperparameters import Hyperparameter
+from evoes.strategies.maxvar import MaxVar
 
 KERNELS = ("gaussian", "authors")
 
@@ -26,16 +30,10 @@ class MaxEnt(Strategy):
     """
 
     name = "maxent"
+    kernel_std = Hyperparameter(1.0, float, validation.finite_positive)
+    kernel = Hyperparameter("gaussian", str, partial(validation.one_of, choices=KERNELS))
+    bc_normalizer = MaxVar.bc_normalizer
     block_entries: int | None = 5 * 2**20
-
-    def __init__(self, *, kernel_std: float = 1.0, kernel: str = "gaussian", bc_normalizer: str = "whiten", **kwargs):
-        kernel_std = validation.finite_positive("kernel_std", kernel_std)
-        kernel = validation.one_of("kernel", kernel, KERNELS)
-        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
-        super().__init__(**kwargs)
-        self.kernel_std = kernel_std
-        self.kernel = kernel
-        self.bc_normalizer = bc_normalizer
 
     def kernel_matrix(self, b: torch.Tensor, others: torch.Tensor | None = None) -> torch.Tensor:
         """φ(B̂(z') - B̂(z)) with z along the rows of ``b`` and z' along ``others`` (default: ``b``)."""

@@ -1,11 +1,14 @@
 """MaxVar Evolvability ES: maximise the variance of normalised behaviour (eq. 1, 19)."""
 
+from functools import partial
+
 import torch
 
 from evoes import validation
 from evoes.expectation import expectation
 from evoes.normalize import NORMALIZERS, get_normalizer
 from evoes.strategies.base import Outcome, Strategy
+from evoes.strategies.hyperparameters import Hyperparameter
 
 
 class MaxVar(Strategy):
@@ -16,11 +19,7 @@ class MaxVar(Strategy):
     """
 
     name = "maxvar"
-
-    def __init__(self, *, bc_normalizer: str = "whiten", **kwargs):
-        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
-        super().__init__(**kwargs)
-        self.bc_normalizer = bc_normalizer
+    bc_normalizer = Hyperparameter("whiten", str, partial(validation.one_of, choices=NORMALIZERS))
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)

@@ -7,6 +7,7 @@ from evoes import validation
 from evoes.expectation import expectation
 from evoes.normalize import centered_ranks
 from evoes.strategies.base import Outcome, Strategy
+from evoes.strategies.hyperparameters import Hyperparameter
 
 
 class NoveltyES(Strategy):
@@ -22,15 +23,12 @@ class NoveltyES(Strategy):
     """
 
     name = "novelty"
+    k = Hyperparameter(10, int, validation.positive_int)
+    archive_samples = Hyperparameter(0, int, validation.non_negative_int)
+    seed = Hyperparameter(0, int, validation.non_negative_int)
 
-    def __init__(self, *, k: int = 10, archive_samples: int = 0, seed: int = 0, **kwargs):
-        k = validation.positive_int("k", k)
-        archive_samples = validation.non_negative_int("archive_samples", archive_samples)
-        seed = validation.non_negative_int("seed", seed)
-        super().__init__(**kwargs)
-        self.k = k
-        self.archive_samples = archive_samples
-        self.seed = seed
+    def __post_init__(self) -> None:
+        super().__post_init__()
         self._archive = torch.zeros(0, 0, dtype=torch.float64)
         self._generations = 0
 
@@ -92,17 +90,13 @@ class NSRES(NoveltyES):
     """
 
     name = "nsr"
+    fitness_weight = Hyperparameter(0.5, float, validation.probability)
+    adaptive = Hyperparameter(False, bool, validation.boolean)
+    weight_step = Hyperparameter(0.05, float, validation.probability)
+    patience = Hyperparameter(10, int, validation.positive_int)
 
-    def __init__(self, *, fitness_weight: float = 0.5, adaptive: bool = False, weight_step: float = 0.05, patience: int = 10, **kwargs):
-        fitness_weight = validation.probability("fitness_weight", fitness_weight)
-        weight_step = validation.probability("weight_step", weight_step)
-        patience = validation.positive_int("patience", patience)
-        adaptive = validation.boolean("adaptive", adaptive)
-        super().__init__(**kwargs)
-        self.fitness_weight = fitness_weight
-        self.adaptive = adaptive
-        self.weight_step = weight_step
-        self.patience = patience
+    def __post_init__(self) -> None:
+        super().__post_init__()
         self._weight = self.fitness_weight
         self._best = -np.inf
         self._stagnant = 0

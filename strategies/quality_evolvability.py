@@ -1,11 +1,13 @@
 """Quality with evolvability: Standard ES's fitness term plus λ times MaxVar's or MaxEnt's term."""
 
+from functools import partial
+
 import torch
 
 from evoes import validation
-from evoes.normalize import NORMALIZERS
 from evoes.strategies.base import Outcome, Strategy
-from evoes.strategies.maxent import KERNELS, MaxEnt
+from evoes.strategies.hyperparameters import Hyperparameter
+from evoes.strategies.maxent import MaxEnt
 from evoes.strategies.maxvar import MaxVar
 from evoes.strategies.standard_es import StandardES
 
@@ -19,37 +21,26 @@ class QualityEvolvability(Strategy):
     entropy of eq. 3, with ``kernel_std`` and ``kernel``); ``bc_normalizer`` is that term's. The
     loss is the sum of Standard ES's loss and ``weight`` λ times the evolvability strategy's loss,
     so λ = 0 is Standard ES's update exactly and a large λ follows the evolvability direction.
+    Its loss memory, update and state are both terms' (``parts``).
     """
 
     name = "quality-evolvability"
+    evolvability = Hyperparameter("maxvar", str, partial(validation.one_of, choices=EVOLVABILITY))
+    weight = Hyperparameter(1.0, float, validation.non_negative)
+    kernel_std = MaxEnt.kernel_std
+    kernel = MaxEnt.kernel
+    bc_normalizer = MaxEnt.bc_normalizer
+    parts = ("_quality", "_evolvability")
 
-    def __init__(
-        self,
-        *,
-        evolvability: str = "maxvar",
-        weight: float = 1.0,
-        kernel_std: float = 1.0,
-        kernel: str = "gaussian",
-        bc_normalizer: str = "whiten",
-        **kwargs,
-    ):
-        evolvability = validation.one_of("evolvability", evolvability, EVOLVABILITY)
-        weight = validation.non_negative("weight", weight)
-        kernel_std = validation.finite_positive("kernel_std", kernel_std)
-        kernel = validation.one_of("kernel", kernel, KERNELS)
-        bc_normalizer = validation.one_of("bc_normalizer", bc_normalizer, NORMALIZERS)
-        if evolvability == "maxent":
-            term = MaxEnt(kernel_std=kernel_std, kernel=kernel, bc_normalizer=bc_normalizer, **kwargs)
+    def __post_init__(self) -> None:
+        """The two terms, each a strategy of its own with this one's shared hyperparameters."""
+        super().__post_init__()
+        shared = self.shared()
+        self._quality = StandardES(**shared)
+        if self.evolvability == "maxent":
+            self._evolvability = MaxEnt(kernel_std=self.kernel_std, kernel=self.kernel, bc_normalizer=self.bc_normalizer, **shared)
         else:
-            term = MaxVar(bc_normalizer=bc_normalizer, **kwargs)
-        super().__init__(**kwargs)
-        self.evolvability = evolvability
-        self.weight = weight
-        self.kernel_std = kernel_std
-        self.kernel = kernel
-        self.bc_normalizer = bc_normalizer
-        self._quality = StandardES(**kwargs)
-        self._evolvability = term
+            self._evolvability = MaxVar(bc_normalizer=self.bc_normalizer, **shared)
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         return self._quality.loss(outcome, log_prob) + self.weight * self._evolvability.loss(outcome, log_prob)
@@ -57,7 +48,3 @@ class QualityEvolvability(Strategy):
     def objective(self, outcome: Outcome) -> float:
         """Mean fitness + λ × the evolvability strategy's objective."""
         return float(outcome.fitness.mean()) + self.weight * self._evolvability.objective(outcome)
-
-    def loss_memory(self, population_size: int, bc_dim: int) -> int:
-        """Both terms' (MaxEnt's kernel blocks, where it is the evolvability term)."""
-        return self._quality.loss_memory(population_size, bc_dim) + self._evolvability.loss_memory(population_size, bc_dim)

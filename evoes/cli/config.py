@@ -162,22 +162,9 @@ def top_level_keys() -> dict[str, tuple]:
 
 
 def strategy_parameters(cls: type, hyperparameters: dict) -> dict[str, inspect.Parameter]:
-    """The keyword arguments ``cls`` accepts, following ``**kwargs`` to the base class's ``__init__``
-    or, for a strategy with a ``base`` argument (the mixtures), to the base strategy's."""
-    from evoes.strategies import STRATEGIES
-
-    own = next(klass for klass in cls.__mro__ if "__init__" in vars(klass))
-    signature = inspect.signature(own.__init__).parameters
-    parameters = _keyword_parameters(own.__init__)
-    if not any(p.kind is p.VAR_KEYWORD for p in signature.values()):
-        return parameters
-    if "base" in parameters:
-        base = hyperparameters.get("base", parameters["base"].default)
-        if isinstance(base, str) and base in STRATEGIES:
-            return {**strategy_parameters(STRATEGIES.get(base), hyperparameters), **parameters}
-        return parameters
-    parent = next((klass for klass in own.__mro__[1:] if "__init__" in vars(klass)), object)
-    return {**strategy_parameters(parent, hyperparameters), **parameters} if parent is not object else parameters
+    """The keyword arguments ``cls`` accepts, as it declares them (``Strategy.keywords``): a
+    mixture's include those of the base strategy that ``hyperparameters`` names."""
+    return {name: row.parameter() for name, row in cls.keywords(hyperparameters).items()}
 
 
 def policy_parameters(cls) -> dict[str, inspect.Parameter]:
