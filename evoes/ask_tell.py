@@ -65,7 +65,7 @@ class AskTell:
         values = validation.real_array("init_params", init_params)
         if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
             raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
-        components = 1 if self.strategy.requires_source else getattr(self.strategy, "components", 1)
+        components = 1 if self.strategy.requires_source else self.strategy.components
         rows = shape[0] if len(shape) == 2 else 1
         if len(shape) not in (1, 2) or rows != components or values.size == 0:
             wanted = "(P,)" if components == 1 else f"({components}, P), one mean per component"
@@ -134,8 +134,7 @@ class AskTell:
             self._load_run_state(before)
             raise
         result = EvaluationResult(bcs, fitness, lengths)
-        components = getattr(self.population, "components", 1)
-        record = generation_record(self.generation, result, asked.samples, components, loss, objective,
+        record = generation_record(self.generation, result, asked.samples, self.population.components, loss, objective,
                                    time.perf_counter() - self._asked_at)
         record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
         self.history.append(record)
@@ -209,7 +208,7 @@ class AskTell:
         self._bc_dim = state["bc_dim"]
         pending = state["pending"]
         self._pending = None if pending is None else generation.Draw(
-            Samples(pending["noise_index"], pending["sign"], pending["component"]), pending["env_seeds"],
+            Samples(pending["noise_index"], pending["sign"], pending["component"], pending["env_seeds"]),
             np.zeros(len(pending["env_seeds"]), dtype=bool),
         )
         self._asked_at = time.perf_counter()
