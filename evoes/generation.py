@@ -67,13 +67,6 @@ def sample(population, n: int, rng: np.random.Generator) -> Samples:
     return population.sample(-(-n // size) * size, rng).subset(np.arange(n))
 
 
-def draw_samples(population, strategy: Strategy, n: int, rng: np.random.Generator) -> tuple[Samples, np.ndarray]:
-    """``n`` samples of ``population`` and their env seeds (for ``Trainer.sample_behaviors`` until
-    it calls ``sample``, which draws the same)."""
-    samples = population.sample(n, rng)
-    return samples, samples.env_seed
-
-
 def draw(population, strategy: Strategy, rng: np.random.Generator, record_probability: float) -> Draw:
     """A generation's draws, in the order every driver takes them (the record draws are taken even
     when nothing is recorded, so the stream stays the same)."""

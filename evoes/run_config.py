@@ -13,9 +13,9 @@ import typing
 from collections.abc import Callable
 
 from evoes import validation
-from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, NAMES as BACKENDS, Backend
+from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, Backend, check_backend
 from evoes.backends.ray_session import check_address
-from evoes.engines import CHOICES as ENGINES
+from evoes.engines import check_engine
 
 
 def setting(default, check=None, *, saved: tuple[str, ...] | None = None, resolved: bool = False, named: bool = False):
@@ -39,13 +39,6 @@ def _env_kwargs(name, value):
     for key in value or ():
         if not isinstance(key, str):
             raise TypeError(f"{name} keys must be argument names (str), got {key!r} ({type(key).__name__})")
-    return value
-
-
-def _backend(name, value):
-    if value is not None and not isinstance(value, (str, Backend)):
-        raise TypeError(f"{name} must be one of {', '.join(map(repr, BACKENDS))} or a Backend instance, "
-                        f"got {value!r} ({type(value).__name__})")
     return value
 
 
@@ -118,12 +111,12 @@ class Execution(_Declared):
     """
 
     workers: int | None = setting(None, _optional(validation.non_negative_int))
-    backend: str | Backend | None = setting(None, _backend)
+    backend: str | Backend | None = setting(None, check_backend)
     ray_address: str | None = setting(None, check_address)
     ray_connect_timeout: float = setting(DEFAULT_CONNECT_TIMEOUT, validation.finite_positive)
     ray_dashboard: bool = setting(False, validation.boolean)
     worker_timeout: float = setting(DEFAULT_WORKER_TIMEOUT, validation.finite_positive)
-    engine: str = setting("auto", lambda name, value: validation.one_of(name, value, ENGINES))
+    engine: str = setting("auto", check_engine)
     engine_threads: int = setting(1, validation.positive_int)
 
 

@@ -15,7 +15,7 @@ from evoes import checkpoint, checks, fit_arguments, generation, initialization,
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
-from evoes.engines import choose_engine
+from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
 from evoes.metrics import MetricsWriter, generation_record, total_env_steps, with_totals
 from evoes.noise_table import NoiseTable
@@ -23,7 +23,7 @@ from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.progress import Progress
 from evoes.run_config import Execution, RunConfig
-from evoes.evaluation import EvaluationRequest, WorkerSpec, default_block_size
+from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 def _strategy(strategy) -> Strategy:
@@ -77,7 +77,7 @@ class Trainer:
             self.env_name = resolved.name(probe)
             policy_is_preset = policy is None
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
-            self.engine = choose_engine(execution.engine, probe, self.env_id, instance=self._env_instance is not None)
+            plan = execution_plan(resolved, probe, execution.engine, config.block_size, self.strategy.population_size)
             episode_limit = getattr(probe.spec, "max_episode_steps", None)
         finally:
             if self._env_instance is None:
@@ -90,14 +90,13 @@ class Trainer:
         workers = execution.workers
         if workers is None and execution.backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
-        envs = [self._env_instance] if self._env_instance is not None else None
         limit = min(filter(None, (self.horizon, episode_limit)), default=None)
-        self._backend_choice = make_backend(execution.backend, workers, envs=envs, ray_address=execution.ray_address,
+        self._backend_choice = make_backend(execution.backend, workers, plan=plan, ray_address=execution.ray_address,
                                             worker_timeout=execution.worker_timeout, ray_connect_timeout=execution.ray_connect_timeout,
                                             ray_dashboard=execution.ray_dashboard,
                                             generation_steps=None if limit is None else limit * self.strategy.population_size)
         self.workers = self._backend_choice.workers
-        self.block_size = 1 if self._env_instance is not None else config.block_size or default_block_size(self.strategy.population_size)
+        self.engine, self.block_size = plan.engine, plan.block_size
         self.engine_threads = execution.engine_threads
         self.execution = execution
 
@@ -135,7 +134,7 @@ class Trainer:
         bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
         return resources.estimate(
             population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
-            components=getattr(self.strategy, "components", 1), noise_size=self._noise_size, workers=self.workers,
+            components=self.strategy.components, noise_size=self._noise_size, workers=self.workers,
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
 
@@ -278,7 +277,7 @@ class Trainer:
         self.generation += 1
         self.last_samples, self.last_result = samples, result
         record = generation_record(
-            g, result, samples, getattr(self.population, "components", 1), loss, objective, time.perf_counter() - start,
+            g, result, samples, self.population.components, loss, objective, time.perf_counter() - start,
         )
         record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
         record["workers_lost"] = self.backend.workers_lost
@@ -308,10 +307,8 @@ class Trainer:
         components = validation.boolean("components", components)
         entropy = np.random.SeedSequence(self.seed, spawn_key=(9, self.generation)) if seed is None else seed
         rng = np.random.default_rng(entropy)
-        drawn = n + (n % 2 if self.strategy.mirrored else 0)
-        samples, env_seeds = generation.draw_samples(self.population, self.strategy, drawn, rng)
-        samples, env_seeds = samples.subset(np.arange(n)), env_seeds[:n]
-        result = self._evaluate(self.generation, samples, env_seeds, np.zeros(n, dtype=bool))
+        samples = generation.sample(self.population, n, rng)
+        result = self._evaluate(self.generation, samples, samples.env_seed, np.zeros(n, dtype=bool))
         spec = self._spec()
         checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
