@@ -16,11 +16,10 @@ from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Sa
 from evoes.policies import register_policy
 from evoes.trainer import Trainer
 from evoes.trajectory import Trajectory, trajectory
+from evoes.version import __version__
 from evoes.behaviors import get_behavior, register_behavior  # noqa: E402
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy  # noqa: E402
 from evoes.strategies import NSRES, NoveltyES, QualityEvolvability  # noqa: E402
-
-__version__ = "0.1.0"
 
 __all__ = [
     "expectation",
