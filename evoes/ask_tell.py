@@ -134,8 +134,7 @@ class AskTell:
             self._load_run_state(before)
             raise
         result = EvaluationResult(bcs, fitness, lengths)
-        components = getattr(self.population, "components", 1)
-        record = generation_record(self.generation, result, asked.samples, components, loss, objective,
+        record = generation_record(self.generation, result, asked.samples, self.population.components, loss, objective,
                                    time.perf_counter() - self._asked_at)
         record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
         self.history.append(record)

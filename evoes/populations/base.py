@@ -49,6 +49,12 @@ class Population:
     def mean(self) -> torch.Tensor:
         raise NotImplementedError
 
+    @property
+    def components(self) -> int:
+        """How many centres ``centers()`` holds: 1, unless the population is a mixture. What every
+        "is this a mixture?" asks."""
+        return 1
+
     def centers(self) -> np.ndarray:
         """The component means as a float32 array of shape (K, dim); what workers receive."""
         raise NotImplementedError
