@@ -1,4 +1,5 @@
-"""Videos of a trained population: its mean policy, then sampled perturbations of it, in one mp4.
+"""Videos of a trained population: its mean policy, then sampled perturbations of it, in one mp4,
+each acting through ``Policy.actor`` as in the trainer's rollouts.
 
 Frames come from the env's ``rgb_array`` rendering through Gymnasium's ``RecordVideo`` (mp4
 writing needs ``moviepy``: ``pip install 'evoes[render]'``). MuJoCo renders offscreen through
@@ -37,13 +38,13 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
         raise ValueError(f"samples must be a non-negative integer, got {samples!r}")
     population, policy = trainer.population, trainer.policy
-    centers = population.centers()
+    centers, mixture = population.centers(), population.components > 1
     rng = np.random.default_rng(seed)
-    episodes = [("mean" if len(centers) == 1 else f"component {k} centre", centers[k]) for k in range(len(centers))]
+    episodes = [(f"component {k} centre" if mixture else "mean", centers[k]) for k in range(len(centers))]
     for i in range(samples):
         k = int(rng.integers(len(centers)))
         noise = rng.standard_normal(centers.shape[1]).astype(np.float32)
-        episodes.append((f"sample {i + 1}" + (f" (component {k})" if len(centers) > 1 else ""),
+        episodes.append((f"sample {i + 1}" + (f" (component {k})" if mixture else ""),
                          centers[k] + np.float32(population.sigma) * noise))
 
     kwargs = {**getattr(trainer, "env_kwargs", {}), **(env_kwargs or {})}
@@ -60,7 +61,6 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
         env.close()
         raise ValueError(f"{trainer.env_id} has no time limit and the run no horizon: pass one (--horizon)")
     obs_mean, obs_std = trainer.obs_stats.snapshot()
-    clip = trainer.obs_stats.clip
     summary, frame = [], 0
     scratch = tempfile.mkdtemp(prefix="evoes-video-")
     recorder = None
@@ -69,15 +69,13 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
         recorder = gym.wrappers.RecordVideo(env, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
                                             video_length=2**62, name_prefix="evoes", fps=fps, disable_logger=True)
         for index, (label, params) in enumerate(episodes):
-            act = policy.bind(params[None, :])
+            act = policy.actor(params[None, :], obs_mean, obs_std, trainer.obs_stats.clip)
             observation, _ = recorder.reset(seed=seed + index)
             total, length, first = 0.0, 0, frame
             frame += 1
             done = False
             while not done and (horizon is None or length < horizon):
                 inputs = np.asarray(observation, dtype=np.float32).reshape(1, -1)
-                if policy.uses_observations:
-                    inputs = np.clip((inputs - obs_mean) / obs_std, -clip, clip)
                 observation, reward, terminated, truncated, _ = recorder.step(act(inputs)[0])
                 total += float(reward)
                 length += 1

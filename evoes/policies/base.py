@@ -1,4 +1,5 @@
-"""The policy interface: a flat parameter vector, and a batched forward over many of them."""
+"""The policy interface: a flat parameter vector, a batched forward over many of them, and the
+one observation → action path (``actor``) that engines, videos and exported policies all take."""
 
 from typing import Callable
 
@@ -12,6 +13,8 @@ class Policy:
     ``bind(params)`` takes a block of B parameter vectors, shape (B, num_params), and returns a
     function from B observations (B, obs_dim) to B actions: the forward pass for many policies at
     once. Box actions are clipped to the bounds; Discrete actions are the argmax of the outputs.
+    ``actor`` puts the observation normalisation in front. ``export`` and ``imported`` carry one
+    parameter vector to an exported policy file and back (``evoes.export``).
     """
 
     uses_observations = True
@@ -47,7 +50,8 @@ class Policy:
         raise NotImplementedError
 
     def forward(self, params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        """Raw outputs for a block: (B, num_params) → (obs (B, obs_dim) → (B, action_dim))."""
+        """Raw outputs for a block: (B, num_params) → (obs (B, obs_dim) → (B, action_dim)). A block
+        of one vector takes any number of observations: an exported policy acts on a batch so."""
         raise NotImplementedError
 
     def bind(self, params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -56,6 +60,24 @@ class Policy:
             return lambda obs: np.argmax(raw(obs), axis=1)
         low, high, shape = self._low, self._high, self._action_shape
         return lambda obs: np.clip(raw(obs), low, high).reshape((-1, *shape))
+
+    def actor(self, params: np.ndarray, obs_mean, obs_std, obs_clip: float) -> Callable[[np.ndarray], np.ndarray]:
+        """What a rollout does each step: observations (B, obs_dim) → actions of ``bind(params)``,
+        its inputs ``clip((obs - obs_mean) / obs_std, ±obs_clip)`` unless the policy ignores them."""
+        act = self.bind(params)
+        if not self.uses_observations:
+            return act
+        return lambda obs: act(np.clip((obs - obs_mean) / obs_std, -obs_clip, obs_clip))
+
+    def export(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        """One parameter vector as the named arrays of an exported policy, which ``imported`` reads
+        back, ``kind`` naming their layout: by default the vector itself, so that any registered
+        policy exports."""
+        return {"kind": np.str_("params"), "params": np.asarray(params, dtype=np.float32)}
+
+    def imported(self, arrays: dict) -> np.ndarray:
+        """The parameter vector that ``export`` wrote as ``arrays``."""
+        return np.asarray(arrays["params"], dtype=np.float32)
 
     def arguments(self) -> dict:
         """The constructor arguments besides the two spaces: what a checkpoint needs to rebuild it.

@@ -27,4 +27,10 @@ class ConstantPolicy(Policy):
 
     def forward(self, params):
         params = np.asarray(params, dtype=np.float32)
-        return lambda obs: params
+        return lambda obs: np.broadcast_to(params, (len(obs), params.shape[1]))
+
+    def export(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        return {"kind": np.str_("constant"), "output": np.asarray(params, dtype=np.float32)}
+
+    def imported(self, arrays: dict) -> np.ndarray:
+        return np.asarray(arrays["output"], dtype=np.float32)

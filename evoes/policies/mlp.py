@@ -18,6 +18,7 @@ class MLPPolicy(Policy):
     Parameters are laid out layer by layer as (W of shape (in, out), b). ``forward`` views a block
     of B parameter vectors as stacked float32 weights and runs one batched matmul per layer
     (numpy's stacked matmul: about twice as fast as torch's batched GEMV for one-row inputs).
+    An exported MLP keeps its layers as ``weight_i`` (in, out) and ``bias_i`` arrays.
     """
 
     def __init__(self, observation_space, action_space, hidden=(256, 256), init_std=(1.0, 0.01)):
@@ -59,15 +60,26 @@ class MLPPolicy(Policy):
         last = len(layers) - 1
 
         def run(obs: np.ndarray) -> np.ndarray:
-            x = np.asarray(obs, dtype=np.float32).reshape(block, 1, -1)
+            x = np.asarray(obs, dtype=np.float32).reshape(-1, 1, self.obs_dim)
             for i, (w, b) in enumerate(layers):
                 x = np.matmul(x, w)
                 x += b
                 if i != last:
                     np.tanh(x, out=x)
-            return x.reshape(block, -1)
+            return x.reshape(len(x), -1)
 
         return run
+
+    def export(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        arrays = {"kind": np.str_("mlp"), "layers": np.int64(len(self._layers)), "activation": np.str_("tanh")}
+        for i, (offset, fan_in, fan_out) in enumerate(self._layers):
+            arrays[f"weight_{i}"] = params[offset : offset + fan_in * fan_out].reshape(fan_in, fan_out)
+            arrays[f"bias_{i}"] = params[offset + fan_in * fan_out : offset + fan_in * fan_out + fan_out]
+        return arrays
+
+    def imported(self, arrays: dict) -> np.ndarray:
+        pieces = [arrays[f"{kind}_{i}"].ravel() for i in range(len(self._layers)) for kind in ("weight", "bias")]
+        return np.concatenate(pieces).astype(np.float32, copy=False)
 
 
 class LinearPolicy(MLPPolicy):
