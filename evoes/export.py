@@ -1,66 +1,84 @@
-"""Exported policies: a trained mean policy as plain arrays in one ``.npz``, run with numpy alone.
+"""Exported policies: a trained mean policy as plain arrays in one ``.npz``, with no pickle.
 
-``export_policy(trainer, "policy.npz")`` writes the layers, the observation statistics and the
-action bounds; ``load_policy("policy.npz")`` returns a callable observation → action that does
-what the trainer's rollouts do (normalise and clip the observation, forward, clip to the action
-bounds or take the argmax) with no trainer, no torch and no pickle:
+``export_policy(trainer, "policy.npz")`` writes the policy's registered name and arguments, its
+parameters as ``Policy.export`` lays them out (``kind``: ``mlp``, the layers as ``weight_i`` and
+``bias_i``; ``constant``, the ``output``; ``params``, the parameter vector of any other registered
+policy), the observation statistics and both spaces.
+``load_policy("policy.npz")`` rebuilds the policy from the registry and returns a callable
+observation → action that acts through ``Policy.actor``, the code the trainer's rollouts run
+(normalise and clip the observation, forward, clip to the action bounds or take the argmax),
+with no trainer and no torch:
 
     import evoes, gymnasium as gym
     policy = evoes.load_policy("policy.npz")
     env = evoes.envs.make_env(policy.env_id, **policy.env_kwargs)
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(policy(obs))
+
+Files of format version 1 (MLP and constant policies only, named by ``kind``) still load.
 """
 
 import json
 import os
 
+import gymnasium as gym
 import numpy as np
 
 from evoes import validation
+from evoes.registered import build_policy, policy_spec
+from evoes.version import __version__
 
 FORMAT = "evoes-policy"
-VERSION = 1
+VERSION = 2
 
 
 def export_policy(trainer, path: str | os.PathLike, component: int | None = None) -> str:
     """Write ``trainer``'s mean policy (or mixture ``component``'s centre) to ``path``; returns the path."""
-    from evoes import __version__
-    from evoes.policies import ConstantPolicy, MLPPolicy
-
     validation.writable_file("path", path)
     policy, population = trainer.policy, trainer.population
-    centers = population.centers()
+    components = population.components
     if component is None:
-        if len(centers) > 1:
-            raise ValueError(f"the population is a mixture of {len(centers)} components: choose one with component= "
-                             f"(evoes export CHECKPOINT --component K), K from 0 to {len(centers) - 1}")
+        if components > 1:
+            raise ValueError(f"the population is a mixture of {components} components: choose one with component= "
+                             f"(evoes export CHECKPOINT --component K), K from 0 to {components - 1}")
         component = 0
-    if not (isinstance(component, int) and 0 <= component < len(centers)):
-        raise ValueError(f"component must be in 0..{len(centers) - 1}, got {component!r}")
-    params = np.asarray(centers[component], dtype=np.float32)
-    arrays = {}
-    if isinstance(policy, MLPPolicy):
-        kind, offset = "mlp", 0
-        for i, (fan_in, fan_out) in enumerate(zip(policy.sizes[:-1], policy.sizes[1:])):
-            arrays[f"weight_{i}"] = params[offset : offset + fan_in * fan_out].reshape(fan_in, fan_out)
-            offset += fan_in * fan_out
-            arrays[f"bias_{i}"] = params[offset : offset + fan_out]
-            offset += fan_out
-    elif isinstance(policy, ConstantPolicy):
-        kind, arrays["output"] = "constant", params
-    else:
-        raise TypeError(f"export supports MLPPolicy, LinearPolicy and ConstantPolicy; {type(policy).__name__} has no exported form")
+    if not (isinstance(component, int) and 0 <= component < components):
+        raise ValueError(f"component must be in 0..{components - 1}, got {component!r}")
+    spec = policy_spec(policy)
+    try:
+        described = json.dumps(spec)
+    except TypeError as error:
+        raise TypeError(f"an exported policy keeps its arguments as JSON, and those of {spec['name']!r} are not "
+                        f"({error}): {spec['arguments']!r}") from None
+    arrays = policy.export(np.asarray(population.centers()[component], dtype=np.float32))
     obs_mean, obs_std = trainer.obs_stats.snapshot()
-    if policy.discrete:
-        action = {"action_type": "discrete", "action_n": np.int64(policy.action_dim)}
-    else:
-        space = policy.action_space
-        action = {"action_type": "box",
-                  "action_low": np.broadcast_to(space.low, space.shape).reshape(-1).astype(np.float32),
-                  "action_high": np.broadcast_to(space.high, space.shape).reshape(-1).astype(np.float32),
-                  "action_shape": np.asarray(space.shape, dtype=np.int64)}
-    metadata = {
+    observation = policy.observation_space
+    fields = {
+        "format": np.str_(FORMAT),
+        "version": np.int64(VERSION),
+        "policy": np.str_(described),
+        "observation_shape": np.asarray(observation.shape, dtype=np.int64),
+        "observation_low": np.broadcast_to(observation.low, observation.shape),
+        "observation_high": np.broadcast_to(observation.high, observation.shape),
+        "uses_observations": np.bool_(policy.uses_observations),
+        "obs_mean": obs_mean,
+        "obs_std": obs_std,
+        "obs_clip": np.float32(trainer.obs_stats.clip),
+        "metadata": np.str_(json.dumps(_metadata(trainer, component))),
+        **_action_fields(policy),
+    }
+    clash = sorted(fields.keys() & arrays.keys())
+    if clash:
+        raise ValueError(f"{type(policy).__name__}.export names arrays {clash}, which the exported file keeps for itself")
+    path = os.fspath(path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "wb") as handle:
+        np.savez(handle, **fields, **arrays)
+    return path
+
+
+def _metadata(trainer, component: int) -> dict:
+    return {
         "env_id": trainer.env_id,
         "env_kwargs": getattr(trainer, "env_kwargs", {}),
         "generation": trainer.generation,
@@ -68,26 +86,23 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
         "component": component,
         "evoes_version": __version__,
     }
-    path = os.fspath(path)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(path, "wb") as handle:
-        np.savez(
-            handle,
-            format=np.str_(FORMAT),
-            version=np.int64(VERSION),
-            kind=np.str_(kind),
-            layers=np.int64(len(policy.sizes) - 1 if kind == "mlp" else 0),
-            activation=np.str_("tanh"),
-            observation_shape=np.asarray(policy.observation_space.shape, dtype=np.int64),
-            uses_observations=np.bool_(policy.uses_observations),
-            obs_mean=obs_mean,
-            obs_std=obs_std,
-            obs_clip=np.float32(trainer.obs_stats.clip),
-            metadata=np.str_(json.dumps(metadata)),
-            **action,
-            **arrays,
-        )
-    return path
+
+
+def _action_fields(policy) -> dict:
+    if policy.discrete:
+        return {"action_type": "discrete", "action_n": np.int64(policy.action_dim)}
+    space = policy.action_space
+    return {"action_type": "box",
+            "action_low": np.broadcast_to(space.low, space.shape).reshape(-1).astype(np.float32),
+            "action_high": np.broadcast_to(space.high, space.shape).reshape(-1).astype(np.float32),
+            "action_shape": np.asarray(space.shape, dtype=np.int64)}
+
+
+def _version_1_spec(arrays: dict) -> dict:
+    """The registered policy that a version-1 file's ``kind`` stands for."""
+    if str(arrays["kind"]) == "constant":
+        return {"name": "constant", "arguments": {}}
+    return {"name": "mlp", "arguments": {"hidden": [int(arrays[f"bias_{i}"].shape[0]) for i in range(int(arrays["layers"]) - 1)]}}
 
 
 class ExportedPolicy:
@@ -105,47 +120,48 @@ class ExportedPolicy:
         if int(arrays["version"]) > VERSION:
             raise ValueError(f"{path} has policy format {int(arrays['version'])}; this evoes reads up to {VERSION}")
         self.path = path
-        self.kind = str(arrays["kind"])
         self.metadata = json.loads(str(arrays["metadata"]))
         self.env_id = self.metadata.get("env_id")
         self.env_kwargs = self.metadata.get("env_kwargs") or {}
         self.observation_shape = tuple(int(d) for d in arrays["observation_shape"])
         self.obs_dim = int(np.prod(self.observation_shape))
-        self.uses_observations = bool(arrays["uses_observations"])
         self.obs_mean, self.obs_std = arrays["obs_mean"], arrays["obs_std"]
         self.obs_clip = np.float32(arrays["obs_clip"])
-        self.layers = [(arrays[f"weight_{i}"], arrays[f"bias_{i}"]) for i in range(int(arrays["layers"]))]
-        self.output = arrays.get("output")
         self.discrete = str(arrays["action_type"]) == "discrete"
         if not self.discrete:
             self.action_low, self.action_high = arrays["action_low"], arrays["action_high"]
             self.action_shape = tuple(int(d) for d in arrays["action_shape"])
+        spec = json.loads(str(arrays["policy"])) if "policy" in arrays else _version_1_spec(arrays)
+        self.kind = str(arrays["kind"])
+        self.policy = build_policy(spec)(self._observation_space(arrays), self._action_space(arrays))
+        self.uses_observations = self.policy.uses_observations
+        self.params = self.policy.imported(arrays)
+        if self.params.shape != (self.policy.num_params,):
+            raise ValueError(f"{path} holds {self.params.size} parameters for a {spec['name']!r} policy of {self.policy.num_params}")
+        self._act = self.policy.actor(self.params[None, :], self.obs_mean, self.obs_std, self.obs_clip)
+
+    def _observation_space(self, arrays: dict) -> gym.spaces.Box:
+        if "observation_low" not in arrays:
+            return gym.spaces.Box(-np.inf, np.inf, self.observation_shape, dtype=np.float32)
+        low, high = arrays["observation_low"], arrays["observation_high"]
+        return gym.spaces.Box(low, high, self.observation_shape, dtype=low.dtype)
+
+    def _action_space(self, arrays: dict) -> gym.Space:
+        if self.discrete:
+            return gym.spaces.Discrete(int(arrays["action_n"]))
+        shape = self.action_shape
+        return gym.spaces.Box(self.action_low.reshape(shape), self.action_high.reshape(shape), shape, dtype=np.float32)
 
     def __call__(self, observation):
         x = np.asarray(observation, dtype=np.float32)
         single = x.ndim <= 1 or x.shape == self.observation_shape
-        x = x.reshape(-1, self.obs_dim)
-        if self.uses_observations:
-            x = np.clip((x - self.obs_mean) / self.obs_std, -self.obs_clip, self.obs_clip)
-        if self.kind == "constant":
-            out = np.broadcast_to(self.output, (len(x), len(self.output)))
-        else:
-            # One row at a time, as the trainer's block forward multiplies them.
-            out = x[:, None, :]
-            for i, (w, b) in enumerate(self.layers):
-                out = np.matmul(out, w[None])
-                out += b
-                if i != len(self.layers) - 1:
-                    np.tanh(out, out=out)
-            out = out[:, 0, :]
-        if self.discrete:
-            actions = np.argmax(out, axis=1)
-            return int(actions[0]) if single else actions
-        actions = np.clip(out, self.action_low, self.action_high).reshape((-1, *self.action_shape))
-        return actions[0] if single else actions
+        actions = self._act(x.reshape(-1, self.obs_dim))
+        if not single:
+            return actions
+        return int(actions[0]) if self.discrete else actions[0]
 
     def __repr__(self) -> str:
-        sizes = [w.shape[0] for w, _ in self.layers] + [self.layers[-1][0].shape[1]] if self.layers else []
+        sizes = list(getattr(self.policy, "sizes", ()))
         return f"ExportedPolicy({self.kind} {sizes or ''} for {self.env_id}, from {self.path})"
 
 

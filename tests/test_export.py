@@ -1,5 +1,7 @@
 """Exported policies: numpy-only, and the same actions as the trainer's own mean policy."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,8 +9,11 @@ import torch
 
 import evoes
 from evoes import GMM, MaxVar, Trainer
+from evoes.behaviors import get_behavior
 from evoes.cli import main
+from evoes.engines import GymnasiumEngine
 from evoes.envs import make_env
+from evoes.rollout import Block, WorkerSpec
 
 
 def trainer_action(trainer, observations):
@@ -82,3 +87,83 @@ def test_mixtures_export_a_chosen_component_and_bad_files_are_refused(tmp_path, 
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="junk.npz is not an exported evoes policy"):
         evoes.load_policy(tmp_path / "junk.npz")
+
+
+class ScaledTanh(evoes.policies.Policy):
+    """A registered policy of the user's own, with an argument and a forward of its own."""
+
+    def __init__(self, observation_space, action_space, scale=0.5):
+        super().__init__(observation_space, action_space)
+        self.scale = scale
+
+    @property
+    def num_params(self):
+        return self.obs_dim * self.action_dim
+
+    def initial_params(self, rng):
+        return (0.3 * rng.standard_normal(self.num_params)).astype(np.float32)
+
+    def forward(self, params):
+        weights = np.asarray(params, dtype=np.float32).reshape(len(params), self.obs_dim, self.action_dim)
+        return lambda obs: np.float32(self.scale) * np.tanh(np.matmul(obs[:, None, :], weights)[:, 0])
+
+
+class Recorded(gym.Wrapper):
+    """Keeps the observations the policy saw and the actions it took."""
+
+    def __init__(self, env, log):
+        super().__init__(env)
+        self.log = log
+
+    def reset(self, **kwargs):
+        observation, info = self.env.reset(**kwargs)
+        self.log.append(("obs", observation))
+        return observation, info
+
+    def step(self, action):
+        self.log.append(("action", np.array(action)))
+        observation, *rest = self.env.step(action)
+        self.log.append(("obs", observation))
+        return (observation, *rest)
+
+
+def test_a_registered_custom_policy_exports_and_acts_as_in_the_engine(tmp_path):
+    evoes.register_policy("test-scaled-tanh", ScaledTanh, overwrite=True)
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy="test-scaled-tanh", horizon=10,
+                      workers=0, obs_probability=1.0, engine="gymnasium")
+    trainer.fit(2, progress=False)
+    policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "custom.npz"))
+    assert isinstance(policy.policy, ScaledTanh) and policy.policy.scale == 0.5 and policy.kind == "params"
+
+    log = []
+    spec = WorkerSpec(env_factory=lambda: Recorded(make_env("evoes/HalfCheetah-v5"), log), env_name="cheetah",
+                      policy=trainer.policy, behavior=get_behavior("final_x"), behavior_name="final_x",
+                      fitness=get_behavior("episode_return"), fitness_name="episode_return", noise_size=1, noise_seed=0,
+                      horizon=12)
+    mean, std = trainer.obs_stats.snapshot()
+    GymnasiumEngine(spec).run(Block(generation=0, index=np.arange(1), params=trainer.population.centers(),
+                                    env_seeds=np.array([3]), record=np.zeros(1, bool), obs_mean=mean, obs_std=std,
+                                    obs_clip=trainer.obs_stats.clip))
+    seen = np.array([value for what, value in log[:-1] if what == "obs"])
+    taken = np.array([value for what, value in log if what == "action"])
+    assert len(taken) == 12 and not np.allclose(taken, taken[0])
+    assert np.array_equal(policy(seen), taken)
+    assert np.array_equal(np.stack([policy(o) for o in seen]), taken)
+
+
+def test_an_unregistered_policy_is_refused_saying_how_to_register_it(tmp_path):
+    class Unnamed(ScaledTanh):
+        pass
+
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy=Unnamed, horizon=5, workers=0)
+    with pytest.raises(ValueError, match="policy Unnamed is not registered: call evoes.register_policy"):
+        evoes.export_policy(trainer, tmp_path / "custom.npz")
+
+
+def test_a_policy_exported_by_an_earlier_evoes_still_loads_and_acts_the_same():
+    # Written by main before issue 18 (format version 1): a 3-8-8-1 MLP trained on Pendulum-v1.
+    policy = evoes.load_policy(Path(__file__).parent / "data" / "main-v1-policy.npz")
+    observations = np.array([[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32)
+    expected = [[-0.014171438291668892], [-0.010396950878202915], [-0.003120269626379013], [-0.019187163561582565]]
+    assert policy(observations).tolist() == expected
+    assert repr(policy).startswith("ExportedPolicy(mlp [3, 8, 8, 1] for Pendulum-v1")
