@@ -4,12 +4,17 @@
 locomotion envs (HalfCheetah, Ant, Hopper, Walker2d v5, so the evoes presets too) as one
 ``mujoco.batch.Batch``, with the same observations, rewards and terminations. ``"auto"`` picks
 ``mujoco`` for an env id it supports and ``gymnasium`` for everything else.
+
+Both run the one loop of ``Engine.run`` (``base``) over a batch of envs (``batch``): a
+``GymnasiumBatch`` of env instances, or a ``MujocoBatchEnv`` of simulations (``mujoco_batch_env``,
+with the tasks' observations and rewards in ``locomotion``).
 """
 
 import gymnasium as gym
 
 from evoes import validation
 from evoes.engines.base import Engine, StateMoments
+from evoes.engines.batch import GymnasiumBatch, RowError
 from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
@@ -57,9 +62,11 @@ def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: boo
 
 __all__ = [
     "Engine",
+    "GymnasiumBatch",
     "GymnasiumEngine",
     "MujocoEngine",
     "MujocoBatchEnv",
+    "RowError",
     "SimulationView",
     "LocomotionTask",
     "StateMoments",

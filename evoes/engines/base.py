@@ -1,10 +1,15 @@
-"""The engine interface: how one block of episodes is stepped, whatever backend runs the block."""
+"""The engine: how one block of episodes is stepped, whatever backend runs the block.
+
+``Engine.run`` is the one loop every engine shares, over the block's batch of envs
+(``evoes.engines.batch``); an engine only says which batch that is (``envs_for``).
+"""
 
 import time
 
 import numpy as np
 
 from evoes import checks
+from evoes.engines.batch import RowError
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
 from evoes.rollout import Block, EvaluationResult, WorkerSpec
@@ -40,9 +45,10 @@ class Engine:
     """Steps one block of episodes in lockstep and returns the block's ``EvaluationResult``.
 
     An engine never knows which backend runs it: a block's result depends only on the block,
-    so any backend at any worker count gives the same run. Subclasses implement ``run``; the
-    helpers here are what every engine shares: the policy's inputs, the errors that name the
-    env, generation and sample, and the behaviour and fitness of finished episodes.
+    so any backend at any worker count gives the same run. ``run`` steps the batch of envs that
+    a subclass's ``envs_for`` gives: per step one forward of the block's policies
+    (``Policy.actor``), then the live rows' step, until every episode ends or the horizon; the
+    errors name the env, generation and sample.
 
     ``timings`` accumulates the seconds spent stepping the envs (``physics``), in the policy
     (input normalisation and forward) and in all of ``run`` (``total``), and the process's CPU
@@ -81,16 +87,68 @@ class Engine:
         self.timings["total"] += time.perf_counter() - start[0]
         self.timings["cpu"] += time.process_time() - start[1]
 
-    def run(self, block: Block) -> EvaluationResult:
+    def envs_for(self, block: Block):
+        """The batch of envs whose rows 0..len(block)-1 run the block's episodes."""
         raise NotImplementedError
 
     def close(self) -> None:
         pass
 
-    def inputs(self, obs: np.ndarray, block: Block) -> np.ndarray:
-        if not self.spec.policy.uses_observations:
-            return obs
-        return np.clip((obs - block.obs_mean) / block.obs_std, -block.obs_clip, block.obs_clip)
+    def run(self, block: Block) -> EvaluationResult:
+        start = self._clocks()
+        policy, b = self.spec.policy, len(block)
+        envs = self.envs_for(block)
+        physics_before = envs.physics_seconds
+        act = policy.actor(block.params, block.obs_mean, block.obs_std, block.obs_clip)
+        everyone = np.arange(b)
+        obs = np.zeros((b, policy.obs_dim), dtype=np.float32)
+        try:
+            obs[:] = envs.reset(everyone, block.env_seeds)
+        except RowError as error:
+            self.fail("raised in reset", block, int(block.index[error.row]), error.cause)
+
+        recorder = self.recorder(block, obs)
+        alive = np.ones(b, dtype=bool)
+        moments = StateMoments(block.record, policy.obs_dim)
+        returns = np.zeros(b)
+        lengths = np.zeros(b, dtype=np.int64)
+        terminated = np.zeros(b, dtype=bool)
+        infos = [{} for _ in range(b)]
+        horizon = self.spec.horizon
+        forward = 0.0
+        t = 0
+        while alive.any() and (horizon is None or t < horizon):
+            live = np.flatnonzero(alive)
+            rows = slice(0, b) if len(live) == b else live
+            self.check_finite(obs, live, block)
+            moments.add(obs, live)
+            tick = time.perf_counter()
+            actions = act(obs)
+            forward += time.perf_counter() - tick
+            try:
+                observation, reward, term, trunc, terms = envs.step(actions[rows], live)
+            except RowError as error:
+                self.fail(f"raised in step {t}", block, int(block.index[error.row]), error.cause)
+            obs[rows] = observation
+            returns[rows] += reward
+            lengths[rows] += 1
+            self.record(recorder, block, live, obs, reward, lambda j: envs.info(live[j], terms, j))
+            done = term | trunc
+            if done.any():
+                for j in np.flatnonzero(done):
+                    infos[live[j]] = envs.info(live[j], terms, j)
+                alive[live[done]] = False
+                terminated[live[done]] = term[done]
+            t += 1
+        for j, k in enumerate(live if t else []):
+            if alive[k]:
+                infos[k] = envs.info(k, terms, j)
+        self.check_finite(obs, everyone, block)
+
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [envs.view(k) for k in range(b)], recorder)
+        result = self.finish(block, episodes, moments)
+        self._time(envs.physics_seconds - physics_before, forward, start)
+        return result
 
     def fail(self, what: str, block: Block, sample: int, error: Exception | None = None):
         message = f"env {self.spec.env_name}: {what} at generation {block.generation}, sample {sample}"

@@ -1,4 +1,5 @@
-"""Many copies of one gymnasium MuJoCo env as the rows of a ``mujoco.batch.Batch``."""
+"""Many copies of one gymnasium MuJoCo env as the rows of a ``mujoco.batch.Batch``: a batch of
+envs (``evoes.engines.batch``) that the mujoco engine steps."""
 
 import functools
 import time
@@ -8,18 +9,11 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 
+from evoes.engines.batch import RowError
 from evoes.engines.locomotion import Kinematics, max_episode_steps, task_for
 
 #: The state of one simulation: a row of the batch's state array.
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-
-
-class ResetError(Exception):
-    """Row ``row``'s reset raised ``cause`` (an unusable seed)."""
-
-    def __init__(self, row: int, cause: Exception):
-        super().__init__(f"row {row}: {type(cause).__name__}: {cause}")
-        self.row, self.cause = row, cause
 
 
 class SimulationView:
@@ -52,10 +46,9 @@ class MujocoBatchEnv:
     """``nsim`` copies of ``env`` stepped in one C call, on ``nthread`` threads with the GIL
     released; each row's reset and step give what its own copy of ``env`` would give.
 
-    Unlike a gymnasium ``VectorEnv`` there is no autoreset: ``reset`` and ``step`` take the
-    rows to act on, and a finished row waits until it is reset. Observations, rewards and
-    terminations come from ``evoes.engines.locomotion`` (``ValueError`` for an env it does not
-    support); the TimeLimit of ``gymnasium.make`` truncates.
+    It is a batch of envs as ``evoes.engines.batch`` describes them: no autoreset, rows named
+    in each call. Observations, rewards and terminations come from ``evoes.engines.locomotion``
+    (``ValueError`` for an env it does not support); the TimeLimit of ``gymnasium.make`` truncates.
 
     Where the reward or observation reads contact forces (Ant's contact cost), the last substep
     of each row runs on an ``MjData`` of its own followed by ``mj_rnePostConstraint``, as
@@ -99,7 +92,7 @@ class MujocoBatchEnv:
 
     def reset(self, rows: np.ndarray, seeds) -> np.ndarray:
         """Reset ``rows`` as ``env.reset(seed=seeds[i])`` would; their observations, float64.
-        ``ResetError`` names the row whose seed could not be used."""
+        ``RowError`` names the row whose seed could not be used."""
         rows = np.asarray(rows)
         sel, ids = self._select(rows)
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -107,7 +100,7 @@ class MujocoBatchEnv:
             try:
                 self.qpos[k], self.qvel[k] = self.task.initial_state(int(seed))
             except Exception as error:
-                raise ResetError(int(k), error) from error
+                raise RowError(int(k), error) from error
         self.batch.forward(ids)
         if self.task.reads_contact_forces:
             self.xpos[sel] = self.batch.bind("xpos")[sel]
@@ -119,15 +112,18 @@ class MujocoBatchEnv:
         """Step ``rows`` with ``actions`` (one per row): (observation, reward, terminated,
         truncated, terms) per row, as gymnasium's ``env.step`` gives them, ``terms`` holding
         the info's reward terms per row (``info`` makes one row's info of them).
-        ``SimulationError`` names the rows MuJoCo failed in; ``physics_seconds`` adds up the
-        time spent in MuJoCo."""
+        ``RowError`` names the first row MuJoCo failed in, its cause the ``SimulationError``;
+        ``physics_seconds`` adds up the time spent in MuJoCo."""
         rows = np.asarray(rows)
         sel, ids = self._select(rows)
         task = self.task
         before = task.position(self._kinematics(sel))
         self.ctrl[sel] = actions
         start = time.perf_counter()
-        self._physics(ids, rows)
+        try:
+            self._physics(ids, rows)
+        except SimulationError as error:
+            raise RowError(int(error.ids[0]), error) from error
         self.physics_seconds += time.perf_counter() - start
         after = self._kinematics(sel)
         reward, terminated, terms = task.outcome(before, after, actions)
