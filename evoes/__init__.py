@@ -16,11 +16,10 @@ from evoes.populations import GaussianMixture, IsotropicGaussian, Population, Sa
 from evoes.policies import register_policy
 from evoes.trainer import Trainer
 from evoes.trajectory import Trajectory, trajectory
+from evoes.version import __version__
 from evoes.behaviors import get_behavior, register_behavior
 from evoes.strategies import GMM, GMMSplit, MaxEnt, MaxVar, StandardES, Strategy, get_strategy, register_strategy
 from evoes.strategies import NSRES, NoveltyES, QualityEvolvability
-
-__version__ = "0.1.0"
 
 __all__ = [
     "expectation",

@@ -6,6 +6,10 @@ locomotion envs (HalfCheetah, Ant, Hopper, Walker2d v5, so the evoes presets too
 ``mujoco`` for an env id it supports and ``gymnasium`` for everything else. ``execution_plan``
 decides, once per resolved env, its engine, its block size and whether it runs in the driver's
 process (an env instance).
+
+Both run the one loop of ``Engine.run`` (``base``) over a batch of envs (``batch``): a
+``GymnasiumBatch`` of env instances, or a ``MujocoBatchEnv`` of simulations (``mujoco_batch_env``,
+with the tasks' observations and rewards in ``locomotion``).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import gymnasium as gym
 
 from evoes import validation
 from evoes.engines.base import Engine, StateMoments
+from evoes.engines.batch import GymnasiumBatch, RowError
 from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
@@ -83,9 +88,11 @@ def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: boo
 
 __all__ = [
     "Engine",
+    "GymnasiumBatch",
     "GymnasiumEngine",
     "MujocoEngine",
     "MujocoBatchEnv",
+    "RowError",
     "SimulationView",
     "LocomotionTask",
     "StateMoments",

@@ -69,6 +69,12 @@ class Population:
     def mean(self) -> torch.Tensor:
         raise NotImplementedError
 
+    @property
+    def components(self) -> int:
+        """How many centres ``centers()`` holds: 1, unless the population is a mixture. What every
+        "is this a mixture?" asks."""
+        return 1
+
     def centers(self) -> np.ndarray:
         """The component means as a float32 array of shape (K, dim); what workers receive."""
         raise NotImplementedError
@@ -84,11 +90,6 @@ class Population:
         centers = self.centers()
         noise = self.noise.block(samples.noise_index, samples.sign, self.dim)
         return centers[samples.component] + np.float32(self.sigma) * noise
-
-    @property
-    def components(self) -> int:
-        """How many components the population has: 1 for a Gaussian, K for a mixture."""
-        return 1
 
     @property
     def group_size(self) -> int:
