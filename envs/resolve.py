@@ -7,6 +7,7 @@ from typing import Callable
 import gymnasium as gym
 
 from evoes import checks, validation
+from evoes.envs import make_env
 from evoes.envs.presets import Preset, preset_for
 
 
@@ -30,8 +31,6 @@ class ResolvedEnv:
 
 def resolve_env(env, env_kwargs: dict | None = None) -> ResolvedEnv:
     """A Gymnasium id (evoes presets included), an env instance or a factory of envs."""
-    from evoes.envs import make_env
-
     if isinstance(env, str):
         if env not in gym.registry:
             raise ValueError(f"unknown env id {env!r}{validation.suggestion(env, gym.registry)}; "

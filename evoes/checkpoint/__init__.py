@@ -19,6 +19,7 @@ import cloudpickle
 import torch
 
 from evoes import run_config, validation
+from evoes.version import __version__
 from evoes.checkpoint import fields
 from evoes.checkpoint.container import (  # noqa: F401 (the container's names, as evoes.checkpoint has always had them)
     DEPTH_LIMIT, FORMAT, HEADER_LIMIT, PICKLE_HINT, TEMP_SUFFIX, CheckpointError, PickleRefused, _digest, _legacy,
@@ -73,8 +74,6 @@ def save(state: dict, path, *, allow_pickle: bool = False) -> None:
 def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
     """The (description, tensors) of ``Trainer.state_dict()``; raises if it cannot be saved. Of the
     optimizer only the per-parameter state is kept: its settings are the strategy's."""
-    from evoes import __version__
-
     allow_pickle = validation.boolean("allow_pickle", allow_pickle)
     optimizer = state["optimizer"]
     state = {**state, "optimizer": {"state": optimizer["state"],

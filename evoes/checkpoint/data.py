@@ -5,6 +5,7 @@ import cloudpickle
 import numpy as np
 import torch
 
+from evoes.behaviors import get_behavior
 from evoes.checkpoint.container import DEPTH_LIMIT, CheckpointError, read_container, write
 from evoes.registered import Unregistered, behavior_spec
 
@@ -78,8 +79,6 @@ def _decode(value, tensors: dict):
     if "__items__" in value:
         return {k: _decode(v, tensors) for k, v in value["__items__"]}
     if "__behavior__" in value:
-        from evoes.behaviors import get_behavior
-
         return get_behavior(value["__behavior__"])
     if "__pickle__" in value:
         return cloudpickle.loads(tensors[value["__pickle__"]].numpy().tobytes())

@@ -14,7 +14,10 @@ import os
 
 import yaml
 
-from evoes import CheckpointError, Trainer, run_config
+from evoes import CheckpointError, Trainer, policies, run_config
+from evoes.behaviors import BEHAVIORS
+from evoes.run_folder import checkpoint_path
+from evoes.strategies import STRATEGIES, get_strategy
 from evoes.cli import config_types
 from evoes.cli.safe_yaml import YAML_DEPTH, YAML_NODES, ConfigError, load_yaml, read_yaml  # noqa: F401 (part of this module's API)
 
@@ -59,8 +62,6 @@ def policy_parameters(cls) -> dict[str, inspect.Parameter]:
 
 
 def policy_registry():
-    from evoes import policies
-
     return policies.POLICIES
 
 
@@ -137,9 +138,6 @@ def apply_override(config: dict, item: str, source: str = "--set") -> None:
 def check(config: dict, source: str) -> dict:
     """A normalised copy of ``config``: strategy, env and policy as mappings, types checked,
     names known. Raises ``ConfigError`` naming ``source`` and the key."""
-    from evoes.behaviors import BEHAVIORS
-    from evoes.strategies import STRATEGIES
-
     allowed = {"strategy": None, "env": None, "policy": None, **top_level_keys()}
     _check_keys(config, allowed, "", source)
     for required in ("strategy", "env"):
@@ -231,8 +229,6 @@ def load_trainer(path: str, **overrides) -> Trainer:
 
 def checkpoint_in(path: str, what: str = "checkpoint") -> str:
     """``path`` itself, or the checkpoint of the run directory ``path``."""
-    from evoes.run_folder import checkpoint_path
-
     candidate = checkpoint_path(path) if os.path.isdir(path) else path
     if not os.path.isfile(candidate):
         raise ConfigError(f"{what}: no checkpoint at {candidate}")
@@ -242,8 +238,6 @@ def checkpoint_in(path: str, what: str = "checkpoint") -> str:
 # -- building the run ------------------------------------------------------------------------------
 def trainer_arguments(config: dict, source: str) -> dict:
     """Keyword arguments of ``Trainer`` for ``config`` (strategy and env included)."""
-    from evoes.strategies import get_strategy
-
     accepted = trainer_parameters()
     hyperparameters = {k: v for k, v in config["strategy"].items() if k != "name"}
     try:
