@@ -14,6 +14,7 @@ EXPERIMENTS = {
     "instructions": ("benchmarks.instructions", "instructions per policy-step (callgrind) of physics, gym's env.step and both engines"),
     "scaling": ("benchmarks.scaling", "policy-steps/s and efficiency at 1 to 16 workers beside the ceiling (the lent 16-core device)"),
     "trajectory-cost": ("benchmarks.trajectory_cost", "µs per policy-step and memory of recording trajectories (max_x, obs+reward+info) against final_x, both engines"),
+    "worker-startup": ("benchmarks.worker_startup", "what a process worker imports before it is ready, and a 1-generation run with 2 workers, against a baseline"),
     "memory": ("benchmarks.memory", "driver peak RSS of one update at population 10,000 (sample, log_prob, loss, backward, Adam)"),
     "evolvability-search": ("benchmarks.evolvability_search", "Evolvability Search (Mengistu et al. 2016) against MaxVar and MaxEnt: env evaluations to 5π/2"),
     "novelty": ("benchmarks.novelty", "NS-ES against Standard ES on a deceptive PointMaze: maze coverage after the same env steps"),

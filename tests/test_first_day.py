@@ -34,3 +34,35 @@ def test_other_mujoco_warnings_still_reach_python():
 
     with pytest.warns(RuntimeWarning, match="MuJoCo: something else"):
         mujoco.get_mju_user_warning()("something else")
+
+
+def test_a_worker_imports_the_rollout_code_without_torch():
+    """Issue 20: a process worker loads its spec (policy, behaviour, env factory) and builds its
+    rollout worker without importing torch, the few seconds a worker used to spend first."""
+    import subprocess
+    import sys
+
+    import cloudpickle
+
+    from evoes import MaxEnt, Trainer
+
+    trainer = Trainer(MaxEnt(population_size=8, sigma=0.02), "evoes/HalfCheetah-v5", workers=0, horizon=5)
+    code = ("import sys, cloudpickle; from evoes.backends.rollout_worker import RolloutWorker; "
+            "RolloutWorker(cloudpickle.loads(sys.stdin.buffer.read())); print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], input=cloudpickle.dumps(trainer._spec()), capture_output=True, check=True)
+    assert out.stdout.decode().strip() == "False"
+
+
+def test_import_evoes_is_lazy_but_every_public_name_is_there():
+    import subprocess
+    import sys
+
+    import evoes
+
+    code = "import sys, evoes, gymnasium; print('torch' in sys.modules, 'evoes/HalfCheetah-v5' in gymnasium.registry)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, check=True).stdout.decode().split() == ["False", "True"]
+    assert set(evoes.__all__) <= set(dir(evoes))
+    assert all(getattr(evoes, name) is not None for name in evoes.__all__)
+    assert evoes.checkpoint.CheckpointError is evoes.CheckpointError
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        evoes.no_such_name

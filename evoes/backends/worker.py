@@ -4,6 +4,10 @@ It starts as ``python -c BOOT`` rather than through multiprocessing's spawn, whi
 user's main module in every child: a script without ``if __name__ == "__main__":``, a program
 piped to ``python -`` and a notebook cell all train with workers, because everything a worker needs
 comes in the pickled spec. It dies with its driver, even in the middle of a block.
+
+A worker imports the rollout code only (numpy, Gymnasium, MuJoCo), never torch unless the user's
+policy or behaviour does: ``import evoes`` is lazy, so starting a worker costs its imports of the
+env and not torch's few seconds.
 """
 
 import ctypes
@@ -84,12 +88,12 @@ def main(boot: dict) -> None:
     try:
         connection.send(("hello", os.getpid()))
         import cloudpickle
-        import torch
 
         from evoes.backends.rollout_worker import RolloutWorker
 
-        torch.set_num_threads(1)
         worker = RolloutWorker(cloudpickle.loads(connection.recv_bytes()))
+        if "torch" in sys.modules:  # a user's policy or behaviour brought it: one thread, as workers share the cores
+            sys.modules["torch"].set_num_threads(1)
         connection.send(("ready", None))
         _serve(connection, worker)
     except (EOFError, BrokenPipeError, ConnectionResetError):
