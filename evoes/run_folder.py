@@ -15,12 +15,20 @@ import os
 import zipfile
 
 import numpy as np
+import yaml
 
 CONFIG = "config.yaml"
 CHECKPOINT = "checkpoint.evoes"
 LEGACY_CHECKPOINT = "checkpoint.pt"
 HISTORY = "history.jsonl"
 BCS = "bcs"
+
+
+def write_config(path, config: dict, comment: str = "") -> None:
+    """A run's config as YAML (``comment`` as leading ``#`` lines), in the order given."""
+    with open(path, "w") as handle:
+        handle.writelines(f"# {line}\n" for line in comment.splitlines())
+        yaml.safe_dump(config, handle, sort_keys=False, default_flow_style=False)
 
 
 def checkpoint_path(run_dir: str | os.PathLike) -> str:

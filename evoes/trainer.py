@@ -11,7 +11,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, checks, fit_arguments, generation, initialization, resources, run_config, trainer_state, validation
+from evoes import (checkpoint, checks, fit_arguments, generation, initialization, resources, run_config, run_description, run_folder,
+                   trainer_state, validation)
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
@@ -23,6 +24,7 @@ from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.progress import Progress
 from evoes.run_config import Execution, RunConfig
+from evoes.version import __version__
 from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
@@ -156,6 +158,11 @@ class Trainer:
         )
 
     @property
+    def backend_name(self) -> str:
+        """The backend's name (``"serial"``, ``"process"``, ``"ray"``), without starting it."""
+        return self._backend_choice.name
+
+    @property
     def backend(self) -> Backend:
         """The backend, started on first use; its workers live until ``close``."""
         if self._backend is None:
@@ -209,6 +216,10 @@ class Trainer:
             self._announced = True
         self.budget = budget = args.budget
         logger = MetricsWriter(args.log_dir, self.history) if args.log_dir is not None else None
+        if logger and not os.path.exists(os.path.join(args.log_dir, run_folder.CONFIG)):
+            run_folder.write_config(os.path.join(args.log_dir, run_folder.CONFIG),
+                                    run_description.fit_config(self, budget, args.checkpoint_every),
+                                    f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
         bar = Progress(budget, args.progress)
         budget.start()
         try:

@@ -208,3 +208,25 @@ def test_a_run_folder_of_an_earlier_evoes_with_checkpoint_pt_still_resumes_and_p
     assert Trainer.load(run_dir / "checkpoint.pt", workers=0).generation == 3
     assert not (run_dir / "checkpoint.evoes").exists()
     assert main(["plot", str(run_dir), "--samples", "4", "--workers", "0"]) == 0
+
+
+def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
+    """Issue 20: ``fit(log_dir=)`` writes the run's resolved config, so ``evoes resume`` goes on
+    with a run started from Python, bit for bit, as with one started by ``evoes train``."""
+    import torch
+
+    def make():
+        return Trainer(MaxVar(population_size=8, sigma=0.1), "Pendulum-v1", policy="linear", workers=0, horizon=10, seed=4)
+
+    straight = make()
+    straight.fit(3, progress=False)
+    run_dir = tmp_path / "run"
+    started = make()
+    started.fit(2, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
+    written = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert written["strategy"]["name"] == "maxvar" and written["strategy"]["sigma"] == 0.1 and written["policy"] == "linear"
+    assert (written["env"], written["horizon"], written["seed"], written["generations"]) == ({"id": "Pendulum-v1", "kwargs": {}}, 10, 4, 2)
+    assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 0
+    resumed = Trainer.load(run_dir / "checkpoint.evoes")
+    assert resumed.generation == 3 and torch.equal(resumed.population.mean, straight.population.mean)
+    assert [r["generation"] for r in load_history(run_dir)] == [0, 1, 2]

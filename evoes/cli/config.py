@@ -12,10 +12,11 @@ import functools
 import inspect
 import os
 
-import yaml
 
 from evoes import CheckpointError, Trainer, policies, run_config
 from evoes.behaviors import BEHAVIORS
+from evoes.run_description import describe, plain
+from evoes import run_folder
 from evoes.run_folder import checkpoint_path
 from evoes.strategies import STRATEGIES, get_strategy
 from evoes.cli import config_types
@@ -273,63 +274,15 @@ def build_trainer(config: dict, source: str) -> Trainer:
 
 
 def resolved(config: dict, trainer: Trainer) -> dict:
-    """``config`` with every omitted key filled in: the strategy's hyperparameters, the env's
-    preset choices (policy, behaviour, horizon) and the API's defaults, as the run used them."""
-    out = {"strategy": {"name": config["strategy"]["name"]}}
-    for key, p in strategy_parameters(type(trainer.strategy), config["strategy"]).items():
-        value = config["strategy"].get(key, _hyperparameter(trainer.strategy, key, p.default))
-        if key == "base" and not isinstance(value, str):
-            value = getattr(value, "name", value)
-        out["strategy"][key] = _plain(value)
-    out["env"] = {"id": config["env"]["id"], "kwargs": _plain(config["env"]["kwargs"])}
-    out["policy"] = _plain(config["policy"]) if "policy" in config else _policy_name(trainer)
+    """``config`` with every omitted key filled in as the run used it (``evoes.run_description``:
+    the strategy's hyperparameters, the env's preset choices, the API's defaults), and the ``fit``
+    keys; a key the config gives keeps its value."""
+    out = describe(trainer)
     for key, (_, default) in top_level_keys().items():
-        if key in config:
-            value = config[key]
-        elif key in trainer_parameters() and hasattr(trainer, key) and _is_plain(getattr(trainer, key)):
-            value = getattr(trainer, key)
-        else:
-            value = None if default is inspect.Parameter.empty else default
-        out[key] = _plain(value)
+        value = config[key] if key in config else out.get(key, None if default is inspect.Parameter.empty else default)
+        out[key] = plain(value)
     return out
 
 
-def _hyperparameter(strategy, key: str, default):
-    """A strategy's hyperparameter, or its base strategy's (a mixture keeps the base's own)."""
-    if hasattr(strategy, key):
-        return getattr(strategy, key)
-    return getattr(getattr(strategy, "base", None), key, default)
-
-
-def _policy_name(trainer):
-    for name in policy_names():
-        if type(trainer.policy) is policy_class(name):
-            return name
-    return type(trainer.policy).__name__
-
-
-def _is_plain(value) -> bool:
-    if isinstance(value, (list, tuple)):
-        return all(_is_plain(v) for v in value)
-    if isinstance(value, dict):
-        return all(isinstance(k, str) and _is_plain(v) for k, v in value.items())
-    return value is None or isinstance(value, (bool, int, float, str))
-
-
-def _plain(value):
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if hasattr(value, "item") and callable(value.item):
-        return value.item()
-    if callable(value):
-        return getattr(value, "__name__", repr(value))
-    return value
-
-
 def write(config: dict, path: str | os.PathLike, comment: str = "") -> None:
-    with open(path, "w") as handle:
-        if comment:
-            handle.writelines(f"# {line}\n" for line in comment.splitlines())
-        yaml.safe_dump(config, handle, sort_keys=False, default_flow_style=False)
+    run_folder.write_config(path, config, comment)
