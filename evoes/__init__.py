@@ -9,6 +9,8 @@ on first use (PEP 562), so a worker process that needs only the rollout code nev
 """
 
 import importlib
+import sys
+import types
 
 import evoes.envs  # noqa: F401 (registers the presets with Gymnasium)
 from evoes.version import __version__  # noqa: F401
@@ -51,6 +53,21 @@ _EXPORTS = {
 }
 
 __all__ = list(_EXPORTS)
+
+
+class _Package(types.ModuleType):
+    """The package, whose public ``expectation`` and ``trajectory`` stay the functions when their
+    submodules (of the same names) are imported: the import system sets a package's attribute to
+    each submodule it loads, which an eager ``from evoes.expectation import expectation`` used to
+    overwrite."""
+
+    def __setattr__(self, name, value):
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == f"{__name__}.{name}":
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str):
