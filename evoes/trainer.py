@@ -9,22 +9,18 @@ from typing import Callable
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
-from evoes import (checkpoint, checks, fit_arguments, generation, initialization, resources, run_config, run_description, run_folder,
-                   trainer_state, validation)
+from evoes import checkpoint, checks, fit_loop, generation, initialization, resources, run_config, trainer_state, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
 from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
-from evoes.metrics import MetricsWriter, generation_record, total_env_steps, with_totals
+from evoes.metrics import generation_record, total_env_steps, with_totals
 from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
-from evoes.progress import Progress
 from evoes.run_config import Execution, RunConfig
-from evoes.version import __version__
 from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
@@ -141,21 +137,13 @@ class Trainer:
         )
 
     def _spec(self) -> WorkerSpec:
-        return WorkerSpec(
-            env_factory=self._env_factory,
-            env_name=self.env_name,
-            policy=self.policy,
-            behavior=self._behavior_fn,
-            behavior_name=self.behavior if isinstance(self.behavior, str) else getattr(self.behavior, "__name__", "behavior"),
-            fitness=self._fitness_fn,
-            fitness_name=self.fitness if isinstance(self.fitness, str) else getattr(self.fitness, "__name__", "fitness"),
-            noise_size=self.noise.size,
-            noise_seed=self.noise.seed,
-            horizon=self.horizon,
-            block_size=self.block_size,
-            engine=self.engine,
-            engine_threads=self.engine_threads,
-        )
+        """What a worker needs to roll out this run's blocks (picklable, sent once)."""
+        def name(fn, default):
+            return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
+        return WorkerSpec(env_factory=self._env_factory, env_name=self.env_name, policy=self.policy, behavior=self._behavior_fn,
+                          behavior_name=name(self.behavior, "behavior"), fitness=self._fitness_fn,
+                          fitness_name=name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
+                          horizon=self.horizon, block_size=self.block_size, engine=self.engine, engine_threads=self.engine_threads)
 
     @property
     def backend_name(self) -> str:
@@ -206,56 +194,16 @@ class Trainer:
         ``callback(trainer, record)``, run after each generation once the record is logged and
         saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
         """
-        args = fit_arguments.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
-                                     checkpoint_every, callback, allow_pickle)
-        args.callbacks.on_run_start(self)
-        if args.progress and not self._announced:
-            tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
-                       f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
-                       f"engine {self.engine}")
-            self._announced = True
-        self.budget = budget = args.budget
-        logger = MetricsWriter(args.log_dir, self.history) if args.log_dir is not None else None
-        if logger and not os.path.exists(os.path.join(args.log_dir, run_folder.CONFIG)):
-            run_folder.write_config(os.path.join(args.log_dir, run_folder.CONFIG),
-                                    run_description.fit_config(self, budget, args.checkpoint_every),
-                                    f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
-        bar = Progress(budget, args.progress)
-        budget.start()
-        try:
-            while budget.exhausted() is None:
-                record = self.step()
-                budget.charge(record["env_steps"])
-                go_on = args.callbacks.on_generation_end(self, record)
-                reason = ("callback" if not go_on else "stop" if stop is not None and fit_arguments.stopped(stop, record)
-                          else budget.exhausted())
-                if reason is not None:
-                    budget.stopped_by = record["stopped_by"] = reason
-                if logger:
-                    logger.write(record, self.last_result.bc, self.last_samples.component)
-                bar.advance(record)
-                if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
-                    self.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
-                if args.function is not None:
-                    checks.call("callback", args.function, self, record, when=f" after generation {record['generation']}")
-                if reason is not None:
-                    break
-        except BaseException:
-            self.close()
-            raise
-        finally:
-            bar.close()
-            if logger:
-                logger.close()
-        args.callbacks.on_run_end(self)
-        return self.history
+        args = fit_loop.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
+                                checkpoint_every, callback, allow_pickle)
+        return fit_loop.run(self, args)
 
     def check_fit(self, **arguments) -> None:
         """Raise now what ``fit(**arguments)`` would refuse before its first generation, and train
         nothing (the CLI checks a config so before it writes a run directory)."""
         bound = inspect.signature(self.fit).bind(**arguments)
         bound.apply_defaults()
-        fit_arguments.checked(self, **bound.arguments)
+        fit_loop.checked(self, **bound.arguments)
 
     def step(self) -> dict:
         """One generation: sample, evaluate, update; returns its history record. A generation that

@@ -1,0 +1,117 @@
+"""``Trainer.fit``: its arguments checked before the first generation, then generations until a budget ends.
+
+The budget, logging, checkpointing and callbacks of a ``fit`` call are each checked so that a bad
+one fails before anything is trained (``Trainer.check_fit`` lets the CLI check a config so before
+it writes a run folder). The loop runs ``Trainer.step`` and, after each generation, charges the
+budget, asks the callbacks and the user's ``stop`` (a real ``bool``), logs, saves and reports.
+"""
+
+from dataclasses import dataclass
+from typing import Callable
+
+import os
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from evoes import checkpoint, checks, run_description, run_folder, validation
+from evoes.budget import Budget
+from evoes.callbacks import CallbackList, as_callbacks
+from evoes.metrics import MetricsWriter
+from evoes.progress import Progress
+from evoes.version import __version__
+
+
+@dataclass
+class FitArguments:
+    budget: Budget
+    progress: bool
+    log_dir: object
+    checkpoint_path: object
+    checkpoint_every: int
+    allow_pickle: bool
+    callbacks: CallbackList
+    function: Callable | None
+    stop: Callable | None
+
+
+def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
+            callback, allow_pickle) -> FitArguments:
+    """``fit``'s arguments for ``trainer``, checked; a checkpoint path is probed and the trainer
+    encoded once, so a path that cannot be written or a trainer that cannot be saved fails now."""
+    budget = _budget(trainer, generations, env_steps, seconds)
+    if stop is not None and not callable(stop):
+        raise TypeError(f"stop must be a callable of a history record, got {stop!r}")
+    checkpoint_every = validation.positive_int("checkpoint_every", checkpoint_every)
+    progress = validation.boolean("progress", progress)
+    allow_pickle = validation.boolean("allow_pickle", allow_pickle)
+    log_dir = validation.optional(validation.path, "log_dir", log_dir)
+    checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
+    callbacks, function = as_callbacks(callback)
+    if checkpoint_path is not None:
+        checkpoint.check_path(checkpoint_path)
+        checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
+    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function, stop)
+
+
+def run(trainer, args: FitArguments) -> list[dict]:
+    """Generations of ``trainer`` until ``args.budget`` runs out; the whole history."""
+    args.callbacks.on_run_start(trainer)
+    if args.progress and not trainer._announced:
+        tqdm.write(f"evoes: {type(trainer.strategy).__name__} on {trainer.env_name}, {trainer.policy.describe()}, "
+                   f"population {trainer.strategy.population_size}, {trainer.backend.name} backend, workers {trainer.backend.workers}, "
+                   f"engine {trainer.engine}")
+        trainer._announced = True
+    trainer.budget = budget = args.budget
+    logger = MetricsWriter(args.log_dir, trainer.history) if args.log_dir is not None else None
+    if logger and not os.path.exists(os.path.join(args.log_dir, run_folder.CONFIG)):
+        run_folder.write_config(os.path.join(args.log_dir, run_folder.CONFIG),
+                                run_description.fit_config(trainer, budget, args.checkpoint_every),
+                                f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
+    bar = Progress(budget, args.progress)
+    budget.start()
+    try:
+        while budget.exhausted() is None:
+            record = trainer.step()
+            budget.charge(record["env_steps"])
+            go_on = args.callbacks.on_generation_end(trainer, record)
+            reason = "callback" if not go_on else "stop" if args.stop is not None and stopped(args.stop, record) else budget.exhausted()
+            if reason is not None:
+                budget.stopped_by = record["stopped_by"] = reason
+            if logger:
+                logger.write(record, trainer.last_result.bc, trainer.last_samples.component)
+            bar.advance(record)
+            if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
+                trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
+            if args.function is not None:
+                checks.call("callback", args.function, trainer, record, when=f" after generation {record['generation']}")
+            if reason is not None:
+                break
+    except BaseException:
+        trainer.close()
+        raise
+    finally:
+        bar.close()
+        if logger:
+            logger.close()
+    args.callbacks.on_run_end(trainer)
+    return trainer.history
+
+
+def _budget(trainer, generations, env_steps, seconds) -> Budget:
+    """The budget asked for; with none, what is left of an interrupted ``fit``'s, else the default."""
+    if generations is None and env_steps is None and seconds is None:
+        if trainer.budget is not None and not trainer.budget.finished:
+            return trainer.budget
+        generations = trainer.default_generations()
+    return Budget.of(generations, env_steps, seconds)
+
+
+def stopped(stop, record: dict) -> bool:
+    """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
+    when = f" after generation {record['generation']}"
+    answer = checks.call("stop", stop, record, when=when)
+    if not isinstance(answer, (bool, np.bool_)):
+        raise TypeError(f"stop {checks.describe_callable(stop)} must return True or False, got {answer!r} "
+                        f"({type(answer).__name__}){when}")
+    return bool(answer)
