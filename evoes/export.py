@@ -42,7 +42,8 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
             raise ValueError(f"the population is a mixture of {components} components: choose one with component= "
                              f"(evoes export CHECKPOINT --component K), K from 0 to {components - 1}")
         component = 0
-    if not (isinstance(component, int) and 0 <= component < components):
+    component = validation.non_negative_int("component", component)
+    if component >= components:
         raise ValueError(f"component must be in 0..{components - 1}, got {component!r}")
     spec = policy_spec(policy)
     try:

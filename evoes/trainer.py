@@ -1,4 +1,5 @@
-"""The training loop: sample → evaluate → loss → optimizer step, one generation at a time."""
+"""A run: its state and one generation at a time (sample → evaluate → loss → optimizer step);
+``fit``'s loop around it is ``evoes.fit_loop``."""
 
 import copy
 import dataclasses
@@ -22,16 +23,7 @@ from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.run_config import Execution, RunConfig
 from evoes.evaluation import EvaluationRequest, WorkerSpec
-from evoes.strategies import Outcome, Strategy, get_strategy
-
-def _strategy(strategy) -> Strategy:
-    """A ``Strategy`` instance, or the registered strategy named ``strategy`` with its defaults."""
-    if isinstance(strategy, type) and issubclass(strategy, Strategy):
-        raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
-    built = get_strategy(strategy) if isinstance(strategy, str) else strategy
-    if not isinstance(built, Strategy):
-        raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
-    return built
+from evoes.strategies import Outcome, Strategy, as_strategy
 
 
 class Trainer:
@@ -46,7 +38,7 @@ class Trainer:
     """
 
     def __init__(self, strategy: Strategy | str, env, **settings):
-        strategy = _strategy(strategy)
+        strategy = as_strategy(strategy)
         config, execution = run_config.split(settings)
         self._build(strategy, env, config, execution, restoring=False)
 

@@ -35,8 +35,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
         raise ValueError(f"cannot write a video as {suffix or 'a file without a suffix'!r}: name a {' or '.join(FORMATS)} file")
     if trainer.env_id is None:
         raise ValueError("rendering needs an env id (the trainer was built from an env instance or a factory)")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
-        raise ValueError(f"samples must be a non-negative integer, got {samples!r}")
+    samples = validation.non_negative_int("samples", samples)
     population, policy = trainer.population, trainer.policy
     centers, mixture = population.centers(), population.components > 1
     rng = np.random.default_rng(seed)

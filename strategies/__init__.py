@@ -12,8 +12,8 @@ from evoes.strategies.maxent import MaxEnt
 from evoes.strategies.maxvar import MaxVar
 from evoes.strategies.novelty import NSRES, NoveltyES
 from evoes.strategies.quality_evolvability import QualityEvolvability
-from evoes.strategies.registry import STRATEGIES, get_strategy, register_strategy
+from evoes.strategies.registry import STRATEGIES, as_strategy, get_strategy, register_strategy
 from evoes.strategies.standard_es import StandardES
 
 __all__ = ["Strategy", "Outcome", "Hyperparameter", "GMM", "GMMSplit", "StandardES", "MaxVar", "MaxEnt", "NoveltyES", "NSRES",
-           "QualityEvolvability", "get_strategy", "register_strategy", "STRATEGIES"]
+           "QualityEvolvability", "as_strategy", "get_strategy", "register_strategy", "STRATEGIES"]

@@ -20,3 +20,13 @@ def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
     if not (isinstance(cls, type) and issubclass(cls, Strategy)):
         raise TypeError(f"strategy {name!r} must be a Strategy subclass, got {cls!r}")
     return STRATEGIES.register(name, cls, overwrite=overwrite)
+
+
+def as_strategy(strategy) -> Strategy:
+    """A ``Strategy`` instance, or the registered strategy named ``strategy`` with its defaults."""
+    if isinstance(strategy, type) and issubclass(strategy, Strategy):
+        raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
+    built = get_strategy(strategy) if isinstance(strategy, str) else strategy
+    if not isinstance(built, Strategy):
+        raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")
+    return built

@@ -26,15 +26,14 @@ def check_backend(name: str, value):
     return value
 
 
-def make_backend(backend=None, workers: int | None = None, *, plan: ExecutionPlan | None = None, envs=None,
+def make_backend(backend=None, workers: int | None = None, *, plan: ExecutionPlan | None = None,
                  ray_address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
                  ray_connect_timeout: float = DEFAULT_CONNECT_TIMEOUT, ray_dashboard: bool = False,
                  generation_steps: int | None = None) -> Backend:
     """The backend a ``Trainer`` asked for: a name, or an instance passed through as it is.
 
     ``plan`` is the env's ``ExecutionPlan``: one that runs in the driver's process (an env
-    instance) allows the serial backend only, and is its default. ``envs`` (the plan's instances,
-    for callers without a plan) is the older spelling of the same. Without a name: ``"serial"``
+    instance) allows the serial backend only, and is its default. Without a name: ``"serial"``
     too for ``workers=0`` and, when no ``workers`` are given either, a generation of fewer than
     ``IN_PROCESS_STEPS`` policy-steps (``generation_steps``, population × episode limit, when
     known); ``"process"`` otherwise. ``workers`` is the number of processes or Ray actors (None:
@@ -43,7 +42,7 @@ def make_backend(backend=None, workers: int | None = None, *, plan: ExecutionPla
     dashboard of a local Ray.
     """
     check_backend("backend", backend)
-    envs = plan.envs if plan is not None else envs
+    envs = plan.envs if plan is not None else None
     ray_address = check_address("ray_address", ray_address)
     ray_connect_timeout = validation.finite_positive("ray_connect_timeout", ray_connect_timeout)
     ray_dashboard = validation.boolean("ray_dashboard", ray_dashboard)
