@@ -14,7 +14,7 @@ from evoes.evaluation import EvaluationResult
 from evoes.metrics import generation_record, total_env_steps
 from evoes.noise_table import NoiseTable
 from evoes.populations import Samples
-from evoes.registered import build_strategy, strategy_spec
+from evoes.specs import build_strategy, strategy_spec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 VERSION = 1

@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 from evoes import validation
-from evoes.registered import build_policy, policy_spec
+from evoes.specs import build_policy, policy_spec
 from evoes.version import __version__
 
 FORMAT = "evoes-policy"

@@ -14,7 +14,7 @@ import os
 import numpy as np
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, checks, run_description, run_folder, validation
+from evoes import checkpoint, result_checks, run_description, run_folder, validation
 from evoes.budget import Budget
 from evoes.callbacks import CallbackList, as_callbacks
 from evoes.metrics import MetricsWriter
@@ -84,7 +84,7 @@ def run(trainer, args: FitArguments) -> list[dict]:
             if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
             if args.function is not None:
-                checks.call("callback", args.function, trainer, record, when=f" after generation {record['generation']}")
+                result_checks.call("callback", args.function, trainer, record, when=f" after generation {record['generation']}")
             if reason is not None:
                 break
     except BaseException:
@@ -110,8 +110,8 @@ def _budget(trainer, generations, env_steps, seconds) -> Budget:
 def stopped(stop, record: dict) -> bool:
     """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
     when = f" after generation {record['generation']}"
-    answer = checks.call("stop", stop, record, when=when)
+    answer = result_checks.call("stop", stop, record, when=when)
     if not isinstance(answer, (bool, np.bool_)):
-        raise TypeError(f"stop {checks.describe_callable(stop)} must return True or False, got {answer!r} "
+        raise TypeError(f"stop {result_checks.describe_callable(stop)} must return True or False, got {answer!r} "
                         f"({type(answer).__name__}){when}")
     return bool(answer)

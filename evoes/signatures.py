@@ -1,7 +1,7 @@
 """Constructor signatures, read for what a registered object is rebuilt from.
 
 A leaf: it imports nothing of evoes, so policies, strategies and the checkpoint's naming
-(``evoes.registered``) can all use it without a circle.
+(``evoes.specs``) can all use it without a circle.
 """
 
 import inspect

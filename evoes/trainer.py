@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from evoes import checkpoint, checks, fit_loop, generation, initialization, resources, run_config, trainer_state, validation
+from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, trainer_state, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
@@ -261,14 +261,14 @@ class Trainer:
         samples = generation.sample(self.population, n, rng)
         result = self._evaluate(self.generation, samples, samples.env_seed, np.zeros(n, dtype=bool))
         spec = self._spec()
-        checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
+        result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
 
     def _check(self, result, g: int) -> None:
         spec = self._spec()
-        checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
-        checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
-        self._bc_dim = checks.same_width(result.bc, self._bc_dim, spec.behavior_name, self.env_name, g)
+        result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
+        result_checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
+        self._bc_dim = result_checks.same_width(result.bc, self._bc_dim, spec.behavior_name, self.env_name, g)
 
     # -- persistence -------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from evoes import GMM, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer, resources, validation
-from evoes.checks import env_from_factory
+from evoes.result_checks import env_from_factory
 
 ENV = "evoes/InterferencePattern-v0"
 NAN, INF = float("nan"), float("inf")

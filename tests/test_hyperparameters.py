@@ -10,7 +10,7 @@ import torch
 
 from evoes import GMM, NSRES, GMMSplit, MaxEnt, MaxVar, NoveltyES, QualityEvolvability, StandardES, Strategy, register_strategy
 from evoes.cli import config as configs
-from evoes.registered import build_strategy, strategy_spec
+from evoes.specs import build_strategy, strategy_spec
 from evoes.strategies import STRATEGIES, Hyperparameter, Outcome
 
 EXAMPLES = [

@@ -8,7 +8,7 @@ and joining the results in block order gives the same outcomes as an undisturbed
 import collections
 import logging
 
-from evoes import checks
+from evoes import result_checks as result_checks
 from evoes.errors import EvaluationError
 from evoes.evaluation import EvaluationResult
 
@@ -90,6 +90,6 @@ class BlockLedger:
 
     def result(self) -> EvaluationResult:
         """The blocks' results joined in block order, refused if the behaviour's length differs between them."""
-        checks.same_length([r.bc.shape[1] for r in self.results], self.blocks, self.env_name, self.behavior_name,
+        result_checks.same_length([r.bc.shape[1] for r in self.results], self.blocks, self.env_name, self.behavior_name,
                            self.request.generation)
         return EvaluationResult.concat(self.results)

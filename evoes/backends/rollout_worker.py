@@ -3,7 +3,7 @@ Ray actor: it rebuilds a block's parameters from the noise table and hands the b
 
 import numpy as np
 
-from evoes import checks
+from evoes import result_checks as result_checks
 from evoes.engines import make_engine
 from evoes.evaluation import Block, EvaluationRequest, EvaluationResult, WorkerSpec
 from evoes.noise_table import NoiseTable
@@ -24,7 +24,7 @@ class RolloutWorker:
     def evaluate(self, request: EvaluationRequest, rows: list[np.ndarray]) -> EvaluationResult:
         before = dict(self.engine.timings)
         parts = [self.engine.run(self.block(request, index)) for index in rows]
-        checks.same_length([p.bc.shape[1] for p in parts], rows, self.spec.env_name, self.spec.behavior_name, request.generation)
+        result_checks.same_length([p.bc.shape[1] for p in parts], rows, self.spec.env_name, self.spec.behavior_name, request.generation)
         result = EvaluationResult.concat(parts)
         result.timings = {name: self.engine.timings[name] - before[name] for name in before}
         return result

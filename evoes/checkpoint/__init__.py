@@ -1,7 +1,7 @@
 """A trainer's checkpoint: what ``Trainer.state_dict()`` becomes on disk, and back, never running code.
 
 Strategies, policies and behaviours are saved by their registered names and constructor arguments
-(``evoes.registered``) and rebuilt from the registries on load; the run's settings are those that
+(``evoes.specs``) and rebuilt from the registries on load; the run's settings are those that
 ``evoes.run_config`` declares saved; arrays (population, Adam moments, observation statistics, a
 strategy's state) are tensors. The file is ``evoes.checkpoint.container`` (safetensors, checksum,
 atomic write) holding an ``evoes.checkpoint.data`` tree. Objects that are not registered can be
@@ -26,7 +26,7 @@ from evoes.checkpoint.container import (  # noqa: F401 (the container's names, a
     _looks_pickled, _split, check_path, nesting, read_container, write,
 )
 from evoes.checkpoint.data import _decode, _described, _built, _Encoder, _pickles, load_data, save_data  # noqa: F401
-from evoes.registered import behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
+from evoes.specs import behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 #: The description's format of an ``AskTell`` state, in the same container.
 ASK_TELL_FORMAT = "evoes-ask-tell"

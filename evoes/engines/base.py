@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from evoes import checks
+from evoes import result_checks as result_checks
 from evoes.engines.batch import RowError
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
@@ -185,16 +185,16 @@ class Engine:
         for k, episode in enumerate(episodes):
             sample = int(block.index[k])
             bcs.append(self._extract(spec.behavior, spec.behavior_name, episode, block.generation, sample))
-            fitness[k] = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample, checks.fitness)
+            fitness[k] = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample, result_checks.fitness)
             lengths[k] = episode.length
             recorded = moments.of(k)
             if recorded is not None:
                 result_moments[sample] = recorded
-        checks.same_length([len(v) for v in bcs], block.index, spec.env_name, spec.behavior_name, block.generation)
+        result_checks.same_length([len(v) for v in bcs], block.index, spec.env_name, spec.behavior_name, block.generation)
         return EvaluationResult(np.stack(bcs), fitness, lengths, result_moments)
 
-    def _extract(self, fn, name, episode, generation, sample, check=checks.behaviour):
-        kind = "fitness" if check is checks.fitness else "behaviour"
+    def _extract(self, fn, name, episode, generation, sample, check=result_checks.behaviour):
+        kind = "fitness" if check is result_checks.fitness else "behaviour"
         where = f"env {self.spec.env_name}: {kind} {name!r} at generation {generation}, sample {sample}"
         try:
             value = fn(episode)

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from evoes import checks
+from evoes import result_checks as result_checks
 
 
 class RowError(Exception):
@@ -32,7 +32,7 @@ class GymnasiumBatch:
     """Row k is ``envs[k]``, reset and stepped in turn through its own ``reset`` and ``step``.
 
     Every observation and reward is checked as it comes, naming the env ``env_name`` and row
-    k's sample ``index[k]`` of ``generation`` (see ``evoes.checks``). What ``reset`` and ``step``
+    k's sample ``index[k]`` of ``generation`` (see ``evoes.result_checks``). What ``reset`` and ``step``
     return lives in buffers of the batch, valid until its next call.
     """
 
@@ -49,7 +49,7 @@ class GymnasiumBatch:
         self.physics_seconds = 0.0
 
     def _observation(self, value, k: int, step: int | None) -> np.ndarray:
-        return checks.observation(value, self.shape, self.env_name, self.generation, int(self.index[k]), step)
+        return result_checks.observation(value, self.shape, self.env_name, self.generation, int(self.index[k]), step)
 
     def reset(self, rows: np.ndarray, seeds) -> np.ndarray:
         for j, (k, seed) in enumerate(zip(rows, seeds)):
@@ -70,7 +70,7 @@ class GymnasiumBatch:
             except Exception as error:
                 raise RowError(int(k), error) from error
             self.obs[j] = self._observation(observation, k, t)
-            self.reward[j] = checks.reward(reward, self.env_name, self.generation, int(self.index[k]), t)
+            self.reward[j] = result_checks.reward(reward, self.env_name, self.generation, int(self.index[k]), t)
             self.terminated[j], self.truncated[j] = bool(term), bool(trunc)
             self.infos[j] = info
             self.elapsed[k] = t + 1

@@ -4,7 +4,7 @@ Names resolve through a registry filled by ``register_policy`` and the ``evoes.p
 entry-point group; checkpoints name a policy by it, with its constructor arguments.
 """
 
-from evoes import checks, validation
+from evoes import result_checks, validation
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
 from evoes.policies.mlp import LinearPolicy, MLPPolicy
@@ -42,9 +42,9 @@ def make_policy(policy, observation_space, action_space) -> Policy:
     if isinstance(policy, type) and issubclass(policy, Policy):
         return policy(observation_space, action_space)
     if callable(policy):
-        made = checks.call("policy factory", policy, observation_space, action_space)
+        made = result_checks.call("policy factory", policy, observation_space, action_space)
         if not isinstance(made, Policy):
-            raise TypeError(f"policy factory {checks.describe_callable(policy)} returned {checks._short(made)} "
+            raise TypeError(f"policy factory {result_checks.describe_callable(policy)} returned {result_checks._short(made)} "
                             f"({type(made).__name__}), not a Policy")
         return made
     raise TypeError(f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}")
