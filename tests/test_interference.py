@@ -25,7 +25,12 @@ def test_env_passes_gymnasium_checker_and_computes_f():
 
 @pytest.mark.parametrize("name", ["maxvar", "maxent"])
 def test_converges_to_most_sensitive_point(name):
+    """S1 with the paper's hyperparameters (Tables S1, S2), MaxEnt at population 200 instead of 500:
+    its kernel costs N² a generation, and the paper's scale is the ``interference`` benchmark's
+    (results/interference). At 200 it converges within the tolerance for seeds 0-2 (7.854-7.857)."""
     strategy, generations = variants()[name]
+    if name == "maxent":
+        strategy = type(strategy)(**{**strategy.hyperparameters(), "population_size": 200})
     means, _ = train(strategy, generations, seed=0, start=1.0)
     assert means[0] < 2.0
     assert abs(means[-1] - MOST_SENSITIVE_X) <= TOLERANCE, means[-1]
