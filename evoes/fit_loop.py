@@ -6,10 +6,9 @@ it writes a run folder). The loop runs ``Trainer.step`` and, after each generati
 budget, asks the callbacks and the user's ``stop`` (a real ``bool``), logs, saves and reports.
 """
 
+import os
 from dataclasses import dataclass
 from typing import Callable
-
-import os
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -64,9 +63,9 @@ def run(trainer, args: FitArguments) -> list[dict]:
         trainer._announced = True
     trainer.budget = budget = args.budget
     logger = MetricsWriter(args.log_dir, trainer.history) if args.log_dir is not None else None
-    if logger and not os.path.exists(os.path.join(args.log_dir, run_folder.CONFIG)):
-        run_folder.write_config(os.path.join(args.log_dir, run_folder.CONFIG),
-                                run_description.fit_config(trainer, budget, args.checkpoint_every),
+    config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
+    if config is not None and not os.path.exists(config):
+        run_folder.write_config(config, run_description.fit_config(trainer, budget, args.checkpoint_every),
                                 f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
     bar = Progress(budget, args.progress)
     budget.start()

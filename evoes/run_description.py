@@ -30,9 +30,9 @@ def describe(trainer) -> dict:
     }
     for field in dataclasses.fields(run_config.RunConfig):
         if field.name not in SECTIONS:
-            out[field.name] = plain(getattr(trainer.config, field.name))
-    behavior = trainer.config.behavior
-    out["behavior"] = behavior if isinstance(behavior, str) else BEHAVIORS.name_of(behavior) or plain(behavior)
+            value = getattr(trainer.config, field.name)
+            named = field.name == "behavior" and not isinstance(value, str) and BEHAVIORS.name_of(value)
+            out[field.name] = named or plain(value)
     resolved = {"workers": trainer.workers, "backend": trainer.backend_name, "engine": trainer.engine}
     for field in dataclasses.fields(run_config.Execution):
         value = resolved.get(field.name, getattr(trainer.execution, field.name))
