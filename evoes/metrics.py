@@ -12,6 +12,7 @@ import csv
 import io
 import json
 import os
+import time
 
 import numpy as np
 
@@ -24,6 +25,24 @@ SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "tot
 PROGRESS = "progress.csv"
 #: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
 BY_ENV_STEPS = "by_env_steps"
+EVENTS_PREFIX = "events.out.tfevents."
+
+
+def wait_for_a_later_event_file_name(directory) -> None:
+    """Wait, if needed, until a new TensorBoard event file in ``directory`` will sort after those
+    already there. TensorBoard reads a run's files in name order and applies a resumed writer's
+    purge only to the events it read before that writer's file. Names are
+    ``events.out.tfevents.{seconds}.{host}.{pid}.{counter}``; within one second pid and counter
+    compare as text (``.10`` sorts before ``.9``), so a writer opened in the second of the newest
+    file waits for the next one. A file stamped more than two seconds ahead (another machine's
+    clock) is not waited for."""
+    if not os.path.isdir(directory):
+        return
+    stamps = [name[len(EVENTS_PREFIX):].split(".", 1)[0] for name in os.listdir(directory) if name.startswith(EVENTS_PREFIX)]
+    newest = max((int(stamp) for stamp in stamps if stamp.isdigit()), default=None)
+    gap = 0 if newest is None else newest + 1 - time.time()
+    if 0 < gap <= 2:
+        time.sleep(gap)
 
 
 def generation_record(generation: int, result, samples, components: int, loss: float, objective: float, seconds: float) -> dict:
@@ -162,9 +181,12 @@ class MetricsWriter:
         except ImportError:
             self.writer = self.by_env_steps = None
         else:
+            by_env_steps = os.path.join(os.fspath(log_dir), BY_ENV_STEPS)
+            for directory in (log_dir, by_env_steps):
+                wait_for_a_later_event_file_name(directory)
             self.writer = SummaryWriter(os.fspath(log_dir), purge_step=history[-1]["generation"] + 1 if history else 0)
             purge = total_env_steps(history) + 1 if history else 0
-            self.by_env_steps = SummaryWriter(os.path.join(os.fspath(log_dir), BY_ENV_STEPS), purge_step=purge)
+            self.by_env_steps = SummaryWriter(by_env_steps, purge_step=purge)
 
     def write(self, record: dict, bc: np.ndarray | None = None, component: np.ndarray | None = None) -> None:
         """Log one record, and the generation's per-sample BCs (and mixture components) in

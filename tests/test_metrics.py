@@ -92,3 +92,22 @@ def test_a_python_run_with_a_log_dir_plots_like_a_cli_run(tmp_path):
     assert np.array_equal(bcs[-1], trainer.last_result.bc.astype(np.float32))
     assert np.array_equal(components[-1], trainer.last_samples.component)
     assert main(["plot", str(tmp_path)]) == 0 and (tmp_path / "plot.png").exists()
+
+
+def test_a_resumed_writers_event_file_sorts_after_one_written_in_the_same_second(tmp_path):
+    """TensorBoard applies a resumed run's purge only to the files whose names sort before its
+    own; within a second the counter compares as text, so ``.10`` would sort before ``.9``."""
+    import socket
+    import time
+
+    from evoes.metrics import BY_ENV_STEPS, EVENTS_PREFIX, MetricsWriter
+
+    stamp = int(time.time()) + 1
+    for directory in (tmp_path, tmp_path / BY_ENV_STEPS):
+        directory.mkdir(exist_ok=True)
+        (directory / f"{EVENTS_PREFIX}{stamp:010d}.{socket.gethostname()}.1.9").write_bytes(b"")
+    with MetricsWriter(tmp_path, []):
+        pass
+    for directory in (tmp_path, tmp_path / BY_ENV_STEPS):
+        names = sorted(p.name for p in directory.iterdir() if p.name.startswith(EVENTS_PREFIX))
+        assert len(names) == 2 and not names[-1].endswith(".1.9"), names
