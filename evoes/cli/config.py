@@ -18,6 +18,7 @@ from evoes.behaviors import BEHAVIORS
 from evoes.run_description import describe, plain
 from evoes import run_folder
 from evoes.run_folder import checkpoint_path
+from evoes.signatures import keyword_parameters
 from evoes.strategies import STRATEGIES, get_strategy
 from evoes.cli import config_types
 from evoes.cli.safe_yaml import YAML_DEPTH, YAML_NODES, ConfigError, load_yaml, read_yaml  # noqa: F401 (part of this module's API)
@@ -29,12 +30,8 @@ FIT_OWNED_BY_COMMAND = ("progress", "log_dir", "checkpoint_path", "callback", "s
 
 
 # -- the allowed keys, from the signatures -----------------------------------------------------
-def _keyword_parameters(fn, skip=()) -> dict[str, inspect.Parameter]:
-    return {
-        name: p
-        for name, p in inspect.signature(fn).parameters.items()
-        if name != "self" and name not in skip and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
-    }
+def _keyword_parameters(method, skip=()) -> dict[str, inspect.Parameter]:
+    return {p.name: p for p in keyword_parameters(method, skip)[0]}
 
 
 def trainer_parameters() -> dict[str, inspect.Parameter]:
@@ -58,7 +55,7 @@ def strategy_parameters(cls: type, hyperparameters: dict) -> dict[str, inspect.P
 
 
 def policy_parameters(cls) -> dict[str, inspect.Parameter]:
-    parameters = _keyword_parameters(cls)
+    parameters = _keyword_parameters(cls.__init__)
     return dict(list(parameters.items())[2:])  # after (observation_space, action_space)
 
 
