@@ -1,7 +1,7 @@
 """Instructions per policy-step, counted by valgrind's callgrind: a cost split that other work on
 the machine cannot disturb, unlike seconds.
 
-    python -m benchmarks.instructions [--env HalfCheetah] [--block-sizes 8 32]
+    python -m benchmarks.instructions [--env HalfCheetah|Ant|Ant-fast] [--block-sizes 8 32]
 
 Each case runs in a child process under ``valgrind --tool=callgrind`` twice, at two horizons; the
 difference of the two totals divided by the difference of their steps is the cost of one more
@@ -23,7 +23,10 @@ import sys
 import tempfile
 
 from benchmarks.common import command_line, emit, machine
-from benchmarks.throughput import ENVS
+from benchmarks import throughput
+
+#: The throughput benchmark's envs and the implicitfast Ant, whose physics is what differs.
+ENVS = {**throughput.ENVS, "Ant-fast": "evoes/Ant-fast-v0"}
 
 CASE = r"""
 import sys

@@ -9,7 +9,9 @@ evoes/Ant-v5                    3-D locomotion: Ant-v5, position in inputs, no  
                                 contact forces; falls terminate the episode
 evoes/Ant-fast-v0               evoes/Ant-v5 with MuJoCo's implicitfast integrator  final_xy
                                 instead of RK4 (one model evaluation a substep, not
-                                four); not the paper's simulator, nor is Ant-v5
+                                four); behaves differently from Ant-v5 (smaller
+                                spread, earlier falls: results/RESULTS.md); not
+                                the paper's simulator, nor is Ant-v5
 evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
 evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
 ==============================  ==================================================  ==========
