@@ -2,7 +2,7 @@
 initialisation are each adapted with Standard ES to run in one direction; stable-baselines3 PPO
 from scratch on the same task is the baseline, drawn by env steps beside the ES curves.
 
-    python -m benchmarks run adaptation [--domain cheetah|ant] [--scale paper] [--pretrained DIR]
+    python -m benchmarks run adaptation [--domain cheetah|ant] [--scale paper] [--pretrained DIR] [--strategies maxvar]
 
 ``--domain cheetah`` (the default): HalfCheetah populations pre-trained by the ``cheetah``
 experiment adapt towards +x and, separately, towards -x for 20 generations; the target of each
@@ -11,7 +11,8 @@ the summary's first generation reaching it says how much sooner a pre-trained st
 PPO runs one seed per direction for ``ppo_steps`` env steps (about 30 minutes here).
 ``--domain ant``: the ``ant`` experiment's populations towards +x only, target 10 m, PPO with the
 ES adaptation's env steps. Pre-trained populations are taken from ``--pretrained`` (the domain's
-experiment output) when their checkpoints are there, and trained otherwise.
+experiment output) when their checkpoints are there, and trained otherwise; ``--strategies`` picks
+which of them start (the random start always runs, as the target's reference).
 """
 
 import json
@@ -25,7 +26,7 @@ from benchmarks import ant, cheetah, suite
 from benchmarks.locomotion import make_strategy
 from evoes import StandardES, Trainer, run_folder
 
-STARTS = ("maxvar", "maxent", "random")
+PRETRAINED = ("maxvar", "maxent")
 CAPTION = "Evolvability pre-training is not counted (as in meta-learning comparisons); PPO starts from scratch."
 #: Each direction's ES fitness (a registered behaviour) and sign of x.
 DIRECTIONS = {"+x": ("final_x", 1), "-x": ("backward_x", -1)}
@@ -155,12 +156,14 @@ def reach_curve(history: list[dict], sign: int) -> list[float]:
     return [r["bc_max"][0] if sign > 0 else -r["bc_min"][0] for r in history]
 
 
-def run(domain: Domain, scale: suite.Scale, out: str, source: str) -> dict:
+def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_starts=PRETRAINED) -> dict:
+    """Adapt each of ``pretrained_starts`` and the random start (always: it sets the target)."""
+    starts = (*pretrained_starts, "random")
     summary, reach, steps, runs, ppo_curves, targets = {}, {}, {}, {}, {}, {}
     jobs = []
     for direction in domain.directions:
         sign = DIRECTIONS[direction][1]
-        runs[direction] = {s: [adapt(domain, direction, s, seed, scale, source, out) for seed in range(scale.seeds)] for s in STARTS}
+        runs[direction] = {s: [adapt(domain, direction, s, seed, scale, source, out) for seed in range(scale.seeds)] for s in starts}
         histories = {s: [suite.load_history(d) for d in dirs] for s, dirs in runs[direction].items()}
         reach[direction] = {s: [reach_curve(h, sign) for h in hs] for s, hs in histories.items()}
         steps[direction] = {s: [np.cumsum([r["env_steps"] for r in h]).tolist() for h in hs] for s, hs in histories.items()}
@@ -175,7 +178,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str) -> dict:
     for direction in domain.directions:
         ppo_curves[direction] = [c for job, c in zip(jobs, curves) if job[5] == DIRECTIONS[direction][1]]
         target, entry = targets[direction], {}
-        for start in STARTS:
+        for start in starts:
             band = suite.band(reach[direction][start])
             entry[start] = {
                 "initial_reach": {k: v[0] for k, v in band.items()},
@@ -191,14 +194,14 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str) -> dict:
             "evaluation": "signed final x of one deterministic episode of the PPO policy",
         }
         summary[direction] = {"target_reach": target, "starts": entry}
-    plots = figures(domain, runs, reach, steps, ppo_curves, targets, out)
+    plots = figures(domain, starts, runs, reach, steps, ppo_curves, targets, out)
     return {"experiment": "adaptation", "env": domain.env, "scale": suite.describe(scale),
             "measure": "reach: the farthest final x over the samples in the direction of the task",
             "directions": summary, "caption": CAPTION, "plots": plots, "out": os.path.abspath(out),
             "command": suite.command_line(), "machine": suite.machine()}
 
 
-def figures(domain: Domain, runs, reach, steps, ppo_curves, targets, out) -> list[str]:
+def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out) -> list[str]:
     import matplotlib.pyplot as plt
 
     name = domain.env.split("/")[-1]
@@ -206,12 +209,12 @@ def figures(domain: Domain, runs, reach, steps, ppo_curves, targets, out) -> lis
     fig, axes = plt.subplots(rows, 2, figsize=(12, 4.4 * rows), squeeze=False)
     for (by_generation, ax), direction in zip(axes, domain.directions):
         target = targets[direction]
-        for start in STARTS:
+        for start in starts:
             band = suite.band(reach[direction][start])
             x = np.median([s[: len(band["median"])] for s in steps[direction][start]], axis=0)
             ax.plot(x, band["median"], label=f"Standard ES from {start}")
             ax.fill_between(x, band["min"], band["max"], alpha=0.25)
-        suite.curves(by_generation, {f"from {s}": suite.band(reach[direction][s]) for s in STARTS},
+        suite.curves(by_generation, {f"from {s}": suite.band(reach[direction][s]) for s in starts},
                      ylabel=f"reach towards {direction}", title=f"{name}: Standard ES towards {direction} (median, range over seeds)")
         curves = ppo_curves[direction]
         length = min(len(c) for c in curves)
@@ -227,7 +230,7 @@ def figures(domain: Domain, runs, reach, steps, ppo_curves, targets, out) -> lis
     fig.text(0.01, 0.005, CAPTION, fontsize=7)
     paths = [suite.save(fig, out, "adaptation_curves.png")]
 
-    starts = [s for s in ("maxent", "maxvar")]
+    starts = [s for s in starts if s != "random"]
     direction = domain.directions[0]
     first = {s: suite.load_bcs(runs[direction][s][0])[0] for s in starts}
     limit = float(np.percentile(np.abs(np.concatenate([np.concatenate(b) for b in first.values()])), 99.5)) or 1.0
@@ -252,8 +255,8 @@ def main(argv=None) -> int:
     domain_name, argv = suite.domain(argv, DOMAINS)
     domain = DOMAINS[domain_name]
     scale, args = suite.parse("adaptation", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
-                              domains=tuple(DOMAINS))
-    return suite.finish(run(domain, scale, args.out, args.pretrained))
+                              domains=tuple(DOMAINS), strategies=PRETRAINED)
+    return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))
 
 
 if __name__ == "__main__":

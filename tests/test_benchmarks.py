@@ -106,6 +106,14 @@ def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_pa
     assert (tmp_path / "ppo" / "backward-seed0.json").exists() and (tmp_path / "ppo" / "seed0.json").exists()
 
 
+def test_adaptation_strategies_pick_the_pretrained_starts_and_the_random_start_always_runs(ant_runs, tmp_path, capsys):
+    argv = ["--domain", "ant", "--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs), "--strategies", "maxvar"]
+    assert adaptation.main(argv) == 0
+    summary = _check_summary(capsys, tmp_path, ["directions"])
+    assert set(summary["directions"]["+x"]["starts"]) == {"maxvar", "random", "ppo"}
+    assert (tmp_path / "maxvar" / "seed0").is_dir() and not (tmp_path / "maxent").exists()
+
+
 @pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
                                           ("ant", "--env"), ("interference", "--scale"),
                                           ("throughput", "--envs"), ("scaling", "--workers")])
