@@ -96,9 +96,10 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, dista
             for col, g in enumerate(chosen):
                 suite.heatmap_2d(axes[row][col], bcs[g], limit, title=f"{name}, generation {g}")
         paths.append(suite.save(fig, out, "heatmaps.png"))
-        fig, axes = plt.subplots(1, len(finals), figsize=(3.6 * len(finals), 3.4), squeeze=False)
+        final_limit = float(np.percentile(np.abs(np.concatenate(list(finals.values()))), 99.5)) or 1.0
+        fig, axes = plt.subplots(1, len(finals), figsize=(4.0 * len(finals), 3.4), squeeze=False)
         for ax, (name, bc) in zip(axes[0], finals.items()):
-            suite.heatmap_2d(ax, bc, limit, title=f"{name}: {len(bc)} samples of the final population")
+            suite.heatmap_2d(ax, bc, final_limit, title=f"{name}: {len(bc):,} final samples")
         paths.append(suite.save(fig, out, "final_population.png"))
     else:
         fig, axes = plt.subplots(1, len(first), figsize=(4.2 * len(first), 3.4), squeeze=False)
