@@ -233,7 +233,7 @@ def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out
     starts = [s for s in starts if s != "random"]
     direction = domain.directions[0]
     first = {s: suite.load_bcs(runs[direction][s][0])[0] for s in starts}
-    limit = float(np.percentile(np.abs(np.concatenate([np.concatenate(b) for b in first.values()])), 99.5)) or 1.0
+    limit = suite.axis_limit(np.concatenate([np.concatenate(b) for b in first.values()]))
     if domain.two_d:
         generations = len(first[starts[0]])
         chosen = sorted({0, generations // 4, generations // 2, generations - 1})

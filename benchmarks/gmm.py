@@ -93,7 +93,7 @@ def figure(finals: dict, two_d: bool, out: str) -> str:
 
     panels = [("one", None)] + [(v, k) for v in ("vanilla", "split") for k in range(COMPONENTS)]
     everything = np.concatenate([bc for base in finals.values() for items in base.values() for bc, _ in items])
-    limit = float(np.percentile(np.abs(everything), 99.5)) or 1.0
+    limit = suite.axis_limit(everything)
     if not two_d:
         fig, axes = plt.subplots(1, len(finals), figsize=(6 * len(finals), 3.6), squeeze=False)
         edges = np.linspace(-limit, limit, 81)

@@ -87,7 +87,7 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, dista
     paths = []
     first = {name: suite.load_bcs(directories[0])[0] for name, directories in runs.items()}
     finals = {name: suite.final_population(directories[0])[0] for name, directories in runs.items()}
-    limit = float(np.percentile(np.abs(np.concatenate([np.concatenate(b) for b in first.values()])), 99.5)) or 1.0
+    limit = suite.axis_limit(np.concatenate([np.concatenate(b) for b in first.values()]))
     if two_d:
         generations = len(next(iter(first.values())))
         chosen = sorted({0, generations // 2, generations - 1})
@@ -96,7 +96,7 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, dista
             for col, g in enumerate(chosen):
                 suite.heatmap_2d(axes[row][col], bcs[g], limit, title=f"{name}, generation {g}")
         paths.append(suite.save(fig, out, "heatmaps.png"))
-        final_limit = float(np.percentile(np.abs(np.concatenate(list(finals.values()))), 99.5)) or 1.0
+        final_limit = suite.axis_limit(np.concatenate(list(finals.values())))
         fig, axes = plt.subplots(1, len(finals), figsize=(4.0 * len(finals), 3.4), squeeze=False)
         for ax, (name, bc) in zip(axes[0], finals.items()):
             suite.heatmap_2d(ax, bc, final_limit, title=f"{name}: {len(bc):,} final samples")

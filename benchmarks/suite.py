@@ -10,7 +10,7 @@ import numpy as np
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
 from evoes import run_folder
-from evoes.plotting import heatmap_1d, heatmap_2d  # noqa: F401  (the experiments' figures)
+from evoes.plotting import axis_limit, heatmap_1d, heatmap_2d  # noqa: F401  (the experiments' figures)
 
 
 @dataclass(frozen=True)

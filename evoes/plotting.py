@@ -6,6 +6,12 @@ The heat-maps are the paper's figures 1 and 2; ``benchmarks`` draws its figures 
 import numpy as np
 
 
+def axis_limit(values) -> float:
+    """The half-width of a heat-map's axes for ``values``: the 99.5th percentile of their absolute
+    values, so a few outliers do not squeeze the rest into the middle; 1 when they are all 0."""
+    return float(np.percentile(np.abs(values), 99.5)) or 1.0
+
+
 def heatmap_1d(ax, bcs: list[np.ndarray], bins: int = 60, limit: float | None = None, title: str = "",
                generations: list[int] | None = None, ylabel: str = "final x"):
     """Generations along x, the histogram of the (first) BC along y, as in figure 1."""
@@ -60,7 +66,7 @@ def final_population(ax, bc: np.ndarray, components: np.ndarray, generation: int
     elif len(bc) <= scatter_up_to:
         scatter_2d(ax, bc, components, title=title)
     else:
-        heatmap_2d(ax, bc, float(np.percentile(np.abs(bc[:, :2]), 99.5)) or 1.0, title=title)
+        heatmap_2d(ax, bc, axis_limit(bc[:, :2]), title=title)
 
 
 def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.ndarray], generations: list[int],
@@ -76,7 +82,7 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
     if final is not None:
         final_population(axes[4], *final, scatter_up_to=scatter_up_to)
     if bcs and bcs[0].shape[1] == 1:
-        limit = float(np.percentile(np.abs(np.concatenate(bcs)), 99.5)) or 1.0
+        limit = axis_limit(np.concatenate(bcs))
         heatmap_1d(ax_bc, bcs, limit=limit, generations=generations, ylabel="BC",
                    title="BC of the population's samples per generation")
     elif bcs:
@@ -85,7 +91,7 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
         if len(final) <= scatter_up_to:
             scatter_2d(ax_bc, final, components[-1], title=f"BCs at {which}{dims}")
         else:
-            limit = float(np.percentile(np.abs(final[:, :2]), 99.5)) or 1.0
+            limit = axis_limit(final[:, :2])
             heatmap_2d(ax_bc, final, limit, title=f"BCs at {which}{dims}")
     elif history:
         x = [r["generation"] for r in history]
