@@ -230,21 +230,21 @@ def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out
     fig.text(0.01, 0.005, CAPTION, fontsize=7)
     paths = [suite.save(fig, out, "adaptation_curves.png")]
 
-    starts = [s for s in starts if s != "random"]
+    pretrained = [s for s in starts if s != "random"]
     direction = domain.directions[0]
-    first = {s: suite.load_bcs(runs[direction][s][0])[0] for s in starts}
+    first = {s: suite.load_bcs(runs[direction][s][0])[0] for s in pretrained}
     limit = suite.axis_limit(np.concatenate([np.concatenate(b) for b in first.values()]))
     if domain.two_d:
-        generations = len(first[starts[0]])
+        generations = len(first[pretrained[0]])
         chosen = sorted({0, generations // 4, generations // 2, generations - 1})
-        fig, axes = plt.subplots(len(starts), len(chosen), figsize=(3.3 * len(chosen), 3.2 * len(starts)), squeeze=False)
-        for r, start in enumerate(starts):
+        fig, axes = plt.subplots(len(pretrained), len(chosen), figsize=(3.3 * len(chosen), 3.2 * len(pretrained)), squeeze=False)
+        for r, start in enumerate(pretrained):
             for c, g in enumerate(chosen):
                 suite.heatmap_2d(axes[r][c], first[start][g], limit, title=f"from {start}, adaptation gen {g}")
     else:
-        fig, axes = plt.subplots(rows, len(starts), figsize=(4.4 * len(starts), 3.4 * rows), squeeze=False)
+        fig, axes = plt.subplots(rows, len(pretrained), figsize=(4.4 * len(pretrained), 3.4 * rows), squeeze=False)
         for r, d in enumerate(domain.directions):
-            for c, start in enumerate(starts):
+            for c, start in enumerate(pretrained):
                 bcs = suite.load_bcs(runs[d][start][0])[0]
                 suite.heatmap_1d(axes[r][c], bcs, limit=limit, title=f"from {start}, towards {d}")
     paths.append(suite.save(fig, out, "adaptation_heatmaps.png"))
