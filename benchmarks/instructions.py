@@ -16,7 +16,6 @@ price. One JSON line, with each case's ratio to the ceiling's count.
 """
 
 import argparse
-import json
 import shutil
 import subprocess
 import sys

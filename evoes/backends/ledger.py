@@ -8,7 +8,7 @@ and joining the results in block order gives the same outcomes as an undisturbed
 import collections
 import logging
 
-from evoes import result_checks as result_checks
+from evoes import result_checks
 from evoes.errors import EvaluationError
 from evoes.evaluation import EvaluationResult
 

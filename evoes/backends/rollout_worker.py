@@ -3,7 +3,7 @@ Ray actor: it rebuilds a block's parameters from the noise table and hands the b
 
 import numpy as np
 
-from evoes import result_checks as result_checks
+from evoes import result_checks
 from evoes.engines import make_engine
 from evoes.evaluation import Block, EvaluationRequest, EvaluationResult, WorkerSpec
 from evoes.noise_table import NoiseTable

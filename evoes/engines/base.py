@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from evoes import result_checks as result_checks
+from evoes import result_checks
 from evoes.engines.batch import RowError
 from evoes.episode import Episode
 from evoes.errors import EvaluationError

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from evoes import result_checks as result_checks
+from evoes import result_checks
 
 
 class RowError(Exception):

@@ -1,6 +1,6 @@
 """Any Gymnasium env, stepped through its own ``env.step``: one env per sample of a block."""
 
-from evoes import result_checks as result_checks
+from evoes import result_checks
 from evoes.engines.base import Engine
 from evoes.engines.batch import GymnasiumBatch
 from evoes.evaluation import Block, WorkerSpec
