@@ -215,7 +215,7 @@ class AskTell:
 
     def save(self, path: str | os.PathLike) -> None:
         """Save atomically in evoes' checkpoint container (data only, never pickles; the strategy by
-        its registered name and hyperparameters); ``AskTell.load`` goes on bit for bit."""
+        its registered name and hyperparameters); ``AskTell.load`` goes on bit for bit on the same machine."""
         path = validation.path("path", path)
         if not all(torch.isfinite(p).all() for p in self.population.parameters()):
             raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")

@@ -288,7 +288,8 @@ class Trainer:
         }
 
     def save(self, path: str | os.PathLike, *, allow_pickle: bool = False) -> None:
-        """Save the whole driver state atomically; ``Trainer.load`` goes on bit for bit.
+        """Save the whole driver state atomically; ``Trainer.load`` goes on bit for bit on the same
+        machine (across processors, within a float tolerance: see the README's Reproducibility).
 
         The file is data (see ``evoes.checkpoint``): strategies, policies and behaviours go by
         their registered names. One that is not registered is refused with how to register it,

@@ -14,6 +14,7 @@ from evoes import checkpoint, register_behavior, register_policy, register_strat
 from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES, ConstantPolicy
 from evoes.strategies import STRATEGIES
+import portable
 from helpers import QuadraticEnv, WritesAFile, forge
 
 ENV = "evoes/InterferencePattern-v0"
@@ -366,16 +367,6 @@ def fixture_run() -> Trainer:
                    workers=0, horizon=20, seed=3, obs_probability=0.5, noise_table_size=4096)
 
 
-def test_a_checkpoint_written_by_an_earlier_evoes_resumes_bit_exact():
-    straight = fixture_run()
-    straight.fit(3, progress=False)
-    resumed = Trainer.load(FIXTURE, workers=0)
-    assert resumed.generation == 2
-    resumed.fit(1, progress=False)
-    assert torch.equal(resumed.population.mean, straight.population.mean)
-    assert_same_state(resumed, straight)
-
-
 # -- tampered files: a recomputed checksum does not make a description trusted -----------------------
 def rechecksummed(tmp_path, edit, name="tampered.ckpt") -> pathlib.Path:
     """The fixture with ``edit(description, tensors)`` applied and its checksum recomputed, as a
@@ -550,12 +541,82 @@ def fixture_locomotion_run() -> Trainer:
                    obs_probability=0.5, noise_table_size=1 << 14)
 
 
-@pytest.mark.parametrize("name,make", [("mixture", fixture_mixture_run), ("locomotion", fixture_locomotion_run)])
-def test_a_checkpoint_written_before_the_redesign_resumes_bit_exact(name, make):
+FIXTURES = {
+    "v2": (FIXTURE, fixture_run),
+    "mixture": (FIXTURE.parent / "main-issue18-mixture.evoes", fixture_mixture_run),
+    "locomotion": (FIXTURE.parent / "main-issue18-locomotion.evoes", fixture_locomotion_run),
+}
+
+
+# -- fixtures written on another processor: settings exactly, numbers within the tolerance --------------
+@pytest.mark.parametrize("name", list(FIXTURES))
+def test_a_fixture_written_elsewhere_restores_every_setting_and_its_numbers(name):
+    path, make = FIXTURES[name]
+    here = make()
+    here.fit(2, progress=False)
+    loaded = Trainer.load(path, workers=0)
+    assert loaded.generation == 2
+    portable.assert_same_settings(loaded, here)
+    portable.assert_states_close(loaded, here)
+
+
+@pytest.mark.parametrize("name", list(FIXTURES))
+def test_a_fixture_resumed_takes_its_recorded_next_step(name):
+    path, make = FIXTURES[name]
+    resumed = Trainer.load(path, workers=0)
+    resumed.fit(1, progress=False)
+    reference = portable.recorded(path)
+    assert resumed.generation == reference["generation"] == 3
+    torch.testing.assert_close(torch.tensor(portable.mean_of(resumed)), torch.tensor(reference["mean"]),
+                               rtol=portable.RTOL, atol=portable.ATOL)
+    if portable.same_platform(reference):
+        assert portable.mean_of(resumed) == reference["mean"]
     straight = make()
     straight.fit(3, progress=False)
-    resumed = Trainer.load(FIXTURE.parent / f"main-issue18-{name}.evoes", workers=0)
-    assert resumed.generation == 2
+    portable.assert_states_close(resumed, straight)
+
+
+@pytest.mark.parametrize("name", list(FIXTURES))
+def test_a_fixture_resumed_here_goes_on_bit_exact_through_a_save(name, tmp_path):
+    path, _ = FIXTURES[name]
+    straight = Trainer.load(path, workers=0)
+    straight.fit(2, progress=False)
+    first = Trainer.load(path, workers=0)
+    first.fit(1, progress=False)
+    first.save(tmp_path / "again.evoes")
+    resumed = Trainer.load(tmp_path / "again.evoes", workers=0)
     resumed.fit(1, progress=False)
-    assert torch.equal(resumed.population.mean, straight.population.mean)
     assert_same_state(resumed, straight)
+    assert resumed.generation == 4
+
+
+def test_the_tolerance_still_catches_a_changed_update():
+    """A learning rate 0.2 % off moves the mean far beyond the cross-processor tolerance."""
+    from functools import partial
+
+    from evoes.policies import MLPPolicy
+
+    path, _ = FIXTURES["v2"]
+    resumed = Trainer.load(path, workers=0)
+    resumed.fit(1, progress=False)
+    changed = Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.0501), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
+                      workers=0, horizon=20, seed=3, obs_probability=0.5, noise_table_size=4096)
+    changed.fit(3, progress=False)
+    with pytest.raises(AssertionError, match="population"):
+        portable.assert_states_close(resumed, changed)
+
+
+@pytest.mark.parametrize("change", [{"horizon": 21}, {"obs_probability": 0.25}, {"noise_table_size": 8192}, {"seed": 4}],
+                         ids=lambda change: next(iter(change)))
+def test_the_settings_check_still_catches_a_changed_field(change):
+    from functools import partial
+
+    from evoes.policies import MLPPolicy
+
+    loaded = Trainer.load(FIXTURES["v2"][0], workers=0)
+    settings = {"workers": 0, "horizon": 20, "seed": 3, "obs_probability": 0.5, "noise_table_size": 4096, **change}
+    changed = Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.05), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
+                      **settings)
+    changed.fit(2, progress=False)
+    with pytest.raises(AssertionError):
+        portable.assert_same_settings(loaded, changed)

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 import evoes
+import portable
 from evoes import GMM, MaxVar, Trainer
 from evoes.behaviors import get_behavior
 from evoes.cli import main
@@ -160,10 +161,36 @@ def test_an_unregistered_policy_is_refused_saying_how_to_register_it(tmp_path):
         evoes.export_policy(trainer, tmp_path / "custom.npz")
 
 
+# Written by main before issue 18 (format version 1) on another processor: a 3-8-8-1 MLP trained on Pendulum-v1.
+POLICY_FIXTURE = Path(__file__).parent / "data" / "main-v1-policy.npz"
+POLICY_OBSERVATIONS = np.array([[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32)
+# Its actions for POLICY_OBSERVATIONS on the machine that wrote it.
+POLICY_ACTIONS = [[-0.014171438291668892], [-0.010396950878202915], [-0.003120269626379013], [-0.019187163561582565]]
+
+
+def assert_actions_close(actions, expected):
+    torch.testing.assert_close(torch.as_tensor(np.asarray(actions, np.float64)), torch.tensor(expected, dtype=torch.float64),
+                               rtol=portable.RTOL, atol=portable.ATOL)
+
+
 def test_a_policy_exported_by_an_earlier_evoes_still_loads_and_acts_the_same():
-    # Written by main before issue 18 (format version 1): a 3-8-8-1 MLP trained on Pendulum-v1.
-    policy = evoes.load_policy(Path(__file__).parent / "data" / "main-v1-policy.npz")
-    observations = np.array([[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32)
-    expected = [[-0.014171438291668892], [-0.010396950878202915], [-0.003120269626379013], [-0.019187163561582565]]
-    assert policy(observations).tolist() == expected
+    policy = evoes.load_policy(POLICY_FIXTURE)
     assert repr(policy).startswith("ExportedPolicy(mlp [3, 8, 8, 1] for Pendulum-v1")
+    assert policy.observation_shape == (3,) and policy.action_shape == (1,) and policy.params.shape == (113,)
+    actions = policy(POLICY_OBSERVATIONS)
+    assert_actions_close(actions, POLICY_ACTIONS)
+    reference = portable.recorded(POLICY_FIXTURE)
+    if portable.same_platform(reference):
+        assert np.asarray(actions, np.float64).tolist() == reference["actions"]
+    assert np.array_equal(np.stack([policy(o) for o in POLICY_OBSERVATIONS]), actions)
+
+
+@pytest.mark.parametrize("field,change", [("bias_2", 1e-3), ("obs_mean", 1e-2)])
+def test_the_action_tolerance_still_catches_a_changed_field(tmp_path, field, change):
+    with np.load(POLICY_FIXTURE) as data:
+        arrays = {key: data[key] for key in data.files}
+    arrays[field] = arrays[field] + np.float32(change)
+    np.savez(tmp_path / "changed.npz", **arrays)
+    policy = evoes.load_policy(tmp_path / "changed.npz")
+    with pytest.raises(AssertionError):
+        assert_actions_close(policy(POLICY_OBSERVATIONS), POLICY_ACTIONS)
