@@ -18,6 +18,7 @@ EXPERIMENTS = {
     "memory": ("benchmarks.memory", "driver peak RSS of one update at population 10,000 (sample, log_prob, loss, backward, Adam)"),
     "evolvability-search": ("benchmarks.evolvability_search", "Evolvability Search (Mengistu et al. 2016) against MaxVar and MaxEnt: env evaluations to 5π/2"),
     "novelty": ("benchmarks.novelty", "NS-ES against Standard ES on a deceptive PointMaze: maze coverage after the same env steps"),
+    "threads": ("benchmarks.threads", "the driver's update at 1 and 2 torch threads, quiet or beside busy processes"),
 }
 
 
@@ -30,8 +31,9 @@ def main(argv=None) -> int:
     run.add_argument("name", choices=sorted(EXPERIMENTS))
     args, rest = parser.parse_known_args(argv)
     if args.command == "list":
+        width = max(map(len, EXPERIMENTS))
         for name, (_, description) in EXPERIMENTS.items():
-            print(f"{name:14s} {description}")
+            print(f"{name:{width}s}  {description}")
         return 0
     return importlib.import_module(EXPERIMENTS[args.name][0]).main(rest)
 

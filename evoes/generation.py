@@ -15,6 +15,7 @@ from evoes import validation
 from evoes.errors import EvaluationError
 from evoes.populations import Samples
 from evoes.strategies import Outcome, Strategy
+from evoes.threads import on_driver_threads
 
 
 @dataclass
@@ -67,6 +68,7 @@ def sample(population, n: int, rng: np.random.Generator) -> Samples:
     return population.sample(-(-n // size) * size, rng).subset(np.arange(n))
 
 
+@on_driver_threads
 def draw(population, strategy: Strategy, rng: np.random.Generator, record_probability: float) -> Draw:
     """A generation's draws, in the order every driver takes them (the record draws are taken even
     when nothing is recorded, so the stream stays the same)."""
@@ -74,6 +76,7 @@ def draw(population, strategy: Strategy, rng: np.random.Generator, record_probab
     return Draw(population.sample(n, rng), rng.random(n) < record_probability)
 
 
+@on_driver_threads
 def update(strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int) -> tuple[float, float]:
     """The strategy's update from a generation's outcome: its loss through the population's
     log-density, one optimizer step and ``strategy.update``; returns (loss, objective). Raises an

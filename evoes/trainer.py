@@ -22,6 +22,7 @@ from evoes.noise_table import NoiseTable
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.run_config import Execution, RunConfig
+from evoes.threads import driver_threads
 from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, as_strategy
 
@@ -202,7 +203,8 @@ class Trainer:
         fails leaves the trainer as it was at its start, so ``fit`` can be called again."""
         state = copy.deepcopy(self._run_state())
         try:
-            return self._generation()
+            with driver_threads():
+                return self._generation()
         except BaseException:
             self._load_run_state(state)
             raise

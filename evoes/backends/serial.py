@@ -2,6 +2,7 @@
 
 from evoes.backends.base import Backend
 from evoes.backends.rollout_worker import RolloutWorker
+from evoes.threads import on_driver_threads
 
 
 class SerialBackend(Backend):
@@ -18,6 +19,7 @@ class SerialBackend(Backend):
         super().start(spec)
         self.worker = RolloutWorker(spec, self.envs)
 
+    @on_driver_threads
     def evaluate(self, request):
         self.workers_lost = 0
         return self.worker.evaluate(request, self.blocks(request))
