@@ -17,7 +17,7 @@ $(STAMP): setup.cfg pyproject.toml
 install: $(STAMP)
 
 demo: install
-	$(BIN)/python -m benchmarks run interference --out results/interference
+	$(BIN)/python -m benchmarks run interference --out runs/interference
 
 test: install
 	$(BIN)/python -m pytest -q

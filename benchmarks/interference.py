@@ -1,7 +1,10 @@
 """S1: MaxVar and MaxEnt on the interference pattern converge to x = 5π/2, where perturbations
 change the BC the most (Tables S1, S2; Figure S1).
 
-    python -m benchmarks.interference [--out results/interference]
+    python -m benchmarks run interference [--out runs/interference] [--quiet]
+
+1,000 MaxVar then 3,000 MaxEnt generations at population 500: about 1.5 minutes on a quiet
+2-core machine (16 and 57 s, results/interference), longer beside other jobs. ``make demo`` runs it.
 """
 
 import argparse
@@ -29,12 +32,12 @@ def variants(scale: float = 1.0) -> dict:
     }
 
 
-def train(strategy, generations: int, seed: int = 0, start: float = 1.0) -> tuple[list[float], float]:
+def train(strategy, generations: int, seed: int = 0, start: float = 1.0, progress: bool = False) -> tuple[list[float], float]:
     """Train from x = ``start``; return the mean after each generation and the seconds taken."""
     trainer = Trainer(strategy, ENV, init_params=[start], seed=seed, workers=0, block_size=strategy.population_size)
     means = []
     began = time.perf_counter()
-    trainer.fit(generations, progress=False, callback=lambda t, _: means.append(float(t.population.mean.detach()[0])))
+    trainer.fit(generations, progress=progress, callback=lambda t, _: means.append(float(t.population.mean.detach()[0])))
     return means, time.perf_counter() - began
 
 
@@ -56,11 +59,21 @@ def plot(curves: dict, path: str) -> None:
     plt.close(fig)
 
 
-def run(out: str = "results/interference", seed: int = 0, scale: float = 1.0) -> dict:
+def run(out: str = "runs/interference", seed: int = 0, scale: float = 1.0, progress: bool = False) -> dict:
     os.makedirs(out, exist_ok=True)
     curves, summary = {}, {"experiment": "interference", "target": MOST_SENSITIVE_X, "tolerance": TOLERANCE, "seed": seed}
-    for name, (strategy, generations) in variants(scale).items():
-        means, seconds = train(strategy, generations, seed)
+    chosen = variants(scale)
+    if progress:
+        plan = ", then ".join(f"{type(s).__name__} for {g:,} generations" for s, g in chosen.values())
+        print(f"S1, the interference pattern: {plan}, population 500, from x = 1 towards 5π/2 ≈ 7.854. "
+              f"About {1.5 * scale:.2g} minutes on a quiet 2-core machine.", flush=True)
+    for phase, (name, (strategy, generations)) in enumerate(chosen.items(), 1):
+        if progress:
+            print(f"[{phase}/{len(chosen)}] {type(strategy).__name__}", flush=True)
+        means, seconds = train(strategy, generations, seed, progress=progress)
+        if progress:
+            print(f"[{phase}/{len(chosen)}] {type(strategy).__name__}: x = {means[-1]:.5f} after {generations:,} generations "
+                  f"({seconds:.0f} s)", flush=True)
         curves[name] = means
         summary[name] = {
             "final_mean": means[-1],
@@ -79,11 +92,12 @@ def run(out: str = "results/interference", seed: int = 0, scale: float = 1.0) ->
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks run interference", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="results/interference")
+    parser.add_argument("--out", default="runs/interference", help="where the summary and plot go (results/interference is the committed one)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)")
+    parser.add_argument("--quiet", action="store_true", help="no progress, only the summary line")
     args = parser.parse_args(argv)
-    summary = run(args.out, args.seed, args.scale)
+    summary = run(args.out, args.seed, args.scale, progress=not args.quiet)
     suite.finish(summary)
     print(f"plot written to {summary['plot']}")
     return 0 if all(summary[name]["converged"] for name in ("maxvar", "maxent")) else 1
