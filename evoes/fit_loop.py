@@ -7,6 +7,7 @@ budget, asks the callbacks and the user's ``stop`` (a real ``bool``), logs, save
 """
 
 import os
+import sys
 from dataclasses import dataclass
 from typing import Callable
 
@@ -86,6 +87,11 @@ def run(trainer, args: FitArguments) -> list[dict]:
                 result_checks.call("callback", args.function, trainer, record, when=f" after generation {record['generation']}")
             if reason is not None:
                 break
+    except KeyboardInterrupt:
+        trainer.close()
+        bar.close()
+        _interrupted(trainer, args)
+        return trainer.history
     except BaseException:
         trainer.close()
         raise
@@ -95,6 +101,19 @@ def run(trainer, args: FitArguments) -> list[dict]:
             logger.close()
     args.callbacks.on_run_end(trainer)
     return trainer.history
+
+
+def _interrupted(trainer, args: FitArguments) -> None:
+    """Ctrl-C: the trainer is at its last whole generation (a generation cut short is undone) and
+    its budget unfinished; save it where the run checkpoints and say in one line how to go on."""
+    if args.checkpoint_path is not None:
+        trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
+        path = os.fspath(args.checkpoint_path)
+        how = (f"`evoes resume {os.fspath(args.log_dir)}`" if args.log_dir is not None
+               else f"Trainer.load({path!r}).fit()") + f" goes on (checkpoint {path})"
+    else:
+        how = "trainer.fit() goes on with the rest of the budget, trainer.save(path) keeps it"
+    print(f"evoes: interrupted after generation {trainer.generation}: {how}", file=sys.stderr, flush=True)
 
 
 def _budget(trainer, generations, env_steps, seconds) -> Budget:

@@ -186,6 +186,10 @@ class Trainer:
         cannot be saved, fails before the first generation. ``callback`` is a function
         ``callback(trainer, record)``, run after each generation once the record is logged and
         saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
+
+        Ctrl-C undoes the generation it cuts short, saves to ``checkpoint_path`` (if given), prints
+        one line saying how to go on and returns; the budget is left unfinished, so ``fit()`` with
+        no budget goes on with the rest of it.
         """
         args = fit_loop.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
                                 checkpoint_every, callback, allow_pickle)

@@ -230,3 +230,27 @@ def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
     resumed = Trainer.load(run_dir / "checkpoint.evoes")
     assert resumed.generation == 3 and torch.equal(resumed.population.mean, straight.population.mean)
     assert [r["generation"] for r in load_history(run_dir)] == [0, 1, 2]
+
+
+def test_ctrl_c_during_train_keeps_the_checkpoint_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    straight, cut = tmp_path / "straight", tmp_path / "cut"
+    config = config_file(tmp_path, {**INTERFERENCE, "generations": 4})
+    assert main(["train", config, "--out", str(straight), "--quiet"]) == 0
+    evaluate, calls = Trainer._evaluate, []
+
+    def interrupted(self, *args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return evaluate(self, *args)
+
+    monkeypatch.setattr(Trainer, "_evaluate", interrupted)
+    capsys.readouterr()
+    assert main(["train", config, "--out", str(cut), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == f"evoes: interrupted after generation 2: `evoes resume {cut}` goes on (checkpoint {cut / 'checkpoint.evoes'})"
+    monkeypatch.setattr(Trainer, "_evaluate", evaluate)
+    assert main(["resume", str(cut), "--quiet"]) == 0
+    a, b = Trainer.load(straight / "checkpoint.evoes", workers=0), Trainer.load(cut / "checkpoint.evoes", workers=0)
+    assert b.generation == 4 and a.population.mean.tolist() == b.population.mean.tolist()
+    assert strip(load_history(straight)) == strip(load_history(cut))

@@ -229,3 +229,41 @@ def test_adaptation_from_a_checkpoint_keeps_policy_and_observation_statistics(tm
     assert record["fitness_mean"] == pytest.approx(record["bc_mean"][0])
     with pytest.raises(ValueError, match="init_params or init_from"):
         Trainer(StandardES(population_size=8), "evoes/HalfCheetah-v5", init_from=pretrained, init_params=np.zeros(3), workers=0)
+
+
+def ctrl_c_at(trainer, evaluation: int) -> Trainer:
+    """``trainer`` with Ctrl-C arriving during its ``evaluation``-th generation's evaluation."""
+    evaluate, calls = trainer._evaluate, []
+
+    def interrupted(*args):
+        calls.append(1)
+        if len(calls) == evaluation:
+            raise KeyboardInterrupt
+        return evaluate(*args)
+
+    trainer._evaluate = interrupted
+    return trainer
+
+
+def test_ctrl_c_in_fit_undoes_the_cut_generation_saves_and_says_how_to_go_on(tmp_path, capsys):
+    make = lambda: Trainer(small(), ENV, init_params=[1.0], workers=0)
+    straight = make()
+    straight.fit(5, progress=False)
+    path = tmp_path / "run.ckpt"
+    cut = ctrl_c_at(make(), 3)
+    history = cut.fit(5, progress=False, checkpoint_path=path, checkpoint_every=10)
+    err = capsys.readouterr().err
+    assert cut.generation == 2 and len(history) == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"interrupted after generation 2: Trainer.load({str(path)!r}).fit() goes on" in err
+    assert Trainer.load(path, workers=0).generation == 2
+    cut.fit(progress=False)
+    assert cut.generation == 5 and torch.equal(cut.population.mean, straight.population.mean)
+    assert strip(cut.history) == strip(straight.history)
+
+
+def test_ctrl_c_without_a_checkpoint_path_says_the_trainer_holds_the_run(capsys):
+    trainer = ctrl_c_at(Trainer(small(), ENV, init_params=[1.0], workers=0), 2)
+    trainer.fit(3, progress=False)
+    err = capsys.readouterr().err
+    assert "interrupted after generation 1: trainer.fit() goes on" in err and "Traceback" not in err

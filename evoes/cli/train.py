@@ -96,6 +96,8 @@ def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
     checkpoint = checkpoint_path(run_dir)
     with trainer:
         trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet)
+    if trainer.budget.stopped_by is None and trainer.budget.exhausted() is None:
+        return 130  # Ctrl-C: fit saved the checkpoint and said how to resume
     last = trainer.history[-1] if trainer.history else {}
     print(f"{run_dir}: generation {trainer.generation}"
           + (f", fitness max {last['fitness_max']:.4g}, BC std {[round(s, 4) for s in last['bc_std']]}" if last else "")
