@@ -37,6 +37,7 @@ class AskTell:
     dropped, to keep the stream).
     """
 
+    @validation.keyword_hints
     def __init__(self, strategy: Strategy | str, init_params, *, seed: int = 0, noise_table_size: int | None = None):
         strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(strategy, Strategy):
@@ -73,6 +74,7 @@ class AskTell:
         return torch.from_numpy(values.astype(np.float32).reshape(rows, -1))
 
     # -- ask ---------------------------------------------------------------------------------------
+    @validation.keyword_hints
     def ask(self, dense: bool = True):
         """This generation's samples: their parameters, (N, P) float32, or with ``dense=False``
         their ``Samples`` (noise descriptors; ``parameters_of`` rebuilds them)."""
@@ -114,6 +116,7 @@ class AskTell:
         return params[0] if rows.ndim == 0 else params
 
     # -- tell --------------------------------------------------------------------------------------
+    @validation.keyword_hints
     def tell(self, *, bcs, fitness, lengths=None) -> dict:
         """Update from the samples' behaviours ``bcs`` (N, D) and ``fitness`` (N,); ``lengths``
         (N,), the episodes' steps, fills the record's ``env_steps`` (0 without). Returns the

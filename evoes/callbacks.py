@@ -31,6 +31,11 @@ class Callback:
     record's ``stopped_by`` is then ``"callback"``) and ``on_run_end(trainer)`` once it stops
     (not when a generation raised)."""
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "__init__" in vars(cls):
+            cls.__init__ = validation.keyword_hints(cls.__init__)
+
     def on_run_start(self, trainer) -> None:
         pass
 

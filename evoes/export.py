@@ -32,6 +32,7 @@ FORMAT = "evoes-policy"
 VERSION = 2
 
 
+@validation.keyword_hints
 def export_policy(trainer, path: str | os.PathLike, component: int | None = None) -> str:
     """Write ``trainer``'s mean policy (or mixture ``component``'s centre) to ``path``; returns the path."""
     validation.writable_file("path", path)
@@ -166,6 +167,7 @@ class ExportedPolicy:
         return f"ExportedPolicy({self.kind} {sizes or ''} for {self.env_id}, from {self.path})"
 
 
+@validation.keyword_hints
 def load_policy(path: str | os.PathLike) -> ExportedPolicy:
     """The policy exported to ``path``: a callable observation → action (numpy only)."""
     return ExportedPolicy(path)

@@ -18,12 +18,15 @@ from evoes.backends.ray_session import check_address
 from evoes.engines import check_engine
 
 
-def setting(default, check=None, *, saved: tuple[str, ...] | None = None, resolved: bool = False, named: bool = False):
+def setting(default, check=None, *, saved: tuple[str, ...] | None = None, resolved: bool = False, named: bool = False,
+            doc: str = ""):
     """A declared setting: ``check(name, value)`` returns the normalised value or raises;
     ``saved`` is its place in ``Trainer.state_dict()`` (None: not kept); ``resolved`` settings
     are saved as the run resolved them, never None; ``named`` ones are objects that a checkpoint
-    keeps by registered name (or as a mapping) and checks as such."""
-    return dataclasses.field(default=default, metadata={"check": check, "saved": saved, "resolved": resolved, "named": named})
+    keeps by registered name (or as a mapping) and checks as such; ``doc`` is what ``help(Trainer)``
+    says it means."""
+    return dataclasses.field(default=default, metadata={"check": check, "saved": saved, "resolved": resolved, "named": named,
+                                                        "doc": doc})
 
 
 def _optional(check):
@@ -69,17 +72,25 @@ class RunConfig(_Declared):
     ``noise_table_size`` values (default: ``evoes.generation.noise_table_size``).
     """
 
-    policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True)
-    behavior: str | Callable | None = setting(None, _behavior, saved=("behavior",), resolved=True, named=True)
-    seed: int = setting(0, validation.non_negative_int, saved=("seed",))
-    init_params: typing.Any = setting(None)
-    init_from: typing.Any = setting(None)
-    horizon: int | None = setting(None, _optional(validation.positive_int), saved=("horizon",))
-    env_kwargs: dict | None = setting(None, _env_kwargs, saved=("env_kwargs",), resolved=True, named=True)
-    obs_probability: float = setting(0.01, validation.probability, saved=("observation", "probability"))
-    obs_clip: float = setting(5.0, validation.finite_positive, saved=("observation", "clip"))
-    noise_table_size: int | None = setting(None, _optional(validation.positive_int), saved=("noise", "size"), resolved=True)
-    block_size: int | None = setting(None, _optional(validation.positive_int), saved=("block_size",), resolved=True)
+    policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True,
+                                 doc='"mlp", "linear", "constant", a Policy or a factory of the spaces (default: the preset\'s, else an MLP)')
+    behavior: str | Callable | None = setting(None, _behavior, saved=("behavior",), resolved=True, named=True,
+                                              doc="the BC: a registered name or a function of an Episode (default: the preset's, else final_obs)")
+    seed: int = setting(0, validation.non_negative_int, saved=("seed",), doc="fixes every draw of the run: the same seed, the same run")
+    init_params: typing.Any = setting(None, doc="the initial mean, flat (one row per component for a GMM); default: the policy's initialisation")
+    init_from: typing.Any = setting(None, doc="a trained Trainer or its checkpoint: start from its mean, policy and observation statistics")
+    horizon: int | None = setting(None, _optional(validation.positive_int), saved=("horizon",),
+                                  doc="the most steps of an episode (default: the preset's, else the env's own limit)")
+    env_kwargs: dict | None = setting(None, _env_kwargs, saved=("env_kwargs",), resolved=True, named=True,
+                                      doc="keyword arguments for gymnasium.make(env)")
+    obs_probability: float = setting(0.01, validation.probability, saved=("observation", "probability"),
+                                     doc="the share of episodes whose observations feed the running statistics")
+    obs_clip: float = setting(5.0, validation.finite_positive, saved=("observation", "clip"),
+                              doc="normalised observations are clipped to this many standard deviations")
+    noise_table_size: int | None = setting(None, _optional(validation.positive_int), saved=("noise", "size"), resolved=True,
+                                           doc="values in the shared noise table perturbations are read from")
+    block_size: int | None = setting(None, _optional(validation.positive_int), saved=("block_size",), resolved=True,
+                                     doc="samples in one block of episodes, the unit a worker runs")
 
     def state(self) -> dict:
         """The saved settings, nested as ``Trainer.state_dict()`` holds them."""
@@ -110,14 +121,17 @@ class Execution(_Declared):
     ids it supports, else gymnasium); both give the same episodes.
     """
 
-    workers: int | None = setting(None, _optional(validation.non_negative_int))
-    backend: str | Backend | None = setting(None, check_backend)
-    ray_address: str | None = setting(None, check_address)
-    ray_connect_timeout: float = setting(DEFAULT_CONNECT_TIMEOUT, validation.finite_positive)
-    ray_dashboard: bool = setting(False, validation.boolean)
-    worker_timeout: float = setting(DEFAULT_WORKER_TIMEOUT, validation.finite_positive)
-    engine: str = setting("auto", check_engine)
-    engine_threads: int = setting(1, validation.positive_int)
+    workers: int | None = setting(None, _optional(validation.non_negative_int),
+                                  doc="worker processes or Ray actors (0: this process; default: one per CPU)")
+    backend: str | Backend | None = setting(None, check_backend, doc='"process", "serial", "ray" or a Backend instance')
+    ray_address: str | None = setting(None, check_address, doc="the Ray cluster to join (default: RAY_ADDRESS, else a local Ray)")
+    ray_connect_timeout: float = setting(DEFAULT_CONNECT_TIMEOUT, validation.finite_positive,
+                                         doc="seconds to reach the Ray cluster")
+    ray_dashboard: bool = setting(False, validation.boolean, doc="start a local Ray with its dashboard")
+    worker_timeout: float = setting(DEFAULT_WORKER_TIMEOUT, validation.finite_positive,
+                                    doc="seconds a worker holding work may stay silent before it is replaced")
+    engine: str = setting("auto", check_engine, doc='"auto", "gymnasium" or "mujoco": how a block of episodes is stepped')
+    engine_threads: int = setting(1, validation.positive_int, doc="threads of each worker's MuJoCo batch")
 
 
 def saved_fields() -> list[dataclasses.Field]:
@@ -171,3 +185,13 @@ def parameters() -> dict[str, inspect.Parameter]:
 
 def execution_names() -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(Execution))
+
+
+def settings_doc() -> str:
+    """Every setting with its default and meaning, as ``help(Trainer)`` lists them."""
+    lines = []
+    for title, cls in (("what the run computes, saved in its checkpoint", RunConfig), ("how it runs, never changing a result", Execution)):
+        lines.append(f"    Settings: {title} (``{cls.__name__}``):")
+        for field in dataclasses.fields(cls):
+            lines.append(f"        {field.name} (default {field.default!r}): {field.metadata['doc']}")
+    return "\n".join(lines) + "\n"

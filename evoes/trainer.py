@@ -11,7 +11,8 @@ from typing import Callable
 import numpy as np
 import torch
 
-from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, trainer_state, validation
+from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, run_folder, trainer_state
+from evoes import validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
@@ -156,6 +157,7 @@ class Trainer:
         """``fit()``'s budget when none is given: the preset's (the paper's), else 100 generations."""
         return self.preset.default_generations(self.strategy.name) if self.preset is not None else 100
 
+    @validation.keyword_hints
     def fit(
         self,
         generations: int | None = None,
@@ -249,6 +251,7 @@ class Trainer:
         )
         return self.backend.evaluate(request)
 
+    @validation.keyword_hints
     def sample_behaviors(self, n: int, *, seed: int | None = None, components: bool = False):
         """The BCs of ``n`` fresh samples of the current population, an ``(n, bc_dim)`` array.
 
@@ -293,6 +296,7 @@ class Trainer:
             "budget": self.budget.state_dict() if self.budget is not None else None,
         }
 
+    @validation.keyword_hints
     def save(self, path: str | os.PathLike, *, allow_pickle: bool = False) -> None:
         """Save the whole driver state atomically; ``Trainer.load`` goes on bit for bit on the same
         machine (across processors, within a float tolerance: see the README's Reproducibility).
@@ -311,7 +315,10 @@ class Trainer:
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
         for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
         (such as ``workers``) are passed to the constructor. Every field of the file is checked
-        first; the optimizer's settings are the strategy's, whatever the file says."""
+        first; the optimizer's settings are the strategy's, whatever the file says. ``path`` is a
+        checkpoint or a run folder (``evoes train``'s, ``fit(log_dir=...)``'s), whose checkpoint it loads."""
+        if os.path.isdir(path):
+            path = run_folder.checkpoint_path(path)
         return trainer_state.load(cls, path, env, allow_pickle, overrides)
 
     def load_state_dict(self, state: dict) -> None:
@@ -352,3 +359,6 @@ Trainer.__init__.__signature__ = inspect.Signature([
     inspect.Parameter("env", inspect.Parameter.POSITIONAL_OR_KEYWORD),
     *run_config.parameters().values(),
 ])
+
+
+Trainer.__doc__ = f"{Trainer.__doc__.rstrip()}\n\n{run_config.settings_doc()}"

@@ -52,6 +52,7 @@ class Trajectory:
         return self.observation[:, self.needs.observation.index(index)]
 
 
+@validation.keyword_hints
 def trajectory(*, observation=(), info=(), reward: bool = False):
     """Declare what a behaviour (or fitness) reads of its episode's steps::
 

@@ -7,6 +7,8 @@ Numpy scalars are accepted wherever Python ones are; booleans are refused where 
 """
 
 import difflib
+import functools
+import inspect
 import math
 import numbers
 import os
@@ -114,12 +116,47 @@ def optional(check, name: str, value):
     return None if value is None else check(name, value)
 
 
+#: What other libraries (SB3, evosax, EvoTorch, gymnasium) call what evoes names otherwise.
+ALIASES = {
+    "total_timesteps": "env_steps", "n_timesteps": "env_steps", "timesteps": "env_steps", "max_steps": "env_steps",
+    "num_generations": "generations", "n_generations": "generations", "iterations": "generations", "n_iter": "generations",
+    "popsize": "population_size", "pop_size": "population_size", "population": "population_size", "n_samples": "population_size",
+    "learning_rate": "lr", "lrate": "lr", "sigma_init": "sigma", "std": "sigma", "noise_std": "sigma", "stdev_init": "sigma",
+    "weight_decay": "l2", "l2_coeff": "l2", "antithetic": "mirrored",
+    "n_workers": "workers", "num_workers": "workers", "n_envs": "workers", "num_envs": "workers", "num_actors": "workers",
+    "max_episode_steps": "horizon", "episode_length": "horizon", "random_state": "seed", "rng": "seed",
+    "n_eval_episodes": "n_episodes", "num_episodes": "n_episodes", "verbose": "progress",
+}
+
+
 def suggestion(value, known: Iterable[str]) -> str:
-    """ ``"; did you mean 'x'?"`` for the closest known names, or nothing."""
-    close = difflib.get_close_matches(str(value), [str(k) for k in known], n=3, cutoff=0.6)
+    """ ``"; did you mean 'x'?"`` for what another library's name is called here, or the closest
+    known names, or nothing."""
+    known = [str(k) for k in known]
+    alias = ALIASES.get(str(value))
+    close = [alias] if alias in known else difflib.get_close_matches(str(value), known, n=3, cutoff=0.6)
     if not close:
         return ""
     return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
+
+
+def keyword_hints(function):
+    """``function`` whose unknown keyword arguments are refused, as Python refuses them, with the
+    closest of its own keywords (``fit(total_timesteps=...)``: did you mean 'env_steps'?)."""
+    signature = inspect.signature(function)
+    if any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
+        return function
+
+    @functools.wraps(function)
+    def checked(*args, **kwargs):
+        for name in kwargs:
+            if name not in signature.parameters:
+                owner = function.__qualname__.removesuffix(".__init__")
+                raise TypeError(f"{owner}() got an unexpected keyword argument {name!r}"
+                                f"{suggestion(name, signature.parameters)}")
+        return function(*args, **kwargs)
+
+    return checked
 
 
 def unknown(kind: str, value, known: Iterable[str]) -> ValueError:

@@ -37,14 +37,17 @@ class Strategy:
     """
 
     name = "strategy"
-    population_size = Hyperparameter(1000, int, partial(validation.integer, minimum=2))
-    sigma = Hyperparameter(0.02, float, validation.finite_positive)
-    lr = Hyperparameter(0.01, float, validation.finite_positive)
-    l2 = Hyperparameter(0.0, float, validation.non_negative)
-    mirrored = Hyperparameter(True, bool, validation.boolean)
-    optimizer = Hyperparameter("adam", str, partial(validation.one_of, choices=OPTIMIZERS))
+    population_size = Hyperparameter(1000, int, partial(validation.integer, minimum=2),
+                                     doc="samples drawn each generation (even when mirrored)")
+    sigma = Hyperparameter(0.02, float, validation.finite_positive, doc="the fixed standard deviation of the perturbations")
+    lr = Hyperparameter(0.01, float, validation.finite_positive, doc="the optimizer's learning rate")
+    l2 = Hyperparameter(0.0, float, validation.non_negative, doc="weight decay of the mean (Adam's coupled weight_decay)")
+    mirrored = Hyperparameter(True, bool, validation.boolean, doc="draw perturbations in pairs ε, -ε (antithetic sampling)")
+    optimizer = Hyperparameter("adam", str, partial(validation.one_of, choices=OPTIMIZERS),
+                               doc="\"adam\" (the paper) or \"sgd\" (plain gradient ascent, as the authors' interference code)")
     fitness = Hyperparameter(None, str | Callable | None,
-                             partial(validation.optional, partial(validation.callable_or_name, what="a behaviour name")))
+                             partial(validation.optional, partial(validation.callable_or_name, what="a behaviour name")),
+                             doc="the behaviour reported (and, for Standard ES, maximised) as fitness; the episode return if None")
 
     #: The number of components of the population the strategy trains (a mixture's K).
     components = 1
@@ -59,7 +62,9 @@ class Strategy:
         rows = type(self)._assigned
         rest = {key: value for key, value in hyperparameters.items() if key not in rows}
         if rest and not any(row.takes_rest for row in rows.values()):
-            raise TypeError(f"{type(self).__name__}() got an unexpected keyword argument {next(iter(rest))!r}")
+            name = next(iter(rest))
+            raise TypeError(f"{type(self).__name__}() got an unexpected keyword argument {name!r}"
+                            f"{validation.suggestion(name, type(self)._rows)}")
         for key, row in rows.items():
             value = hyperparameters.get(key, row.default)
             setattr(self, key, row.build(self, value, rest) if row.takes_rest else row.validate(value))

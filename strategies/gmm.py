@@ -56,8 +56,9 @@ class GMM(Strategy):
     """
 
     name = "gmm"
-    base = BaseStrategy("maxvar", str | Strategy, non_mixture)
-    components = Hyperparameter(2, int, validation.positive_int)
+    base = BaseStrategy("maxvar", str | Strategy, non_mixture,
+                        doc="the strategy each mode trains with (a name, whose hyperparameters are passed here, or a Strategy)")
+    components = Hyperparameter(2, int, validation.positive_int, doc="K, the number of equally likely modes")
     parts = ("base",)
 
     def __post_init__(self) -> None:

@@ -24,8 +24,9 @@ class Hyperparameter:
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
     takes_rest = False
 
-    def __init__(self, default=EMPTY, annotation=EMPTY, check=None, *, name: str | None = None):
+    def __init__(self, default=EMPTY, annotation=EMPTY, check=None, *, name: str | None = None, doc: str = ""):
         self.default, self.annotation, self.check, self.name = default, annotation, check, name
+        self.__doc__ = doc
 
     def __set_name__(self, owner, name: str) -> None:
         if self.name not in (None, name):
@@ -74,7 +75,22 @@ def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> None:
     else:
         rows = own if wraps else {**inherited_rows, **own}
     cls._rows, cls._assigned = rows, assigned
+    cls.__doc__ = described(cls.__doc__, rows)
     parameters = [row.parameter() for row in rows.values()]
     if any(row.takes_rest for row in rows.values()):
         parameters.append(inspect.Parameter("hyperparameters", inspect.Parameter.VAR_KEYWORD))
     cls.__signature__ = inspect.Signature(parameters)
+
+
+def described(doc: str | None, rows: dict) -> str:
+    """``doc`` with a ``Hyperparameters:`` section listing each row, its default and its sentence,
+    as ``help()`` shows it (the section of a parent class's docstring is replaced)."""
+    doc = (doc or "").split("\n\n    Hyperparameters:\n", 1)[0].rstrip()
+    lines = []
+    for row in rows.values():
+        kind = "" if row.annotation is EMPTY else row.annotation.__name__ if isinstance(row.annotation, type) else (
+            str(row.annotation).replace("collections.abc.", "").replace("typing.", ""))
+        default = "" if row.default is EMPTY else f", default {row.default!r}"
+        sentence = f": {row.__doc__}" if getattr(row, "__doc__", "") and row.__doc__ != type(row).__doc__ else ""
+        lines.append(f"        {row.name} ({kind}{default}){sentence}")
+    return doc + "\n\n    Hyperparameters:\n" + "\n".join(lines) + "\n"

@@ -30,8 +30,9 @@ class MaxEnt(Strategy):
     """
 
     name = "maxent"
-    kernel_std = Hyperparameter(1.0, float, validation.finite_positive)
-    kernel = Hyperparameter("gaussian", str, partial(validation.one_of, choices=KERNELS))
+    kernel_std = Hyperparameter(1.0, float, validation.finite_positive, doc="the kernel's width on the normalised BCs")
+    kernel = Hyperparameter("gaussian", str, partial(validation.one_of, choices=KERNELS),
+                            doc="\"gaussian\" (the paper: exp(-d²/2h²)) or \"authors\" (their code: exp(-d²/h²))")
     bc_normalizer = MaxVar.bc_normalizer
     block_entries: int | None = 5 * 2**20
 

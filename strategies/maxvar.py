@@ -19,7 +19,8 @@ class MaxVar(Strategy):
     """
 
     name = "maxvar"
-    bc_normalizer = Hyperparameter("whiten", str, partial(validation.one_of, choices=NORMALIZERS))
+    bc_normalizer = Hyperparameter("whiten", str, partial(validation.one_of, choices=NORMALIZERS),
+                                   doc="\"whiten\" (the paper: zero mean, unit std per dimension) or \"rank\" (centred ranks, the authors' code)")
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)

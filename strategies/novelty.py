@@ -23,9 +23,10 @@ class NoveltyES(Strategy):
     """
 
     name = "novelty"
-    k = Hyperparameter(10, int, validation.positive_int)
-    archive_samples = Hyperparameter(0, int, validation.non_negative_int)
-    seed = Hyperparameter(0, int, validation.non_negative_int)
+    k = Hyperparameter(10, int, validation.positive_int, doc="nearest neighbours in the archive that novelty averages over")
+    archive_samples = Hyperparameter(0, int, validation.non_negative_int,
+                                      doc="sampled BCs archived each generation besides the mean policy's")
+    seed = Hyperparameter(0, int, validation.non_negative_int, doc="seed of the draws of archived samples")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -90,10 +91,10 @@ class NSRES(NoveltyES):
     """
 
     name = "nsr"
-    fitness_weight = Hyperparameter(0.5, float, validation.probability)
-    adaptive = Hyperparameter(False, bool, validation.boolean)
-    weight_step = Hyperparameter(0.05, float, validation.probability)
-    patience = Hyperparameter(10, int, validation.positive_int)
+    fitness_weight = Hyperparameter(0.5, float, validation.probability, doc="w: the loss is w·fitness + (1 - w)·novelty")
+    adaptive = Hyperparameter(False, bool, validation.boolean, doc="adapt w as NSRA-ES does")
+    weight_step = Hyperparameter(0.05, float, validation.probability, doc="how much an adaptive w moves at a time")
+    patience = Hyperparameter(10, int, validation.positive_int, doc="generations without improvement before an adaptive w falls")
 
     def __post_init__(self) -> None:
         super().__post_init__()

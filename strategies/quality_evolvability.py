@@ -25,8 +25,9 @@ class QualityEvolvability(Strategy):
     """
 
     name = "quality-evolvability"
-    evolvability = Hyperparameter("maxvar", str, partial(validation.one_of, choices=EVOLVABILITY))
-    weight = Hyperparameter(1.0, float, validation.non_negative)
+    evolvability = Hyperparameter("maxvar", str, partial(validation.one_of, choices=EVOLVABILITY),
+                                  doc="the evolvability term: \"maxvar\" or \"maxent\"")
+    weight = Hyperparameter(1.0, float, validation.non_negative, doc="λ, the evolvability term's weight beside Standard ES's")
     kernel_std = MaxEnt.kernel_std
     kernel = MaxEnt.kernel
     bc_normalizer = MaxEnt.bc_normalizer

@@ -45,6 +45,39 @@ def test_the_signature_help_and_config_schema_show_the_declared_rows(name):
     assert f"{cls.__name__}{signature}" in pydoc.render_doc(cls, renderer=pydoc.plaintext)  # help(cls) shows them
 
 
+@pytest.mark.parametrize("name", ["standard", "maxvar", "maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability"])
+def test_help_explains_every_hyperparameter_in_a_sentence(name):
+    cls = STRATEGIES.get(name)
+    text = pydoc.render_doc(cls, renderer=pydoc.plaintext)
+    section = text.split("Hyperparameters:", 1)[1]
+    for key, row in cls._rows.items():
+        assert len(row.__doc__.split()) >= 3, f"{cls.__name__}.{key} has no sentence"
+        line = next(line for line in section.splitlines() if line.strip(" |").startswith(f"{key} ("))
+        assert f"default {row.default!r}" in line and row.__doc__ in line
+    assert text.count("Hyperparameters:") == 1
+
+
+def test_a_subclass_lists_its_own_rows_once_beside_the_inherited_ones():
+    class Wider(MaxEnt):
+        """MaxEnt with a wider default kernel."""
+
+        width = Hyperparameter(3, int, doc="how many kernels wide")
+
+    assert Wider.__doc__.count("Hyperparameters:") == 1
+    assert "width (int, default 3): how many kernels wide" in Wider.__doc__ and "kernel_std (float, default 1.0)" in Wider.__doc__
+
+
+@pytest.mark.parametrize("make, hint", [
+    (lambda: MaxEnt(pop_size=8), "did you mean 'population_size'?"),
+    (lambda: MaxVar(learning_rate=0.1), "did you mean 'lr'?"),
+    (lambda: StandardES(sigma_init=0.1), "did you mean 'sigma'?"),
+    (lambda: GMM(base="maxent", kernel_sd=0.5), "did you mean 'kernel_std'"),
+])
+def test_a_misspelt_or_foreign_hyperparameter_gets_did_you_mean(make, hint):
+    with pytest.raises(TypeError, match=f"unexpected keyword argument.*{hint}"):
+        make()
+
+
 def test_a_mixture_takes_its_shared_hyperparameters_from_its_base():
     gmm = GMM(base="maxent", components=3, population_size=12, sigma=0.05)
     assert (gmm.population_size, gmm.sigma, gmm.base.sigma, gmm.base.kernel_std) == (12, 0.05, 0.05, 1.0)

@@ -267,3 +267,16 @@ def test_ctrl_c_without_a_checkpoint_path_says_the_trainer_holds_the_run(capsys)
     trainer.fit(3, progress=False)
     err = capsys.readouterr().err
     assert "interrupted after generation 1: trainer.fit() goes on" in err and "Traceback" not in err
+
+
+def test_help_lists_every_setting_with_its_meaning():
+    import dataclasses
+    import pydoc
+
+    from evoes.run_config import Execution, RunConfig
+
+    text = pydoc.render_doc(Trainer, renderer=pydoc.plaintext)
+    for cls in (RunConfig, Execution):
+        for field in dataclasses.fields(cls):
+            assert len(field.metadata["doc"].split()) >= 3, f"{field.name} has no sentence"
+            assert f"{field.name} (default {field.default!r}): {field.metadata['doc']}" in text

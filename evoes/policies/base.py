@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 
 from evoes.signatures import constructor_arguments
+from evoes.validation import keyword_hints
 
 
 class Policy:
@@ -18,6 +19,11 @@ class Policy:
     ``actor`` puts the observation normalisation in front. ``export`` and ``imported`` carry one
     parameter vector to an exported policy file and back (``evoes.export``).
     """
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "__init__" in vars(cls):
+            cls.__init__ = keyword_hints(cls.__init__)
 
     uses_observations = True
 

@@ -1,0 +1,90 @@
+"""Unknown keywords of every public constructor and method get the closest known one."""
+
+import os
+import tempfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import evoes
+from evoes import AskTell, MaxEnt, Trainer
+from evoes.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold
+from evoes.policies import MLPPolicy
+from evoes.validation import ALIASES, keyword_hints, suggestion
+
+ENV = "evoes/InterferencePattern-v0"
+
+
+def trainer():
+    return Trainer(MaxEnt(population_size=8), ENV, init_params=[1.0], workers=0)
+
+
+def saved() -> str:
+    path = os.path.join(tempfile.mkdtemp(), "run.ckpt")
+    trainer().save(path)
+    return path
+
+
+def asked():
+    es = AskTell(MaxEnt(population_size=8), init_params=np.zeros(2))
+    es.ask()
+    return es
+
+
+CASES = {
+    "Trainer": (lambda: Trainer(MaxEnt(population_size=8), ENV, n_workers=2), "workers"),
+    "Trainer.fit": (lambda: trainer().fit(total_timesteps=100), "env_steps"),
+    "Trainer.fit generation": (lambda: trainer().fit(generation=1), "generations"),
+    "Trainer.sample_behaviors": (lambda: trainer().sample_behaviors(4, sead=1), "seed"),
+    "Trainer.save": (lambda: trainer().save("x.ckpt", allow_pickles=True), "allow_pickle"),
+    "Trainer.load": (lambda: Trainer.load(saved(), worker=0), "workers"),
+    "AskTell": (lambda: AskTell(MaxEnt(population_size=8), init_params=np.zeros(2), noise_size=10), "noise_table_size"),
+    "AskTell.ask": (lambda: AskTell(MaxEnt(population_size=8), init_params=np.zeros(2)).ask(dens=False), "dense"),
+    "AskTell.tell": (lambda: asked().tell(bc=np.zeros((8, 1)), fitness=np.zeros(8)), "bcs"),
+    "CheckpointCallback": (lambda: CheckpointCallback("runs/x", evry=2), "every"),
+    "StopOnThreshold": (lambda: StopOnThreshold("fitness_max", 1.0, bellow=True), "below"),
+    "EvalCallback": (lambda: EvalCallback(n_eval_episodes=2), None),
+    "MLPPolicy": (lambda: MLPPolicy(gym.spaces.Box(-1, 1, (3,)), gym.spaces.Box(-1, 1, (1,)), hiden=(8,)), "hidden"),
+    "trajectory": (lambda: evoes.trajectory(observations=True), "observation"),
+    "load_policy": (lambda: evoes.load_policy(pth="x.npz"), "path"),
+    "export_policy": (lambda: evoes.export_policy(trainer(), "x.npz", componet=0), "component"),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_an_unknown_keyword_names_the_closest_known_one(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    make, closest = CASES[name]
+    with pytest.raises(TypeError, match="unexpected keyword argument") as error:
+        make()
+    if closest is not None:
+        assert f"did you mean {closest!r}" in str(error.value)
+    assert not any(tmp_path.iterdir())
+
+
+def test_other_libraries_names_point_to_evoes_names_only_where_evoes_has_them():
+    assert suggestion("total_timesteps", ["generations", "env_steps"]) == "; did you mean 'env_steps'?"
+    assert suggestion("total_timesteps", ["path"]) == ""
+    assert all(isinstance(target, str) and target != alias for alias, target in ALIASES.items())
+
+
+def test_keyword_hints_keeps_the_function_its_signature_and_its_own_type_errors():
+    @keyword_hints
+    def scaled(x, *, factor=2):
+        if not isinstance(x, int):
+            raise TypeError("x must be an int")
+        return x * factor
+
+    assert scaled(3, factor=3) == 9 and scaled.__name__ == "scaled"
+    assert list(__import__("inspect").signature(scaled).parameters) == ["x", "factor"]
+    with pytest.raises(TypeError, match="x must be an int"):
+        scaled("a")
+    with pytest.raises(TypeError, match="did you mean 'factor'"):
+        scaled(3, facter=1)
+
+
+def test_trainer_load_takes_a_run_folder(tmp_path):
+    run = trainer()
+    run.fit(2, progress=False, log_dir=tmp_path / "run", checkpoint_path=tmp_path / "run" / "checkpoint.evoes")
+    assert Trainer.load(tmp_path / "run", workers=0).generation == 2
