@@ -35,12 +35,28 @@ def run(args) -> int:
     if not history and not bcs:
         raise ConfigError(f"{args.run_dir} has neither history.jsonl nor bcs/: is it a run directory?")
     final = final_population(args) if args.samples else None
-    fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final)
+    fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final,
+                     seed=run_seed(args.run_dir))
     out = args.out or os.path.join(args.run_dir, "plot.png")
     fig.savefig(out, dpi=110)
     plt.close(fig)
     print(out)
     return 0
+
+
+def run_seed(run_dir):
+    """The seed in the run folder's ``config.yaml``, or None where it has none (a run of the benchmarks
+    before the trainer wrote it)."""
+    import yaml
+
+    from evoes.run_folder import CONFIG
+
+    path = os.path.join(run_dir, CONFIG)
+    if not os.path.exists(path):
+        return None
+    with open(path) as handle:
+        config = yaml.safe_load(handle) or {}
+    return config.get("seed") if isinstance(config, dict) else None
 
 
 def final_population(args):
