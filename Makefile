@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test benchmark clean
+.PHONY: install demo test benchmark figures clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,22 @@ test: install
 
 benchmark: install
 	$(BIN)/python -m benchmarks list
+
+# Redraw the committed figures under results/ from their run folders (nothing is trained). The runs of
+# results/ant, ant-probe, gmm (Ant), novelty and interference kept no per-sample BCs: not redrawable.
+figures: install
+	$(BIN)/python -m benchmarks run cheetah --figures-only --out results/cheetah
+	$(BIN)/python -m benchmarks run cheetah --figures-only --out results/cheetah-maxvar-100
+	$(BIN)/python -m benchmarks run cheetah --figures-only --out results/cheetah-l2-0.005
+	$(BIN)/python -m benchmarks run cheetah --figures-only --out results/cheetah-l2-0.05
+	$(BIN)/python -m benchmarks run ant --figures-only --out results/ant-fig2
+	$(BIN)/python -m benchmarks run ant --figures-only --out results/ant-fig2-60
+	$(BIN)/python -m benchmarks run ant --figures-only --out results/ant-fast
+	$(BIN)/python -m benchmarks run adaptation --domain cheetah --figures-only --out results/adaptation-cheetah
+	$(BIN)/python -m benchmarks run adaptation --domain cheetah --strategies maxvar --figures-only \
+		--pretrained results/cheetah-maxvar-100 --out results/adaptation-cheetah-maxvar100
+	$(BIN)/python -m benchmarks run adaptation --domain ant --figures-only --out results/adaptation
+	$(BIN)/python -m benchmarks run gmm --domain cheetah --figures-only --out results/gmm-cheetah
 
 clean:
 	rm -rf $(VENV) build *.egg-info

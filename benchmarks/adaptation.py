@@ -18,6 +18,7 @@ which of them start (the random start always runs, as the target's reference).
 import json
 import multiprocessing as mp
 import os
+import sys
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -69,11 +70,14 @@ def pretrained(env: str, name: str, seed: int, scale: suite.Scale, source: str, 
     return run_folder.checkpoint_path(directory)
 
 
-def adapt(domain: Domain, direction: str, start: str, seed: int, scale: suite.Scale, source: str, out: str) -> str:
+def adapt(domain: Domain, direction: str, start: str, seed: int, scale: suite.Scale, source: str, out: str,
+          figures_only: bool = False) -> str:
+    parts = (start,) if len(domain.directions) == 1 else (direction, start)
+    if figures_only:
+        return suite.existing_run(out, *parts, f"seed{seed}", samples=False)
     fitness = DIRECTIONS[direction][0]
     strategy = StandardES(fitness=fitness, population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
     init_from = None if start == "random" else pretrained(domain.env, start, seed, scale, source, out)
-    parts = (start,) if len(domain.directions) == 1 else (direction, start)
     directory = suite.run_dir(out, *parts, f"seed{seed}")
     suite.train(lambda: Trainer(strategy, domain.env, horizon=scale.horizon, seed=100 + seed, init_from=init_from,
                                 workers=scale.workers),
@@ -123,16 +127,20 @@ def ppo(args) -> list[tuple[int, float]]:
     return curve
 
 
-def ppo_baselines(jobs: list[tuple], out: str, parallel: bool) -> list:
-    """PPO curves per job, kept in ``ppo/<direction>seedK.json`` so a rerun with the same job reuses them."""
-    paths = [os.path.join(suite.run_dir(out, "ppo"), f"{'' if job[5] > 0 else 'backward-'}seed{job[1]}.json") for job in jobs]
+def ppo_baselines(jobs: list[tuple], out: str, parallel: bool, figures_only: bool = False) -> list:
+    """PPO curves per job, kept in ``ppo/<direction>seedK.json`` so a rerun with the same job reuses
+    them; ``figures_only`` reads the kept curves whatever their job and trains none."""
+    paths = [os.path.join(out, "ppo", f"{'' if job[5] > 0 else 'backward-'}seed{job[1]}.json") for job in jobs]
     cached = {}
     for path, job in zip(paths, jobs):
         if os.path.exists(path):
             with open(path) as handle:
                 saved = json.load(handle)
-            if saved["job"] == list(job):
+            if saved["job"] == list(job) or figures_only:
                 cached[path] = [tuple(point) for point in saved["curve"]]
+        elif figures_only:
+            raise SystemExit(f"--figures-only: no PPO curve {path}")
+    os.makedirs(os.path.join(out, "ppo"), exist_ok=True)
     todo = [(path, job) for path, job in zip(paths, jobs) if path not in cached]
     if len(todo) > 1 and parallel:
         with mp.get_context("spawn").Pool(min(len(todo), os.cpu_count() or 1)) as pool:
@@ -156,14 +164,16 @@ def reach_curve(history: list[dict], sign: int) -> list[float]:
     return [r["bc_max"][0] if sign > 0 else -r["bc_min"][0] for r in history]
 
 
-def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_starts=PRETRAINED) -> dict:
-    """Adapt each of ``pretrained_starts`` and the random start (always: it sets the target)."""
+def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_starts=PRETRAINED, figures_only: bool = False) -> dict:
+    """Adapt each of ``pretrained_starts`` and the random start (always: it sets the target);
+    ``figures_only`` reads the runs under ``out`` and returns only the figures' paths."""
     starts = (*pretrained_starts, "random")
     summary, reach, steps, runs, ppo_curves, targets = {}, {}, {}, {}, {}, {}
     jobs = []
     for direction in domain.directions:
         sign = DIRECTIONS[direction][1]
-        runs[direction] = {s: [adapt(domain, direction, s, seed, scale, source, out) for seed in range(scale.seeds)] for s in starts}
+        runs[direction] = {s: [adapt(domain, direction, s, seed, scale, source, out, figures_only) for seed in range(scale.seeds)]
+                           for s in starts}
         histories = {s: [suite.load_history(d) for d in dirs] for s, dirs in runs[direction].items()}
         reach[direction] = {s: [reach_curve(h, sign) for h in hs] for s, hs in histories.items()}
         steps[direction] = {s: [np.cumsum([r["env_steps"] for r in h]).tolist() for h in hs] for s, hs in histories.items()}
@@ -174,7 +184,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
             budget = min(budget, TINY_PPO_STEPS)
         seeds = range(domain.ppo_seeds if domain.ppo_seeds is not None else scale.seeds)
         jobs += [(budget, seed, scale.horizon, 10, domain.env, sign) for seed in seeds]
-    curves = ppo_baselines(jobs, out, parallel=scale.workers != 0)
+    curves = ppo_baselines(jobs, out, parallel=scale.workers != 0, figures_only=figures_only)
     for direction in domain.directions:
         ppo_curves[direction] = [c for job, c in zip(jobs, curves) if job[5] == DIRECTIONS[direction][1]]
         target, entry = targets[direction], {}
@@ -195,6 +205,8 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
         }
         summary[direction] = {"target_reach": target, "starts": entry}
     plots = figures(domain, starts, runs, reach, steps, ppo_curves, targets, out)
+    if figures_only:
+        return {"plots": plots}
     return {"experiment": "adaptation", "env": domain.env, "scale": suite.describe(scale),
             "measure": "reach: the farthest final x over the samples in the direction of the task",
             "directions": summary, "caption": CAPTION, "plots": plots, "out": os.path.abspath(out),
@@ -202,51 +214,64 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
 
 
 def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out) -> list[str]:
+    """The reach curves by generation and by env steps (with PPO) and seed 0's heat-maps; every
+    figure follows ``evoes.plotting``'s rule."""
     import matplotlib.pyplot as plt
 
     name = domain.env.split("/")[-1]
     rows = len(domain.directions)
+    direction = domain.directions[0]
+    seeds = [suite.seed_of(d) for d in runs[direction]["random"]]
     fig, axes = plt.subplots(rows, 2, figsize=(12, 4.4 * rows), squeeze=False)
     for (by_generation, ax), direction in zip(axes, domain.directions):
         target = targets[direction]
         for start in starts:
             band = suite.band(reach[direction][start])
             x = np.median([s[: len(band["median"])] for s in steps[direction][start]], axis=0)
-            ax.plot(x, band["median"], label=f"Standard ES from {start}")
-            ax.fill_between(x, band["min"], band["max"], alpha=0.25)
-        suite.curves(by_generation, {f"from {s}": suite.band(reach[direction][s]) for s in starts},
-                     ylabel=f"reach towards {direction}", title=f"{name}: Standard ES towards {direction} (median, range over seeds)")
+            suite.band_line(ax, x, band, seeds, f"Standard ES from {start}")
+        suite.seed_bands(by_generation, {f"from {s}": suite.band(reach[direction][s]) for s in starts}, seeds,
+                         ylabel=f"reach towards {direction}", title=f"{name}: Standard ES towards {direction}")
         curves = ppo_curves[direction]
         length = min(len(c) for c in curves)
         px = [curves[0][i][0] for i in range(length)]
         py = np.array([[c[i][1] for i in range(length)] for c in curves])
-        ax.plot(px, np.median(py, 0), "k--", label="PPO from scratch")
-        ax.fill_between(px, py.min(0), py.max(0), color="k", alpha=0.1)
+        ppo_seeds = list(range(len(curves)))
+        suite.band_line(ax, px, {"median": np.median(py, 0), "min": py.min(0), "max": py.max(0)}, ppo_seeds,
+                        f"PPO from scratch ({suite.seed_text(ppo_seeds)})", color="k", linestyle="--")
         for a in (by_generation, ax):
             a.axhline(target, color="grey", lw=0.8, ls=":")
+        said = f"median and range over {suite.seed_text(seeds)}" if len(seeds) > 1 else suite.seed_text(seeds)
         ax.set(xlabel="environment steps during adaptation", ylabel=f"reach towards {direction}",
-               title="by environment steps, with PPO from scratch")
+               title=f"by environment steps, with PPO from scratch\n(ES: {said})")
         ax.legend(fontsize=8)
-    fig.text(0.01, 0.005, CAPTION, fontsize=7)
+    fig.text(0.01, 0.005, CAPTION + " Reach: the farthest sample of each generation in the task's direction.", fontsize=7)
     paths = [suite.save(fig, out, "adaptation_curves.png")]
 
     pretrained = [s for s in starts if s != "random"]
     direction = domain.directions[0]
-    first = {s: suite.load_bcs(runs[direction][s][0])[0] for s in pretrained}
-    limit = suite.axis_limit(np.concatenate([np.concatenate(b) for b in first.values()]))
+    kept = all(run_folder.load_bcs(runs[d][s][0])[1] for d in domain.directions for s in pretrained)
+    if not kept:
+        print(f"{out}: the adaptation runs kept no per-sample BCs (bcs/), so there are no heat-maps to draw", file=sys.stderr)
+        return paths
     if domain.two_d:
-        generations = len(first[pretrained[0]])
-        chosen = sorted({0, generations // 4, generations // 2, generations - 1})
-        fig, axes = plt.subplots(len(pretrained), len(chosen), figsize=(3.3 * len(chosen), 3.2 * len(pretrained)), squeeze=False)
-        for r, start in enumerate(pretrained):
-            for c, g in enumerate(chosen):
-                suite.heatmap_2d(axes[r][c], first[start][g], limit, title=f"from {start}, adaptation gen {g}")
+        first = {s: run_folder.load_bcs(runs[direction][s][0]) for s in pretrained}
+        length = min(len(bcs) for _, bcs, _ in first.values())
+        chosen = sorted({0, length // 4, length // 2, length - 1})
+        panels = [suite.Samples(first[s][1][g], f"from {s}, adapting", suite.seed_of(runs[direction][s][0]),
+                                f"adaptation generation {first[s][0][g]}") for s in pretrained for g in chosen]
+        fig, axes = plt.subplots(len(pretrained), len(chosen), figsize=(3.5 * len(chosen) + 1, 3.4 * len(pretrained)),
+                                 squeeze=False, layout="constrained")
+        suite.heatmaps_2d(axes.ravel(), panels)
     else:
-        fig, axes = plt.subplots(rows, len(pretrained), figsize=(4.4 * len(pretrained), 3.4 * rows), squeeze=False)
-        for r, d in enumerate(domain.directions):
-            for c, start in enumerate(pretrained):
-                bcs = suite.load_bcs(runs[d][start][0])[0]
-                suite.heatmap_1d(axes[r][c], bcs, limit=limit, title=f"from {start}, towards {d}")
+        fig, axes = plt.subplots(rows, len(pretrained), figsize=(4.6 * len(pretrained) + 1, 3.6 * rows), squeeze=False,
+                                 layout="constrained")
+        panels = []
+        for d in domain.directions:
+            for start in pretrained:
+                generations, bcs, _ = run_folder.load_bcs(runs[d][start][0])
+                panels.append(suite.Generations(bcs, generations, f"from {start}, towards {d}", suite.seed_of(runs[d][start][0])))
+        suite.heatmaps_1d(axes.ravel(), panels)
+    fig.suptitle(f"{name}: Standard ES adapting the pre-trained populations (adaptation generations)")
     paths.append(suite.save(fig, out, "adaptation_heatmaps.png"))
     return paths
 
@@ -256,6 +281,11 @@ def main(argv=None) -> int:
     domain = DOMAINS[domain_name]
     scale, args = suite.parse("adaptation", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
                               domains=tuple(DOMAINS), strategies=PRETRAINED)
+    if args.figures_only:
+        starts = tuple(s for s in args.strategies if any(os.path.isdir(os.path.join(args.out, *parts, s))
+                                                         for parts in ((), *((d,) for d in domain.directions))))
+        plots = run(domain, scale, args.out, args.pretrained, starts, figures_only=True)["plots"]
+        return suite.figures_finished("adaptation", args.out, plots)
     return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))
 
 

@@ -7,10 +7,13 @@ samples of each final population.
 
 L2 (Adam's coupled weight decay) is 0.005, the default of the authors' published code
 (uber-research/Evolvability-ES, ``--l2-coeff``); the paper's tables give 0.05, which
-``--scale paper`` keeps. On MaxEnt seed 0 (60 generations) 0.005 balanced the two directions a
-little better (shares beyond +d / -d over the last 10 generations 0.43 / 0.53 against 0.39 / 0.55)
-and reached farther (84 m / -241 m against 80 m / -216 m): ``results/cheetah-l2-*``, made with
-``--strategies maxent --seeds 1 --generations 60 --l2 {0.005,0.05}``.
+``--scale paper`` keeps. On MaxEnt seed 0 (60 generations) 0.005 balanced the two directions
+better (shares beyond +d / -d of the 2,000 final samples 0.49 / 0.48 against 0.34 / 0.58; of the
+last 10 generations' training samples 0.43 / 0.53 against 0.39 / 0.55). Neither reached farther
+both ways: the final samples of 0.05 reached farther forwards (102 m against 94 m), those of 0.005
+farther backwards (-248 m against -241 m). ``results/cheetah-l2-*``, made with ``--strategies
+maxent --seeds 1 --generations 60 --l2 {0.005,0.05}``; ``python -m benchmarks.results_numbers``
+recomputes these.
 """
 
 from benchmarks import suite

@@ -55,9 +55,9 @@ def component_statistics(bc: np.ndarray, component: np.ndarray, two_d: bool, dis
 
 
 def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) -> dict:
-    summary, finals = {}, {}
+    summary, finals, seed0 = {}, {}, {}
     for base in bases:
-        summary[base], finals[base] = {}, {}
+        summary[base], finals[base], seed0[base] = {}, {}, {}
         for seed in range(scale.seeds):
             one = pretrained(domain.env, base, seed, scale, source, out)
             vanilla = suite.run_dir(out, "vanilla", base, f"seed{seed}")
@@ -70,6 +70,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                         scale.adapt_generations, split, final_samples=scale.final_samples)
             for variant, directory in (("one", os.path.dirname(one)), ("vanilla", vanilla), ("split", split)):
                 finals[base].setdefault(variant, []).append(suite.final_population(directory))
+                seed0[base].setdefault(variant, directory)
         for variant, items in finals[base].items():
             stats = [spread(bc, domain.two_d, scale.distance) for bc, _ in items]
             keys = [k for k in stats[0] if k not in ("d", "r")]
@@ -79,7 +80,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                 "per_component": [component_statistics(bc, comp, domain.two_d, scale.distance) for bc, comp in items],
                 "distance": scale.distance,
             }
-    plots = [figure(finals, domain.two_d, out)]
+    plots = [figure(seed0, domain.two_d, out)]
     return {"experiment": "gmm", "env": domain.env, "scale": suite.describe(scale), "components": COMPONENTS,
             "generations": {"one": scale.generations, "split": f"{scale.generations} + {scale.adapt_generations}",
                             "vanilla": scale.generations + scale.adapt_generations},
@@ -87,33 +88,41 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
             "machine": suite.machine()}
 
 
-def figure(finals: dict, two_d: bool, out: str) -> str:
-    """Per base: the single component, then each component of the vanilla and the split GMM (seed 0)."""
+def figure(directories: dict, two_d: bool, out: str) -> str:
+    """Per base: the single component, then each component of the vanilla and the split GMM
+    (seed 0's run folders in ``directories[base][variant]``), following ``evoes.plotting``'s rule."""
     import matplotlib.pyplot as plt
 
     panels = [("one", None)] + [(v, k) for v in ("vanilla", "split") for k in range(COMPONENTS)]
-    everything = np.concatenate([bc for base in finals.values() for items in base.values() for bc, _ in items])
-    limit = suite.axis_limit(everything)
+
+    def panel(base, variant, k):
+        label = f"{base}: one component" if k is None else f"{base}: {variant}, component {k}"
+        return suite.final_panel(directories[base][variant], label, None if k is None else (lambda bc, comp: comp == k))
+
     if not two_d:
-        fig, axes = plt.subplots(1, len(finals), figsize=(6 * len(finals), 3.6), squeeze=False)
-        edges = np.linspace(-limit, limit, 81)
-        for ax, (base, variants) in zip(axes[0], finals.items()):
-            for variant, k in panels:
-                bc, comp = variants[variant][0]
-                chosen = bc if k is None else bc[comp == k]
-                label = "one component" if k is None else f"{variant}, component {k}"
-                ax.hist(chosen[:, 0], edges, histtype="step", label=label, linestyle="-" if variant != "vanilla" else "--")
-            ax.set(xlabel="final x", ylabel="samples", title=f"{base}: the final populations' samples (seed 0)")
-            ax.legend(fontsize="small")
+        fig, axes = plt.subplots(1, len(directories), figsize=(6.4 * len(directories), 4.0), squeeze=False)
+        for ax, base in zip(axes[0], directories):
+            chosen = [panel(base, variant, k) for variant, k in panels]
+            styles = [{"linestyle": "--" if variant == "vanilla" else "-"} for variant, _ in panels]
+            suite.histograms_1d(ax, chosen, title=f"{base}: the final populations' samples", styles=styles)
         return suite.save(fig, out, "gmm_histograms.png")
-    fig, axes = plt.subplots(len(finals), len(panels), figsize=(3.1 * len(panels), 3.1 * len(finals)), squeeze=False)
-    for row, (base, variants) in enumerate(finals.items()):
-        for col, (variant, k) in enumerate(panels):
-            bc, comp = variants[variant][0]
-            chosen = bc if k is None else bc[comp == k]
-            title = f"{base}: one component" if k is None else f"{base}: {variant}, component {k}"
-            suite.heatmap_2d(axes[row][col], chosen, limit, title=title)
+    fig, axes = plt.subplots(len(directories), len(panels), figsize=(3.3 * len(panels) + 1, 3.4 * len(directories)),
+                             squeeze=False, layout="constrained")
+    suite.heatmaps_2d(axes.ravel(), [panel(base, variant, k) for base in directories for variant, k in panels])
     return suite.save(fig, out, "gmm_heatmaps.png")
+
+
+def redraw(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) -> int:
+    """The figure of the runs under ``out`` (``--figures-only``); the single components from ``source``."""
+    present = [base for base in bases if os.path.isdir(os.path.join(out, "split", base))]
+    directories = {}
+    for base in present:
+        one = os.path.join(source, base, "seed0")
+        if not os.path.isdir(one):
+            one = suite.existing_run(out, "pretrain", base, "seed0")
+        directories[base] = {"one": one, "vanilla": suite.existing_run(out, "vanilla", base, "seed0"),
+                             "split": suite.existing_run(out, "split", base, "seed0")}
+    return suite.figures_finished("gmm", out, [figure(directories, domain.two_d, out)])
 
 
 def main(argv=None) -> int:
@@ -121,6 +130,8 @@ def main(argv=None) -> int:
     domain = DOMAINS[domain_name]
     scale, args = suite.parse("gmm", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
                               strategies=BASES, domains=tuple(DOMAINS))
+    if args.figures_only:
+        return redraw(domain, scale, args.out, args.pretrained, tuple(args.strategies))
     return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))
 
 

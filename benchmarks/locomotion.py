@@ -1,11 +1,12 @@
 """Figures 1, 2 and S2: Standard ES, MaxVar and MaxEnt on HalfCheetah (final x) and Ant (final x, y)."""
 
+import json
 import os
 
 import numpy as np
 
 from benchmarks import suite
-from evoes import MaxEnt, MaxVar, StandardES, Trainer
+from evoes import MaxEnt, MaxVar, StandardES, Trainer, run_folder
 
 STRATEGIES = ("standard", "maxvar", "maxent")
 
@@ -82,50 +83,68 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
 
 
 def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, distance: float) -> list[str]:
+    """Seed 0's heat-maps (per generation, and of the final populations) and the curves over seeds;
+    every figure follows ``evoes.plotting``'s rule (samples beyond the axes counted on them)."""
     import matplotlib.pyplot as plt
 
     paths = []
-    first = {name: suite.load_bcs(directories[0])[0] for name, directories in runs.items()}
-    finals = {name: suite.final_population(directories[0])[0] for name, directories in runs.items()}
-    limit = suite.axis_limit(np.concatenate([np.concatenate(b) for b in first.values()]))
+    seeds = {name: [suite.seed_of(d) for d in directories] for name, directories in runs.items()}
+    first = {name: run_folder.load_bcs(directories[0]) for name, directories in runs.items()}
+    seed = {name: suite.seed_of(directories[0]) for name, directories in runs.items()}
+    finals = [suite.final_panel(directories[0], name) for name, directories in runs.items()]
     if two_d:
-        generations = len(next(iter(first.values())))
-        chosen = sorted({0, generations // 2, generations - 1})
-        fig, axes = plt.subplots(len(first), len(chosen), figsize=(3.4 * len(chosen), 3.2 * len(first)), squeeze=False)
-        for row, (name, bcs) in enumerate(first.items()):
-            for col, g in enumerate(chosen):
-                suite.heatmap_2d(axes[row][col], bcs[g], limit, title=f"{name}, generation {g}")
+        length = min(len(bcs) for _, bcs, _ in first.values())
+        chosen = sorted({0, length // 2, length - 1})
+        panels = [suite.Samples(bcs[g], name, seed[name], generations[g])
+                  for name, (generations, bcs, _) in first.items() for g in chosen]
+        fig, axes = plt.subplots(len(first), len(chosen), figsize=(3.6 * len(chosen) + 1, 3.5 * len(first)),
+                                 squeeze=False, layout="constrained")
+        suite.heatmaps_2d(axes.ravel(), panels)
+        fig.suptitle(f"{env_name}: final (x, y) of the training samples")
         paths.append(suite.save(fig, out, "heatmaps.png"))
-        final_limit = suite.axis_limit(np.concatenate(list(finals.values())))
-        fig, axes = plt.subplots(1, len(finals), figsize=(4.0 * len(finals), 3.4), squeeze=False)
-        for ax, (name, bc) in zip(axes[0], finals.items()):
-            suite.heatmap_2d(ax, bc, final_limit, title=f"{name}: {len(bc):,} final samples")
+        fig, axes = plt.subplots(1, len(finals), figsize=(4.0 * len(finals) + 1, 3.9), squeeze=False, layout="constrained")
+        suite.heatmaps_2d(axes[0], finals)
+        fig.suptitle(f"{env_name}: the final populations")
         paths.append(suite.save(fig, out, "final_population.png"))
     else:
-        fig, axes = plt.subplots(1, len(first), figsize=(4.2 * len(first), 3.4), squeeze=False)
-        for ax, (name, bcs) in zip(axes[0], first.items()):
-            suite.heatmap_1d(ax, bcs, limit=limit, title=f"{name}: final x of the population's samples")
+        fig, axes = plt.subplots(1, len(first), figsize=(4.4 * len(first) + 1, 3.8), squeeze=False, layout="constrained")
+        suite.heatmaps_1d(axes[0], [suite.Generations(bcs, generations, name, seed[name])
+                                    for name, (generations, bcs, _) in first.items()])
+        fig.suptitle(f"{env_name}: final x of the population's samples")
         paths.append(suite.save(fig, out, "heatmaps.png"))
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        edges = np.linspace(-limit, limit, 81)
-        for name, bc in finals.items():
-            ax.hist(bc[:, 0], edges, histtype="step", density=True, label=f"{name} ({len(bc)} samples)")
+        fig, ax = plt.subplots(figsize=(6.4, 3.9))
+        suite.histograms_1d(ax, finals, title=f"{env_name}: the final populations' samples")
         for sign in (-1, 1):
             ax.axvline(sign * distance, color="grey", linestyle=":")
-        ax.set(xlabel="final x", ylabel="density", title=f"{env_name}: the final population's samples (seed 0)")
-        ax.legend(fontsize="small")
         paths.append(suite.save(fig, out, "final_population.png"))
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    suite.curves(ax, {name: b["max_distance"] for name, b in bands.items()},
-                 title=f"{env_name}: max final distance (median, range over seeds)")
+    together = sorted({s for ss in seeds.values() for s in ss})
+    each = len(next(iter(first.values()))[1][0])
+    fig, ax = plt.subplots(figsize=(5.5, 3.9))
+    suite.seed_bands(ax, {name: b["max_distance"] for name, b in bands.items()}, together,
+                     title=f"{env_name}: max final distance of the {each} training samples a generation")
     paths.append(suite.save(fig, out, "max_distance.png"))
     keys = [k for k in next(iter(bands.values())) if k != "max_distance"]
     fig, axes = plt.subplots(1, len(keys), figsize=(5.2 * len(keys), 3.8), squeeze=False)
     for ax, key in zip(axes[0], keys):
-        suite.curves(ax, {name: b[key] for name, b in bands.items()}, ylabel=key.replace("_", " "),
-                     title=f"{key.replace('_', ' ')} ({'r' if two_d else 'd'} = {distance:g})")
+        suite.seed_bands(ax, {name: b[key] for name, b in bands.items()}, together, ylabel=key.replace("_", " "),
+                         title=f"{key.replace('_', ' ')} ({'r' if two_d else 'd'} = {distance:g}), {each} training samples a generation")
     paths.append(suite.save(fig, out, "coverage.png" if two_d else "shares.png"))
     return paths
+
+
+def existing_runs(scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
+    """{strategy: [run directory per seed]} of runs already under ``out``."""
+    return {name: [suite.existing_run(out, name, f"seed{seed}") for seed in range(scale.seeds)] for name in strategies}
+
+
+def redraw(experiment: str, two_d: bool, scale: suite.Scale, out: str, strategies=STRATEGIES) -> int:
+    """The figures of the runs under ``out`` (``--figures-only``), the strategies that have run folders there."""
+    present = tuple(name for name in strategies if os.path.isdir(os.path.join(out, name)))
+    runs = existing_runs(scale, out, present)
+    bands, _ = summarise(runs, two_d, scale.distance)
+    with open(os.path.join(out, "summary.json")) as handle:
+        env = json.load(handle)["env"]
+    return suite.figures_finished(experiment, out, figures(runs, bands, two_d, out, env.split("/")[-1], scale.distance))
 
 
 def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
@@ -140,4 +159,6 @@ def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, do
     """An experiment's command line; ``variants`` are other env ids it may run instead of ``env``
     (``--env``)."""
     scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES, envs=(env, *variants))
+    if args.figures_only:
+        return redraw(experiment, two_d, scale, args.out, tuple(args.strategies))
     return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

@@ -105,20 +105,29 @@ def figure(runs: dict, out: str) -> str:
         points = np.concatenate(bcs)
         generation = np.concatenate([np.full(len(b), g) for g, b in enumerate(bcs)])
         ax.scatter(points[:, 0], points[:, 1], c=generation, s=4, cmap="viridis")
+        suite.note_outside(ax, points[:, :2], cols / 2)  # the maze is square: the axes are ±cols/2 both ways
         ax.plot(*GOAL, marker="*", ms=14, c="red", ls="none", label="goal")
         ax.plot(-1.0, 1.0, marker="o", ms=8, c="white", mec="k", ls="none", label="start")
         ax.set(xlim=(-cols / 2, cols / 2), ylim=(-rows / 2, rows / 2), aspect="equal",
-               title=f"{name}: final positions, seed 0\n(colour: generation)")
+               title=f"{name}: final positions, {suite.seed_text(suite.seed_of(directories[0]))}, {len(points):,} samples\n"
+                     f"(generations 0–{len(bcs) - 1}; colour: generation)")
         ax.legend(loc="upper right", fontsize=7)
     for name, directories in runs.items():
         curves = [coverage_curve(suite.load_bcs(d)[0]) for d in directories]
         steps = np.cumsum([r["env_steps"] for r in suite.load_history(directories[0])]) / 1000
         band = suite.band(curves)
-        axes[-1].plot(steps[: len(band["median"])], band["median"], label=name)
-        axes[-1].fill_between(steps[: len(band["median"])], band["min"], band["max"], alpha=0.25)
-    axes[-1].set(xlabel="env steps (thousands)", ylabel="share of maze cells reached", title="coverage (median, range over seeds)")
+        suite.band_line(axes[-1], steps[: len(band["median"])], band, [suite.seed_of(d) for d in directories], name)
+    seeds = [suite.seed_of(d) for d in next(iter(runs.values()))]
+    said = f"median and range over {suite.seed_text(seeds)}" if len(seeds) > 1 else suite.seed_text(seeds)
+    axes[-1].set(xlabel="env steps (thousands)", ylabel="share of maze cells reached", title=f"coverage ({said})")
     axes[-1].legend()
     return suite.save(fig, out, "novelty.png")
+
+
+def redraw(scale: suite.Scale, out: str) -> int:
+    """The figure of the runs under ``out`` (``--figures-only``)."""
+    runs = {name: [suite.existing_run(out, name, f"seed{seed}") for seed in range(scale.seeds)] for name in STRATEGIES}
+    return suite.figures_finished("novelty", out, [figure(runs, out)])
 
 
 def run(scale: suite.Scale, out: str) -> dict:
@@ -135,6 +144,8 @@ def run(scale: suite.Scale, out: str) -> dict:
 
 def main(argv=None) -> int:
     scale, args = suite.parse("novelty", SCALES, argv, __doc__)
+    if args.figures_only:
+        return redraw(scale, args.out)
     return suite.finish(run(scale, args.out))
 
 

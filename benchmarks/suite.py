@@ -10,7 +10,18 @@ import numpy as np
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
 from evoes import run_folder
-from evoes.plotting import axis_limit, heatmap_1d, heatmap_2d  # noqa: F401  (the experiments' figures)
+from evoes.plotting import (  # noqa: F401  (the experiments' figures)
+    Generations,
+    Samples,
+    axis_limit,
+    band_line,
+    heatmaps_1d,
+    heatmaps_2d,
+    histograms_1d,
+    note_outside,
+    seed_bands,
+    seed_text,
+)
 
 
 @dataclass(frozen=True)
@@ -73,6 +84,9 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--l2", type=float, help="Adam's coupled weight decay")
     parser.add_argument("--final-samples", type=int, help="samples of each final population to evaluate for the figures")
     parser.add_argument("--out", default=out or f"results/{experiment}")
+    parser.add_argument("--figures-only", action="store_true",
+                        help="redraw the figures from the run folders under --out, at the scale of its summary.json; "
+                             "nothing is trained or evaluated and summary.json is left as it is")
     if strategies:
         parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
     if pretrained:
@@ -82,10 +96,59 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     if domains:
         parser.add_argument("--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)")
     args = parser.parse_args(argv)
+    if args.figures_only:
+        return saved_scale(args.out), args
     scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
                          population=args.population, horizon=args.horizon, l2=args.l2,
                          final_samples=args.final_samples)
     return scale, args
+
+
+def saved_scale(out: str) -> Scale:
+    """The scale that made the runs under ``out``, from its ``summary.json`` (fields it lacks, from
+    runs older than them, keep the Scale's defaults; ``final_samples`` then is 0: none were kept)."""
+    from dataclasses import fields
+
+    path = os.path.join(out, "summary.json")
+    if not os.path.exists(path):
+        raise SystemExit(f"--figures-only: {path} does not exist; it names the scale of the runs to redraw")
+    with open(path) as handle:
+        saved = json.load(handle).get("scale")
+    if not isinstance(saved, dict):
+        raise SystemExit(f"--figures-only: {path} has no 'scale' object")
+    names = {f.name for f in fields(Scale)}
+    try:
+        return Scale(**{"final_samples": 0, **{k: v for k, v in saved.items() if k in names}})
+    except TypeError as error:
+        raise SystemExit(f"--figures-only: the 'scale' of {path} is incomplete: {error}") from None
+
+
+def existing_run(*parts, samples: bool = True) -> str:
+    """A run folder that must already exist (``--figures-only`` reads, never trains), holding
+    per-sample BCs (bcs/) unless ``samples`` is False."""
+    path = os.path.join(*[str(p) for p in parts])
+    if not os.path.isdir(path):
+        raise SystemExit(f"--figures-only: no run folder {path}")
+    if samples and not os.path.isdir(os.path.join(path, run_folder.BCS)):
+        raise SystemExit(f"--figures-only: {path} kept no per-sample BCs ({run_folder.BCS}/), so its figures cannot be redrawn")
+    return path
+
+
+def seed_of(directory: str) -> int:
+    """The seed of a run folder named ``seedK``."""
+    name = os.path.basename(os.path.normpath(directory))
+    if not name.startswith("seed") or not name[4:].isdigit():
+        raise ValueError(f"{directory}: a run folder of the experiments is named seedK")
+    return int(name[4:])
+
+
+def figures_finished(experiment: str, out: str, plots: list[str]) -> int:
+    """The JSON line of a ``--figures-only`` redraw: which figures were drawn."""
+    from benchmarks.common import emit
+
+    emit({"experiment": experiment, "figures_only": True, "out": repository_path(out), "plots": [repository_path(p) for p in plots],
+          "command": command_line()})
+    return 0
 
 
 def run_dir(out: str, *parts) -> str:
@@ -141,6 +204,24 @@ def final_population(directory: str) -> tuple[np.ndarray, np.ndarray]:
     return bcs[-1], components[-1]
 
 
+def final_panel(directory: str, label: str, mask=None) -> Samples:
+    """The final population's samples of a run for a figure, saying which they are: the evaluated
+    samples (``after N generations``) or, for a run that kept none, the last generation's training
+    samples. ``mask(bc, component)`` picks some of them (one mixture component)."""
+    path = os.path.join(directory, FINAL_SAMPLES)
+    if os.path.exists(path):
+        with np.load(path) as kept:
+            bc, component, when = kept["bc"], kept["component"], f"after {int(kept['generation'])} generations"
+    else:
+        generations, bcs, components = run_folder.load_bcs(directory)
+        if not bcs:
+            raise SystemExit(f"{directory} holds neither {FINAL_SAMPLES} nor per-sample BCs (bcs/): no samples to draw")
+        bc, component, when = bcs[-1], components[-1], generations[-1]
+    if mask is not None:
+        bc = bc[mask(bc, component)]
+    return Samples(bc, label, seed_of(directory), when)
+
+
 def load_bcs(directory: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Each generation's per-sample BCs and mixture components, in generation order."""
     _, bcs, components = run_folder.load_bcs(directory)
@@ -179,18 +260,10 @@ def band(curves: list[list[float]]) -> dict:
 
 
 # -- figures -------------------------------------------------------------------------------------
-def curves(ax, bands: dict, xlabel="generation", ylabel="max final distance", title=""):
-    for name, b in bands.items():
-        x = np.arange(len(b["median"]))
-        ax.plot(x, b["median"], label=name)
-        ax.fill_between(x, b["min"], b["max"], alpha=0.25)
-    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
-    ax.legend()
-
-
 def save(fig, out: str, name: str) -> str:
     path = os.path.abspath(os.path.join(out, name))
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     import matplotlib.pyplot as plt
 

@@ -89,11 +89,11 @@ def note_outside(ax, values: np.ndarray, limit: float, unit: str = "m"):
         return None
     if values.shape[1] == 1:
         low, high = float(values.min()), float(values.max())
-        extent = f"; x from {low:+.0f} to {high:+.0f} {unit}"
+        extent = f"x from {low:+.0f} to {high:+.0f} {unit}"
     else:
-        extent = f"; farthest {float(np.linalg.norm(values, axis=1).max()):.1f} {unit} from the origin"
+        extent = f"farthest {float(np.linalg.norm(values, axis=1).max()):.1f} {unit} from the origin"
     share = 100 * beyond.mean()
-    text = (f"{int(beyond.sum()):,} of {len(values):,} samples ({share:.1f} %) outside the axes{extent}")
+    text = f"{int(beyond.sum()):,} of {len(values):,} samples ({share:.1f} %) outside the axes,\n{extent}"
     return ax.text(0.02, 0.98, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
                    bbox=dict(boxstyle="round,pad=0.2", facecolor="white", alpha=0.8, linewidth=0))
 
@@ -114,7 +114,7 @@ def colour_scale(images: list[np.ndarray]):
 
 
 def _draw_images(axes, images, extents, label: str):
-    """``images`` on ``axes`` with one shared scale (empty cells left white) and one colour bar."""
+    """``images`` on ``axes`` with one shared scale (empty cells white) and one colour bar."""
     import matplotlib
 
     norm = colour_scale(images)
@@ -125,7 +125,7 @@ def _draw_images(axes, images, extents, label: str):
         shown = ax.imshow(masked, origin="lower", aspect="auto", extent=extent, cmap=cmap, norm=norm,
                           interpolation="nearest")
     scale = "log scale" if type(norm).__name__ == "LogNorm" else "linear"
-    bar = axes[0].figure.colorbar(shown, ax=list(axes), label=f"{label} ({scale}; white: none)", shrink=0.9)
+    bar = axes[0].figure.colorbar(shown, ax=list(axes), label=f"{label} ({scale})", shrink=0.8 if len(axes) < 4 else 0.6)
     return bar
 
 
@@ -144,7 +144,8 @@ def heatmaps_1d(axes, runs: list[Generations], limit: float | None = None, bins:
         extents.append((first - 0.5, first + len(run.bcs) - 0.5, -limit, limit))
     bar = _draw_images(axes, images, extents, "share of the generation's samples")
     for ax, run in zip(axes, runs):
-        ax.set(title=run.title(), xlabel="generation", ylabel=ylabel)
+        ax.set_title(run.title(), fontsize=9)
+        ax.set(xlabel="generation", ylabel=ylabel)
         note_outside(ax, np.concatenate([b[:, 0] for b in run.bcs]), limit)
         integer_ticks(ax)
     return bar
@@ -160,7 +161,8 @@ def heatmaps_2d(axes, panels: list[Samples], limit: float | None = None, bins: i
     images = [np.histogram2d(p.bc[:, 0], p.bc[:, 1], [edges, edges])[0].T / max(len(p.bc), 1) for p in panels]
     bar = _draw_images(axes, images, [(-limit, limit, -limit, limit)] * len(panels), "share of the panel's samples")
     for ax, panel in zip(axes, panels):
-        ax.set(title=panel.title(), xlabel="final x", ylabel="final y", aspect="equal")
+        ax.set_title(panel.title(), fontsize=9)
+        ax.set(xlabel="final x", ylabel="final y", aspect="equal")
         note_outside(ax, panel.bc[:, :2], limit)
     return bar
 
@@ -182,15 +184,18 @@ def histograms_1d(ax, panels: list[Samples], bins: int = 100, xlabel: str = "fin
     seed(s), the number of samples and the generation of the panels."""
     values = np.concatenate([p.bc[:, 0] for p in panels])
     edges = np.linspace(values.min(), values.max(), bins + 1) if values.min() < values.max() else bins
+    one_seed = len({seed_text(p.seed) for p in panels}) == 1
+    one_generation = len({generation_text(p.generation) for p in panels}) == 1
     for i, panel in enumerate(panels):
-        ax.hist(panel.bc[:, 0], edges, histtype="step", label=f"{panel.label} ({len(panel.bc):,})",
+        said = [f"{len(panel.bc):,}"] + ([] if one_seed else [seed_text(panel.seed)]) + \
+               ([] if one_generation else [generation_text(panel.generation)])
+        ax.hist(panel.bc[:, 0], edges, histtype="step", label=f"{panel.label} ({', '.join(said)})",
                 **(styles[i] if styles else {}))
     ax.set_yscale("log")
-    common = [seed_text(panels[0].seed) if len({seed_text(p.seed) for p in panels}) == 1 else None,
-              generation_text(panels[0].generation) if len({generation_text(p.generation) for p in panels}) == 1 else None]
-    said = ", ".join(c for c in common if c)
-    ax.set(xlabel=xlabel, ylabel="samples (log scale)", title="\n".join(t for t in (title, f"{said}, every sample drawn") if t))
-    ax.legend(fontsize="small")
+    common = ([seed_text(panels[0].seed)] if one_seed else []) + ([generation_text(panels[0].generation)] if one_generation else [])
+    said = ", ".join(common + ["every sample drawn"])
+    ax.set(xlabel=xlabel, ylabel="samples (log scale)", title="\n".join(t for t in (title, said) if t))
+    ax.legend(fontsize=7, framealpha=0.6)
 
 
 def band_line(ax, x, band: dict, seeds: Sequence[int], label: str, **kwargs):
@@ -209,7 +214,7 @@ def seed_bands(ax, bands: dict, seeds: Sequence[int], xlabel: str = "generation"
     for name, band in bands.items():
         band_line(ax, np.arange(len(band["median"])), band, seeds, name)
     said = f"median and range over {seed_text(seeds)}" if len(seeds) > 1 else seed_text(seeds)
-    ax.set(xlabel=xlabel, ylabel=ylabel, title=f"{title} ({said})" if title else said)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=f"{title}\n({said})" if title else said)
     ax.legend(fontsize="small")
 
 
