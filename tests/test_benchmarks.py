@@ -144,3 +144,42 @@ def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, c
     assert [c["component"] for c in split] == [0, 1] or len(split) == 1
     assert sum(c["samples"] for c in split) == adaptation.TINY.final_samples
     assert {"share_beyond_plus_d", "share_beyond_minus_d", "mean_final_position"} <= set(split[0])
+
+
+def test_figures_only_redraws_from_the_run_folders_under_the_figure_rule(ant_runs, monkeypatch, capsys):
+    """--figures-only trains nothing, leaves summary.json as it is, and every figure it draws follows
+    evoes.plotting's rule: one colour scale and one colour bar for a figure's heat-maps, titles with
+    seed, samples and generation, no range over one seed, samples beyond the axes counted."""
+    summary = (ant_runs / "summary.json").read_bytes()
+    checkpoint = ant_runs / "maxent" / "seed0" / "checkpoint.evoes"
+    stamp = checkpoint.stat().st_mtime_ns
+    drawn = {}
+    save = suite.save
+    monkeypatch.setattr(suite, "save", lambda fig, out, name: drawn.setdefault(name, fig) and save(fig, out, name))
+    monkeypatch.setattr("matplotlib.pyplot.close", lambda fig=None: None)
+    assert ant.main(["--figures-only", "--out", str(ant_runs)]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["figures_only"] is True
+    assert (ant_runs / "summary.json").read_bytes() == summary and checkpoint.stat().st_mtime_ns == stamp
+    assert set(drawn) == {"heatmaps.png", "final_population.png", "max_distance.png", "coverage.png"}
+    for name in ("heatmaps.png", "final_population.png"):
+        panels = [ax for ax in drawn[name].axes if ax.images]
+        assert len({(ax.images[0].norm.vmin, ax.images[0].norm.vmax) for ax in panels}) == 1
+        assert len(drawn[name].axes) == len(panels) + 1  # one colour bar
+        for ax in panels:
+            assert "seed 0" in ax.get_title() and " samples, " in ax.get_title() and "generation" in ax.get_title()
+    for ax in drawn["final_population.png"].axes[:3]:
+        name = ax.get_title().split("\n")[0]
+        bc = suite.load_final_samples(ant_runs / name / "seed0")[0]
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        hidden = int(((bc[:, 0] < x0) | (bc[:, 0] > x1) | (bc[:, 1] < y0) | (bc[:, 1] > y1)).sum())
+        assert hidden == 0 or any(f"{hidden:,} of {len(bc):,} samples" in t.get_text() for t in ax.texts)
+    for name in ("max_distance.png", "coverage.png"):
+        for ax in drawn[name].axes:
+            assert "range" not in ax.get_title() and "seed 0" in ax.get_title() and not ax.collections
+
+
+def test_figures_only_says_which_run_folder_kept_no_samples(tmp_path):
+    (tmp_path / "standard" / "seed0").mkdir(parents=True)
+    (tmp_path / "summary.json").write_text(json.dumps({"env": "evoes/Ant-v5", "scale": suite.describe(ant.SCALES["tiny"])}))
+    with pytest.raises(SystemExit, match="standard/seed0 kept no per-sample BCs"):
+        ant.main(["--figures-only", "--out", str(tmp_path), "--strategies", "standard"])

@@ -116,6 +116,7 @@ def test_a_histogram_draws_every_sample_even_a_far_single_one():
     histograms_1d(ax, [Samples(bc, "standard", 0, "after 60 generations")])
     assert hidden(ax, bc) == 0
     assert ax.get_yscale() == "log"  # one sample in a bin shows beside bins of hundreds
+    assert "seed 0, after 60 generations" in ax.get_title() and "(1,000)" in ax.get_legend().get_texts()[0].get_text()
     plt.close(fig)
 
 
