@@ -38,7 +38,7 @@ def train(strategy, generations: int, seed: int = 0, start: float = 1.0) -> tupl
     return means, time.perf_counter() - began
 
 
-def plot(curves: dict, path: str) -> None:
+def plot(curves: dict, path: str, seed: int = 0) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 1 + len(curves), figsize=(5 * (1 + len(curves)), 3.6))
@@ -49,7 +49,8 @@ def plot(curves: dict, path: str) -> None:
     for ax, (name, means) in zip(axes[1:], curves.items()):
         ax.plot(np.arange(1, len(means) + 1), means)
         ax.axhline(MOST_SENSITIVE_X, ls="--", c="k", label="5π/2 ≈ 7.854")
-        ax.set(title=f"({chr(ord('b') + list(curves).index(name))}) {name}", xlabel="generation", ylabel="population mean x")
+        ax.set(title=f"({chr(ord('b') + list(curves).index(name))}) {name}: the population's mean, seed {seed}", xlabel="generation",
+               ylabel="population mean x")
         ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -71,7 +72,7 @@ def run(out: str = "results/interference", seed: int = 0, scale: float = 1.0) ->
             "ms_per_generation": round(1000 * seconds / max(generations, 1), 3),
         }
     path = os.path.join(out, "interference.png")
-    plot(curves, path)
+    plot(curves, path, seed)
     summary.update(plot=os.path.abspath(path), out=os.path.abspath(out), command=command_line(), machine=machine())
     return summary
 

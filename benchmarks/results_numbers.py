@@ -45,6 +45,8 @@ def cheetah_reach() -> None:
             "forward_median": float(np.median([x.max() for x in xs])), "backward_median": float(np.median([-x.min() for x in xs])),
             "share_plus_d": [share(np.mean(x > 20)) for x in xs], "share_minus_d": [share(np.mean(x < -20)) for x in xs],
             "share_plus_d_median": share(np.median([np.mean(x > 20) for x in xs])),
+            "share_plus_d_range": [share(min(np.mean(x > 20) for x in xs)), share(max(np.mean(x > 20) for x in xs))],
+            "share_minus_d_range": [share(min(np.mean(x < -20) for x in xs)), share(max(np.mean(x < -20) for x in xs))],
             "share_minus_d_median": share(np.median([np.mean(x < -20) for x in xs])),
         }
     standard = reach["standard", 60]["forward_median"]
@@ -99,7 +101,7 @@ def l2() -> None:
 def ant_tables() -> None:
     """The Ant tables' shares (coverage, interior) under the one rounding rule, from the summaries
     (the runs of ``ant``, ``ant-fast`` and ``gmm`` kept no per-sample BCs) and the final samples."""
-    for folder in ("ant", "ant-fast", "ant-fig2", "ant-fig2-60"):
+    for folder in ("ant", "ant-probe", "ant-fast", "ant-fig2", "ant-fig2-60"):
         with open(os.path.join(RESULTS, folder, "summary.json")) as handle:
             strategies = json.load(handle)["strategies"]
         emit({"what": "Ant table", "folder": folder,
@@ -123,12 +125,21 @@ def gmm_cheetah() -> None:
                             for base, by in variants.items()}})
 
 
+def novelty() -> None:
+    """The maze coverage of the novelty table, under the one rounding rule."""
+    with open(os.path.join(RESULTS, "novelty", "summary.json")) as handle:
+        strategies = json.load(handle)["strategies"]
+    emit({"what": "novelty coverage", **{name: {"median": share(v["coverage"]), "per_seed": [share(c) for c in v["per_seed_coverage"]]}
+                                         for name, v in strategies.items()}})
+
+
 def main() -> int:
     cheetah_reach()
     s2a_pairs()
     l2()
     ant_tables()
     gmm_cheetah()
+    novelty()
     return 0
 
 
