@@ -172,11 +172,6 @@ def heatmap_1d(ax, run: Generations, limit: float | None = None, bins: int = 60,
     return heatmaps_1d([ax], [run], limit, bins, ylabel)
 
 
-def heatmap_2d(ax, panel: Samples, limit: float | None = None, bins: int = 50):
-    """One 2-D heat-map (``heatmaps_2d`` with one panel)."""
-    return heatmaps_2d([ax], [panel], limit, bins)
-
-
 def histograms_1d(ax, panels: list[Samples], bins: int = 100, xlabel: str = "final x", title: str = "",
                   styles: Sequence[dict] | None = None):
     """Step histograms of the first BC of each panel's samples over the whole range of all of them

@@ -183,3 +183,11 @@ def test_figures_only_says_which_run_folder_kept_no_samples(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps({"env": "evoes/Ant-v5", "scale": suite.describe(ant.SCALES["tiny"])}))
     with pytest.raises(SystemExit, match="standard/seed0 kept no per-sample BCs"):
         ant.main(["--figures-only", "--out", str(tmp_path), "--strategies", "standard"])
+
+
+def test_results_round_every_share_one_way_half_up_on_the_exact_value():
+    from benchmarks.results_numbers import share
+
+    assert [share(v) for v in (0.125, 0.975, 0.1495, 0.7625, 0.355, 1.0, 0.0)] == \
+        ["0.13", "0.98", "0.15", "0.76", "0.36", "1.00", "0.00"]
+    assert round(0.975, 2) == 0.97  # what float rounding would have written
