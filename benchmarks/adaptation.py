@@ -204,7 +204,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
             "evaluation": "signed final x of one deterministic episode of the PPO policy",
         }
         summary[direction] = {"target_reach": target, "starts": entry}
-    plots = figures(domain, starts, runs, reach, steps, ppo_curves, targets, out)
+    plots = figures(domain, starts, runs, reach, steps, ppo_curves, targets, out, scale.population)
     if figures_only:
         return {"plots": plots}
     return {"experiment": "adaptation", "env": domain.env, "scale": suite.describe(scale),
@@ -213,7 +213,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
             "command": suite.command_line(), "machine": suite.machine()}
 
 
-def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out) -> list[str]:
+def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out, population: int) -> list[str]:
     """The reach curves by generation and by env steps (with PPO) and seed 0's heat-maps; every
     figure follows ``evoes.plotting``'s rule."""
     import matplotlib.pyplot as plt
@@ -244,7 +244,7 @@ def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out
         ax.set(xlabel="environment steps during adaptation", ylabel=f"reach towards {direction}",
                title=f"by environment steps, with PPO from scratch\n(ES: {said})")
         ax.legend(fontsize=8)
-    fig.text(0.01, 0.005, CAPTION + " Reach: the farthest sample of each generation in the task's direction.", fontsize=7)
+    fig.text(0.01, 0.005, f"{CAPTION} Reach: the farthest of each generation's {population} samples in the task's direction.", fontsize=7)
     paths = [suite.save(fig, out, "adaptation_curves.png")]
 
     pretrained = [s for s in starts if s != "random"]
