@@ -121,6 +121,7 @@ class ExecutionPlan:
     engine: str
     block_size: int
     envs: list | None = None
+    reason: str = ""
 
 
 def default_block_size(population: int) -> int:

@@ -60,14 +60,15 @@ def run(trainer, args: FitArguments) -> list[dict]:
     if args.progress and not trainer._announced:
         tqdm.write(f"evoes: {type(trainer.strategy).__name__} on {trainer.env_name}, {trainer.policy.describe()}, "
                    f"population {trainer.strategy.population_size}, {trainer.backend.name} backend, workers {trainer.backend.workers}, "
-                   f"engine {trainer.engine}")
+                   f"engine {trainer.engine} ({trainer.engine_reason})")
         trainer._announced = True
     trainer.budget = budget = args.budget
     logger = MetricsWriter(args.log_dir, trainer.history) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):
         run_folder.write_config(config, run_description.fit_config(trainer, budget, args.checkpoint_every),
-                                f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
+                                f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it\n"
+                                f"engine {trainer.engine}: {trainer.engine_reason}")
     bar = Progress(budget, args.progress)
     budget.start()
     try:

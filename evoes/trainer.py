@@ -6,6 +6,7 @@ import dataclasses
 import inspect
 import os
 import time
+import warnings
 from typing import Callable
 
 import numpy as np
@@ -16,7 +17,7 @@ from evoes import validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
-from evoes.engines import execution_plan
+from evoes.engines import execution_plan, rebuilt
 from evoes.envs.resolve import resolve_env
 from evoes.metrics import generation_record, total_env_steps, with_totals
 from evoes.noise_table import NoiseTable
@@ -61,7 +62,7 @@ class Trainer:
             source = initialization.source(config.init_from) if config.init_from is not None else None
             if source is not None and policy is None:
                 policy = source["policy"]
-        resolved = resolve_env(env, self.env_kwargs)
+        resolved = rebuilt(resolve_env(env, self.env_kwargs), execution.engine)
         self._env_instance, self._env_factory, self.env_id = resolved.instance, resolved.factory, resolved.env_id
         self.preset = preset = resolved.preset
         probe = resolved.probe()
@@ -88,7 +89,9 @@ class Trainer:
                                             ray_dashboard=execution.ray_dashboard,
                                             generation_steps=None if limit is None else limit * self.strategy.population_size)
         self.workers = self._backend_choice.workers
-        self.engine, self.block_size = plan.engine, plan.block_size
+        self.engine, self.block_size, self.engine_reason = plan.engine, plan.block_size, plan.reason
+        if plan.engine == "gymnasium" and execution.engine == "auto" and ("instead" in plan.reason or "a factory" in plan.reason):
+            warnings.warn(f"{self.env_name} runs on the gymnasium engine: {plan.reason}", stacklevel=3)
         self.engine_threads = execution.engine_threads
         self.execution = execution
 

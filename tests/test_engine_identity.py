@@ -199,3 +199,32 @@ def test_bad_engine_arguments_are_named():
     env = evoes.envs.make_env("evoes/HalfCheetah-v5")
     with pytest.raises(ValueError, match="an env instance is evaluated with engine='gymnasium'"):
         choose_engine("mujoco", env, None, instance=True)
+
+
+def test_an_instance_or_factory_that_the_mujoco_engine_reproduces_gets_it_with_the_same_run():
+    import gymnasium as gym
+
+    runs = {}
+    for name, env in {"id": "HalfCheetah-v5", "instance": gym.make("HalfCheetah-v5"),
+                      "factory": lambda: gym.make("HalfCheetah-v5")}.items():
+        trainer = Trainer(MaxVar(population_size=8, sigma=0.05), env, horizon=6, workers=0, noise_table_size=SMALL_TABLE)
+        assert trainer.engine == "mujoco" and "reproduces" in trainer.engine_reason
+        trainer.fit(2, progress=False)
+        runs[name] = trainer.population.mean.detach().clone()
+    assert torch.equal(runs["id"], runs["instance"]) and torch.equal(runs["id"], runs["factory"])
+
+
+def test_an_env_the_mujoco_engine_cannot_rebuild_stays_on_gymnasium_with_one_warning_saying_why(tmp_path):
+    import gymnasium as gym
+
+    edited = gym.make("HalfCheetah-v5")
+    edited.unwrapped.model.body_mass[1] *= 2
+    with pytest.warns(UserWarning, match=r"its model differs from the one gymnasium.make\('HalfCheetah-v5'\) builds.*a factory"):
+        trainer = Trainer(MaxVar(population_size=4), edited, horizon=3, workers=0, noise_table_size=SMALL_TABLE)
+    assert trainer.engine == "gymnasium"
+    wrapped = gym.wrappers.NormalizeObservation(gym.make("HalfCheetah-v5"))
+    with pytest.warns(UserWarning, match=r"wrapped in NormalizeObservation.*pass the id 'HalfCheetah-v5', unwrapped, instead") as caught:
+        trainer = Trainer(MaxVar(population_size=4), wrapped, horizon=3, workers=0, noise_table_size=SMALL_TABLE)
+    assert len(caught) == 1
+    trainer.fit(1, progress=False, log_dir=tmp_path)
+    assert f"engine gymnasium: {trainer.engine_reason}" in (tmp_path / "config.yaml").read_text()

@@ -16,13 +16,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import functools
+
 import gymnasium as gym
 
 from evoes import validation
 from evoes.engines.base import Engine, StateMoments
 from evoes.engines.batch import GymnasiumBatch, RowError
 from evoes.engines.gymnasium_engine import GymnasiumEngine
-from evoes.engines.locomotion import LocomotionTask, task_for, unsupported_reason
+from evoes.engines.locomotion import LocomotionTask, same_model, supported_class, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
 from evoes.engines.mujoco_engine import MujocoEngine
 from evoes.evaluation import ExecutionPlan, WorkerSpec, default_block_size
@@ -53,37 +55,90 @@ def check_engine(name: str, value) -> str:
 def execution_plan(resolved: ResolvedEnv, probe: gym.Env, engine: str = "auto", block_size: int | None = None,
                    population_size: int | None = None) -> ExecutionPlan:
     """How ``resolved``'s env (``probe`` is one of it) is executed: on ``choose_engine``'s engine,
-    in blocks of ``block_size`` (None: ``default_block_size(population_size)``). An env instance
-    is one object in the driver's process: it runs there, in blocks of one, on the gymnasium engine."""
+    in blocks of ``block_size`` (None: ``default_block_size(population_size)``), with the reason
+    for the engine. An env instance is one object in the driver's process: it runs there, in
+    blocks of one, on the gymnasium engine (``rebuilt`` first turns one that ``gymnasium.make``
+    makes again into its id)."""
     instance = resolved.instance is not None
-    engine = choose_engine(engine, probe, resolved.env_id, instance=instance)
+    chosen, reason = choose_engine(engine, probe, resolved.env_id, instance=instance, why=True)
     if instance:
-        return ExecutionPlan(engine, 1, [resolved.instance])
-    return ExecutionPlan(engine, block_size or default_block_size(population_size))
+        return ExecutionPlan(chosen, 1, [resolved.instance], reason)
+    return ExecutionPlan(chosen, block_size or default_block_size(population_size), None, reason)
 
 
-def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False) -> str:
-    """The engine of ``execution_plan``: ``engine`` itself, or for ``"auto"`` mujoco where the env
-    comes from an id the mujoco engine supports; gymnasium for an env ``instance``. ``ValueError``
-    if ``"mujoco"`` cannot reproduce the env, saying why; ``TypeError``/``ValueError`` naming an
-    env argument (such as ``forward_reward_weight``) that mujoco's task of the env cannot compute with."""
+def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False, why: bool = False):
+    """The engine of ``execution_plan``: ``engine`` itself, or for ``"auto"`` mujoco where the
+    mujoco engine reproduces the env (an id's or a factory's), else gymnasium; with ``why``, also
+    the reason. ``ValueError`` if ``"mujoco"`` cannot reproduce the env, saying why;
+    ``TypeError``/``ValueError`` naming an env argument (such as ``forward_reward_weight``) that
+    mujoco's task of the env cannot compute with."""
     engine = check_engine("engine", engine)
+    chosen, reason = _choice(engine, probe, env_id, instance)
+    return (chosen, reason) if why else chosen
+
+
+def _choice(engine: str, probe: gym.Env, env_id: str | None, instance: bool) -> tuple[str, str]:
     if engine == "gymnasium":
-        return engine
+        return engine, "engine='gymnasium' was asked for"
     if instance:
         if engine == "mujoco":
             raise ValueError("engine='mujoco' builds its own simulations from an env id or factory; "
                              "an env instance is evaluated with engine='gymnasium'")
-        return "gymnasium"
-    if engine == "auto" and env_id is None:
-        return "gymnasium"
+        if not supported_class(probe):
+            return "gymnasium", "an env instance runs in this process on the gymnasium engine"
+        why = not_rebuilt(probe) or "it has no id"
+        hint = _faster(probe, env_id) if unsupported_reason(probe) is not None else (
+            "; a factory that makes it gets the mujoco engine" if supported_class(probe) else "")
+        return "gymnasium", f"an env instance that the mujoco engine cannot rebuild ({why}) runs in this process{hint}"
     reason = unsupported_reason(probe)
     if reason is None:
         task_for(probe)  # refuses, naming it, an env argument the task cannot compute with
-        return "mujoco"
+        what = env_id or "the factory's env"
+        return "mujoco", "engine='mujoco' was asked for" if engine == "mujoco" else f"the mujoco engine reproduces {what} exactly"
     if engine == "mujoco":
         raise ValueError(f"engine='mujoco' cannot run {env_id or 'this env'}: {reason}; use engine='gymnasium'")
-    return "gymnasium"
+    return "gymnasium", f"the mujoco engine cannot run it: {reason}{_faster(probe, env_id)}"
+
+
+def _faster(probe: gym.Env, env_id: str | None) -> str:
+    """What to pass for the mujoco engine, where the env is one of its tasks' classes."""
+    spec = probe.unwrapped.spec
+    name = env_id or (spec.id if spec is not None else None)
+    if not supported_class(probe) or name is None:
+        return ""
+    kept = {k: v for k, v in (spec.kwargs if spec is not None else {}).items() if k != "render_mode"}
+    kwargs = f" with env_kwargs={kept!r}" if kept else ""
+    return (f"; the mujoco engine runs {type(probe.unwrapped).__name__} 1.3-1.9x faster: "
+            f"pass the id {name!r}{kwargs}, unwrapped, instead")
+
+
+def not_rebuilt(env: gym.Env) -> str | None:
+    """Why ``gymnasium.make(spec.id, **spec.kwargs)`` does not make ``env`` again for the mujoco
+    engine, or None where it does."""
+    if env.spec is None:
+        return "it has no id"
+    reason = unsupported_reason(env)
+    if reason is not None:
+        return reason
+    try:
+        fresh = gym.make(env.spec.id, **env.spec.kwargs)
+    except Exception as error:
+        return f"gymnasium.make({env.spec.id!r}) fails: {error}"
+    try:
+        if unsupported_reason(fresh) is not None or not same_model(env.unwrapped.model, fresh.unwrapped.model):
+            return f"its model differs from the one gymnasium.make({env.spec.id!r}) builds"
+    finally:
+        fresh.close()
+    return None
+
+
+def rebuilt(resolved: ResolvedEnv, engine: str) -> ResolvedEnv:
+    """An env instance that ``gymnasium.make(spec.id, **spec.kwargs)`` makes again, as that id's
+    factory, so that it runs as the id would (the mujoco engine, on workers); others as they are."""
+    env = resolved.instance
+    if env is None or engine == "gymnasium" or not supported_class(env) or not_rebuilt(env) is not None:
+        return resolved
+    return type(resolved)(None, functools.partial(gym.make, env.spec.id, **env.spec.kwargs), env.spec.id, resolved.preset)
 
 
 __all__ = [

@@ -13,6 +13,7 @@ constructor arguments but ``render_mode``), wrapped only in what ``gymnasium.mak
 from dataclasses import dataclass
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 from gymnasium.envs.mujoco.ant_v5 import AntEnv
 from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
@@ -305,6 +306,24 @@ def unsupported_reason(env: gym.Env) -> str | None:
     if layer.render_mode is not None:
         return f"it renders (render_mode={layer.render_mode!r}); the mujoco engine does not"
     return None
+
+
+def supported_class(env: gym.Env) -> bool:
+    """Whether ``env`` is, under its wrappers, one of the classes the mujoco engine has a task for."""
+    return any(type(env.unwrapped) is t.env_class for t in TASKS)
+
+
+def same_model(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
+    """Whether two models hold the same numbers in every array and option (an instance whose model
+    was edited after ``gymnasium.make`` is not the env its id makes)."""
+    for name in dir(a):
+        if name.startswith("_"):
+            continue
+        x, y = getattr(a, name, None), getattr(b, name, None)
+        if isinstance(x, np.ndarray) and not (isinstance(y, np.ndarray) and x.shape == y.shape and np.array_equal(x, y)):
+            return False
+    options = ("timestep", "gravity", "wind", "density", "viscosity", "integrator", "iterations", "tolerance")
+    return all(np.array_equal(getattr(a.opt, o), getattr(b.opt, o)) for o in options)
 
 
 def task_for(env: gym.Env) -> LocomotionTask:
