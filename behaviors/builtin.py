@@ -51,3 +51,32 @@ def mean_xy(episode: Episode) -> np.ndarray:
 def episode_return(episode: Episode) -> np.ndarray:
     """The undiscounted sum of rewards."""
     return np.array([episode.total_return], dtype=np.float64)
+
+
+#: What each dimension of a built-in behaviour is, for plots' axes and legends; a behaviour of your
+#: own may carry the same as a ``dimensions`` attribute (a tuple of names).
+DIMENSIONS = {
+    "final_x": ("final x",),
+    "backward_x": ("-final x",),
+    "final_xy": ("final x", "final y"),
+    "max_x": ("max x",),
+    "mean_xy": ("mean x", "mean y"),
+    "episode_return": ("return",),
+}
+
+
+def dimension_names(behavior, width: int) -> list[str]:
+    """Names of the ``width`` dimensions of ``behavior`` (a registered name or a function): its
+    declared ``dimensions``, the built-ins' above, ``obs[j]`` for ``final_obs`` (observation
+    indices, not positions), else ``NAME[j]``."""
+    name = behavior if isinstance(behavior, str) else getattr(behavior, "__name__", None) or "BC"
+    declared = getattr(behavior, "dimensions", None) if not isinstance(behavior, str) else None
+    if declared is None and isinstance(behavior, str):
+        from evoes.behaviors import BEHAVIORS
+
+        function = BEHAVIORS.get(behavior) if behavior in BEHAVIORS else None
+        declared = getattr(function, "dimensions", None)
+    names = declared or DIMENSIONS.get(name) or (
+        tuple(f"obs[{j}]" for j in range(width)) if name == "final_obs" else tuple(f"{name}[{j}]" for j in range(width)))
+    names = list(names)[:width]
+    return names + [f"{name}[{j}]" for j in range(len(names), width)]

@@ -151,7 +151,8 @@ def heatmaps_1d(axes, runs: list[Generations], limit: float | None = None, bins:
     return bar
 
 
-def heatmaps_2d(axes, panels: list[Samples], limit: float | None = None, bins: int = 50):
+def heatmaps_2d(axes, panels: list[Samples], limit: float | None = None, bins: int = 50,
+                labels: Sequence[str] = ("final x", "final y")):
     """The 2-D histograms of final (x, y) as in figure 2 (share of each panel's samples), on one
     colour scale with one colour bar; the samples beyond ±``limit`` (default: ``axis_limit`` of
     all of them) are counted on each panel. Returns the colour bar."""
@@ -162,7 +163,7 @@ def heatmaps_2d(axes, panels: list[Samples], limit: float | None = None, bins: i
     bar = _draw_images(axes, images, [(-limit, limit, -limit, limit)] * len(panels), "share of the panel's samples")
     for ax, panel in zip(axes, panels):
         ax.set_title(panel.title(), fontsize=9)
-        ax.set(xlabel="final x", ylabel="final y", aspect="equal")
+        ax.set(xlabel=labels[0], ylabel=labels[1], aspect="equal")
         note_outside(ax, panel.bc[:, :2], limit)
     return bar
 
@@ -225,7 +226,7 @@ def line(ax, x, y, **kwargs):
     return ax.plot(x, y, marker="o" if len(x) <= 20 else None, markersize=3, **kwargs)
 
 
-def scatter_2d(ax, panel: Samples, components: np.ndarray | None = None):
+def scatter_2d(ax, panel: Samples, components: np.ndarray | None = None, labels: Sequence[str] = ("final x", "final y")):
     """Final (x, y) of each sample (every one drawn: the axes fit them all), coloured by mixture
     component where there are several."""
     bc = panel.bc
@@ -236,49 +237,62 @@ def scatter_2d(ax, panel: Samples, components: np.ndarray | None = None):
         ax.legend(fontsize="small")
     else:
         ax.scatter(bc[:, 0], bc[:, 1], s=8, alpha=0.7)
-    ax.set(title=panel.title(), xlabel="BC 0 (final x)", ylabel="BC 1 (final y)", aspect="equal")
+    ax.set(title=panel.title(), xlabel=labels[0], ylabel=labels[1], aspect="equal")
+
+
+def _legend(ax) -> None:
+    """A legend that does not cover the curves: inside for a few entries, beside the axes for many."""
+    if len(ax.get_legend_handles_labels()[0]) <= 4:
+        ax.legend(fontsize="small")
+    else:
+        ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0), ncols=1 + len(ax.lines) // 12)
 
 
 def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.ndarray], generations: list[int],
-               title: str = "", scatter_up_to: int = 2000, final: tuple | None = None, seed: int | None = None):
+               title: str = "", scatter_up_to: int = 2000, final: tuple | None = None, seed: int | None = None,
+               behavior=None):
     """BCs (a heat-map over generations for 1-D BCs; the final generation's scatter or heat-map
     for 2-D and more), fitness (max and mean) and BC spread (std per dimension) per generation;
     with ``final`` = (BCs, components, generation) of evaluated samples, a fifth panel of them.
-    ``seed`` is the run's, for the titles."""
+    ``seed`` is the run's, for the titles; ``behavior`` (its registered name or function) names
+    the axes (``evoes.behaviors.builtin.dimension_names``)."""
+    from evoes.behaviors.builtin import dimension_names
     import matplotlib.pyplot as plt
 
     panels = 5 if final is not None else 4
     fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4.4), layout="constrained")
     ax_bc, ax_objective, ax_fitness, ax_spread = axes[:4]
     heatmaps = []
+    width = bcs[0].shape[1] if bcs else final[0].shape[1] if final is not None else len(history[0]["bc_std"]) if history else 1
+    labels = dimension_names(behavior, width) if behavior is not None else [f"BC {j}" for j in range(width)]
     if bcs and bcs[0].shape[1] == 1:
-        heatmap_1d(ax_bc, Generations(bcs, generations, "BC of the population's samples", seed), ylabel="BC")
+        heatmap_1d(ax_bc, Generations(bcs, generations, "BC of the population's samples", seed), ylabel=labels[0])
     elif bcs:
         last = bcs[-1]
         dims = f" (first 2 of {last.shape[1]} BC dimensions)" if last.shape[1] > 2 else ""
         panel = Samples(last, f"BCs{dims}", seed, generations[-1])
         if len(last) <= scatter_up_to:
-            scatter_2d(ax_bc, panel, components[-1])
+            scatter_2d(ax_bc, panel, components[-1], labels[:2])
         else:
             heatmaps.append((ax_bc, panel))
     elif history:
         x = [r["generation"] for r in history]
         for j in range(len(history[0]["bc_mean"])):
-            line(ax_bc, x, [r["bc_mean"][j] for r in history], label=f"BC {j} mean")
+            line(ax_bc, x, [r["bc_mean"][j] for r in history], label=f"{labels[j]} mean")
             ax_bc.fill_between(x, [r["bc_min"][j] for r in history], [r["bc_max"][j] for r in history], alpha=0.2)
         ax_bc.set(title="BC mean and range over the samples (no per-sample BCs kept)", xlabel="generation")
-        ax_bc.legend(fontsize="small")
+        _legend(ax_bc)
     if final is not None:
         bc, comps, generation = final
         panel = Samples(bc, "evaluated samples of the final population", seed, f"after {generation} generations")
         if bc.shape[1] == 1:
-            histograms_1d(axes[4], [panel], xlabel="BC")
+            histograms_1d(axes[4], [panel], xlabel=labels[0])
         elif len(bc) <= scatter_up_to:
-            scatter_2d(axes[4], panel, comps)
+            scatter_2d(axes[4], panel, comps, labels[:2])
         else:
             heatmaps.append((axes[4], panel))
     if heatmaps:
-        heatmaps_2d([ax for ax, _ in heatmaps], [p for _, p in heatmaps])
+        heatmaps_2d([ax for ax, _ in heatmaps], [p for _, p in heatmaps], labels=labels[:2])
     if history:
         x = [r["generation"] for r in history]
         line(ax_objective, x, [r.get("objective", np.nan) for r in history])
@@ -288,9 +302,9 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
         ax_fitness.set(title="fitness", xlabel="generation")
         ax_fitness.legend(fontsize="small")
         for j in range(len(history[0]["bc_std"])):
-            line(ax_spread, x, [r["bc_std"][j] for r in history], label=f"BC {j}")
+            line(ax_spread, x, [r["bc_std"][j] for r in history], label=labels[j])
         ax_spread.set(title="BC spread (std over the samples)", xlabel="generation")
-        ax_spread.legend(fontsize="small")
+        _legend(ax_spread)
         for ax in (ax_objective, ax_fitness, ax_spread):
             integer_ticks(ax)
     if title:

@@ -7,6 +7,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from evoes.plotting import (  # noqa: E402
@@ -178,3 +179,40 @@ def test_range_over_seeds_only_with_more_than_one_seed():
     assert not one.collections  # no shaded band
     assert "range over seeds 0–2" in three.get_title() and len(three.collections) == 1
     plt.close(fig)
+
+
+def _history(width, generations=3):
+    return [{"generation": g, "bc_mean": [0.0] * width, "bc_std": [1.0 + j for j in range(width)], "bc_min": [-1.0] * width,
+             "bc_max": [1.0] * width, "fitness_max": 1.0, "fitness_mean": 0.5, "objective": 0.1} for g in range(generations)]
+
+
+@pytest.mark.parametrize("behavior, width, x, y", [("final_obs", 17, "obs[0]", "obs[1]"), ("final_xy", 2, "final x", "final y"),
+                                                  ("mean_xy", 2, "mean x", "mean y"), (None, 3, "BC 0", "BC 1")])
+def test_a_run_figure_labels_the_axes_with_what_the_behaviour_is(behavior, width, x, y):
+    import matplotlib.pyplot as plt
+
+    from evoes.plotting import run_figure
+
+    rng = np.random.default_rng(0)
+    fig = run_figure(_history(width), [rng.normal(size=(20, width))] * 3, [np.zeros(20, int)] * 3, [0, 1, 2], behavior=behavior)
+    scatter = fig.axes[0]
+    assert (scatter.get_xlabel(), scatter.get_ylabel()) == (x, y)
+    spread = fig.axes[3]
+    labels = [t.get_text() for t in spread.get_legend().get_texts()]
+    assert labels[:2] == [x, y] and len(labels) == width
+    if width > 4:  # many entries: the legend sits beside the axes, not over the curves
+        fig.canvas.draw()
+        legend, axes = spread.get_legend().get_window_extent(), spread.get_window_extent()
+        assert legend.x0 >= axes.x1
+    plt.close(fig)
+
+
+def test_a_behaviour_of_your_own_names_its_dimensions():
+    from evoes.behaviors.builtin import dimension_names
+
+    def reach(episode):
+        return np.zeros(2)
+
+    reach.dimensions = ("farthest x", "farthest y")
+    assert dimension_names(reach, 2) == ["farthest x", "farthest y"]
+    assert dimension_names("final_x", 1) == ["final x"] and dimension_names("my_bc", 2) == ["my_bc[0]", "my_bc[1]"]

@@ -36,7 +36,7 @@ def run(args) -> int:
         raise ConfigError(f"{args.run_dir} has neither history.jsonl nor bcs/: is it a run directory?")
     final = final_population(args) if args.samples else None
     fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final,
-                     seed=run_seed(args.run_dir))
+                     seed=run_seed(args.run_dir), behavior=run_behavior(args.run_dir))
     out = args.out or os.path.join(args.run_dir, "plot.png")
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -44,19 +44,30 @@ def run(args) -> int:
     return 0
 
 
-def run_seed(run_dir):
-    """The seed in the run folder's ``config.yaml``, or None where it has none (a run of the benchmarks
-    before the trainer wrote it)."""
+def _config(run_dir) -> dict:
+    """The run folder's ``config.yaml``, or {} where it has none (a run of the benchmarks before
+    the trainer wrote it)."""
     import yaml
 
     from evoes.run_folder import CONFIG
 
     path = os.path.join(run_dir, CONFIG)
     if not os.path.exists(path):
-        return None
+        return {}
     with open(path) as handle:
         config = yaml.safe_load(handle) or {}
-    return config.get("seed") if isinstance(config, dict) else None
+    return config if isinstance(config, dict) else {}
+
+
+def run_seed(run_dir):
+    """The seed in the run folder's ``config.yaml``, or None where it has none."""
+    return _config(run_dir).get("seed")
+
+
+def run_behavior(run_dir):
+    """The registered name of the run's behaviour, from its ``config.yaml``, or None."""
+    behavior = _config(run_dir).get("behavior")
+    return behavior if isinstance(behavior, str) else None
 
 
 def final_population(args):
