@@ -14,8 +14,12 @@ from evoes import MaxVar, Trainer
 def test_cli_lists_every_experiment(capsys):
     assert cli.main(["list"]) == 0
     listed = capsys.readouterr().out
-    for name in ("interference", "cheetah", "ant", "adaptation", "gmm", "throughput", "memory"):
+    for name in ("interference", "cheetah", "ant", "adaptation", "gmm", "throughput", "memory", "threads"):
         assert name in listed
+    from benchmarks.__main__ import EXPERIMENTS
+
+    columns = {line.index(description) for line, (_, description) in zip(listed.splitlines(), EXPERIMENTS.values())}
+    assert len(columns) == 1  # the descriptions start in one column
 
 
 def test_interrupted_run_resumes_to_the_same_result(tmp_path):

@@ -147,6 +147,7 @@ def test_list_shows_every_registry(capsys):
     for name in STRATEGIES.names() + BEHAVIORS.names() + ["mlp", "linear", "constant", "evoes/Ant-v5", "evoes/PointMaze-v0"]:
         assert name in out
     assert "cli_test_behaviour" in out
+    assert "``" not in out and "final x position (info x_position" in out  # plain text, not reST
     assert main(["list", "strategies"]) == 0
     assert "final_x" not in capsys.readouterr().out
 

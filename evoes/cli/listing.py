@@ -43,5 +43,5 @@ def run(args) -> int:
 def _first_line(obj, width: int = 100) -> str:
     """The docstring's first sentence, shortened at a word to ``width`` characters."""
     text = " ".join((getattr(obj, "__doc__", None) or "").strip().split("\n\n")[0].split())
-    text = text.split(". ")[0].rstrip(".")
+    text = text.split(". ")[0].rstrip(".").replace("``", "")
     return text if len(text) <= width else text[: width].rsplit(" ", 1)[0] + " …"
