@@ -15,6 +15,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 #: (a string that identifies the example, [(text, replacement), ...]) to make it fit a test.
 SHRINK = [
+    ('"runs/cheetah-small"', [("population_size=200", "population_size=8"), ("trainer.fit(5,", "trainer.fit(1,")]),
     ('"runs/cheetah/run.ckpt"', [("population_size=1000", "population_size=8"), ("trainer.fit(100,", "trainer.fit(1,")]),
     ("ppo = PPO(", [("budget, horizon = 20_000, 100", "budget, horizon = 400, 10")]),
     ("Trainer(strategy, env).fit()", [("MaxVar(population_size=500", "MaxVar(population_size=50")]),
@@ -50,6 +51,8 @@ def test_example_runs_piped_into_python(tmp_path, index):
     code = shrunk(examples()[index])
     done = subprocess.run([sys.executable, "-"], input=code, text=True, capture_output=True, cwd=tmp_path, timeout=240)
     assert done.returncode == 0, f"README example {index} failed:\n{code}\n--- stderr ---\n{done.stderr[-4000:]}"
+    left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.iterdir() if p.name != "runs")
+    assert not left, f"README example {index} wrote {left} where it was pasted; examples write into runs/"
 
 
 def test_locomotion_example_runs_as_a_script_without_a_main_guard(tmp_path):
