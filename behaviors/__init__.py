@@ -29,4 +29,15 @@ def get_behavior(name_or_fn: str | Callable) -> Callable[[Episode], np.ndarray]:
     raise TypeError(f"a behaviour is a registered name or a callable of an episode, got {name_or_fn!r}")
 
 
-__all__ = ["Episode", "BEHAVIORS", "register_behavior", "get_behavior"]
+def width(fn: Callable, obs_dim: int) -> int | None:
+    """How many values the behaviour ``fn`` returns, where that is known before a rollout: the
+    observation's size for ``final_obs``, else the ``width`` a function declares (the built-ins do)."""
+    from evoes.behaviors.builtin import final_obs
+
+    if fn is final_obs:
+        return obs_dim
+    declared = getattr(fn, "width", None)
+    return declared if isinstance(declared, int) and not isinstance(declared, bool) and declared > 0 else None
+
+
+__all__ = ["Episode", "BEHAVIORS", "register_behavior", "get_behavior", "width"]

@@ -6,6 +6,16 @@ from evoes.episode import Episode
 from evoes.trajectory import trajectory
 
 
+def _width(n: int):
+    """Declare that a behaviour returns ``n`` values, so that a record key such as ``bc_max/2`` can
+    be checked before the first rollout (``evoes.behaviors.width``)."""
+    def declare(fn):
+        fn.width = n
+        return fn
+
+    return declare
+
+
 def _position(episode: Episode, axis: int, key: str) -> float:
     if key in episode.info:
         return float(episode.info[key])
@@ -20,34 +30,40 @@ def final_obs(episode: Episode) -> np.ndarray:
     return np.asarray(episode.observation, dtype=np.float64).ravel()
 
 
+@_width(1)
 def final_x(episode: Episode) -> np.ndarray:
     """The final x position (info ``x_position``, else MuJoCo ``qpos[0]``): HalfCheetah's BC."""
     return np.array([_position(episode, 0, "x_position")])
 
 
+@_width(1)
 def backward_x(episode: Episode) -> np.ndarray:
     """Minus the final x: the fitness of running backwards (HalfCheetah's -x adaptation task)."""
     return -final_x(episode)
 
 
+@_width(2)
 def final_xy(episode: Episode) -> np.ndarray:
     """The final (x, y) position: Ant's and the mazes' BC."""
     return np.array([_position(episode, 0, "x_position"), _position(episode, 1, "y_position")])
 
 
 @trajectory(info=("x_position",))
+@_width(1)
 def max_x(episode: Episode) -> np.ndarray:
     """The farthest x reached at any step (info ``x_position``): a BC of the whole episode."""
     return np.array([episode.trajectory.info["x_position"].max()])
 
 
 @trajectory(info=("x_position", "y_position"))
+@_width(2)
 def mean_xy(episode: Episode) -> np.ndarray:
     """The (x, y) position averaged over the episode's steps: where it spent its time."""
     info = episode.trajectory.info
     return np.array([info["x_position"].mean(), info["y_position"].mean()])
 
 
+@_width(1)
 def episode_return(episode: Episode) -> np.ndarray:
     """The undiscounted sum of rewards."""
     return np.array([episode.total_return], dtype=np.float64)

@@ -15,7 +15,7 @@ from tqdm.auto import tqdm
 
 from evoes import checkpoint, result_checks, run_description, run_folder, validation
 from evoes.budget import Budget
-from evoes.callbacks import CallbackList, as_callbacks
+from evoes.callbacks import CallbackList, as_callbacks, function_answer
 from evoes.metrics import MetricsWriter
 from evoes.progress import Progress
 from evoes.version import __version__
@@ -47,6 +47,7 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     log_dir = validation.optional(validation.path, "log_dir", log_dir)
     checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
     callbacks, function = as_callbacks(callback)
+    callbacks.check_keys(trainer)
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
@@ -83,7 +84,8 @@ def run(trainer, args: FitArguments) -> list[dict]:
             if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
             if args.function is not None:
-                result_checks.call("callback", args.function, trainer, record, when=f" after generation {record['generation']}")
+                when = f" after generation {record['generation']}"
+                function_answer(args.function, result_checks.call("callback", args.function, trainer, record, when=when), when)
             if reason is not None:
                 break
     except BaseException:

@@ -22,6 +22,13 @@ from evoes.run_folder import HISTORY, save_bcs
 #: the namespaced keys callbacks add (``eval/...``).
 SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
 
+#: The keys of every generation's record of a ``Trainer`` (a mixture's also has ``components``;
+#: the last record of a ``fit``, ``stopped_by``); callbacks add namespaced keys (``eval/...``).
+RECORD_KEYS = ("generation", "bc_mean", "bc_std", "bc_min", "bc_max", "fitness_max", "fitness_mean", "objective", "loss",
+               "episode_length_mean", "env_steps", "seconds", "total_env_steps", "workers_lost")
+#: The record's keys that hold one value per BC dimension.
+BC_KEYS = ("bc_mean", "bc_std", "bc_min", "bc_max")
+
 PROGRESS = "progress.csv"
 #: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
 BY_ENV_STEPS = "by_env_steps"

@@ -32,9 +32,10 @@ def describe_callable(fn) -> str:
     return repr(getattr(fn, "__name__", None) or describe_factory(fn))
 
 
-def call(what: str, fn, *args, when: str = ""):
+def call(what: str, fn, *args, when: str = "", name: str | None = None):
     """``fn(*args)`` for a function the user passed; an exception it raises comes back as a
-    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``), chained to it. One of
+    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``, ``name`` where the
+    function's own name would not say it, such as a method's), chained to it. One of
     evoes's own errors (raised by evoes code the function called, already naming its problem,
     or by a factory of evoes's such as a checkpoint's policy) passes unchanged."""
     try:
@@ -42,7 +43,7 @@ def call(what: str, fn, *args, when: str = ""):
     except Exception as error:
         if isinstance(error, UserCodeError) or type(error).__module__.split(".")[0] == "evoes":
             raise
-        message = f"{what} {describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
+        message = f"{what} {name or describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
         raise user_code_error(message, error) from error
 
 
@@ -52,7 +53,7 @@ def env_from_factory(factory) -> gym.Env:
     env = call("env factory", factory)
     if not isinstance(env, gym.Env):
         raise TypeError(
-            f"env factory {describe_factory(factory)} returned {_short(env)} ({type(env).__name__}), not a gymnasium.Env; "
+            f"env factory {describe_factory(factory)} returned {short(env)} ({type(env).__name__}), not a gymnasium.Env; "
             f"a factory must return a new env each call"
         )
     return env
@@ -72,11 +73,11 @@ def observation(value, shape: tuple, env: str, generation: int, sample: int, ste
         except (TypeError, ValueError) as error:
             raise EvaluationError(
                 _where(env, generation, sample, step).format(f"returned an observation that is not an array ({error}):"
-                                                            f" {_short(value)}"),
+                                                            f" {short(value)}"),
                 generation=generation, sample=sample,
             ) from None
     if array.dtype.kind not in REAL_KINDS:
-        what = f"returned an observation of {array.dtype} values ({_short(value)}), not real numbers"
+        what = f"returned an observation of {array.dtype} values ({short(value)}), not real numbers"
         raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
     if array.shape != shape:
         what = f"returned an observation of shape {array.shape}, but its observation space declares {shape}"
@@ -91,7 +92,7 @@ def reward(value, env: str, generation: int, sample: int, step: int) -> float:
     elif isinstance(value, np.ndarray) and value.size == 1 and value.dtype.kind in REAL_KINDS:
         number = float(value.reshape(()))
     else:
-        what = f"returned a reward {_short(value)} ({type(value).__name__}), not a real number"
+        what = f"returned a reward {short(value)} ({type(value).__name__}), not a real number"
         raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
     if not math.isfinite(number):
         what = f"returned a non-finite reward ({number})"
@@ -108,14 +109,14 @@ def behaviour(value, where: str, generation: int, sample: int) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if value is None or isinstance(value, (str, bytes)):
-        raise EvaluationError(f"{where} returned {_short(value)}, not an array of numbers", generation=generation, sample=sample)
+        raise EvaluationError(f"{where} returned {short(value)}, not an array of numbers", generation=generation, sample=sample)
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
-        raise EvaluationError(f"{where} returned {_short(value)}, not an array of numbers ({error})",
+        raise EvaluationError(f"{where} returned {short(value)}, not an array of numbers ({error})",
                               generation=generation, sample=sample) from None
     if array.dtype.kind not in REAL_KINDS:
-        raise EvaluationError(f"{where} returned {array.dtype} values ({_short(value)}), not real numbers",
+        raise EvaluationError(f"{where} returned {array.dtype} values ({short(value)}), not real numbers",
                               generation=generation, sample=sample)
     if array.ndim > 1:
         raise EvaluationError(f"{where} must return a 1-D array, got shape {array.shape}", generation=generation, sample=sample)
@@ -169,7 +170,7 @@ def _samples(index) -> str:
     return f"samples {', '.join(map(str, index[:6]))}{', ...' if len(index) > 6 else ''}"
 
 
-def _short(value, limit: int = 60) -> str:
+def short(value, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 

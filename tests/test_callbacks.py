@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import MaxEnt, MaxVar, Trainer
+from evoes import GMM, MaxEnt, MaxVar, Trainer
 from evoes import budget as budget_module
 from evoes.callbacks import Callback, CheckpointCallback, EvalCallback, StopOnThreshold
-from evoes.metrics import BY_ENV_STEPS, PROGRESS, total_env_steps
+from evoes.errors import UserCodeError
+from evoes.metrics import BY_ENV_STEPS, PROGRESS, RECORD_KEYS, total_env_steps
 from evoes.run_folder import load_history
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps
@@ -142,7 +143,7 @@ def test_checkpoint_callback_keeps_the_last_files_and_the_best(tmp_path):
     callback = CheckpointCallback(tmp_path / "ck", every=1, keep_last=2, best_key="fitness_max")
     trainer.fit(5, progress=False, callback=callback)
     assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == [
-        "checkpoint_best.ckpt", "checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt"]
+        "checkpoint_best.ckpt", "checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt", "checkpoint_runs.json"]
     best = max(range(5), key=lambda g: trainer.history[g]["fitness_max"])
     kept = Trainer.load(tmp_path / "ck" / "checkpoint_best.ckpt", workers=0)
     assert kept.generation == best + 1 and kept.history[-1]["fitness_max"] == max(r["fitness_max"] for r in trainer.history)
@@ -151,7 +152,7 @@ def test_checkpoint_callback_keeps_the_last_files_and_the_best(tmp_path):
 
     trainer.fit(4, progress=False, callback=CheckpointCallback(tmp_path / "ck", every=2, keep_last=2, best_key="loss",
                                                                 best_mode="min"))
-    assert sorted(p.name for p in (tmp_path / "ck").iterdir())[1:] == ["checkpoint_gen_000006.ckpt", "checkpoint_gen_000008.ckpt"]  # G % every == 0
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir())[1:3] == ["checkpoint_gen_000006.ckpt", "checkpoint_gen_000008.ckpt"]  # G % every == 0
 
 
 def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
@@ -220,3 +221,201 @@ def test_the_progress_bar_has_a_total_and_an_eta_for_every_budget(capsys, monkey
     err = capsys.readouterr().err.replace("\r", "\n")
     assert re.search(shown, err), err
     assert re.search(r"\| [\d.]+/[\d.]+ \[\d\d:\d\d<\d\d:\d\d", err), err  # an ETA while it runs
+
+
+# -- a callback's answer, the keys it reads, the exceptions it raises, the files it deletes -------------
+class Answer(Callback):
+    def __init__(self, answer):
+        self.answer = answer
+
+    def on_generation_end(self, trainer, record):
+        return self.answer
+
+
+@pytest.mark.parametrize("answer", [False, np.False_], ids=repr)
+def test_a_false_answer_numpy_or_not_stops_the_run(answer):
+    history = make().fit(5, progress=False, callback=[Answer(answer), Answer(None)])
+    assert len(history) == 1 and history[-1]["stopped_by"] == "callback"
+
+
+@pytest.mark.parametrize("answer", [True, np.True_, None], ids=repr)
+def test_a_true_or_no_answer_goes_on(answer):
+    assert len(make().fit(3, progress=False, callback=Answer(answer))) == 3
+
+
+BAD_ANSWERS = [0, "stop", [], 1.5, 1, np.float64(0.0), np.array([False]), torch.tensor(False), {"stop": True}]
+
+
+@pytest.mark.parametrize("answer", BAD_ANSWERS, ids=[repr(a)[:30] for a in BAD_ANSWERS])
+def test_an_answer_that_is_not_a_bool_or_none_is_refused_naming_the_callback(answer):
+    trainer = make()
+    with pytest.raises(TypeError) as caught:
+        trainer.fit(5, progress=False, callback=Answer(answer))
+    message = str(caught.value)
+    assert "callback 'Answer.on_generation_end' must return True, False or None" in message, message
+    assert type(answer).__name__ in message and "after generation 0" in message
+
+
+@pytest.mark.parametrize("answer,error", [(False, ValueError), (np.False_, ValueError), (0, TypeError), ("stop", TypeError)])
+def test_a_plain_function_that_answers_is_told_it_cannot_stop_the_run(answer, error):
+    def stopper(trainer, record):
+        return answer
+
+    with pytest.raises(error, match=r"callback 'stopper' .*after generation 0"):
+        make().fit(5, progress=False, callback=stopper)
+    assert len(make().fit(2, progress=False, callback=lambda t, r: True)) == 2
+
+
+def _refused_before_training(callback, error, *words, trainer=None):
+    trainer = trainer or make()
+    with pytest.raises(error) as caught:
+        trainer.fit(3, progress=False, callback=callback)
+    for word in words:
+        assert word in str(caught.value), str(caught.value)
+    assert trainer.generation == 0 and trainer.history == []
+    with pytest.raises(error):
+        trainer.check_fit(generations=3, callback=callback)  # what the CLI checks before it writes a run folder
+
+
+@pytest.mark.parametrize("callback,error,words", [
+    (lambda d: StopOnThreshold("bc_max/7", 1.0), ValueError, ["'bc_max/7'", "returns 1 value", "bc_max/0 to bc_max/0"]),
+    (lambda d: StopOnThreshold("fitnes_max", 1.0), ValueError, ["no key 'fitnes_max'", "did you mean 'fitness_max'"]),
+    (lambda d: CheckpointCallback(d, best_key="nope"), ValueError, ["CheckpointCallback", "no key 'nope'"]),
+    (lambda d: StopOnThreshold("bc_std/1", 1.0), ValueError, ["'bc_std/1'", "returns 1 value"]),
+    (lambda d: StopOnThreshold("eval/return_mean", 1.0), ValueError, ["no key 'eval/return_mean'"]),  # no EvalCallback adds it
+    (lambda d: StopOnThreshold("fitness_max/0", 1.0), ValueError, ["no key 'fitness_max/0'"]),
+    (lambda d: StopOnThreshold("stopped_by", 1.0), ValueError, ["no key 'stopped_by'"]),
+    (lambda d: CheckpointCallback(d, best_key="bc_min"), TypeError, ["'bc_min' holds a list", "'bc_min/0'"]),
+], ids=["bc_max/7", "fitnes_max", "best_key=nope", "bc_std/1", "eval-without-eval", "fitness_max/0", "stopped_by", "bc_min"])
+def test_keys_a_callback_reads_are_checked_before_the_first_generation(tmp_path, callback, error, words):
+    _refused_before_training(callback(tmp_path / "ck"), error, *words)
+    assert not (tmp_path / "ck").exists() or not list((tmp_path / "ck").iterdir())
+
+
+def test_keys_an_eval_callback_adds_and_a_resumed_runs_width_are_known_before_the_first_generation(tmp_path):
+    evaluated = make().fit(2, progress=False, callback=[EvalCallback(ENV, every=2, episodes=1),
+                                                         StopOnThreshold("eval/return_mean", 1e9), StopOnThreshold("eval/bc_mean/0", 1e9)])
+    assert len(evaluated) == 2 and "eval/return_mean" in evaluated[1]
+    _refused_before_training([EvalCallback(ENV, episodes=1), StopOnThreshold("eval/samples/return_mean", 1.0)], ValueError,
+                             "no key 'eval/samples/return_mean'", "did you mean 'eval/return_mean'")  # samples=0: none added
+    trained = make()
+    trained.fit(1, progress=False)
+    trained.save(tmp_path / "run.ckpt")
+    resumed = Trainer.load(tmp_path / "run.ckpt", workers=0)
+    with pytest.raises(ValueError, match="returns 1 value"):
+        resumed.fit(2, progress=False, callback=StopOnThreshold("bc_mean/1", 0.0))
+    assert resumed.generation == 1
+
+
+def test_a_per_dimension_key_past_a_behaviour_of_unknown_width_is_refused_at_the_first_record():
+    def two_values(episode):  # a behaviour of the user's declares no width: known once it has run
+        return np.array([episode.total_return, 0.0])
+
+    trainer = Trainer(MaxVar(population_size=8, sigma=0.5, lr=0.05), ENV, init_params=[1.0], workers=0, behavior=two_values)
+    with pytest.raises(ValueError, match=r"record key 'bc_max/2' names entry 2 of bc_max, which has 2 \(entries bc_max/0 to bc_max/1\)"):
+        trainer.fit(5, progress=False, callback=StopOnThreshold("bc_max/2", -1e9))
+    assert trainer.generation == 1
+    assert len(trainer.fit(1, progress=False, callback=StopOnThreshold("bc_max/1", -1e9))) == 2  # reached at once: stops
+
+
+class Boom(Callback):
+    def __init__(self, hook):
+        self.hook = hook
+
+    def _maybe(self, hook):
+        if hook == self.hook:
+            raise KeyError("missing thing")
+
+    def on_run_start(self, trainer):
+        self._maybe("on_run_start")
+
+    def on_generation_end(self, trainer, record):
+        self._maybe("on_generation_end")
+
+    def on_run_end(self, trainer):
+        self._maybe("on_run_end")
+
+
+@pytest.mark.parametrize("hook", ["on_run_start", "on_generation_end", "on_run_end"])
+def test_a_callback_subclass_that_raises_is_named_as_user_code(hook):
+    trainer = make()
+    with pytest.raises(UserCodeError) as caught:
+        trainer.fit(2, progress=False, callback=[StopOnThreshold("fitness_max", 1e9), Boom(hook)])
+    assert str(caught.value).startswith(f"callback 'Boom.{hook}' raised KeyError")
+    assert isinstance(caught.value, KeyError) and isinstance(caught.value.__cause__, KeyError)
+    if hook == "on_generation_end":
+        assert "after generation 0" in str(caught.value)
+
+
+def test_a_subclass_of_a_built_in_callback_that_raises_is_named_as_user_code(tmp_path):
+    class MyCheckpoints(CheckpointCallback):
+        def on_generation_end(self, trainer, record):
+            super().on_generation_end(trainer, record)
+            return 1 / 0
+
+    with pytest.raises(UserCodeError, match=r"callback '.*MyCheckpoints.on_generation_end' raised ZeroDivisionError after generation 0"):
+        make().fit(2, progress=False, callback=MyCheckpoints(tmp_path / "ck"))
+
+
+def _foreign_checkpoints(directory, names):
+    """Files of another run in ``directory``: the bytes that must survive."""
+    directory.mkdir(parents=True, exist_ok=True)
+    other = make(seed=99)
+    other.fit(1, progress=False)
+    for name in names:
+        other.save(directory / name)
+    return {name: (directory / name).read_bytes() for name in names}
+
+
+def test_checkpoints_of_another_run_in_the_directory_are_never_deleted_nor_overwritten(tmp_path):
+    directory = tmp_path / "ck"
+    before = _foreign_checkpoints(directory, ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt"])
+    trainer = make()
+    with pytest.raises(ValueError, match=r"holds checkpoint_gen_000004.ckpt, checkpoint_gen_000005.ckpt, which this run did not write"):
+        trainer.fit(5, progress=False, callback=CheckpointCallback(directory, keep_last=2))
+    assert trainer.generation == 0 and {p.name: p.read_bytes() for p in directory.iterdir()} == before
+    history = trainer.fit(5, progress=False, callback=CheckpointCallback(directory, keep_last=2, prefix="mine"))
+    assert len(history) == 5 and {name: (directory / name).read_bytes() for name in before} == before
+    assert sorted(p.name for p in directory.glob("mine_*")) == [
+        "mine_best.ckpt", "mine_gen_000004.ckpt", "mine_gen_000005.ckpt", "mine_runs.json"]
+
+    best = _foreign_checkpoints(tmp_path / "best", ["checkpoint_best.ckpt"])
+    with pytest.raises(ValueError, match="holds checkpoint_best.ckpt"):
+        make().fit(2, progress=False, callback=CheckpointCallback(tmp_path / "best"))
+    assert (tmp_path / "best" / "checkpoint_best.ckpt").read_bytes() == best["checkpoint_best.ckpt"]
+
+
+def test_a_file_another_run_writes_into_the_directory_meanwhile_is_kept(tmp_path):
+    directory = tmp_path / "ck"
+    written = {}
+
+    class Intruder(Callback):  # another run saving into the same directory while this one runs
+        def on_generation_end(self, trainer, record):
+            if record["generation"] == 0:
+                written.update(_foreign_checkpoints(directory, ["checkpoint_gen_000000.ckpt", "checkpoint_gen_000003.ckpt"]))
+
+    trainer = make()
+    with pytest.raises(ValueError, match=r"checkpoint_gen_000003.ckpt was written by another run while this one ran"):
+        trainer.fit(5, progress=False, callback=[CheckpointCallback(directory, keep_last=1, best_key=None), Intruder()])
+    assert {name: (directory / name).read_bytes() for name in written} == written  # the oldest, 0, not pruned
+    assert sorted(p.name for p in directory.glob("*.ckpt")) == [
+        "checkpoint_gen_000000.ckpt", "checkpoint_gen_000002.ckpt", "checkpoint_gen_000003.ckpt"]
+
+
+def test_a_resumed_run_prunes_its_own_checkpoints_in_the_same_directory(tmp_path):
+    directory = tmp_path / "ck"
+    first = make()
+    first.fit(3, progress=False, callback=CheckpointCallback(directory, keep_last=2))
+    resumed = Trainer.load(directory / "checkpoint_gen_000003.ckpt", workers=0)
+    resumed.fit(2, progress=False, callback=CheckpointCallback(directory, keep_last=2))
+    assert sorted(p.name for p in directory.glob("*_gen_*")) == ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt"]
+    (directory / "checkpoint_runs.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"checkpoint_runs.json: not a manifest of CheckpointCallback"):
+        resumed.fit(1, progress=False, callback=CheckpointCallback(directory))
+
+
+def test_the_keys_checked_before_the_first_generation_are_those_a_record_has():
+    record = make().fit(1, progress=False)[0]
+    assert set(record) == set(RECORD_KEYS) | {"stopped_by"}
+    mixture = Trainer(GMM(population_size=8, sigma=0.5, components=2), ENV, workers=0).fit(1, progress=False)[0]
+    assert set(mixture) == set(RECORD_KEYS) | {"stopped_by", "components"}

@@ -44,7 +44,7 @@ def make_policy(policy, observation_space, action_space) -> Policy:
     if callable(policy):
         made = result_checks.call("policy factory", policy, observation_space, action_space)
         if not isinstance(made, Policy):
-            raise TypeError(f"policy factory {result_checks.describe_callable(policy)} returned {result_checks._short(made)} "
+            raise TypeError(f"policy factory {result_checks.describe_callable(policy)} returned {result_checks.short(made)} "
                             f"({type(made).__name__}), not a Policy")
         return made
     raise TypeError(f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}")
