@@ -85,6 +85,42 @@ def observation(value, shape: tuple, env: str, generation: int, sample: int, ste
     return array.reshape(-1)
 
 
+def reset_result(value, env: str, generation: int, sample: int) -> tuple:
+    """What ``env.reset`` returned, refused unless it is Gymnasium's ``(observation, info)``."""
+    if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], dict):
+        return value
+    what = _api(value, 2, "(observation, info)")
+    raise EvaluationError(_where(env, generation, sample, None).format(what), generation=generation, sample=sample)
+
+
+def step_result(value, env: str, generation: int, sample: int, step: int) -> tuple:
+    """What ``env.step`` returned, refused unless it is Gymnasium's five values, ``info`` a dict."""
+    if isinstance(value, tuple) and len(value) == 5 and isinstance(value[4], dict):
+        return value
+    what = _api(value, 5, "(observation, reward, terminated, truncated, info)")
+    raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+
+
+def _api(value, n: int, names: str) -> str:
+    if not isinstance(value, tuple):
+        return f"returned {short(value)} ({type(value).__name__}), not the tuple {names} of Gymnasium's API"
+    if len(value) != n:
+        return f"returned {len(value)} values, not the {n} of Gymnasium's API {names}"
+    return f"returned an info that is {short(value[-1])} ({type(value[-1]).__name__}), not a dict"
+
+
+def flag(value, name: str, env: str, generation: int, sample: int, step: int) -> bool:
+    """``terminated`` or ``truncated`` as a bool, refused unless it is one (numpy's, or 0 or 1)."""
+    if type(value) is bool or isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind == "b":
+        return bool(value)
+    what = f"returned {name}={short(value)} ({type(value).__name__}), not True or False"
+    raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
+
+
 def reward(value, env: str, generation: int, sample: int, step: int) -> float:
     """The reward as a float, refused unless it is one finite real number."""
     if type(value) in FAST_REALS or isinstance(value, numbers.Real):
@@ -154,14 +190,15 @@ def same_length(lengths: list[int], samples: list, env: str, behaviour_name: str
         if length != lengths[0]:
             first = int(np.ravel(where)[0]) if np.size(where) else None
             raise EvaluationError(
-                f"env {env}: behaviour {behaviour_name!r} returned {length} values for {_samples(where)} but "
-                f"{lengths[0]} for {_samples(samples[0])} at generation {generation}; a behaviour must return "
+                f"env {env}: behaviour {behaviour_name!r} returned {length} values for {sample_names(where)} but "
+                f"{lengths[0]} for {sample_names(samples[0])} at generation {generation}; a behaviour must return "
                 f"the same number of values for every sample",
                 generation=generation, sample=first,
             )
 
 
-def _samples(index) -> str:
+def sample_names(index) -> str:
+    """Sample indices as a message names them: ``sample 3``, ``samples 0-7``, ``samples 1, 4, 6``."""
     index = np.ravel(index).astype(np.int64)
     if len(index) == 1:
         return f"sample {index[0]}"

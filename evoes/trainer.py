@@ -24,6 +24,7 @@ from evoes.policies import make_policy
 from evoes.run_config import Execution, RunConfig
 from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, as_strategy
+from evoes.trajectory import check_declarations
 
 
 class Trainer:
@@ -76,6 +77,8 @@ class Trainer:
         self._behavior_fn = get_behavior(self.behavior)
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
+        check_declarations({("behaviour", _name(self.behavior, "behavior")): self._behavior_fn,
+                            ("fitness", _name(self.fitness, "fitness")): self._fitness_fn}, self.policy.obs_dim, self.env_name)
         self.horizon = config.horizon if config.horizon is not None else (preset.horizon if preset else None)
         workers = execution.workers
         if workers is None and execution.backend is None and preset is not None and preset.workers is not None:
@@ -130,11 +133,9 @@ class Trainer:
 
     def _spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""
-        def name(fn, default):
-            return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
         return WorkerSpec(env_factory=self._env_factory, env_name=self.env_name, policy=self.policy, behavior=self._behavior_fn,
-                          behavior_name=name(self.behavior, "behavior"), fitness=self._fitness_fn,
-                          fitness_name=name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
+                          behavior_name=_name(self.behavior, "behavior"), fitness=self._fitness_fn,
+                          fitness_name=_name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
                           horizon=self.horizon, block_size=self.block_size, engine=self.engine, engine_threads=self.engine_threads)
 
     @property
@@ -337,6 +338,11 @@ class Trainer:
             self.close()
         except Exception:
             pass
+
+
+def _name(fn, default: str) -> str:
+    """A behaviour's or fitness's name in messages: its registered name, else the function's."""
+    return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
 
 
 Trainer.__init__.__signature__ = inspect.Signature([

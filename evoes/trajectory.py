@@ -6,6 +6,8 @@ record exactly that for every rollout (the declarations of the behaviour and the
 and hand it over as ``Episode.trajectory``. A run whose behaviours declare nothing records nothing.
 """
 
+import numbers
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,10 +63,15 @@ def trajectory(*, observation=(), info=(), reward: bool = False):
     """
     if isinstance(info, str):
         info = (info,)
+    if isinstance(observation, numbers.Integral) and not isinstance(observation, (bool, np.bool_)):
+        observation = (observation,)
+    for name, value, what in (("observation", observation, "an observation index (an int)"), ("info", info, "an info key (a str)")):
+        if not (isinstance(value, Sequence) or (isinstance(value, np.ndarray) and value.ndim == 1)) or isinstance(value, (str, bytes)):
+            raise TypeError(f"trajectory({name}=...) must be {what} or a list or tuple of them, got {value!r} ({type(value).__name__})")
     needs = Needs(
-        tuple(validation.non_negative_int("observation index", i) for i in observation),
-        tuple(validation.text("info key", key) for key in info),
-        validation.boolean("reward", reward),
+        validation.sequence("trajectory observation", observation, validation.non_negative_int),
+        validation.sequence("trajectory info", info, _info_key),
+        validation.boolean("trajectory reward", reward),
     )
 
     def declare(fn):
@@ -74,12 +81,29 @@ def trajectory(*, observation=(), info=(), reward: bool = False):
     return declare
 
 
+def _info_key(name: str, key) -> str:
+    if not validation.text(name, key):
+        raise ValueError(f"{name} must be a non-empty info key, got ''")
+    return key
+
+
 def needs_of(*fns) -> Needs:
     """What the callables ``fns`` declared, joined."""
     needs = Needs()
     for fn in fns:
         needs = needs | getattr(fn, "trajectory_needs", Needs())
     return needs
+
+
+def check_declarations(fns: dict, obs_dim: int, env: str) -> None:
+    """Refuse, before any rollout, a behaviour (or fitness) of ``fns`` (kind and name → function)
+    whose declared observation entries lie past the ``obs_dim`` entries of ``env``'s observations."""
+    for (kind, name), fn in fns.items():
+        needs = getattr(fn, "trajectory_needs", Needs())
+        bad = [i for i in needs.observation if i >= obs_dim]
+        if bad:
+            raise ValueError(f"{kind} {name!r} declares observation entries {bad}, but env {env}'s observations have "
+                             f"{obs_dim} entries (0 to {obs_dim - 1}): fix its @trajectory(observation=...)")
 
 
 class MissingInfo(KeyError):
@@ -91,6 +115,43 @@ class MissingInfo(KeyError):
 
     def __str__(self) -> str:
         return self.args[0]
+
+
+class BadInfo(ValueError):
+    """Row ``row``'s info held, under a key a behaviour asked for, what is not a real number
+    (or an array of them, of one shape at every step)."""
+
+    def __init__(self, row: int, key: str, step: int, value, reason: str):
+        text = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        super().__init__(f"returned info[{key!r}] = {text} ({type(value).__name__}) in step {step}, {reason}; a behaviour "
+                         f"declared it with @trajectory(info=...), which records numbers")
+        self.row = row
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def _numbers(values: list, key: str, row: int) -> np.ndarray:
+    """A recorded info key's values, one per step, as a float64 array; ``BadInfo`` at the first
+    step whose value is not a real number or not of the first step's shape."""
+    try:
+        array = np.asarray(values)
+    except (TypeError, ValueError):
+        array = None
+    if array is not None and array.dtype.kind in "biuf":
+        return array.astype(np.float64, copy=False)
+    shape = None
+    for step, value in enumerate(values):
+        try:
+            item = np.asarray(value)
+        except (TypeError, ValueError):
+            raise BadInfo(row, key, step, value, "not a number") from None
+        if item.dtype.kind not in "biuf":
+            raise BadInfo(row, key, step, value, "not a real number")
+        if shape is not None and item.shape != shape:
+            raise BadInfo(row, key, step, value, f"of shape {item.shape}, where earlier steps' were {shape}")
+        shape = item.shape
+    raise BadInfo(row, key, 0, values[0] if values else None, "not a real number")
 
 
 class Recorder:
@@ -136,5 +197,5 @@ class Recorder:
             needs,
             np.array(self.observations[k], dtype=np.float32).reshape(-1, len(self.index)) if len(self.index) else None,
             np.array(self.rewards[k], dtype=np.float64) if needs.reward else None,
-            {key: np.asarray(values, dtype=np.float64) for key, values in self.infos[k].items()},
+            {key: _numbers(values, key, k) for key, values in self.infos[k].items()},
         )

@@ -1281,3 +1281,109 @@ def test_an_error_of_evoes_raised_inside_a_user_function_passes_unchanged():
     raises(UserCodeError, lambda: Trainer(small(), bad_env(), policy=factory, workers=0), "policy factory 'factory' raised ValueError")
     error = raises(EvaluationError, lambda: on_bad_env(small()).fit(1, progress=False, stop=checked), "already named")
     assert not isinstance(error, UserCodeError)
+
+
+# -- issue 28: the user's policy and the env's API are user code, named on every backend and engine ---
+class Misbehaving(LinearPolicy):
+    """A linear policy whose forward misbehaves in its third step (``kind``): raises, returns one
+    output too many, or strings; ``"bind"``: raises when bound to a block's parameters."""
+
+    kind = "raise"
+
+    def forward(self, params):
+        if self.kind == "bind":
+            raise ArithmeticError("no parameters today")
+        run, calls, kind, n = super().forward(params), [], self.kind, self.action_dim
+
+        def act(obs):
+            calls.append(1)
+            out = run(obs)
+            if len(calls) < 3:
+                return out
+            if kind == "raise":
+                raise ArithmeticError("policy blew up")
+            if kind == "wide":
+                return np.zeros((len(obs), n + 1), np.float32)
+            return np.full((len(obs), n), "a")
+
+        return act
+
+
+def _misbehaving(kind):
+    return type(f"Misbehaving_{kind}", (Misbehaving,), {"kind": kind, "__module__": __name__})
+
+
+for _kind in ("raise", "wide", "text", "bind"):
+    globals()[f"Misbehaving_{_kind}"] = _misbehaving(_kind)  # importable by name, so worker processes unpickle it
+
+POLICY_FAULTS = [
+    ("raise", ["policy Misbehaving_raise raised ArithmeticError: policy blew up", "(in step 2 at generation 0, samples 0-"]),
+    ("wide", ["policy Misbehaving_wide forward returned outputs of shape (", "but the action space", "in step 2 at generation 0"]),
+    ("text", ["policy Misbehaving_text forward returned <U1 values, not real numbers", "in step 2"]),
+    ("bind", ["policy Misbehaving_bind raised ArithmeticError: no parameters today", "when bound to the block's parameters"]),
+]
+
+
+POLICY_CASES_28 = ([(kind, words, f"serial-{engine}") for kind, words in POLICY_FAULTS for engine in ("gymnasium", "mujoco")]
+                   + [(*POLICY_FAULTS[0], "process-gymnasium"), (*POLICY_FAULTS[1], "process-mujoco")])  # workers cost seconds each
+
+
+@pytest.mark.parametrize("kind,words,where", POLICY_CASES_28, ids=[f"{k}-{w}" for k, _, w in POLICY_CASES_28])
+def test_a_policy_that_raises_or_returns_the_wrong_actions_is_named_with_generation_and_sample(kind, words, where):
+    backend, engine = where.split("-")
+    env = bad_env() if engine == "gymnasium" else CHEETAH
+    trainer = Trainer(small(), env, policy=globals()[f"Misbehaving_{kind}"], noise_table_size=2**14, horizon=5, engine=engine,
+                      workers=0 if backend == "serial" else 2, block_size=2)
+    with trainer:
+        error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), *words)
+    assert error.generation == 0 and error.sample in (0, 2) and trainer.generation == 0
+    if backend == "serial":
+        assert error.__cause__ is not None
+    else:
+        assert re.search(r"\(in worker process \d+ \(pid \d+\); its traceback follows\)", str(error))
+
+
+def test_a_discrete_policy_with_the_wrong_number_of_logits_is_named():
+    class ThreeLogits(LinearPolicy):
+        def forward(self, params):
+            return lambda obs: np.zeros((len(obs), 3), np.float32)
+
+    trainer = Trainer(small(), "CartPole-v1", policy=ThreeLogits, workers=0, noise_table_size=2**14, horizon=3)
+    raises(EvaluationError, lambda: trainer.fit(1, progress=False), "policy ThreeLogits forward returned outputs of shape (",
+           "Discrete(2) needs (", "2 logits per observation", "in step 0 at generation 0")
+
+
+class OldApiEnv(BadEnv):
+    """``fault`` breaks Gymnasium's API from the second episode on: ``step4`` (gym's old four
+    values), ``reset_obs_only``, ``terminated_array``, ``info_none``."""
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed)
+        return obs if self.fault == "reset_obs_only" and self.episodes >= 2 else (obs, info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        if self.episodes >= 2 and self.t == 2:
+            if self.fault == "step4":
+                return obs, reward, terminated or truncated, info
+            if self.fault == "terminated_array":
+                return obs, reward, np.array([False, True]), truncated, info
+            if self.fault == "info_none":
+                return obs, reward, terminated, truncated, None
+        return obs, reward, terminated, truncated, info
+
+
+API_FAULTS = [
+    ("step4", ["returned 4 values, not the 5 of Gymnasium's API (observation, reward, terminated, truncated, info)", "in step 1"], 0),
+    ("reset_obs_only", ["not the tuple (observation, info) of Gymnasium's API", "in reset"], 0),
+    ("terminated_array", ["returned terminated=array([False,  True]) (ndarray), not True or False", "in step 1"], 0),
+    ("info_none", ["returned an info that is None (NoneType), not a dict", "in step 1"], 0),
+]  # on worker processes the same checks run in the same batch code (see test_observation_of_wrong_shape_on_worker_processes)
+
+
+@pytest.mark.parametrize("fault,words,workers", API_FAULTS, ids=[f"{f}-workers{w}" for f, _, w in API_FAULTS])
+def test_an_env_that_breaks_gymnasiums_api_is_named_with_generation_and_sample(tmp_path, fault, words, workers):
+    trainer = Trainer(small(), lambda: OldApiEnv(fault), policy="linear", noise_table_size=2**14, workers=workers, block_size=2)
+    with trainer:
+        error = raises(EvaluationError, lambda: trainer.fit(2, progress=False), "env OldApiEnv", *words)
+    assert error.generation in (0, 1) and error.sample is not None and f"sample {error.sample}" in str(error)

@@ -1,5 +1,6 @@
 """Behaviours of the whole episode: per-step records, kept only when a behaviour declares them."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -100,3 +101,78 @@ def test_a_missing_info_key_or_observation_entry_names_the_env_and_sample():
 
     with pytest.raises(ValueError, match="observation entries \\[500\\]"):
         _run(MujocoEngine, "evoes/HalfCheetah-v5", too_far, horizon=3)
+
+
+# -- issue 28: a declaration, and what the env's info holds, are the user's: named as such ------------
+@pytest.mark.parametrize("kwargs, error, words", [
+    ({"info": 123}, TypeError, "trajectory(info=...) must be an info key (a str) or a list or tuple of them, got 123 (int)"),
+    ({"info": b"x_position"}, TypeError, "trajectory(info=...) must be an info key"),
+    ({"info": {"x_position": 1}}, TypeError, "trajectory(info=...) must be an info key"),
+    ({"info": [""]}, ValueError, "trajectory info[0] must be a non-empty info key"),
+    ({"info": ("x", 4)}, TypeError, "trajectory info[1] must be a string"),
+    ({"observation": "0"}, TypeError, "trajectory(observation=...) must be an observation index (an int) or a list or tuple"),
+    ({"observation": 1.0}, TypeError, "trajectory(observation=...) must be an observation index"),
+    ({"observation": (0, True)}, TypeError, "trajectory observation[1] must be an integer"),
+])
+def test_a_declaration_that_is_not_what_it_should_be_is_refused_by_name(kwargs, error, words):
+    with pytest.raises(error) as caught:
+        trajectory(**kwargs)
+    assert words in str(caught.value), str(caught.value)
+
+
+def test_one_observation_index_or_info_key_on_its_own_is_a_declaration():
+    assert trajectory(observation=2, info="x")(lambda e: 0).trajectory_needs == trajectory(observation=(2,), info=("x",))(lambda e: 0).trajectory_needs
+
+
+class InfoEnv(gym.Env):
+    """Four-step episodes whose info holds ``values[t]`` under ``"mode"`` at step t."""
+
+    def __init__(self, values):
+        self.values = values
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(3, np.float32), {}
+
+    def step(self, action):
+        value = self.values[min(self.t, len(self.values) - 1)]
+        self.t += 1
+        return np.zeros(3, np.float32), 0.0, False, self.t >= 4, {"mode": value}
+
+
+@trajectory(info="mode")
+def mode_seen(episode):
+    return np.array([episode.trajectory.info["mode"].sum()])
+
+
+@pytest.mark.parametrize("values, words", [
+    (["fast"], "returned info['mode'] = 'fast' (str) in step 0, not a real number"),
+    ([1.0, 2.0, "3"], "returned info['mode'] = '3' (str) in step 2, not a real number"),
+    ([1.0, None], "returned info['mode'] = None (NoneType) in step 1, not a real number"),
+    ([1.0, [1.0, 2.0]], "returned info['mode'] = [1.0, 2.0] (list) in step 1, of shape (2,), where earlier steps' were ()"),
+    ([1.0, 2j], "returned info['mode'] = 2j (complex) in step 1, not a real number"),
+])
+def test_an_info_value_a_behaviour_records_that_is_not_a_number_names_env_generation_and_sample(values, words):
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.1), lambda: InfoEnv(values), policy="linear", behavior=mode_seen,
+                      workers=0, noise_table_size=2**14)
+    with pytest.raises(EvaluationError) as caught:
+        trainer.fit(1, progress=False)
+    message = str(caught.value)
+    assert message.startswith("env InfoEnv: ") and words in message and "@trajectory(info=...)" in message, message
+    assert "at generation 0, sample 0" in message and caught.value.generation == 0 and caught.value.sample == 0
+    good = Trainer(MaxVar(population_size=4, sigma=0.1), lambda: InfoEnv([1, 2.5, np.float32(3)]), policy="linear",
+                   behavior=mode_seen, workers=0, noise_table_size=2**14)
+    assert good.fit(1, progress=False)[0]["bc_max"] == [1 + 2.5 + 3 + 3]
+
+
+def test_observation_entries_past_the_observation_are_refused_when_the_trainer_is_built():
+    @trajectory(observation=(2, 500))
+    def too_far(episode):
+        return np.zeros(1)
+
+    with pytest.raises(ValueError, match=r"behaviour 'too_far' declares observation entries \[500\], but env InfoEnv's "
+                                         r"observations have 3 entries"):
+        Trainer(MaxVar(population_size=4, sigma=0.1), lambda: InfoEnv([1.0]), policy="linear", behavior=too_far, workers=0)

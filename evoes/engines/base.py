@@ -13,7 +13,8 @@ from evoes.engines.batch import RowError
 from evoes.episode import Episode
 from evoes.errors import EvaluationError
 from evoes.evaluation import Block, EvaluationResult, WorkerSpec
-from evoes.trajectory import MissingInfo, Recorder, needs_of
+from evoes.policies.base import ActionError
+from evoes.trajectory import BadInfo, MissingInfo, Recorder, needs_of
 
 
 class StateMoments:
@@ -99,7 +100,10 @@ class Engine:
         policy, b = self.spec.policy, len(block)
         envs = self.envs_for(block)
         physics_before = envs.physics_seconds
-        act = policy.actor(block.params, block.obs_mean, block.obs_std, block.obs_clip)
+        try:
+            act = policy.actor(block.params, block.obs_mean, block.obs_std, block.obs_clip)
+        except Exception as error:
+            self.policy_failed(error, block, None)
         everyone = np.arange(b)
         obs = np.zeros((b, policy.obs_dim), dtype=np.float32)
         try:
@@ -123,7 +127,10 @@ class Engine:
             self.check_finite(obs, live, block)
             moments.add(obs, live)
             tick = time.perf_counter()
-            actions = act(obs)
+            try:
+                actions = act(obs)
+            except Exception as error:
+                self.policy_failed(error, block, t)
             forward += time.perf_counter() - tick
             try:
                 observation, reward, term, trunc, terms = envs.step(actions[rows], live)
@@ -145,7 +152,11 @@ class Engine:
                 infos[k] = envs.info(k, terms, j)
         self.check_finite(obs, everyone, block)
 
-        episodes = self.episodes(obs, infos, returns, lengths, terminated, [envs.view(k) for k in range(b)], recorder)
+        try:
+            trajectories = [recorder.trajectory(k) for k in range(b)]
+        except BadInfo as error:
+            self.fail(str(error), block, int(block.index[error.row]))
+        episodes = self.episodes(obs, infos, returns, lengths, terminated, [envs.view(k) for k in range(b)], trajectories)
         result = self.finish(block, episodes, moments)
         self._time(envs.physics_seconds - physics_before, forward, start)
         return result
@@ -156,13 +167,24 @@ class Engine:
             message += f": {type(error).__name__}: {error}"
         raise EvaluationError(message, generation=block.generation, sample=sample) from error
 
+    def policy_failed(self, error: Exception, block: Block, step: int | None):
+        """Raise, naming the policy, the step and the block's samples (its forward acts on them all
+        at once), what the policy's forward raised or returned wrongly."""
+        if isinstance(error, EvaluationError):
+            raise error
+        what = str(error) if isinstance(error, ActionError) else f"raised {type(error).__name__}: {error}"
+        during = "when bound to the block's parameters" if step is None else f"in step {step}"
+        message = (f"env {self.spec.env_name}: policy {type(self.spec.policy).__name__} {what} ({during} at generation "
+                   f"{block.generation}, {result_checks.sample_names(block.index)})")
+        raise EvaluationError(message, generation=block.generation, sample=int(block.index[0])) from error
+
     def check_finite(self, obs: np.ndarray, rows: np.ndarray, block: Block) -> None:
         if not np.isfinite(obs[rows]).all():
             bad = rows[~np.isfinite(obs[rows]).all(axis=1)][0]
             self.fail("returned a non-finite observation", block, int(block.index[bad]))
 
     @staticmethod
-    def episodes(obs, infos, returns, lengths, terminated, envs, recorder: Recorder) -> list[Episode]:
+    def episodes(obs, infos, returns, lengths, terminated, envs, trajectories: list) -> list[Episode]:
         """The block's finished episodes from its per-row arrays; ``envs[k]`` is what extractors read."""
         return [
             Episode(
@@ -173,7 +195,7 @@ class Engine:
                 terminated=bool(terminated[k]),
                 truncated=not terminated[k],
                 env=envs[k],
-                trajectory=recorder.trajectory(k),
+                trajectory=trajectories[k],
             )
             for k in range(len(obs))
         ]

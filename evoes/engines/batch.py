@@ -54,9 +54,10 @@ class GymnasiumBatch:
     def reset(self, rows: np.ndarray, seeds) -> np.ndarray:
         for j, (k, seed) in enumerate(zip(rows, seeds)):
             try:
-                observation, _ = self.envs[k].reset(seed=int(seed))
+                returned = self.envs[k].reset(seed=int(seed))
             except Exception as error:
                 raise RowError(int(k), error) from error
+            observation, _ = result_checks.reset_result(returned, self.env_name, self.generation, int(self.index[k]))
             self.obs[j] = self._observation(observation, k, None)
             self.elapsed[k] = 0
         return self.obs[: len(rows)]
@@ -66,12 +67,15 @@ class GymnasiumBatch:
         for j, k in enumerate(rows):
             t = int(self.elapsed[k])
             try:
-                observation, reward, term, trunc, info = self.envs[k].step(actions[j])
+                returned = self.envs[k].step(actions[j])
             except Exception as error:
                 raise RowError(int(k), error) from error
+            sample = int(self.index[k])
+            observation, reward, term, trunc, info = result_checks.step_result(returned, self.env_name, self.generation, sample, t)
             self.obs[j] = self._observation(observation, k, t)
-            self.reward[j] = result_checks.reward(reward, self.env_name, self.generation, int(self.index[k]), t)
-            self.terminated[j], self.truncated[j] = bool(term), bool(trunc)
+            self.reward[j] = result_checks.reward(reward, self.env_name, self.generation, sample, t)
+            self.terminated[j] = result_checks.flag(term, "terminated", self.env_name, self.generation, sample, t)
+            self.truncated[j] = result_checks.flag(trunc, "truncated", self.env_name, self.generation, sample, t)
             self.infos[j] = info
             self.elapsed[k] = t + 1
         self.physics_seconds += time.perf_counter() - start

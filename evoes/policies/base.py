@@ -9,6 +9,11 @@ import numpy as np
 from evoes.signatures import constructor_arguments
 
 
+class ActionError(ValueError):
+    """A policy's forward returned what is not one row of real numbers per observation, as many
+    as the action space needs (``action_dim``)."""
+
+
 class Policy:
     """Maps a flat float32 parameter vector and an observation to an action.
 
@@ -57,11 +62,34 @@ class Policy:
         raise NotImplementedError
 
     def bind(self, params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-        raw = self.forward(params)
+        forward, action_dim = self.forward(params), self.action_dim
+
+        def raw(obs):
+            out = forward(obs)
+            if type(out) is not np.ndarray or out.shape != (len(obs), action_dim) or out.dtype.kind not in "biuf":
+                out = self.checked_outputs(out, len(obs))
+            return out
+
         if self.discrete:
             return lambda obs: np.argmax(raw(obs), axis=1)
         low, high, shape = self._low, self._high, self._action_shape
         return lambda obs: np.clip(raw(obs), low, high).reshape((-1, *shape))
+
+    def checked_outputs(self, out, rows: int) -> np.ndarray:
+        """``forward``'s outputs for ``rows`` observations as an array, refused (``ActionError``)
+        unless they are (rows, action_dim) real numbers: a wrong shape would otherwise reach the
+        env broadcast, or fail in numpy with no word of the policy."""
+        try:
+            array = np.asarray(out.detach().cpu().numpy() if hasattr(out, "detach") else out)
+        except (TypeError, ValueError) as error:
+            raise ActionError(f"forward returned {type(out).__name__} values that are not an array ({error})") from None
+        if array.dtype.kind not in "biuf":
+            raise ActionError(f"forward returned {array.dtype} values, not real numbers")
+        if array.shape != (rows, self.action_dim):
+            what = f"{self.action_dim} logits" if self.discrete else f"{self.action_dim} action values"
+            raise ActionError(f"forward returned outputs of shape {array.shape} for {rows} observations, but the action space "
+                              f"{self.action_space} needs ({rows}, {self.action_dim}): {what} per observation")
+        return array
 
     def actor(self, params: np.ndarray, obs_mean, obs_std, obs_clip: float) -> Callable[[np.ndarray], np.ndarray]:
         """What a rollout does each step: observations (B, obs_dim) → actions of ``bind(params)``,
