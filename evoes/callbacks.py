@@ -156,7 +156,7 @@ def check_key(trainer, key: str, added: set, who: str) -> None:
         return
     name, _, index = key.rpartition("/")
     if name in lists and index.isdigit():
-        n = bc_width(trainer) if name in BC_KEYS else None
+        n = bc_width(trainer) if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
         if n is not None and int(index) >= n:
             raise ValueError(f"{who}: record key {key!r} names entry {index} of {name}, but the run's behaviour returns {n} "
                              f"value{'s' if n != 1 else ''} ({name}/0 to {name}/{n - 1})")

@@ -285,8 +285,10 @@ def _refused_before_training(callback, error, *words, trainer=None):
     (lambda d: StopOnThreshold("eval/return_mean", 1.0), ValueError, ["no key 'eval/return_mean'"]),  # no EvalCallback adds it
     (lambda d: StopOnThreshold("fitness_max/0", 1.0), ValueError, ["no key 'fitness_max/0'"]),
     (lambda d: StopOnThreshold("stopped_by", 1.0), ValueError, ["no key 'stopped_by'"]),
+    (lambda d: [EvalCallback(ENV), StopOnThreshold("eval/bc_mean/1", 1.0)], ValueError, ["'eval/bc_mean/1'", "returns 1 value"]),
     (lambda d: CheckpointCallback(d, best_key="bc_min"), TypeError, ["'bc_min' holds a list", "'bc_min/0'"]),
-], ids=["bc_max/7", "fitnes_max", "best_key=nope", "bc_std/1", "eval-without-eval", "fitness_max/0", "stopped_by", "bc_min"])
+], ids=["bc_max/7", "fitnes_max", "best_key=nope", "bc_std/1", "eval-without-eval", "fitness_max/0", "stopped_by", "eval/bc_mean/1",
+     "bc_min"])
 def test_keys_a_callback_reads_are_checked_before_the_first_generation(tmp_path, callback, error, words):
     _refused_before_training(callback(tmp_path / "ck"), error, *words)
     assert not (tmp_path / "ck").exists() or not list((tmp_path / "ck").iterdir())
