@@ -19,7 +19,7 @@ import numpy as np
 
 from evoes import checkpoint, generation, result_checks, validation
 from evoes.backends.rollout_worker import RolloutWorker
-from evoes.behaviors import get_behavior, width
+from evoes.behaviors import get_behavior
 from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
 from evoes.evaluation import EvaluationRequest, blocks
@@ -135,15 +135,6 @@ def as_callbacks(callback):
                     f"got {callback!r} ({type(callback).__name__})")
 
 
-def bc_width(trainer) -> int | None:
-    """How many values the run's behaviour returns, where that is known before a generation."""
-    if trainer._bc_dim is not None:
-        return trainer._bc_dim
-    if trainer.history and isinstance(trainer.history[-1].get("bc_mean"), list):
-        return len(trainer.history[-1]["bc_mean"])
-    return width(trainer._behavior_fn, trainer.policy.obs_dim)
-
-
 def check_key(trainer, key: str, added: set, who: str) -> None:
     """Refuse ``key`` unless the records of ``trainer``'s run will have it: a key of every record
     (``metrics.RECORD_KEYS``), one of a list such as ``"bc_max/0"`` (its index checked against the
@@ -156,7 +147,7 @@ def check_key(trainer, key: str, added: set, who: str) -> None:
         return
     name, _, index = key.rpartition("/")
     if name in lists and index.isdigit():
-        n = bc_width(trainer) if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
+        n = trainer.behaviour_width() if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
         if n is not None and int(index) >= n:
             raise ValueError(f"{who}: record key {key!r} names entry {index} of {name}, but the run's behaviour returns {n} "
                              f"value{'s' if n != 1 else ''} ({name}/0 to {name}/{n - 1})")

@@ -13,7 +13,7 @@ import torch
 
 from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, trainer_state, validation
 from evoes.backends import Backend, make_backend
-from evoes.behaviors import get_behavior
+from evoes.behaviors import get_behavior, width as behaviour_width
 from evoes.budget import Budget
 from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
@@ -130,6 +130,15 @@ class Trainer:
             components=self.strategy.components, noise_size=self._noise_size, workers=self.workers,
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
+
+    def behaviour_width(self) -> int | None:
+        """How many values the run's behaviour returns, where that is known before a generation:
+        from a generation run or restored, else from the behaviour itself (``behaviors.width``)."""
+        if self._bc_dim is not None:
+            return self._bc_dim
+        if self.history and isinstance(self.history[-1].get("bc_mean"), list):
+            return len(self.history[-1]["bc_mean"])
+        return behaviour_width(self._behavior_fn, self.policy.obs_dim)
 
     def _spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""

@@ -39,7 +39,7 @@ class FakeHttp2Server:
     """On 127.0.0.1: answers each connection's HTTP/2 preface with a SETTINGS frame, as any gRPC
     server does, then says nothing more (``close=True``: hangs up). Stops itself after ``seconds``."""
 
-    def __init__(self, close=False, seconds=10.0):
+    def __init__(self, close=False, seconds=30.0):
         self.socket = socket.create_server(("127.0.0.1", 0))
         self.socket.settimeout(0.1)
         self.port, self.close, self.deadline = self.socket.getsockname()[1], close, time.monotonic() + seconds
@@ -53,7 +53,7 @@ class FakeHttp2Server:
                 connection, _ = self.socket.accept()
             except (TimeoutError, OSError):
                 continue
-            connection.settimeout(1.0)
+            connection.settimeout(5.0)
             try:
                 connection.recv(24)
                 connection.sendall(SETTINGS_FRAME)
@@ -169,7 +169,7 @@ def test_ray_connect_timeout_bounds_a_ray_init_that_hangs_after_the_probe(scheme
     report = json.loads(done.stdout.strip().splitlines()[-1])
     address = f"{scheme}127.0.0.1:"
     assert report["error"].startswith(f"ConnectionError: could not connect to the Ray cluster at ray_address '{address}"), report
-    assert "ray.init did not finish within ray_connect_timeout 2 s, and was ended" in report["error"], report
+    assert "ray.init did not finish within ray_connect_timeout 2 s; the attempt is abandoned" in report["error"], report
     assert report["seconds"] < 3.0 and not report["initialized"], report
 
 
@@ -220,7 +220,7 @@ def test_a_connect_waits_for_the_attempt_an_earlier_one_abandoned(monkeypatch):
     monkeypatch.setattr(ray, "init", init)
     monkeypatch.setattr(ray, "shutdown", lambda: calls.append("shutdown"))
     start = time.monotonic()
-    with pytest.raises(ConnectionError, match=r"ray.init did not finish within ray_connect_timeout 0.5 s, and was ended"):
+    with pytest.raises(ConnectionError, match=r"ray.init did not finish within ray_connect_timeout 0.5 s; the attempt is abandoned"):
         ray_session.Session._connect(ray, "ray_address", "127.0.0.1:6379", 0.5)
     assert time.monotonic() - start < 1.0
     ray_session.Session._connect(ray, "ray_address", "127.0.0.1:6379", 2.0)

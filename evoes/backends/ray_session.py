@@ -75,12 +75,12 @@ def _host_port(address: str) -> tuple[str, int]:
 
 
 def reach(name: str, address: str, timeout: float, seconds: float | None = None) -> None:
-    """Fail within ``seconds`` (by default ``timeout``, the ``ray_connect_timeout`` named), naming ``address``, unless what answers there is a Ray
-    GCS (it gives its cluster id) or, at ``ray://``, a Ray Client server (it answers a PING).
-    Ray itself retries a closed port, or a port of another service, for minutes; any gRPC server
-    speaks HTTP/2, so only a question of Ray's own tells a Ray cluster from another service.
-    The channel is Ray's (its TLS and token settings); a GCS that refuses the token is let
-    through, for ``ray.init`` to say why."""
+    """Fail within ``seconds`` (by default ``timeout``, the ``ray_connect_timeout`` named),
+    naming ``address``, unless what answers there is a Ray GCS (it gives its cluster id) or, at
+    ``ray://``, a Ray Client server (it answers a PING). Ray itself retries a closed port, or a
+    port of another service, for minutes; any gRPC server speaks HTTP/2, so only a question of
+    Ray's own tells a Ray cluster from another service. The channel is Ray's (its TLS and token
+    settings); a GCS that refuses the token is let through, for ``ray.init`` to say why."""
     import grpc
     from ray.exceptions import AuthenticationError
 
@@ -199,15 +199,23 @@ class Attempt(threading.Thread):
             pass
 
     def wait(self, seconds: float) -> bool:
-        """Whether the attempt finished within ``seconds``; if not, it is abandoned and ended."""
-        if self.finished.wait(max(seconds, 0.0)):
-            return True
+        """Whether the attempt finished within ``seconds``; if not (or if the wait is interrupted,
+        by Ctrl-C say), it is abandoned and ended."""
+        try:
+            finished = self.finished.wait(max(seconds, 0.0))
+        except BaseException:
+            self._abandon()
+            raise
+        return finished or not self._abandon()
+
+    def _abandon(self) -> bool:
+        """Abandon the attempt unless it has finished; whether it was abandoned."""
         with self.lock:
             if self.finished.is_set():
-                return True
+                return False
             self.abandoned = True
             ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.ident), ctypes.py_object(ConnectAbandoned))
-        return False
+        return True
 
 
 def _quiet_thread_warning(record: logging.LogRecord) -> bool:
@@ -273,7 +281,8 @@ class Session:
         if not finished:
             cls.abandoned = attempt
             raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: ray.init did not finish within "
-                                  f"ray_connect_timeout {timeout:g} s, and was ended; {START_HINT}")
+                                  f"ray_connect_timeout {timeout:g} s; the attempt is abandoned, ended and undone as soon as "
+                                  f"Ray's call returns; {START_HINT}")
         error = attempt.error
         if isinstance(error, (ConnectionError, RuntimeError, ValueError, TimeoutError)):
             raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: {error}; {START_HINT}") from error
