@@ -15,7 +15,7 @@ import torch
 from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, run_folder, trainer_state
 from evoes import validation
 from evoes.backends import Backend, make_backend
-from evoes.behaviors import get_behavior
+from evoes.behaviors import get_behavior, width as behaviour_width
 from evoes.budget import Budget
 from evoes.engines import execution_plan, rebuilt
 from evoes.envs.resolve import resolve_env
@@ -27,6 +27,7 @@ from evoes.run_config import Execution, RunConfig
 from evoes.threads import driver_threads
 from evoes.evaluation import EvaluationRequest, WorkerSpec
 from evoes.strategies import Outcome, Strategy, as_strategy
+from evoes.trajectory import check_declarations
 
 
 class Trainer:
@@ -79,6 +80,8 @@ class Trainer:
         self._behavior_fn = get_behavior(self.behavior)
         self.fitness = self.strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
+        check_declarations({("behaviour", _name(self.behavior, "behavior")): self._behavior_fn,
+                            ("fitness", _name(self.fitness, "fitness")): self._fitness_fn}, self.policy.obs_dim, self.env_name)
         self.horizon = config.horizon if config.horizon is not None else (preset.horizon if preset else None)
         workers = execution.workers
         if workers is None and execution.backend is None and preset is not None and preset.workers is not None:
@@ -133,13 +136,20 @@ class Trainer:
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
 
+    def behaviour_width(self) -> int | None:
+        """How many values the run's behaviour returns, where that is known before a generation:
+        from a generation run or restored, else from the behaviour itself (``behaviors.width``)."""
+        if self._bc_dim is not None:
+            return self._bc_dim
+        if self.history and isinstance(self.history[-1].get("bc_mean"), list):
+            return len(self.history[-1]["bc_mean"])
+        return behaviour_width(self._behavior_fn, self.policy.obs_dim)
+
     def _spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""
-        def name(fn, default):
-            return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
         return WorkerSpec(env_factory=self._env_factory, env_name=self.env_name, policy=self.policy, behavior=self._behavior_fn,
-                          behavior_name=name(self.behavior, "behavior"), fitness=self._fitness_fn,
-                          fitness_name=name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
+                          behavior_name=_name(self.behavior, "behavior"), fitness=self._fitness_fn,
+                          fitness_name=_name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
                           horizon=self.horizon, block_size=self.block_size, engine=self.engine, engine_threads=self.engine_threads)
 
     @property
@@ -354,6 +364,11 @@ class Trainer:
             self.close()
         except Exception:
             pass
+
+
+def _name(fn, default: str) -> str:
+    """A behaviour's or fitness's name in messages: its registered name, else the function's."""
+    return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
 
 
 Trainer.__init__.__signature__ = inspect.Signature([
