@@ -14,6 +14,9 @@ with no trainer and no torch:
     env = evoes.envs.make_env(policy.env_id, **policy.env_kwargs)
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(policy(obs))
+    action, _ = policy.predict(obs, deterministic=True)   # stable-baselines3's call
+
+An observation of another shape than the policy's is refused, naming the env it was trained on.
 
 Files of format version 1 (MLP and constant policies only, named by ``kind``) still load.
 """
@@ -25,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from evoes import validation
+from evoes.mean_policy import MeanPolicy, component_index
 from evoes.specs import build_policy, policy_spec
 from evoes.version import __version__
 
@@ -36,15 +40,7 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
     """Write ``trainer``'s mean policy (or mixture ``component``'s centre) to ``path``; returns the path."""
     validation.writable_file("path", path)
     policy, population = trainer.policy, trainer.population
-    components = population.components
-    if component is None:
-        if components > 1:
-            raise ValueError(f"the population is a mixture of {components} components: choose one with component= "
-                             f"(evoes export CHECKPOINT --component K), K from 0 to {components - 1}")
-        component = 0
-    component = validation.non_negative_int("component", component)
-    if component >= components:
-        raise ValueError(f"component must be in 0..{components - 1}, got {component!r}")
+    component = component_index(population, component)
     spec = policy_spec(policy)
     try:
         described = json.dumps(spec)
@@ -106,8 +102,9 @@ def _version_1_spec(arrays: dict) -> dict:
     return {"name": "mlp", "arguments": {"hidden": [int(arrays[f"bias_{i}"].shape[0]) for i in range(int(arrays["layers"]) - 1)]}}
 
 
-class ExportedPolicy:
-    """observation → action for one exported policy; also takes a batch (N, *observation_shape)."""
+class ExportedPolicy(MeanPolicy):
+    """observation → action for one exported policy; also takes a batch (N, *observation_shape),
+    and answers stable-baselines3's ``predict``."""
 
     def __init__(self, path: str | os.PathLike):
         path = os.fspath(path)
@@ -122,24 +119,20 @@ class ExportedPolicy:
             raise ValueError(f"{path} has policy format {int(arrays['version'])}; this evoes reads up to {VERSION}")
         self.path = path
         self.metadata = json.loads(str(arrays["metadata"]))
-        self.env_id = self.metadata.get("env_id")
         self.env_kwargs = self.metadata.get("env_kwargs") or {}
         self.observation_shape = tuple(int(d) for d in arrays["observation_shape"])
-        self.obs_dim = int(np.prod(self.observation_shape))
-        self.obs_mean, self.obs_std = arrays["obs_mean"], arrays["obs_std"]
-        self.obs_clip = np.float32(arrays["obs_clip"])
         self.discrete = str(arrays["action_type"]) == "discrete"
         if not self.discrete:
             self.action_low, self.action_high = arrays["action_low"], arrays["action_high"]
             self.action_shape = tuple(int(d) for d in arrays["action_shape"])
         spec = json.loads(str(arrays["policy"])) if "policy" in arrays else _version_1_spec(arrays)
         self.kind = str(arrays["kind"])
-        self.policy = build_policy(spec)(self._observation_space(arrays), self._action_space(arrays))
-        self.uses_observations = self.policy.uses_observations
-        self.params = self.policy.imported(arrays)
-        if self.params.shape != (self.policy.num_params,):
-            raise ValueError(f"{path} holds {self.params.size} parameters for a {spec['name']!r} policy of {self.policy.num_params}")
-        self._act = self.policy.actor(self.params[None, :], self.obs_mean, self.obs_std, self.obs_clip)
+        policy = build_policy(spec)(self._observation_space(arrays), self._action_space(arrays))
+        params = policy.imported(arrays)
+        if params.shape != (policy.num_params,):
+            raise ValueError(f"{path} holds {params.size} parameters for a {spec['name']!r} policy of {policy.num_params}")
+        super().__init__(policy, params, arrays["obs_mean"], arrays["obs_std"], arrays["obs_clip"],
+                         self.metadata.get("env_id"), source=f"the policy in {path}")
 
     def _observation_space(self, arrays: dict) -> gym.spaces.Box:
         if "observation_low" not in arrays:
@@ -152,14 +145,6 @@ class ExportedPolicy:
             return gym.spaces.Discrete(int(arrays["action_n"]))
         shape = self.action_shape
         return gym.spaces.Box(self.action_low.reshape(shape), self.action_high.reshape(shape), shape, dtype=np.float32)
-
-    def __call__(self, observation):
-        x = np.asarray(observation, dtype=np.float32)
-        single = x.ndim <= 1 or x.shape == self.observation_shape
-        actions = self._act(x.reshape(-1, self.obs_dim))
-        if not single:
-            return actions
-        return int(actions[0]) if self.discrete else actions[0]
 
     def __repr__(self) -> str:
         sizes = list(getattr(self.policy, "sizes", ()))

@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, trainer_state, validation
+from evoes import checkpoint, fit_loop, generation, initialization, mean_policy, resources, result_checks, run_config, trainer_state, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior
 from evoes.budget import Budget
@@ -263,6 +263,13 @@ class Trainer:
         spec = self._spec()
         result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, *,
+                component: int | None = None):
+        """stable-baselines3's ``predict`` for the population's mean policy (a mixture's
+        ``component``): ``(actions, None)`` for one observation or a batch, acting as the rollouts
+        do with the current observation statistics (see ``evoes.mean_policy``)."""
+        return mean_policy.of_trainer(self, component).predict(observation, state, episode_start, deterministic)
 
     def _check(self, result, g: int) -> None:
         spec = self._spec()
