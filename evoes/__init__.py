@@ -50,6 +50,7 @@ _EXPORTS = {
     "register_behavior": "evoes.behaviors",
     "export_policy": "evoes.export",
     "load_policy": "evoes.export",
+    "evaluate_policy": "evoes.policy_evaluation",
 }
 
 __all__ = list(_EXPORTS)

@@ -78,6 +78,7 @@ def _metadata(trainer, component: int) -> dict:
     return {
         "env_id": trainer.env_id,
         "env_kwargs": getattr(trainer, "env_kwargs", {}),
+        "horizon": trainer.horizon,
         "generation": trainer.generation,
         "strategy": getattr(trainer.strategy, "name", type(trainer.strategy).__name__),
         "component": component,
@@ -120,6 +121,7 @@ class ExportedPolicy(MeanPolicy):
         self.path = path
         self.metadata = json.loads(str(arrays["metadata"]))
         self.env_kwargs = self.metadata.get("env_kwargs") or {}
+        self.horizon = self.metadata.get("horizon")
         self.observation_shape = tuple(int(d) for d in arrays["observation_shape"])
         self.discrete = str(arrays["action_type"]) == "discrete"
         if not self.discrete:
