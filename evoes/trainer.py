@@ -60,6 +60,7 @@ class Trainer:
             if source is not None and policy is None:
                 policy = source["policy"]
         resolved = resolve_env(env, self.env_kwargs)
+        self.env_kwargs = resolved.env_kwargs
         self._env_instance, self._env_factory, self.env_id = resolved.instance, resolved.factory, resolved.env_id
         self.preset = preset = resolved.preset
         probe = resolved.probe()
