@@ -51,6 +51,9 @@ _EXPORTS = {
     "export_policy": "evoes.export",
     "load_policy": "evoes.export",
     "evaluate_policy": "evoes.policy_evaluation",
+    "Logger": "evoes.metrics",
+    "WandbLogger": "evoes.loggers",
+    "MLflowLogger": "evoes.loggers",
 }
 
 __all__ = list(_EXPORTS)

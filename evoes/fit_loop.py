@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 from evoes import checkpoint, result_checks, run_description, run_folder, validation
 from evoes.budget import Budget
 from evoes.callbacks import CallbackList, as_callbacks
+from evoes.loggers import ConsoleTable, as_loggers
 from evoes.metrics import MetricsWriter
 from evoes.progress import Progress
 from evoes.version import __version__
@@ -32,10 +33,11 @@ class FitArguments:
     callbacks: CallbackList
     function: Callable | None
     stop: Callable | None
+    loggers: list
 
 
 def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
-            callback, allow_pickle) -> FitArguments:
+            callback, allow_pickle, logger=None, verbose=0) -> FitArguments:
     """``fit``'s arguments for ``trainer``, checked; a checkpoint path is probed and the trainer
     encoded once, so a path that cannot be written or a trainer that cannot be saved fails now."""
     budget = _budget(trainer, generations, env_steps, seconds)
@@ -47,10 +49,16 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     log_dir = validation.optional(validation.path, "log_dir", log_dir)
     checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
     callbacks, function = as_callbacks(callback)
+    loggers = as_loggers(logger)
+    if isinstance(verbose, bool) or not isinstance(verbose, int) or verbose not in (0, 1):
+        raise ValueError(f"verbose must be 0 (quiet) or 1 (each generation's record as a table), got {verbose!r}")
+    if verbose:
+        loggers.append(ConsoleTable())
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
-    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function, stop)
+    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function, stop,
+                        loggers)
 
 
 def run(trainer, args: FitArguments) -> list[dict]:
@@ -62,14 +70,17 @@ def run(trainer, args: FitArguments) -> list[dict]:
                    f"engine {trainer.engine}")
         trainer._announced = True
     trainer.budget = budget = args.budget
-    logger = MetricsWriter(args.log_dir, trainer.history) if args.log_dir is not None else None
+    run_config = run_description.fit_config(trainer, budget, args.checkpoint_every) if args.log_dir or args.loggers else {}
+    logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):
-        run_folder.write_config(config, run_description.fit_config(trainer, budget, args.checkpoint_every),
+        run_folder.write_config(config, run_config,
                                 f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it")
     bar = Progress(budget, args.progress)
     budget.start()
     try:
+        for extra in args.loggers:
+            extra.start(run_config, trainer.history)
         while budget.exhausted() is None:
             record = trainer.step()
             budget.charge(record["env_steps"])
@@ -79,6 +90,8 @@ def run(trainer, args: FitArguments) -> list[dict]:
                 budget.stopped_by = record["stopped_by"] = reason
             if logger:
                 logger.write(record, trainer.last_result.bc, trainer.last_samples.component)
+            for extra in args.loggers:
+                extra.write(record)
             bar.advance(record)
             if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
@@ -93,6 +106,8 @@ def run(trainer, args: FitArguments) -> list[dict]:
         bar.close()
         if logger:
             logger.close()
+        for extra in args.loggers:
+            extra.close()
     args.callbacks.on_run_end(trainer)
     return trainer.history
 

@@ -1,7 +1,9 @@
 """What a run reports: one record per generation, kept in ``history.jsonl``, ``progress.csv``
-and TensorBoard.
+and TensorBoard, each a ``Logger``.
 
-The trainer builds the records; ``MetricsWriter`` writes them. After a resume the log holds each
+The trainer builds the records; ``MetricsWriter`` writes them into a log folder, and any other
+``Logger`` passed to ``fit(logger=)`` gets them too (``evoes.loggers``: the console table of
+``fit(verbose=1)``, Weights & Biases, MLflow). After a resume the log holds each
 generation once: ``history.jsonl`` and ``progress.csv`` are rewritten from the trainer's history
 (the checkpoint's) and TensorBoard purges the events of generations the resumed run will redo, so
 its steps never go back. TensorBoard's main run is stepped by generation; its ``by_env_steps`` run
@@ -21,6 +23,9 @@ from evoes.run_folder import HISTORY, save_bcs
 #: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std and
 #: the namespaced keys callbacks add (``eval/...``).
 SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
+
+#: The scalars TensorBoard's HParams tab compares runs by.
+HPARAM_METRICS = ("objective", "fitness_max", "fitness_mean")
 
 PROGRESS = "progress.csv"
 #: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
@@ -124,12 +129,60 @@ def flat(record: dict, prefix: str = "") -> dict:
     return row
 
 
-class ProgressCSV:
+class Logger:
+    """Where a run's records go. ``fit`` calls ``start(run, history)`` before its first
+    generation (``run``: the run as its config, what ``config.yaml`` holds; ``history``: the
+    generations already run, for a resumed run), ``write(record)`` after each generation, once
+    the callbacks have added their keys, and ``close()`` when it ends, whether or not it raised."""
+
+    def start(self, run: dict, history: list[dict]) -> None:
+        pass
+
+    def write(self, record: dict) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class HistoryJSONL(Logger):
+    """``history.jsonl``: each record as one JSON line, rewritten at the start to hold exactly the
+    history (a resumed run's, once each)."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.file = None
+
+    def start(self, run: dict, history: list[dict]) -> None:
+        tmp = f"{self.path}.tmp"
+        with open(tmp, "w") as handle:
+            handle.writelines(json.dumps(record) + "\n" for record in history)
+        os.replace(tmp, self.path)
+        self.file = open(self.path, "a", buffering=1)
+
+    def write(self, record: dict) -> None:
+        self.file.write(json.dumps(record) + "\n")
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+
+
+class ProgressCSV(Logger):
     """``progress.csv``: one row a generation, as stable-baselines3's CSV logger writes it; the
     file is rewritten with a wider header when a record brings new columns (a first evaluation)."""
 
-    def __init__(self, path: str, history: list[dict]):
+    def __init__(self, path: str):
         self.path = path
+        self.rows, self.columns = [], []
+
+    def start(self, run: dict, history: list[dict]) -> None:
         self.rows = [flat(record) for record in history]
         self.columns = list(dict.fromkeys(key for row in self.rows for key in row))
         self._rewrite()
@@ -156,68 +209,95 @@ class ProgressCSV:
             csv.DictWriter(handle, self.columns, restval="", lineterminator="\n").writerow(row)
 
 
-class MetricsWriter:
-    """Appends records to ``log_dir/history.jsonl``, ``progress.csv`` and TensorBoard events,
-    starting from ``history`` (the generations already run): the files are rewritten to hold
-    exactly those first, and TensorBoard events past them are purged."""
+class TensorBoardLog(Logger):
+    """TensorBoard events in ``log_dir``, stepped by generation, and in its ``by_env_steps`` run
+    by cumulative env steps; the events of generations a resumed run redoes are purged. A fresh
+    run's config goes to the HParams tab (``hparams``)."""
 
-    def __init__(self, log_dir, history: list[dict]):
+    def __init__(self, log_dir):
+        self.log_dir = os.fspath(log_dir)
+        self.writer = self.by_env_steps = None
+
+    def start(self, run: dict, history: list[dict]) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        by_env_steps = os.path.join(self.log_dir, BY_ENV_STEPS)
+        for directory in (self.log_dir, by_env_steps):
+            wait_for_a_later_event_file_name(directory)
+        self.writer = SummaryWriter(self.log_dir, purge_step=history[-1]["generation"] + 1 if history else 0)
+        purge = total_env_steps(history) + 1 if history else 0
+        self.by_env_steps = SummaryWriter(by_env_steps, purge_step=purge)
+        if run and not history:
+            self.hparams(run)
+
+    def hparams(self, run: dict) -> None:
+        """The run's config, flattened (``strategy/sigma``, ``policy/hidden/0``), as TensorBoard
+        hyperparameters, against the ``HPARAM_METRICS`` scalars the generations write."""
+        from torch.utils.tensorboard.summary import hparams
+
+        values = {key: value if isinstance(value, (bool, int, float, str)) else str(value) for key, value in flat(run).items()}
+        for summary in hparams(values, {key: 0.0 for key in HPARAM_METRICS}):
+            self.writer.file_writer.add_summary(summary)
+
+    def write(self, record: dict) -> None:
+        steps = record.get("total_env_steps")
+        for key, value in scalars(record).items():
+            self.writer.add_scalar(key, value, record["generation"])
+            if steps is not None:
+                self.by_env_steps.add_scalar(f"{BY_ENV_STEPS}/{key}", value, steps)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.by_env_steps.close()
+
+
+class MetricsWriter(Logger):
+    """A run's log folder: ``log_dir/history.jsonl``, ``progress.csv`` and TensorBoard events
+    (TensorBoard where installed), starting from ``history`` (the generations already run): the
+    files are rewritten to hold exactly those first, and TensorBoard events past them are purged.
+    ``run`` (the run as its config) becomes TensorBoard's hyperparameters."""
+
+    def __init__(self, log_dir, history: list[dict], run: dict | None = None):
         if not isinstance(log_dir, (str, os.PathLike)):
             raise TypeError(f"log_dir must be a path, got {log_dir!r}")
         if os.path.exists(log_dir) and not os.path.isdir(log_dir):
             raise ValueError(f"log_dir {os.fspath(log_dir)} is a file, not a directory")
         os.makedirs(log_dir, exist_ok=True)
         self.log_dir = log_dir
-        path = os.path.join(log_dir, HISTORY)
-        tmp = f"{path}.tmp"
-        with open(tmp, "w") as handle:
-            handle.writelines(json.dumps(record) + "\n" for record in history)
-        os.replace(tmp, path)
-        self.file = open(path, "a", buffering=1)
+        self.history = HistoryJSONL(os.path.join(log_dir, HISTORY))
         self.total_seconds = 0.0
-        self.csv = ProgressCSV(os.path.join(log_dir, PROGRESS), [self._timed(record) for record in history])
+        self.csv = ProgressCSV(os.path.join(log_dir, PROGRESS))
         try:
-            from torch.utils.tensorboard import SummaryWriter
+            import torch.utils.tensorboard  # noqa: F401
         except ImportError:
-            self.writer = self.by_env_steps = None
+            self.tensorboard = None
         else:
-            by_env_steps = os.path.join(os.fspath(log_dir), BY_ENV_STEPS)
-            for directory in (log_dir, by_env_steps):
-                wait_for_a_later_event_file_name(directory)
-            self.writer = SummaryWriter(os.fspath(log_dir), purge_step=history[-1]["generation"] + 1 if history else 0)
-            purge = total_env_steps(history) + 1 if history else 0
-            self.by_env_steps = SummaryWriter(by_env_steps, purge_step=purge)
+            self.tensorboard = TensorBoardLog(log_dir)
+        self.history.start(run or {}, history)
+        timed = [self._timed(record) for record in history]
+        self.csv.start(run or {}, timed)
+        if self.tensorboard is not None:
+            self.tensorboard.start(run or {}, timed)
 
     def write(self, record: dict, bc: np.ndarray | None = None, component: np.ndarray | None = None) -> None:
         """Log one record, and the generation's per-sample BCs (and mixture components) in
         ``bcs/gen_NNNN.npz`` where ``evoes plot`` reads them; its cumulative ``total_seconds``
         (the generations' own seconds) goes to the CSV and TensorBoard only, so records stay
         equal between identical runs."""
-        self.file.write(json.dumps(record) + "\n")
+        self.history.write(record)
         if bc is not None:
             save_bcs(self.log_dir, record["generation"], bc, component)
         timed = self._timed(record)
         self.csv.write(timed)
-        if self.writer is not None:
-            values = scalars(timed)
-            steps = record.get("total_env_steps")
-            for key, value in values.items():
-                self.writer.add_scalar(key, value, record["generation"])
-                if steps is not None:
-                    self.by_env_steps.add_scalar(f"{BY_ENV_STEPS}/{key}", value, steps)
+        if self.tensorboard is not None:
+            self.tensorboard.write(timed)
 
     def _timed(self, record: dict) -> dict:
         self.total_seconds += record["seconds"]
         return {**record, "total_seconds": self.total_seconds}
 
     def close(self) -> None:
-        self.file.close()
-        if self.writer is not None:
-            self.writer.close()
-            self.by_env_steps.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+        self.history.close()
+        if self.tensorboard is not None:
+            self.tensorboard.close()

@@ -169,6 +169,8 @@ class Trainer:
         checkpoint_every: int = 1,
         callback=None,
         allow_pickle: bool = False,
+        logger=None,
+        verbose: int = 0,
     ) -> list[dict]:
         """Train until a budget runs out and return the whole history.
 
@@ -186,9 +188,12 @@ class Trainer:
         cannot be saved, fails before the first generation. ``callback`` is a function
         ``callback(trainer, record)``, run after each generation once the record is logged and
         saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
+        ``logger`` is an ``evoes.metrics.Logger`` or a list of them (``evoes.loggers``: Weights &
+        Biases, MLflow), given each record after the callbacks; ``verbose=1`` prints each
+        generation's record as a table, as stable-baselines3 does.
         """
         args = fit_loop.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
-                                checkpoint_every, callback, allow_pickle)
+                                checkpoint_every, callback, allow_pickle, logger, verbose)
         return fit_loop.run(self, args)
 
     def check_fit(self, **arguments) -> None:

@@ -111,3 +111,24 @@ def test_a_resumed_writers_event_file_sorts_after_one_written_in_the_same_second
     for directory in (tmp_path, tmp_path / BY_ENV_STEPS):
         names = sorted(p.name for p in directory.iterdir() if p.name.startswith(EVENTS_PREFIX))
         assert len(names) == 2 and not names[-1].endswith(".1.9"), names
+
+
+def test_tensorboard_shows_the_runs_config_as_hyperparameters_once(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.07), "Pendulum-v1", horizon=5, workers=0)
+    trainer.fit(1, progress=False, log_dir=tmp_path)
+    trainer.fit(1, progress=False, log_dir=tmp_path)  # a second fit on the same log adds no second session
+    events = EventAccumulator(str(tmp_path))
+    events.Reload()
+    content = events.PluginTagToContent("hparams")
+    starts = [plugin_data_pb2.HParamsPluginData.FromString(raw).session_start_info for tag, raw in content.items()
+              if tag.endswith("session_start_info")]
+    assert len(starts) == 1
+    hparams = starts[0].hparams
+    assert hparams["strategy/name"].string_value == "maxvar"
+    assert hparams["strategy/sigma"].number_value == pytest.approx(0.07)
+    assert hparams["env/id"].string_value == "Pendulum-v1" and hparams["horizon"].number_value == 5
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(content["_hparams_/experiment"]).experiment
+    assert {m.name.tag for m in experiment.metric_infos} == {"objective", "fitness_max", "fitness_mean"}
