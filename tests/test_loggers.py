@@ -115,7 +115,7 @@ def test_weights_and_biases_offline_gets_the_config_and_every_generation(tmp_pat
     (path,) = tmp_path.glob("wandb/offline-run-*/run-*.wandb")
     records = list(wandb_records(path))
     histories = [r.history for r in records if r.WhichOneof("record_type") == "history"]
-    assert [h.step.num for h in histories] == [0, 1]
+    assert [h.step.num for h in histories] == [0, 1], [r.WhichOneof("record_type") for r in records]
     steps = [{item.key or "/".join(item.nested_key): json.loads(item.value_json) for item in h.item} for h in histories]
     for logged, record in zip(steps, history):
         assert logged["fitness_max"] == pytest.approx(record["fitness_max"]) and logged["bc_std/2"] == pytest.approx(record["bc_std"][2])
