@@ -4,6 +4,7 @@ run's config. The W&B and MLflow tests skip where the package is not installed."
 
 import json
 import struct
+import time
 
 import numpy as np
 import pytest
@@ -86,7 +87,8 @@ def test_the_table_spreads_short_lists_and_averages_long_ones():
 
 
 def wandb_records(path, block=32768):
-    """The protobuf records of a W&B ``.wandb`` file (LevelDB log framing after a 7-byte header)."""
+    """The protobuf records of a W&B ``.wandb`` file (LevelDB log framing after a 7-byte header),
+    up to the last one written whole."""
     from wandb.proto import wandb_internal_pb2
 
     data, pos, pending = open(path, "rb").read(), 7, b""
@@ -96,6 +98,8 @@ def wandb_records(path, block=32768):
             pos += room
             continue
         _, length, kind = struct.unpack("<IHB", data[pos:pos + 7])
+        if pos + 7 + length > len(data):
+            return  # a record still being written
         pending += data[pos + 7:pos + 7 + length]
         pos += 7 + length
         if kind in (1, 4):  # a whole record, or the last piece of one
@@ -113,7 +117,11 @@ def test_weights_and_biases_offline_gets_the_config_and_every_generation(tmp_pat
     monkeypatch.setenv("WANDB_SILENT", "true")
     history = trainer().fit(2, progress=False, logger=WandbLogger("evoes-test", dir=str(tmp_path)))
     (path,) = tmp_path.glob("wandb/offline-run-*/run-*.wandb")
+    deadline = time.monotonic() + 60
     records = list(wandb_records(path))
+    while "exit" not in [r.WhichOneof("record_type") for r in records] and time.monotonic() < deadline:
+        time.sleep(0.2)  # wandb-core may write the file's last records just after finish() returns
+        records = list(wandb_records(path))
     histories = [r.history for r in records if r.WhichOneof("record_type") == "history"]
     assert [h.step.num for h in histories] == [0, 1], [r.WhichOneof("record_type") for r in records]
     steps = [{item.key or "/".join(item.nested_key): json.loads(item.value_json) for item in h.item} for h in histories]
