@@ -146,3 +146,14 @@ def test_mlflow_gets_the_config_as_params_and_each_generation_as_a_step(tmp_path
     assert [m.step for m in logged] == [r["generation"] for r in history]
     assert [m.value for m in logged] == pytest.approx([r["fitness_max"] for r in history])
     assert np.isclose(run.data.metrics["bc_std/1"], history[-1]["bc_std"][1])
+
+
+@pytest.mark.parametrize("name, module", [("WandbLogger", "wandb"), ("MLflowLogger", "mlflow")])
+def test_a_logger_whose_package_is_missing_says_how_to_install_it_when_made(monkeypatch, name, module):
+    import sys
+
+    from evoes import loggers
+
+    monkeypatch.setitem(sys.modules, module, None)  # import raises ImportError, as when not installed
+    with pytest.raises(ImportError, match=rf"{module} is not installed: pip install 'evoes\[{module}\]'"):
+        getattr(loggers, name)()
