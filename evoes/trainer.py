@@ -12,8 +12,8 @@ from typing import Callable
 import numpy as np
 import torch
 
-from evoes import checkpoint, fit_loop, generation, initialization, resources, result_checks, run_config, run_folder, trainer_state
-from evoes import validation
+from evoes import checkpoint, fit_loop, generation, initialization, mean_policy, resources, result_checks, run_config, run_folder
+from evoes import trainer_state, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior, width as behaviour_width
 from evoes.budget import Budget
@@ -64,6 +64,7 @@ class Trainer:
             if source is not None and policy is None:
                 policy = source["policy"]
         resolved = rebuilt(resolve_env(env, self.env_kwargs), execution.engine)
+        self.env_kwargs = resolved.env_kwargs
         self._env_instance, self._env_factory, self.env_id = resolved.instance, resolved.factory, resolved.env_id
         self.preset = preset = resolved.preset
         probe = resolved.probe()
@@ -184,6 +185,8 @@ class Trainer:
         checkpoint_every: int = 1,
         callback=None,
         allow_pickle: bool = False,
+        logger=None,
+        verbose: int = 0,
     ) -> list[dict]:
         """Train until a budget runs out and return the whole history.
 
@@ -205,9 +208,12 @@ class Trainer:
         Ctrl-C undoes the generation it cuts short, saves to ``checkpoint_path`` (if given), prints
         one line saying how to go on and returns; the budget is left unfinished, so ``fit()`` with
         no budget goes on with the rest of it.
+        ``logger`` is an ``evoes.metrics.Logger`` or a list of them (``evoes.loggers``: Weights &
+        Biases, MLflow), given each record after the callbacks; ``verbose=1`` prints each
+        generation's record as a table, as stable-baselines3 does.
         """
         args = fit_loop.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
-                                checkpoint_every, callback, allow_pickle)
+                                checkpoint_every, callback, allow_pickle, logger, verbose)
         return fit_loop.run(self, args)
 
     def check_fit(self, **arguments) -> None:
@@ -285,6 +291,13 @@ class Trainer:
         spec = self._spec()
         result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, *,
+                component: int | None = None):
+        """stable-baselines3's ``predict`` for the population's mean policy (a mixture's
+        ``component``): ``(actions, None)`` for one observation or a batch, acting as the rollouts
+        do with the current observation statistics (see ``evoes.mean_policy``)."""
+        return mean_policy.of_trainer(self, component).predict(observation, state, episode_start, deterministic)
 
     def _check(self, result, g: int) -> None:
         spec = self._spec()

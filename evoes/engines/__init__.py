@@ -127,6 +127,9 @@ def not_rebuilt(env: gym.Env) -> str | None:
     try:
         if unsupported_reason(fresh) is not None or not same_model(env.unwrapped.model, fresh.unwrapped.model):
             return f"its model differs from the one gymnasium.make({env.spec.id!r}) builds"
+        if fresh.spec.max_episode_steps != env.spec.max_episode_steps:
+            return (f"its max_episode_steps {env.spec.max_episode_steps} is not its id's {fresh.spec.max_episode_steps}: "
+                    f"pass horizon= instead")
     finally:
         fresh.close()
     return None
@@ -138,7 +141,8 @@ def rebuilt(resolved: ResolvedEnv, engine: str) -> ResolvedEnv:
     env = resolved.instance
     if env is None or engine == "gymnasium" or not supported_class(env) or not_rebuilt(env) is not None:
         return resolved
-    return type(resolved)(None, functools.partial(gym.make, env.spec.id, **env.spec.kwargs), env.spec.id, resolved.preset)
+    kwargs = dict(env.spec.kwargs)
+    return type(resolved)(None, functools.partial(gym.make, env.spec.id, **kwargs), env.spec.id, resolved.preset, kwargs)
 
 
 __all__ = [
