@@ -46,7 +46,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
         episodes.append((f"sample {i + 1}" + (f" (component {k})" if mixture else ""),
                          centers[k] + np.float32(population.sigma) * noise))
 
-    kwargs = {**getattr(trainer, "env_kwargs", {}), **(env_kwargs or {})}
+    kwargs = {**trainer.env_kwargs, **(env_kwargs or {})}
     cannot = f"{trainer.env_id} does not render rgb_array frames, so it cannot be recorded"
     try:
         env = make_env(trainer.env_id, render_mode="rgb_array", **kwargs)

@@ -78,7 +78,9 @@ def test_save_load_resume_is_bit_identical(tmp_path, strategy_cls):
     assert torch.equal(resumed.population.mean, straight.population.mean)
     assert strip(resumed.history) == strip(straight.history)
     assert resumed.generation == 4
-    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+    from evoes.checkpoint.container import TEMP_SUFFIX
+
+    assert sorted(os.listdir(tmp_path)) == ["run.pt"] and not [p for p in os.listdir(tmp_path) if p.endswith(TEMP_SUFFIX)]
 
 
 def test_log_dir_and_checkpoint_path(tmp_path):

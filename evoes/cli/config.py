@@ -65,7 +65,7 @@ def policy_registry():
 
 def policy_names() -> list[str]:
     registry = policy_registry()
-    return sorted(registry.names() if hasattr(registry, "names") else registry)
+    return sorted(registry.names())
 
 
 def policy_class(name: str):
