@@ -130,7 +130,8 @@ class Trainer:
         """What the first generation allocates (see ``evoes.resources.estimate``): checked before
         anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
-        bc_dim = self.policy.obs_dim if self.behavior == "final_obs" else 1
+        known = getattr(self, "_bc_dim", None) or behaviour_width(self._behavior_fn, self.policy.obs_dim)
+        bc_dim = known or 1
         return resources.estimate(
             population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
             components=self.strategy.components, noise_size=self._noise_size, workers=self.workers,

@@ -282,3 +282,13 @@ def test_help_lists_every_setting_with_its_meaning():
         for field in dataclasses.fields(cls):
             assert len(field.metadata["doc"].split()) >= 3, f"{field.name} has no sentence"
             assert f"{field.name} (default {field.default!r}): {field.metadata['doc']}" in text
+
+
+def test_the_memory_estimate_counts_the_behaviours_declared_width():
+    from evoes.resources import DRIVER_PER_SAMPLE
+
+    n = 100
+    parts = {behavior: Trainer(MaxVar(population_size=n), "evoes/Ant-v5", behavior=behavior, workers=0).memory_estimate().parts
+             for behavior in ("final_x", "final_xy")}
+    assert parts["final_x"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 1)
+    assert parts["final_xy"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 2)
