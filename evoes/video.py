@@ -10,6 +10,7 @@ import os
 import shutil
 import tempfile
 
+import gymnasium as gym
 import numpy as np
 
 from evoes import validation
@@ -17,6 +18,27 @@ from evoes import validation
 
 #: The video formats ``record`` writes, by the suffix of its path.
 FORMATS = (".mp4", ".gif")
+#: A GIF holds every frame uncompressed by motion: at most this wide and this many frames a second.
+GIF_WIDTH, GIF_FPS = 320, 10
+
+
+class Captioned(gym.Wrapper):
+    """Frames with ``caption`` (which policy this episode is: the mean or a sample) drawn on them."""
+
+    caption = ""
+
+    def render(self):
+        frame = self.env.render()
+        if frame is None or not self.caption:
+            return frame
+        from PIL import Image, ImageDraw
+
+        image = Image.fromarray(np.asarray(frame))
+        draw = ImageDraw.Draw(image)
+        box = draw.textbbox((4, 4), self.caption)
+        draw.rectangle((box[0] - 2, box[1] - 2, box[2] + 2, box[3] + 2), fill=(0, 0, 0))
+        draw.text((4, 4), self.caption, fill=(255, 255, 255))
+        return np.asarray(image)
 
 
 def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int | None = None, seed: int = 0,
@@ -25,8 +47,6 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     ``samples`` perturbations θ + σε drawn with ``seed``; returns one dict per episode (label,
     return, length, first and last frame)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import gymnasium as gym
-
     from evoes.envs import make_env
 
     validation.writable_file("path", path)
@@ -65,10 +85,12 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     recorder = None
     try:
         # One recording spanning every episode: started at the first reset, written at close.
-        recorder = gym.wrappers.RecordVideo(env, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
+        captioned = Captioned(env)
+        recorder = gym.wrappers.RecordVideo(captioned, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
                                             video_length=2**62, name_prefix="evoes", fps=fps, disable_logger=True)
         for index, (label, params) in enumerate(episodes):
             act = policy.actor(params[None, :], obs_mean, obs_std, trainer.obs_stats.clip)
+            captioned.caption = f"{label} ({index + 1}/{len(episodes)})"
             observation, _ = recorder.reset(seed=seed + index)
             total, length, first = 0.0, 0, frame
             frame += 1
@@ -91,7 +113,8 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
             from moviepy import VideoFileClip
 
             with VideoFileClip(produced) as clip:
-                clip.write_gif(os.path.join(scratch, "video.gif"), logger=None)
+                small = clip.resized(width=min(clip.w, GIF_WIDTH)) if clip.w > GIF_WIDTH else clip
+                small.write_gif(os.path.join(scratch, "video.gif"), fps=min(clip.fps, GIF_FPS), logger=None)
             produced = os.path.join(scratch, "video.gif")
         shutil.move(produced, path)
     finally:

@@ -45,3 +45,25 @@ def test_render_writes_a_gif_for_a_gif_and_refuses_a_suffix_it_cannot_write(tmp_
         assert main(["render", str(tmp_path / "ck.pt"), "--out", str(tmp_path / name)]) == 2
         assert "name a .mp4 or .gif file" in capsys.readouterr().err
         assert not (tmp_path / name).exists()
+
+
+def test_each_frame_says_which_policy_it_shows():
+    import numpy as np
+
+    from evoes.video import Captioned
+
+    class Frames:
+        """The least env Captioned wraps: one black frame."""
+
+        def render(self):
+            return np.zeros((40, 200, 3), np.uint8)
+
+    captioned = Captioned.__new__(Captioned)
+    captioned.env = Frames()
+    plain = captioned.render()
+    assert not plain.any()
+    captioned.caption = "mean (1/3)"
+    mean = captioned.render()
+    assert mean.shape == plain.shape and mean[:20, :80].any() and not mean[25:].any()
+    captioned.caption = "sample 1 (2/3)"
+    assert not np.array_equal(captioned.render(), mean)
