@@ -1,0 +1,81 @@
+"""A griffe extension that reads the evoes package as Python imports it, for the API reference.
+
+Two things a static reading of ``evoes/`` misses: the sub-packages that ``setup.cfg``'s
+``package_dir`` installs from the top level (``strategies/`` as ``evoes.strategies``, ...), and the
+public names of ``evoes/__init__.py``'s lazy table, ``_EXPORTS`` (``import evoes`` imports each on
+first use, PEP 562, so the source has no ``evoes.Trainer``). This loads the first under ``evoes``
+and adds each name of the second as an alias of the object its module defines, so the API pages
+say ``::: evoes.Trainer`` and keep saying it wherever the table says the class lives.
+
+A strategy's hyperparameters are class attributes declared as ``Hyperparameter(default, type,
+check, doc="...")``; their ``doc`` becomes the attribute's docstring, so each is listed with its
+sentence.
+"""
+
+import ast
+import configparser
+from pathlib import Path
+
+import griffe
+
+
+def exports(source: str) -> dict[str, str]:
+    """The ``_EXPORTS`` table (public name -> defining module) of a package's ``__init__.py`` source."""
+    for node in ast.parse(source).body:
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        if any(isinstance(target, ast.Name) and target.id == "_EXPORTS" for target in targets):
+            return ast.literal_eval(node.value)
+    raise ValueError("evoes/__init__.py has no _EXPORTS table")
+
+
+def package_dirs(setup_cfg: Path, package: str) -> dict[str, Path]:
+    """``package``'s sub-packages that ``setup_cfg``'s ``package_dir`` maps to other folders: name -> folder."""
+    config = configparser.ConfigParser()
+    config.read(setup_cfg)
+    mapping = config.get("options", "package_dir", fallback="")
+    found = {}
+    for line in mapping.splitlines():
+        name, _, folder = (part.strip() for part in line.partition("="))
+        parent, _, child = name.rpartition(".")
+        if parent == package and child and folder:
+            found[child] = setup_cfg.parent / folder
+    return found
+
+
+def declared_doc(node) -> str | None:
+    """The ``doc="..."`` keyword of an attribute assigned a call (a ``Hyperparameter`` declaration)."""
+    value = getattr(node, "value", None)
+    if isinstance(value, ast.Call):
+        for keyword in value.keywords:
+            if keyword.arg == "doc" and isinstance(keyword.value, ast.Constant) and isinstance(keyword.value.value, str):
+                return keyword.value.value
+    return None
+
+
+class LazyExports(griffe.Extension):
+    """Mounts the ``package_dir`` sub-packages under ``evoes``, adds ``evoes.NAME`` for every lazy name,
+    and documents each declared hyperparameter with its ``doc``."""
+
+    def on_attribute_instance(self, *, node, attr: griffe.Attribute, **kwargs) -> None:
+        doc = declared_doc(node)
+        if doc is not None and attr.docstring is None:
+            attr.docstring = griffe.Docstring(doc, parent=attr)
+
+    def on_package(self, *, pkg: griffe.Module, loader: griffe.GriffeLoader, **kwargs) -> None:
+        if pkg.name != "evoes":
+            return
+        root = Path(pkg.filepath).parent.parent
+        for child, folder in package_dirs(root / "setup.cfg", "evoes").items():
+            if child not in pkg.members:
+                sub = griffe.GriffeLoader(extensions=loader.extensions, search_paths=[folder.parent], docstring_parser=loader.docstring_parser,
+                                          docstring_options=loader.docstring_options, lines_collection=loader.lines_collection,
+                                          modules_collection=loader.modules_collection).load(folder.name)
+                loader.modules_collection.del_member(folder.name)
+                sub.name = child
+                pkg.set_member(child, sub)
+        table = exports(Path(pkg.filepath).read_text())
+        # Resolve every target before adding any alias: `expectation` and `trajectory` are both a
+        # submodule and the function it defines, and the alias takes the submodule's name.
+        targets = {name: pkg[f"{module.removeprefix('evoes.')}.{name}"] for name, module in table.items()}
+        for name, target in targets.items():
+            pkg.set_member(name, griffe.Alias(name, target, parent=pkg))
