@@ -46,7 +46,6 @@ plugins:
             inherited_members: true
             members_order: source
             merge_init_into_class: true
-            separate_signature: true
             extensions:
               - docs/scripts/lazy_exports.py:LazyExports
 
@@ -76,4 +75,5 @@ nav:
       - Behaviours: api/behaviors.md
       - Envs: api/envs.md
       - Policies and export: api/export.md
+      - Backends and engines: api/backends.md
       - Errors: api/errors.md
