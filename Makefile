@@ -3,8 +3,9 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: install demo test benchmark figures clean
+.PHONY: install demo test docs benchmark figures clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +22,15 @@ demo: install
 
 test: install
 	$(BIN)/python -m pytest -q
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+# The documentation site into site/, warnings as errors, then every internal link and image checked.
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	$(BIN)/python docs/scripts/check_links.py site
 
 benchmark: install
 	$(BIN)/python -m benchmarks list
@@ -42,4 +52,4 @@ figures: install
 	$(BIN)/python -m benchmarks run gmm --domain cheetah --figures-only --out results/gmm-cheetah
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build site *.egg-info
