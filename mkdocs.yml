@@ -43,7 +43,8 @@ plugins:
             show_root_full_path: true
             show_source: false
             show_labels: false
-            inherited_members: true
+            inherited_members: false
+            filters: ["!^_"]
             members_order: source
             merge_init_into_class: true
             extensions:

@@ -8,8 +8,7 @@ and adds each name of the second as an alias of the object its module defines, s
 say ``::: evoes.Trainer`` and keep saying it wherever the table says the class lives.
 
 A strategy's hyperparameters are class attributes declared as ``Hyperparameter(default, type,
-check, doc="...")``; their ``doc`` becomes the attribute's docstring, so each is listed with its
-sentence.
+check, doc="...")``; each is shown as ``name: type = default`` with its ``doc`` as its docstring.
 """
 
 import ast
@@ -42,13 +41,16 @@ def package_dirs(setup_cfg: Path, package: str) -> dict[str, Path]:
     return found
 
 
-def declared_doc(node) -> str | None:
-    """The ``doc="..."`` keyword of an attribute assigned a call (a ``Hyperparameter`` declaration)."""
+def declaration(node) -> tuple[str, str | None, str | None] | None:
+    """(doc, default, type) of an attribute assigned ``Hyperparameter(default, type, ..., doc="...")``
+    (any call with a string ``doc=`` keyword), as source text; None for any other attribute."""
     value = getattr(node, "value", None)
-    if isinstance(value, ast.Call):
-        for keyword in value.keywords:
-            if keyword.arg == "doc" and isinstance(keyword.value, ast.Constant) and isinstance(keyword.value.value, str):
-                return keyword.value.value
+    if not isinstance(value, ast.Call):
+        return None
+    for keyword in value.keywords:
+        if keyword.arg == "doc" and isinstance(keyword.value, ast.Constant) and isinstance(keyword.value.value, str):
+            default, kind = (ast.unparse(arg) for arg in value.args[:2]) if len(value.args) >= 2 else (None, None)
+            return keyword.value.value, default, kind
     return None
 
 
@@ -57,9 +59,14 @@ class LazyExports(griffe.Extension):
     and documents each declared hyperparameter with its ``doc``."""
 
     def on_attribute_instance(self, *, node, attr: griffe.Attribute, **kwargs) -> None:
-        doc = declared_doc(node)
-        if doc is not None and attr.docstring is None:
+        declared = declaration(node)
+        if declared is None:
+            return
+        doc, default, kind = declared
+        if attr.docstring is None:
             attr.docstring = griffe.Docstring(doc, parent=attr)
+        if default is not None:
+            attr.value, attr.annotation = default, kind
 
     def on_package(self, *, pkg: griffe.Module, loader: griffe.GriffeLoader, **kwargs) -> None:
         if pkg.name != "evoes":
