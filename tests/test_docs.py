@@ -99,3 +99,11 @@ def test_the_site_builds_strictly_with_every_link_and_image_resolved(tmp_path):
     assert "evoes.MaxEnt" in strategies and "s width on the normalised BCs" in strategies
     assert (site / "results" / "RESULTS.html").is_file() and (site / "results" / "cheetah" / "heatmaps.png").is_file()
     assert not (site / "scripts").exists()
+
+
+def test_a_list_right_after_a_paragraph_line_gets_the_blank_line_python_markdown_needs():
+    from results_figures import lists_after_paragraphs
+
+    assert lists_after_paragraphs("How:\n- a\n  more\n- b\n") == "How:\n\n- a\n  more\n- b\n"
+    assert lists_after_paragraphs("text\n\n- a\n") == "text\n\n- a\n"
+    assert lists_after_paragraphs("```\nx:\n- y\n```\n") == "```\nx:\n- y\n```\n"
