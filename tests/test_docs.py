@@ -16,7 +16,7 @@ DOCS = ROOT / "docs"
 sys.path.insert(0, str(DOCS / "scripts"))
 
 from check_links import broken_links  # noqa: E402
-from lazy_exports import exports, package_dirs  # noqa: E402
+from package_names import exports, package_dirs  # noqa: E402
 
 PYTHON_BLOCK = re.compile(r"```python\n(.*?)```", re.S)
 
