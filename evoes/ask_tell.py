@@ -9,15 +9,21 @@ import time
 import numpy as np
 import torch
 
-from evoes import checkpoint, generation, validation
+from evoes import checkpoint, generation, resources, validation
+from evoes.checkpoint import fields
 from evoes.evaluation import EvaluationResult
 from evoes.metrics import generation_record, total_env_steps
+from evoes.errors import InsufficientMemoryError
 from evoes.noise_table import NoiseTable
 from evoes.populations import Samples
 from evoes.specs import build_strategy, strategy_spec
 from evoes.strategies import Outcome, Strategy, get_strategy
 
 VERSION = 1
+#: The longest episode ``tell`` takes (lengths are exact in float64 below it) and the most steps
+#: a generation may sum to, so that the run's int64 total cannot wrap.
+MAX_LENGTH = 2**53
+MAX_GENERATION_STEPS = 2**60
 
 
 class AskTell:
@@ -45,9 +51,13 @@ class AskTell:
         self.seed = validation.non_negative_int("seed", seed)
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
         means = self._initial_means(init_params)
+        noise_size = generation.noise_table_size(noise_table_size, means.shape[1])
+        resources.check_fits(resources.ask_tell_estimate(
+            population_size=strategy.population_size, num_params=means.shape[1], components=strategy.components,
+            noise_size=noise_size, update_bytes=strategy.loss_memory(strategy.population_size, 1)))
         seeds = generation.streams(self.seed)
         self.rng = seeds.rng
-        self.noise = NoiseTable(generation.noise_table_size(noise_table_size, means.shape[1]), seeds.noise_seed)
+        self.noise = NoiseTable(noise_size, seeds.noise_seed)
         self.population = strategy.make_population(
             means[0], self.noise, initializer=lambda k: means[k], rng=seeds.mixture_rng,
         )
@@ -80,6 +90,10 @@ class AskTell:
         if self._pending is not None:
             raise RuntimeError(f"ask() was called twice without tell(): tell the BCs and fitnesses of generation "
                                f"{self.generation}'s samples first (es.samples and es.parameters_of() still give them)")
+        if dense:
+            size = 3 * 4 * self.strategy.population_size * self.population.dim
+            resources.check_fits(resources.MemoryEstimate({"dense parameters": size},
+                                                          {"population_size, or ask(dense=False) (flat in memory)": size}))
         self._pending = generation.draw(self.population, self.strategy, self.rng, 0.0)
         self._asked_at = time.perf_counter()
         return self.parameters_of() if dense else self._pending.samples
@@ -121,9 +135,15 @@ class AskTell:
         update that is not finite leaves the state as it was, the samples still asked for."""
         asked = self._asked()
         n = self.strategy.population_size
+        shape = getattr(bcs, "shape", None)
+        if shape is not None and len(shape) == 2:
+            self._check_bc_width(int(shape[1]))
+        elif isinstance(bcs, (list, tuple)) and bcs and hasattr(bcs[0], "__len__"):
+            self._check_bc_width(len(bcs[0]))
         bcs = validation.real_batch("bcs", bcs, (n, None), "one row of behaviour values per sample")
         if self._bc_dim is not None and bcs.shape[1] != self._bc_dim:
             raise ValueError(f"bcs must have {self._bc_dim} values per sample, as in earlier generations, got {bcs.shape[1]}")
+        self._check_bc_width(bcs.shape[1])
         fitness = validation.real_batch("fitness", fitness, (n,), "one value per sample")
         lengths = np.zeros(n, dtype=np.int64) if lengths is None else self._lengths(lengths, n)
         before = copy.deepcopy(self._run_state())
@@ -143,11 +163,23 @@ class AskTell:
         self._pending = None
         return record
 
+    def _check_bc_width(self, width: int) -> None:
+        """Refuse BCs whose update would not fit in memory, before converting them."""
+        n = self.strategy.population_size
+        parts = {"BCs": 3 * 8 * n * width, "update": self.strategy.loss_memory(n, width)}
+        resources.check_fits(resources.MemoryEstimate(parts, {"the BCs' width": sum(parts.values())}))
+
     @staticmethod
     def _lengths(lengths, n: int) -> np.ndarray:
+        """Episode lengths as int64, each and their sum bounded so no count wraps (a generation's
+        steps, and the run's total over 2**62 / 2**63 steps, are not lengths an env gives)."""
         values = validation.real_batch("lengths", lengths, (n,), "one episode length per sample")
-        if (values < 0).any() or (values != np.round(values)).any():
-            raise ValueError(f"lengths must be non-negative whole numbers of steps, got {values[(values < 0) | (values != np.round(values))][0]}")
+        bad = (values < 0) | (values != np.round(values)) | (values > MAX_LENGTH)
+        if bad.any():
+            raise ValueError(f"lengths must be whole numbers of steps in [0, {MAX_LENGTH}], got {values[bad][0]:.6g}")
+        if values.sum() > MAX_GENERATION_STEPS:
+            raise ValueError(f"lengths sum to {values.sum():.6g} steps, more than the {MAX_GENERATION_STEPS} a generation's "
+                             "record can count")
         return values.astype(np.int64)
 
     @property
@@ -189,26 +221,29 @@ class AskTell:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore what ``state_dict`` returned, checked against this population first."""
+        """Restore what ``state_dict`` returned, every field checked first (``evoes.checkpoint.fields``,
+        the trainer's checks): a ``TypeError`` or ``ValueError`` naming the field, nothing changed."""
+        fields.check_ask_tell(state)
         current = self.population.state_dict()
         given = state["population"]
-        if set(given) != set(current) or any(not isinstance(given[k], torch.Tensor) or given[k].shape != v.shape
-                                             or not torch.isfinite(given[k]).all() for k, v in current.items()):
+        if set(given) != set(current) or any(given[k].shape != v.shape for k, v in current.items()):
             shapes = {k: tuple(v.shape) for k, v in current.items()}
-            raise ValueError(f"the population state must be finite tensors of shapes {shapes}")
+            raise ValueError(f"the field 'state.population' must hold tensors of shapes {shapes}, "
+                             f"got {({k: tuple(v.shape) for k, v in given.items()})}")
         if state["noise"] != {"size": self.noise.size, "seed": self.noise.seed}:
-            raise ValueError(f"the noise table {state['noise']} is not this one's (seed {self.seed}: {self.noise.seed})")
-        parameters = self.population.parameters()
-        for i, values in dict(state["optimizer"]).items():
-            if not 0 <= i < len(parameters) or any(k != "step" and v.shape != parameters[i].shape for k, v in values.items()):
-                raise ValueError(f"the optimizer state of parameter {i} does not fit the population's parameters")
+            raise ValueError(f"the field 'state.noise' {state['noise']} is not this one's (seed {self.seed}: {self.noise.seed})")
+        fields.check_optimizer_state(state["optimizer"], self.strategy, self.population.parameters(), state["generation"],
+                                     "state.optimizer")
+        pending = state["pending"]
+        if pending is not None:
+            fields.check_pending(pending, self.population, self.strategy.population_size)
         self._load_run_state(state)
         self.generation = int(state["generation"])
         self.history = list(state["history"])
         self._bc_dim = state["bc_dim"]
-        pending = state["pending"]
         self._pending = None if pending is None else generation.Draw(
-            Samples(pending["noise_index"], pending["sign"], pending["component"], pending["env_seeds"]),
+            Samples(*(np.asarray(pending[k]).astype(np.float32 if k == "sign" else np.int64)
+                      for k in ("noise_index", "sign", "component", "env_seeds"))),
             np.zeros(len(pending["env_seeds"]), dtype=bool),
         )
         self._asked_at = time.perf_counter()
@@ -225,15 +260,33 @@ class AskTell:
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AskTell":
         """The ``AskTell`` saved at ``path``; nothing in the file is run (the strategy is rebuilt
-        from the registry). A file that does not fit raises a ``CheckpointError`` naming the problem."""
+        from the registry). Every field is checked as ``Trainer.load`` checks a trainer's, before
+        anything is allocated from it: a file that does not fit raises a ``CheckpointError`` naming
+        the file and the field; one describing more than this machine's memory, an
+        ``InsufficientMemoryError`` naming both."""
         path = validation.path("path", path)
         description, state = checkpoint.load_data(path, checkpoint.ASK_TELL_FORMAT, VERSION)
         try:
-            strategy = build_strategy(description["strategy"])
-            means = next(iter(state["population"].values()))
+            fields.check_ask_tell(state)
+            spec = description.get("strategy")
+            if not isinstance(spec, dict) or "pickled" in spec:
+                raise TypeError(f"the field 'strategy' must be a registered strategy's name and hyperparameters, got {spec!r:.200}")
+            strategy = checkpoint.rebuilt(spec, build_strategy, "strategy")
+        except (TypeError, ValueError) as error:
+            raise checkpoint.CheckpointError(path, str(error)) from None
+        means = next(iter(state["population"].values()))
+        try:
             es = cls(strategy, means[0] if strategy.requires_source else means, seed=state["seed"],
                      noise_table_size=state["noise"]["size"])
+        except InsufficientMemoryError as error:
+            raise InsufficientMemoryError(
+                f"{os.fspath(path)}: the run it describes (the field 'state.noise.size' {state['noise']['size']}, "
+                f"'strategy' population_size {strategy.population_size}, 'state.population' {tuple(means.shape)}) "
+                f"does not fit: {error}") from None
+        except (TypeError, ValueError) as error:
+            raise checkpoint.CheckpointError(path, f"the fields 'strategy' and 'state.population' do not build an AskTell: {error}") from None
+        try:
             es.load_state_dict(state)
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError, StopIteration) as error:
-            raise checkpoint.CheckpointError(path, f"does not describe an AskTell ({type(error).__name__}: {error})") from None
+        except (TypeError, ValueError) as error:
+            raise checkpoint.CheckpointError(path, str(error)) from None
         return es

@@ -138,6 +138,18 @@ def estimate(*, population_size: int, bc_dim: int, num_params: int, components: 
     )
 
 
+def ask_tell_estimate(*, population_size: int, num_params: int, components: int, noise_size: int,
+                      update_bytes: int) -> MemoryEstimate:
+    """What an ``AskTell`` allocates beside the BCs it is told: the per-sample arrays, the
+    strategy's update, the parameters with Adam's state and the noise table (no workers: the
+    caller evaluates)."""
+    n, p = population_size, num_params
+    parts = {"samples": n * DRIVER_PER_SAMPLE, "update": update_bytes, "parameters": components * p * 4 * 4 + 8 * p,
+             "noise table": 4 * noise_size}
+    return MemoryEstimate(parts, {"population_size": parts["samples"] + update_bytes, "noise_table_size": parts["noise table"],
+                                  "init_params": parts["parameters"]})
+
+
 def check_fits(estimate: MemoryEstimate) -> None:
     """Refuse a run whose estimate exceeds the memory available now, naming the arguments to lower."""
     limit = available_memory()

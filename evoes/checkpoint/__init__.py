@@ -134,7 +134,7 @@ def load(path, *, allow_pickle: bool = False) -> dict:
         raise CheckpointError(path, f"cannot rebuild it ({type(error).__name__}: {error})") from None
     try:
         fields.check_settings(parts)
-        strategy = _rebuilt(parts["strategy"], build_strategy, "strategy")
+        strategy = rebuilt(parts["strategy"], build_strategy, "strategy")
     except (TypeError, ValueError) as error:
         raise CheckpointError(path, str(error)) from None
     return {
@@ -154,7 +154,7 @@ def check_optimizer(path, state: dict, trainer) -> None:
         raise CheckpointError(path, str(error)) from None
 
 
-def _rebuilt(described: dict, build, field: str):
+def rebuilt(described: dict, build, field: str):
     try:
         return _built(described, build)
     except (TypeError, ValueError, KeyError, OverflowError, MemoryError) as error:

@@ -88,8 +88,6 @@ def check_settings(state: dict) -> None:
     run_config.check_saved(state, _check)
     _check(validation.non_negative_int, "noise.seed", state["noise"]["seed"])
     _check(validation.finite_positive, "population_sigma", state["population_sigma"])
-    if state["bc_dim"] is not None:
-        _check(validation.positive_int, "bc_dim", state["bc_dim"])
     for key in ("behavior", "fitness"):
         spec = state[key]
         if not isinstance(spec, dict) or not ("pickled" in spec or isinstance(spec.get("name"), str)):
@@ -99,6 +97,7 @@ def check_settings(state: dict) -> None:
     _kind("env.kwargs", state["env_kwargs"], dict, "a mapping")
     generation = _check(validation.non_negative_int, "generation", state["generation"])
     _history(state["history"], generation)
+    _bc_dim(state["bc_dim"], state["history"], generation)
     if state["budget"] is not None:
         _budget(state["budget"], generation)
     _rng(state["rng"])
@@ -108,12 +107,32 @@ def check_settings(state: dict) -> None:
     _finite_tree("state.strategy_state", state["strategy_state"])
 
 
-def _history(history, generation: int) -> None:
-    _kind("history", history, list, "a list")
+def _history(history, generation: int, name: str = "history") -> None:
+    _kind(name, history, list, "a list")
     for i, record in enumerate(history):
-        _kind(f"history[{i}]", record, dict, "a mapping (one generation's record)")
+        _kind(f"{name}[{i}]", record, dict, "a mapping (one generation's record)")
+        if "generation" in record and record["generation"] != i:
+            raise ValueError(f"{_field(f'{name}[{i}].generation')} is {_short(record['generation'])}, but it is record {i} (one record a generation)")
     if len(history) != generation:
-        raise ValueError(f"{_field('history')} has {len(history)} records, but the run is at generation {generation} (one record a generation)")
+        raise ValueError(f"{_field(name)} has {len(history)} records, but the run is at generation {generation} (one record a generation)")
+
+
+def _bc_dim(bc_dim, history: list, generation: int, name: str = "bc_dim") -> None:
+    """``None`` before the first generation, then the BC width the last record describes."""
+    if bc_dim is None:
+        if generation > 0:
+            raise ValueError(f"{_field(name)} is null, but the run is at generation {generation} (its BCs have a width)")
+        return
+    _check(validation.positive_int, name, bc_dim)
+    if generation == 0:
+        raise ValueError(f"{_field(name)} is {bc_dim}, but no generation has run (no BCs told yet): it must be null")
+    described = history[-1].get("bc_mean")
+    if isinstance(described, list) and len(described) != bc_dim:
+        raise ValueError(f"{_field(name)} is {bc_dim}, but the last record's BCs have {len(described)} values")
+
+
+def _short(value, limit: int = 80) -> str:
+    return validation._short(value, limit)
 
 
 def _budget(budget, generation: int) -> None:
@@ -179,16 +198,28 @@ def check_optimizer(stored, strategy, parameters: list[torch.Tensor], generation
     if not {"state", "param_groups"} <= set(stored):
         raise ValueError(f"{_field('state.optimizer')} must have the keys 'state' and 'param_groups', got {sorted(map(str, stored))}")
     _param_groups(stored["param_groups"], expected["param_groups"])
-    state = _kind("state.optimizer.state", stored["state"], dict, "a mapping")
+    _optimizer_state("state.optimizer.state", stored["state"], expected["state"], generation)
+
+
+def check_optimizer_state(stored, strategy, parameters: list[torch.Tensor], generation: int, name: str) -> None:
+    """The per-parameter optimizer state alone (what an ``AskTell`` file keeps), checked as
+    ``check_optimizer`` checks a trainer's."""
+    _optimizer_state(name, stored, _scratch_state(strategy, parameters)["state"], generation)
+
+
+def _optimizer_state(name: str, stored, expected: dict, generation: int) -> None:
+    state = _kind(name, stored, dict, "a mapping")
     if not state:
-        if expected["state"] and generation > 0:
-            raise ValueError(f"{_field('state.optimizer.state')} is empty, but the run is at generation {generation}")
+        if expected and generation > 0:
+            raise ValueError(f"{_field(name)} is empty, but the run is at generation {generation}")
         return
-    if set(state) != set(expected["state"]):
-        raise ValueError(f"{_field('state.optimizer.state')} is for parameters {sorted(map(str, state))}, "
-                         f"the strategy's optimizer has {sorted(expected['state'])}")
-    for index, entries in expected["state"].items():
-        where = f"state.optimizer.state[{index}]"
+    if generation == 0:
+        raise ValueError(f"{_field(name)} holds a state, but the run is at generation 0 (no step taken)")
+    if set(state) != set(expected):
+        raise ValueError(f"{_field(name)} is for parameters {sorted(map(str, state))}, "
+                         f"the strategy's optimizer has {sorted(expected)}")
+    for index, entries in expected.items():
+        where = f"{name}[{index}]"
         _keys(where, state[index], set(entries))
         for key, reference in entries.items():
             _entry(f"{where}.{key}", state[index][key], reference, generation)
@@ -233,3 +264,66 @@ def _entry(name: str, value, reference, generation: int) -> None:
         raise ValueError(f"{_field(name)} is {tensor.tolist()}, but the run is at generation {generation} (one step a generation)")
     if name.rsplit(".", 1)[-1] in SQUARES and (tensor < 0).any():
         raise ValueError(f"{_field(name)} holds negative values (a running average of squares)")
+
+
+# -- an AskTell's state ------------------------------------------------------------------------------
+ASK_TELL_KEYS = {"population", "optimizer", "rng", "strategy_state", "seed", "noise", "generation", "history", "bc_dim", "pending"}
+PENDING_KEYS = {"noise_index", "sign", "component", "env_seeds"}
+#: Env seeds are drawn below this bound (``Population.sample``).
+ENV_SEED_LIMIT = 2**31 - 1
+
+
+def check_ask_tell(state) -> None:
+    """The decoded ``state`` of an ``AskTell`` file (``AskTell.state_dict``'s form), with the
+    trainer's checks for every field the two share; the optimizer state and the pending samples
+    are checked against the rebuilt population (``check_optimizer_state``, ``check_pending``)."""
+    _keys("state", state, ASK_TELL_KEYS)
+    _check(validation.non_negative_int, "state.seed", state["seed"])
+    _keys("state.noise", state["noise"], {"size", "seed"})
+    _check(validation.positive_int, "state.noise.size", state["noise"]["size"])
+    _check(validation.non_negative_int, "state.noise.seed", state["noise"]["seed"])
+    generation = _check(validation.non_negative_int, "state.generation", state["generation"])
+    _history(state["history"], generation, "state.history")
+    _bc_dim(state["bc_dim"], state["history"], generation, "state.bc_dim")
+    _rng(state["rng"])
+    _population(state["population"], state["noise"]["size"])
+    _kind("state.optimizer", state["optimizer"], dict, "a mapping")
+    _kind("state.strategy_state", state["strategy_state"], dict, "a mapping")
+    _finite_tree("state.strategy_state", state["strategy_state"])
+    if state["pending"] is not None:
+        _keys("state.pending", state["pending"], PENDING_KEYS)
+
+
+def check_pending(pending: dict, population, population_size: int) -> None:
+    """Samples asked for and not yet told, against the population that drew them: as many as the
+    strategy draws, offsets that fit the noise table, signs +1 (and -1 for a mirrored pair's
+    second), components of the population, env seeds in the drawn range, and a mirrored pair's
+    offset, component and env seed shared."""
+    size = population.group_size
+    count = -(-population_size // size) * size
+    arrays = {}
+    for key in ("noise_index", "component", "env_seeds", "sign"):
+        name = f"state.pending.{key}"
+        array = _tensor(name, pending[key], ndim=(1,)).numpy()
+        if len(array) != count:
+            raise ValueError(f"{_field(name)} has {len(array)} values, but the strategy draws {count} samples")
+        if key != "sign" and array.dtype.kind not in "iu":
+            raise TypeError(f"{_field(name)} must hold integers, got {array.dtype}")
+        arrays[key] = array
+    ranges = {"noise_index": (population.noise.max_index(population.dim), "offsets that leave a whole perturbation in "
+                              f"the noise table ({population.noise.size} values, {population.dim} parameters)"),
+              "component": (population.components, f"components of the population's {population.components}"),
+              "env_seeds": (ENV_SEED_LIMIT, "env seeds as drawn")}
+    for key, (limit, what) in ranges.items():
+        array = arrays[key]
+        bad = (array < 0) | (array >= limit)
+        if bad.any():
+            raise ValueError(f"{_field(f'state.pending.{key}')} must hold {what}, in [0, {limit}), got {array[bad][0]}")
+    signs = np.tile(np.array([1.0, -1.0][:size], dtype=np.float32), count // size)
+    if not np.array_equal(arrays["sign"], signs):
+        raise ValueError(f"{_field('state.pending.sign')} must be {'+1, -1 for each mirrored pair' if size == 2 else 'all +1'}, "
+                         f"got {_short(arrays['sign'].tolist())}")
+    for key in ("noise_index", "component", "env_seeds"):
+        groups = arrays[key].reshape(-1, size)
+        if (groups != groups[:, :1]).any():
+            raise ValueError(f"{_field(f'state.pending.{key}')} differs within a mirrored pair (a pair shares it)")
