@@ -1,11 +1,15 @@
 """Ask/tell: the trainer's run replayed from its own BCs, dense and memory-flat samples, the update
 left as it was when it fails, and save/load between an ask and its tell."""
 
+import pathlib
+import re
+
 import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, AskTell, CheckpointError, EvaluationError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import checkpoint, resources
 from evoes.populations import Samples
 
 ENV = "evoes/InterferencePattern-v0"
@@ -133,3 +137,134 @@ def test_ask_tell_and_trainer_files_are_told_apart(tmp_path):
     (tmp_path / "bad.ckpt").write_bytes(bytes(blob))
     with pytest.raises(CheckpointError, match="checksum"):
         AskTell.load(tmp_path / "bad.ckpt")
+
+
+# -- an AskTell file gets the checks a trainer's checkpoint gets ----------------------------------------
+def saved_mid_generation(tmp_path, strategy=None) -> pathlib.Path:
+    """An AskTell two generations in, asked for its third and saved before the tell."""
+    es = AskTell(strategy or MaxEnt(population_size=8, sigma=0.1), init_params=np.zeros(10), seed=3)
+    for _ in range(2):
+        params = es.ask()
+        es.tell(bcs=params[:, :2], fitness=params[:, 0], lengths=np.full(len(params), 5))
+    es.ask()
+    es.save(tmp_path / "es.ckpt")
+    return tmp_path / "es.ckpt"
+
+
+def rewritten(path, edit):
+    """The file with ``edit(state description, tensors)`` applied and its checksum recomputed."""
+    description, tensors = checkpoint.read_container(path)
+    tensors = dict(tensors)
+    edit(description["state"], tensors)
+    out = path.parent / "tampered.ckpt"
+    checkpoint.write(out, description, tensors)
+    return out
+
+
+def at(*keys, value):
+    def edit(state, tensors):
+        for key in keys[:-1]:
+            state = state[key]
+        state[keys[-1]] = value
+    return edit
+
+
+def tensor(name, make):
+    def edit(state, tensors):
+        tensors[name] = make(tensors[name])
+    return edit
+
+
+STEP, PENDING = "state.optimizer[0].step", "state.pending"
+ASK_TELL_TAMPERED = {
+    "step 1000": (tensor(STEP, lambda x: torch.tensor(1000.0)), "state.optimizer[0].step"),
+    "step -5": (tensor(STEP, lambda x: torch.tensor(-5.0)), "state.optimizer[0].step"),
+    "exp_avg_sq negative": (tensor("state.optimizer[0].exp_avg_sq", lambda x: -1 - x), "state.optimizer[0].exp_avg_sq"),
+    "exp_avg NaN": (tensor("state.optimizer[0].exp_avg", lambda x: torch.full_like(x, float("nan"))), "state.optimizer[0].exp_avg"),
+    "exp_avg shape": (tensor("state.optimizer[0].exp_avg", lambda x: torch.zeros(3)), "state.optimizer[0].exp_avg"),
+    "generation 7": (at("generation", value=7), "state.history"),
+    "generation -3": (at("generation", value=-3), "state.generation"),
+    "generation 2.9": (at("generation", value=2.9), "state.generation"),
+    "history emptied": (at("history", value=[]), "state.history"),
+    "history text": (at("history", value="abc"), "state.history"),
+    "history record renumbered": (lambda s, t: s["history"][1].update(generation=0), "state.history[1].generation"),
+    "sign 1000": (tensor(f"{PENDING}.sign", lambda x: x * 1000), "state.pending.sign"),
+    "sign unmirrored": (tensor(f"{PENDING}.sign", lambda x: x.abs()), "state.pending.sign"),
+    "noise_index at the table's end": (tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, 2**20 - 1)), "state.pending.noise_index"),
+    "noise_index negative": (tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, -4)), "state.pending.noise_index"),
+    "noise_index split pair": (tensor(f"{PENDING}.noise_index", lambda x: x + torch.arange(len(x)) % 2), "state.pending.noise_index"),
+    "noise_index fractional": (tensor(f"{PENDING}.noise_index", lambda x: x.double() + 0.5), "state.pending.noise_index"),
+    "env_seeds cut to 3": (tensor(f"{PENDING}.env_seeds", lambda x: x[:3].clone()), "state.pending.env_seeds"),
+    "env_seeds beyond the draws": (tensor(f"{PENDING}.env_seeds", lambda x: torch.full_like(x, 2**40)), "state.pending.env_seeds"),
+    "component 3": (tensor(f"{PENDING}.component", lambda x: torch.full_like(x, 3)), "state.pending.component"),
+    "pending keys": (lambda s, t: s["pending"].pop("sign"), "state.pending"),
+    "bc_dim 5": (at("bc_dim", value=5), "state.bc_dim"),
+    "bc_dim -1": (at("bc_dim", value=-1), "state.bc_dim"),
+    "bc_dim text": (at("bc_dim", value="x"), "state.bc_dim"),
+    "bc_dim null after generations": (at("bc_dim", value=None), "state.bc_dim"),
+    "rng oversized": (at("rng", "state", "state", value=2**200), "state.rng.state.state"),
+    "rng generator": (at("rng", "bit_generator", value="MT19937"), "state.rng.bit_generator"),
+    "seed negative": (at("seed", value=-1), "state.seed"),
+    "noise size text": (at("noise", "size", value="big"), "state.noise.size"),
+    "noise smaller than the parameters": (at("noise", "size", value=4), "state.population.mean"),
+    "strategy state infinite": (at("strategy_state", value={"scale": float("inf")}), "state.strategy_state.scale"),
+    "unknown field": (at("extra", value=1), "state"),
+}
+
+
+@pytest.mark.parametrize("case", list(ASK_TELL_TAMPERED))
+def test_a_tampered_ask_tell_file_is_refused_naming_the_file_and_the_field(tmp_path, case):
+    edit, field = ASK_TELL_TAMPERED[case]
+    path = rewritten(saved_mid_generation(tmp_path), edit)
+    with pytest.raises(CheckpointError) as error:
+        AskTell.load(path)
+    message = str(error.value)
+    assert message.startswith(f"{path}: ") and message.count(str(path)) == 1, message
+    assert f"the field {field!r}" in message, message
+
+
+@pytest.mark.parametrize("strategy", [lambda: MaxEnt(population_size=8, sigma=0.1), lambda: MaxVar(population_size=7, mirrored=False),
+                                      lambda: GMM(base="maxvar", components=2, population_size=8)])
+def test_an_untampered_ask_tell_file_passes_every_check(tmp_path, strategy):
+    fresh = AskTell(strategy(), init_params=np.zeros((2, 10)) if isinstance(strategy(), GMM) else np.zeros(10))
+    fresh.save(tmp_path / "fresh.ckpt")
+    assert AskTell.load(rewritten(tmp_path / "fresh.ckpt", lambda s, t: None)).generation == 0
+    if not isinstance(strategy(), GMM):
+        path = saved_mid_generation(tmp_path, strategy())
+        resumed = AskTell.load(rewritten(path, lambda s, t: None))
+        assert resumed.generation == 2 and len(resumed.history) == 2 and len(resumed.samples) == 7 + isinstance(strategy(), MaxEnt)
+
+
+def test_a_file_describing_more_memory_than_the_machine_names_the_file_and_field(tmp_path, monkeypatch):
+    path = rewritten(saved_mid_generation(tmp_path), at("noise", "size", value=10**10))
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**30)
+    with pytest.raises(InsufficientMemoryError, match=rf"^{re.escape(str(path))}: .*'state.noise.size' 10000000000"):
+        AskTell.load(path)
+
+
+def test_what_scales_with_a_users_number_is_estimated_before_it_is_allocated(monkeypatch):
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**28)
+    with pytest.raises(InsufficientMemoryError, match="noise table 20.0 GB.*lower noise_table_size"):
+        AskTell(MaxEnt(population_size=8), init_params=np.zeros(10), noise_table_size=5 * 10**9)
+    with pytest.raises(InsufficientMemoryError, match="lower population_size"):
+        AskTell(MaxEnt(population_size=10**9), init_params=np.zeros(10))
+    wide = AskTell(MaxVar(population_size=2_000), init_params=np.zeros(50_000))
+    with pytest.raises(InsufficientMemoryError, match=r"dense parameters.*ask\(dense=False\)"):
+        wide.ask()
+    assert len(wide.ask(dense=False)) == 2_000
+    es = AskTell(MaxEnt(population_size=8), init_params=np.zeros(3))
+    es.ask()
+    for bcs in (np.broadcast_to(np.float64(0.0), (8, 2_000_000)), [[0.0] * 2_000_000] * 8):
+        with pytest.raises(InsufficientMemoryError, match="lower the BCs' width"):
+            es.tell(bcs=bcs, fitness=np.zeros(8))
+    assert es.generation == 0 and es.history == []
+
+
+@pytest.mark.parametrize("lengths", [np.full(8, 1e20), np.full(8, 2**62, dtype=np.int64), np.full(8, 2**60 // 4),
+                                     np.full(8, -1), np.full(8, 2.5)])
+def test_episode_lengths_are_bounded_before_they_are_cast(lengths):
+    es = AskTell(MaxEnt(population_size=8), init_params=np.zeros(3))
+    params = es.ask()
+    with pytest.raises(ValueError, match="lengths"):
+        es.tell(bcs=params, fitness=params[:, 0], lengths=lengths)
+    assert es.tell(bcs=params, fitness=params[:, 0], lengths=np.full(8, 2**40))["env_steps"] == 8 * 2**40
