@@ -24,12 +24,14 @@ import os
 import gymnasium as gym
 import numpy as np
 
-from evoes import validation
+from evoes import bounded_reads, validation
 from evoes.specs import build_policy, policy_spec
 from evoes.version import __version__
 
 FORMAT = "evoes-policy"
 VERSION = 2
+#: The most an exported policy may unpack to: its parameters (float32) and observation statistics.
+POLICY_BYTES = 4 * 2**30
 
 
 def export_policy(trainer, path: str | os.PathLike, component: int | None = None) -> str:
@@ -112,8 +114,11 @@ class ExportedPolicy:
     def __init__(self, path: str | os.PathLike):
         path = os.fspath(path)
         try:
+            bounded_reads.check_archive(path, POLICY_BYTES)
             with np.load(path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
+        except bounded_reads.TooLarge:
+            raise
         except (OSError, ValueError) as error:
             raise ValueError(f"{path} is not an exported evoes policy: {error}") from None
         if str(arrays.get("format", "")) != FORMAT:

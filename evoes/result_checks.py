@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from evoes.errors import EvaluationError, UserCodeError, user_code_error
+from evoes.validation import quoted
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
@@ -20,7 +21,7 @@ FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on
 
 def describe_factory(factory) -> str:
     if isinstance(factory, functools.partial):
-        args = [repr(a) for a in factory.args] + [f"{k}={v!r}" for k, v in factory.keywords.items()]
+        args = [quoted(a) for a in factory.args] + [f"{k}={quoted(v)}" for k, v in factory.keywords.items()]
         return f"{describe_factory(factory.func)}({', '.join(args)})"
     name = getattr(factory, "__qualname__", None) or type(factory).__qualname__
     module = getattr(factory, "__module__", None)

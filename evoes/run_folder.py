@@ -17,11 +17,15 @@ import zipfile
 import numpy as np
 import yaml
 
+from evoes import bounded_reads
+
 CONFIG = "config.yaml"
 CHECKPOINT = "checkpoint.evoes"
 LEGACY_CHECKPOINT = "checkpoint.pt"
 HISTORY = "history.jsonl"
 BCS = "bcs"
+#: The most one generation's BC file may unpack to (float32 BCs: 10⁶ samples of 64 values).
+BCS_BYTES = 256 * 2**20
 
 
 def write_config(path, config: dict, comment: str = "") -> None:
@@ -60,10 +64,13 @@ def load_bcs(run_dir: str | os.PathLike) -> tuple[list[int], list[np.ndarray], l
     for name in files:
         path = os.path.join(directory, name)
         try:
+            bounded_reads.check_archive(path, BCS_BYTES)
             with np.load(path, allow_pickle=False) as data:
                 bc = data["bc"]
                 component = data["component"] if "component" in data else np.zeros(len(bc), dtype=np.int8)
             generation = int(name[4:-4])
+        except bounded_reads.TooLarge:
+            raise
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path}: not a BC file of an evoes run ({type(error).__name__}: {error})") from None
         generations.append(generation)
@@ -81,10 +88,12 @@ def load_history(run_dir: str | os.PathLike) -> list[dict]:
     records, number = {}, 0
     try:
         with open(path, encoding="utf-8") as handle:
-            for number, line in enumerate(handle, 1):
+            for number, line in bounded_reads.lines(handle, bounded_reads.LINE_BYTES, path):
                 if line.strip():
                     record = json.loads(line)
                     records[record["generation"]] = record
+    except bounded_reads.TooLarge:
+        raise
     except UnicodeDecodeError:
         raise ValueError(f"{path}: not a history of an evoes run (not UTF-8 text)") from None
     except (ValueError, KeyError, TypeError, IndexError, RecursionError) as error:

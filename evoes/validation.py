@@ -7,6 +7,7 @@ Numpy scalars are accepted wherever Python ones are; booleans are refused where 
 """
 
 import difflib
+import reprlib
 import math
 import numbers
 import os
@@ -31,7 +32,7 @@ def integer(name: str, value, *, minimum: int | None = None) -> int:
     """A Python or numpy integer (not a boolean), at least ``minimum``."""
     value = _scalar(value)
     if _is_bool(value) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be an integer, got {quoted(value)} ({type(value).__name__})")
     value = int(value)
     if minimum is not None and value < minimum:
         allowed = {0: "non-negative", 1: "positive"}.get(minimum, f"at least {minimum}")
@@ -51,7 +52,7 @@ def real(name: str, value) -> float:
     """A finite real number (Python or numpy, not a boolean) as a float."""
     value = _scalar(value)
     if _is_bool(value) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a real number, got {quoted(value)} ({type(value).__name__})")
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value}")
@@ -62,7 +63,7 @@ def extended_real(name: str, value) -> float:
     """A real number that may be infinite (an open end of a range), but not NaN."""
     value = _scalar(value)
     if _is_bool(value) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a real number, got {quoted(value)} ({type(value).__name__})")
     value = float(value)
     if math.isnan(value):
         raise ValueError(f"{name} must be a number or ±inf, got {value}")
@@ -93,7 +94,7 @@ def probability(name: str, value) -> float:
 def boolean(name: str, value) -> bool:
     """``True`` or ``False`` (or a numpy boolean); ``"no"``, 0 or 1 are refused, not guessed."""
     if not _is_bool(value):
-        raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be True or False, got {quoted(value)} ({type(value).__name__})")
     return bool(value)
 
 
@@ -103,7 +104,7 @@ def sequence(name: str, value, check, *, length: int | None = None) -> tuple:
     if isinstance(value, np.ndarray) and value.ndim == 1:
         value = list(value)
     if not isinstance(value, Sequence) or isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be a list or tuple, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a list or tuple, got {quoted(value)} ({type(value).__name__})")
     if length is not None and len(value) != length:
         raise ValueError(f"{name} must have {length} values, got {len(value)}: {_short(value)}")
     return tuple(check(f"{name}[{i}]", item) for i, item in enumerate(value))
@@ -125,43 +126,43 @@ def suggestion(value, known: Iterable[str]) -> str:
 def unknown(kind: str, value, known: Iterable[str]) -> ValueError:
     """The error for a name that is not registered: the known names, and the closest of them."""
     known = sorted(known)
-    return ValueError(f"unknown {kind} {value!r}{suggestion(value, known)} (known: {', '.join(map(repr, known)) or 'none'})")
+    return ValueError(f"unknown {kind} {quoted(value)}{suggestion(value, known)} (known: {', '.join(map(repr, known)) or 'none'})")
 
 
 def one_of(name: str, value, choices: Iterable[str]) -> str:
     """One of the string ``choices``."""
     choices = tuple(choices)
     if not isinstance(value, str):
-        raise TypeError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)} ({type(value).__name__})")
     if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}{suggestion(value, choices)}")
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)}{suggestion(value, choices)}")
     return value
 
 
 def text(name: str, value) -> str:
     """A string."""
     if not isinstance(value, str):
-        raise TypeError(f"{name} must be a string, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a string, got {quoted(value)} ({type(value).__name__})")
     return value
 
 
 def callable_or_name(name: str, value, what: str = "a registered name") -> str:
     """A string (to resolve in a registry later) or a callable."""
     if not (isinstance(value, str) or callable(value)):
-        raise TypeError(f"{name} must be {what} or a callable, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be {what} or a callable, got {quoted(value)} ({type(value).__name__})")
     return value
 
 
 def mapping(name: str, value) -> dict:
     if not isinstance(value, dict):
-        raise TypeError(f"{name} must be a dict, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a dict, got {quoted(value)} ({type(value).__name__})")
     return dict(value)
 
 
 def path(name: str, value) -> str | os.PathLike:
     """A file-system path: a string or ``os.PathLike``."""
     if not isinstance(value, (str, os.PathLike)) or value == "":
-        raise TypeError(f"{name} must be a path (a non-empty str or os.PathLike), got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be a path (a non-empty str or os.PathLike), got {quoted(value)} ({type(value).__name__})")
     return value
 
 
@@ -193,11 +194,11 @@ def _numbers(name: str, value) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if isinstance(value, (str, bytes)) or value is None:
-        raise TypeError(f"{name} must be an array of real numbers, got {value!r} ({type(value).__name__})")
+        raise TypeError(f"{name} must be an array of real numbers, got {quoted(value)} ({type(value).__name__})")
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be an array of real numbers, got {value!r}: {error}") from None
+        raise TypeError(f"{name} must be an array of real numbers, got {quoted(value)}: {error}") from None
     if array.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be an array of real numbers, got {array.dtype} values: {_short(value)}")
     return array
@@ -228,6 +229,19 @@ def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarr
     return array
 
 
-def _short(value, limit: int = 80) -> str:
-    text = repr(value)
+#: The most characters of a user's value an error message quotes.
+QUOTE_LIMIT = 200
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxlong, _REPR.maxother = 3, QUOTE_LIMIT, 60, QUOTE_LIMIT
+_REPR.maxtuple = _REPR.maxlist = _REPR.maxarray = _REPR.maxdict = _REPR.maxset = _REPR.maxfrozenset = _REPR.maxdeque = 8
+
+
+def quoted(value, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)`` cut to ``limit`` characters, never built whole (``reprlib``): how an error
+    message quotes a value the user gave, however large (a YAML alias bomb, a 2 GB string)."""
+    text = _REPR.repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _short(value, limit: int = 80) -> str:
+    return quoted(value, limit)

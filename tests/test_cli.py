@@ -230,3 +230,59 @@ def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
     resumed = Trainer.load(run_dir / "checkpoint.evoes")
     assert resumed.generation == 3 and torch.equal(resumed.population.mean, straight.population.mean)
     assert [r["generation"] for r in load_history(run_dir)] == [0, 1, 2]
+
+
+# -- bounds: what a command reads, says and writes -------------------------------------------------------
+@pytest.fixture
+def small_run(tmp_path):
+    run_dir = tmp_path / "run"
+    Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0).fit(
+        2, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
+    return run_dir
+
+
+def test_plot_prints_the_path_it_wrote(small_run, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    os.mkdir("figures")
+    for out, written in (("figures", os.path.join("figures", "plot.png")), ("noext", "noext.png"), ("f.pdf", "f.pdf"),
+                         (None, str(small_run / "plot.png"))):
+        assert main(["plot", str(small_run), *(["--out", out] if out else [])]) == 0
+        assert capsys.readouterr().out.strip() == written and os.path.isfile(written)
+    assert not os.path.exists("figures.png") and not os.path.exists("noext")
+    assert main(["plot", str(small_run), "--out", "f.bogus"]) == 2
+    assert "cannot write a .bogus image" in capsys.readouterr().err and not os.path.exists("f.bogus")
+
+
+def test_what_a_command_reads_is_bounded(small_run, capsys, monkeypatch):
+    from evoes import bounded_reads, run_folder
+
+    assert main(["train", "/dev/zero"]) == 2
+    assert "/dev/zero is larger than the 16 MiB a config may have" in capsys.readouterr().err
+    limit = max(map(len, (small_run / "history.jsonl").read_text().splitlines(keepends=True)))
+    monkeypatch.setattr(bounded_reads, "LINE_BYTES", limit)
+    assert len(run_folder.load_history(small_run)) == 2
+    with (small_run / "history.jsonl").open("a") as handle:
+        handle.write('{"generation": 2, "x": "' + "a" * limit + '"}\n')
+    assert main(["plot", str(small_run)]) == 2
+    assert f"history.jsonl: line 3 is longer than the {limit} bytes a line may have" in capsys.readouterr().err
+    monkeypatch.setattr(bounded_reads, "LINE_BYTES", 2**20)
+    monkeypatch.setattr(run_folder, "BCS_BYTES", 1000)
+    np.savez_compressed(small_run / "bcs" / "gen_0002.npz", bc=np.zeros((1000, 1), dtype=np.float32),
+                        component=np.zeros(1000, dtype=np.int8))  # compresses to ~100 bytes
+    assert main(["plot", str(small_run)]) == 2
+    assert "gen_0002.npz unpacks to" in capsys.readouterr().err
+
+
+def test_a_checkpoint_that_is_not_a_regular_file_is_refused():
+    from evoes import AskTell, CheckpointError
+
+    for load in (Trainer.load, AskTell.load):
+        with pytest.raises(CheckpointError, match="/dev/zero: not a regular file"):
+            load("/dev/zero")
+
+
+def test_an_error_line_is_bounded(capsys):
+    from evoes.cli import MESSAGE_LIMIT, one_line
+
+    line = one_line(ValueError("x" * 10**6 + " the end"))
+    assert len(line) < MESSAGE_LIMIT + 100 and line.startswith("xxx") and "the end" in line and "1,000,008 characters" in line

@@ -5,7 +5,7 @@ import inspect
 import pytest
 import yaml
 
-from evoes import Strategy, register_strategy
+from evoes import Strategy, bounded_reads, register_strategy
 from evoes.cli import config as configs
 from evoes.cli import safe_yaml  # YAML_NODES moved there (issue 18)
 from evoes.cli.config import ConfigError
@@ -154,3 +154,45 @@ def test_duplicate_keys_are_refused_at_any_depth_naming_the_key_and_line(tmp_pat
     for text, key, line in (("a: 1\na: 2\n", "a", 2), ("s: {x: 1, y: {z: 1, z: 2}}\n", "z", 1), ("- {1: a, 1: b}\n", 1, 1)):
         with pytest.raises(ConfigError, match=rf"c.yaml: the key {key!r} is given twice \(line {line}, "):
             configs.load_yaml(text, "c.yaml")
+
+
+# -- bounds on what a config read reads and what its errors say ----------------------------------------
+def test_a_config_is_read_up_to_a_bound(tmp_path, monkeypatch):
+    with pytest.raises(ConfigError, match="/dev/zero is larger than the 16 MiB a config may have"):
+        configs.read("/dev/zero")
+    monkeypatch.setattr(bounded_reads, "CONFIG_BYTES", 1000)
+    path = tmp_path / "long.yaml"
+    path.write_text(yaml.safe_dump({**BASE, "init_params": [0.5] * 300}))
+    with pytest.raises(ConfigError, match="long.yaml is larger than the 1,000 bytes a config may have"):
+        configs.read(path)
+
+
+ALIASED = ("&e [" + ", ".join(["&d [" + ", ".join(["&c [" + ", ".join(["&b [" + ", ".join(
+    ["&a [" + ", ".join(["xxxxxxxxxx"] * 8) + "]"] + ["*a"] * 7) + "]"] + ["*b"] * 7) + "]"] + ["*c"] * 7) + "]"]
+    + ["*d"] * 7) + "]")
+
+
+@pytest.mark.parametrize("body", ["strategy: *e\nenv: CartPole-v1", "strategy: maxvar\nenv: *e",
+                                  "strategy: {name: maxvar, sigma: *e}\nenv: CartPole-v1",
+                                  "strategy: maxvar\nenv: {id: CartPole-v1, kwargs: *e}",
+                                  "strategy: maxvar\nenv: CartPole-v1\nhorizon: *e",
+                                  "strategy: maxvar\nenv: CartPole-v1\npolicy: {name: mlp, hidden: *e}",
+                                  "strategy: {name: *e}\nenv: CartPole-v1"])
+def test_an_error_quotes_a_few_hundred_characters_of_a_huge_value(tmp_path, body):
+    """A 700-byte YAML whose aliases expand to 37k strings (a 450 kB repr): refused with its value
+    quoted short."""
+    path = tmp_path / "aliased.yaml"
+    path.write_text(body.replace("*e", ALIASED, 1) + "\nworkers: 0\ngenerations: 1\n")
+    with pytest.raises(ConfigError) as error:
+        configs.build_trainer(configs.read(path), str(path))
+    message = str(error.value)
+    assert message.startswith(str(path)) and len(message) < 1000, message[:2000]
+
+
+def test_validation_quotes_values_short():
+    from evoes import validation
+
+    with pytest.raises(TypeError) as error:
+        validation.integer("n", "x" * 10**6)
+    assert len(str(error.value)) < 300 and "xxx" in str(error.value)
+    assert len(validation.quoted([[1] * 100] * 100)) <= 200 and len(validation.quoted("y" * 10**7)) <= 200

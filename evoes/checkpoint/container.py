@@ -11,13 +11,14 @@ import json
 import os
 import re
 import secrets
+import stat
 import struct
 
 import numpy as np
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
-from evoes import validation
+from evoes import resources, validation
 
 FORMAT = "evoes-checkpoint"
 TEMP_SUFFIX = ".evoes-tmp"
@@ -196,5 +197,11 @@ def read_container(path) -> tuple[dict, dict]:
     if os.path.isdir(path):
         raise CheckpointError(path, "a directory, not a checkpoint file")
     with open(path, "rb") as handle:
-        blob = handle.read()
+        status = os.fstat(handle.fileno())
+        if not stat.S_ISREG(status.st_mode):
+            raise CheckpointError(path, "not a regular file (a device, a pipe or a socket): a checkpoint is a file")
+        available = resources.available_memory()
+        if available is not None and status.st_size > available:
+            raise CheckpointError(path, f"the file is {status.st_size:,} bytes, more than the {available:,} of memory available to read it")
+        blob = handle.read(status.st_size)
     return _unpack(path, blob)

@@ -41,7 +41,7 @@ def _kind(name: str, value, kind, what: str):
 def _keys(name: str, value: dict, keys: set) -> None:
     _kind(name, value, dict, "a mapping")
     if set(value) != keys:
-        raise ValueError(f"{_field(name)} must have the keys {sorted(keys)}, got {sorted(map(str, value))}")
+        raise ValueError(f"{_field(name)} must have the keys {sorted(keys)}, got {_short(sorted(map(str, value)))}")
 
 
 def _tensor(name: str, value, *, dtype=None, ndim=None) -> torch.Tensor:
@@ -91,7 +91,7 @@ def check_settings(state: dict) -> None:
     for key in ("behavior", "fitness"):
         spec = state[key]
         if not isinstance(spec, dict) or not ("pickled" in spec or isinstance(spec.get("name"), str)):
-            raise TypeError(f"{_field(key)} must be a mapping with a registered name, got {spec!r}")
+            raise TypeError(f"{_field(key)} must be a mapping with a registered name, got {_short(spec)}")
     if state["env_id"] is not None:
         _kind("env.id", state["env_id"], str, "a Gymnasium id")
     _kind("env.kwargs", state["env_kwargs"], dict, "a mapping")
@@ -131,8 +131,8 @@ def _bc_dim(bc_dim, history: list, generation: int, name: str = "bc_dim") -> Non
         raise ValueError(f"{_field(name)} is {bc_dim}, but the last record's BCs have {len(described)} values")
 
 
-def _short(value, limit: int = 80) -> str:
-    return validation._short(value, limit)
+def _short(value, limit: int = validation.QUOTE_LIMIT) -> str:
+    return validation.quoted(value, limit)
 
 
 def _budget(budget, generation: int) -> None:
@@ -154,7 +154,7 @@ def _budget(budget, generation: int) -> None:
 def _rng(rng) -> None:
     _keys("state.rng", rng, RNG_KEYS)
     if rng["bit_generator"] != "PCG64":
-        raise ValueError(f"{_field('state.rng.bit_generator')} must be 'PCG64', the trainer's generator, got {rng['bit_generator']!r}")
+        raise ValueError(f"{_field('state.rng.bit_generator')} must be 'PCG64', the trainer's generator, got {_short(rng['bit_generator'])}")
     _keys("state.rng.state", rng["state"], {"state", "inc"})
     for key in ("state", "inc"):
         _check(validation.integer, f"state.rng.state.{key}", rng["state"][key], minimum=0)
@@ -244,11 +244,11 @@ def _param_groups(stored, expected: list[dict]) -> None:
     for i, (group, reference) in enumerate(zip(stored, expected)):
         _kind(f"{name}[{i}]", group, dict, "a mapping")
         if list(group.get("params", ())) != reference["params"]:
-            raise ValueError(f"{_field(f'{name}[{i}].params')} is {group.get('params')!r}, the strategy's optimizer has {reference['params']}")
+            raise ValueError(f"{_field(f'{name}[{i}].params')} is {_short(group.get('params'))}, the strategy's optimizer has {reference['params']}")
         for key in group.keys() & reference.keys() - {"params"}:
             value, own = group[key], reference[key]
             if (list(value) if isinstance(value, tuple) else value) != (list(own) if isinstance(own, tuple) else own):
-                raise ValueError(f"{_field(f'{name}[{i}].{key}')} is {value!r}, but the strategy's optimizer has {own!r}: "
+                raise ValueError(f"{_field(f'{name}[{i}].{key}')} is {_short(value)}, but the strategy's optimizer has {_short(own)}: "
                                  "a run's optimizer settings come from its strategy, not from the file")
 
 

@@ -44,12 +44,20 @@ def main(argv=None) -> int:
         return 130
 
 
+#: The longest error line a command prints: messages quote user data short (``validation.quoted``),
+#: and a message from elsewhere (a library's, quoting a whole value) is cut to this.
+MESSAGE_LIMIT = 1000
+
+
 def one_line(error: BaseException) -> str:
-    """The message of ``error`` on one line (an ``OSError`` as its reason and file name)."""
+    """The message of ``error`` on one line (an ``OSError`` as its reason and file name), at most
+    ``MESSAGE_LIMIT`` characters."""
     if isinstance(error, OSError) and error.strerror and not isinstance(error, FileNotFoundError):
         message = f"{error.filename}: {error.strerror}" if error.filename else error.strerror
     else:
         message = str(error) or type(error).__name__
+    if len(message) > MESSAGE_LIMIT:
+        message = f"{message[: MESSAGE_LIMIT - 250]} ... {message[-150:]} ({len(message):,} characters in all)"
     return " ".join(message.split())
 
 

@@ -14,6 +14,7 @@ import os
 
 
 from evoes import CheckpointError, Trainer, policies, run_config
+from evoes.validation import quoted
 from evoes.behaviors import BEHAVIORS
 from evoes.run_description import describe, plain
 from evoes import run_folder
@@ -82,20 +83,20 @@ def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
             close = difflib.get_close_matches(str(key), list(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             section = f" in {where.rstrip('.')}" if where else ""
-            raise ConfigError(f"{source}: unknown key {where + str(key)!r}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
+            raise ConfigError(f"{source}: unknown key {quoted(where + str(key))}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
 
 
 def _check_type(key: str, value, annotation, default, source: str):
     try:
         return config_types.coerce(annotation, default, value)
     except TypeError:
-        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {value!r}") from None
+        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {quoted(value)}") from None
 
 
 def _unknown_name(kind: str, key: str, name, known: list[str], source: str) -> ConfigError:
     close = difflib.get_close_matches(str(name), known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return ConfigError(f"{source}: {key}: unknown {kind} {name!r}{hint}; known: {', '.join(known)}")
+    return ConfigError(f"{source}: {key}: unknown {kind} {quoted(name)}{hint}; known: {', '.join(known)}")
 
 
 # -- reading and checking -----------------------------------------------------------------------
@@ -116,8 +117,8 @@ def read(path: str | os.PathLike, overrides=()) -> dict:
 def apply_override(config: dict, item: str, source: str = "--set") -> None:
     key, sep, text = item.partition("=")
     if not sep or not key:
-        raise ConfigError(f"--set {item!r}: write key=value, for example --set strategy.sigma=0.05")
-    value = load_yaml(text, f"--set {item!r}: the value") if text else None
+        raise ConfigError(f"--set {quoted(item)}: write key=value, for example --set strategy.sigma=0.05")
+    value = load_yaml(text, f"--set {quoted(item)}: the value") if text else None
     parts = key.split(".")
     node = config
     for depth, part in enumerate(parts[:-1]):
@@ -127,7 +128,7 @@ def apply_override(config: dict, item: str, source: str = "--set") -> None:
         elif child is None:
             child = {}
         elif not isinstance(child, dict):
-            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {child!r}, not a section")
+            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {quoted(child)}, not a section")
         node[part] = child
         node = child
     node[parts[-1]] = value
@@ -146,7 +147,7 @@ def check(config: dict, source: str) -> dict:
     strategy = config["strategy"]
     strategy = {"name": strategy} if isinstance(strategy, str) else strategy
     if not isinstance(strategy, dict) or not isinstance(strategy.get("name"), str):
-        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {config['strategy']!r}")
+        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {quoted(config['strategy'])}")
     if strategy["name"] not in STRATEGIES:
         raise _unknown_name("strategy", "strategy.name", strategy["name"], STRATEGIES.names(), source)
     hyperparameters = {k: v for k, v in strategy.items() if k != "name"}
@@ -166,7 +167,7 @@ def check(config: dict, source: str) -> dict:
     env = {"id": env} if isinstance(env, str) else env
     if not isinstance(env, dict) or not isinstance(env.get("id"), str):
         raise ConfigError(f"{source}: env must be a Gymnasium id or a mapping with an id, for example "
-                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {config['env']!r}")
+                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {quoted(config['env'])}")
     _check_keys(env, {"id": None, "kwargs": None}, "env.", source)
     import gymnasium as gym
 
@@ -174,11 +175,11 @@ def check(config: dict, source: str) -> dict:
         evoes_ids = sorted(i for i in gym.registry if i.startswith("evoes/"))
         close = difflib.get_close_matches(env["id"], list(gym.registry), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ConfigError(f"{source}: env: unknown Gymnasium id {env['id']!r}{hint}; evoes envs: {', '.join(evoes_ids)}; "
+        raise ConfigError(f"{source}: env: unknown Gymnasium id {quoted(env['id'])}{hint}; evoes envs: {', '.join(evoes_ids)}; "
                           f"any id registered with Gymnasium works")
     kwargs = env.get("kwargs") or {}
     if not isinstance(kwargs, dict):
-        raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {kwargs!r}")
+        raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {quoted(kwargs)}")
     out["env"] = {"id": env["id"], "kwargs": dict(kwargs)}
 
     if config.get("policy") is not None:
@@ -186,7 +187,7 @@ def check(config: dict, source: str) -> dict:
         policy = {"name": policy} if isinstance(policy, str) else policy
         if not isinstance(policy, dict) or not isinstance(policy.get("name"), str):
             raise ConfigError(f"{source}: policy must be a name or a mapping with a name, for example "
-                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {config['policy']!r}")
+                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {quoted(config['policy'])}")
         cls = policy_class(policy["name"])
         if cls is None:
             raise _unknown_name("policy", "policy.name", policy["name"], policy_names(), source)

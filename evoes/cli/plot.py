@@ -36,11 +36,29 @@ def run(args) -> int:
         raise ConfigError(f"{args.run_dir} has neither history.jsonl nor bcs/: is it a run directory?")
     final = final_population(args) if args.samples else None
     fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final)
-    out = args.out or os.path.join(args.run_dir, "plot.png")
-    fig.savefig(out, dpi=110)
+    out, kind = image_path(args.out, args.run_dir, fig.canvas.get_supported_filetypes())
+    fig.savefig(out, dpi=110, format=kind)
     plt.close(fig)
     print(out)
     return 0
+
+
+def image_path(out, run_dir, kinds: dict) -> tuple[str, str]:
+    """(the file ``--out`` names, its image format): ``RUN_DIR/plot.png`` without ``--out``,
+    ``DIR/plot.png`` for a directory, ``NAME.png`` for a name without a suffix; an unknown suffix
+    is refused. The path printed is the path written."""
+    from evoes import validation
+    from evoes.cli.config import ConfigError
+
+    if out is None or os.path.isdir(out):
+        out = os.path.join(run_dir if out is None else out, "plot.png")
+    suffix = os.path.splitext(out)[1].lstrip(".").lower()
+    if not suffix:
+        out, suffix = f"{out}.png", "png"
+    if suffix not in kinds:
+        raise ConfigError(f"--out {out}: cannot write a .{suffix} image; name a {', '.join(f'.{k}' for k in sorted(kinds))} file")
+    validation.writable_file("--out", out)
+    return out, suffix
 
 
 def final_population(args):

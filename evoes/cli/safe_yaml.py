@@ -11,6 +11,8 @@ import os
 
 import yaml
 
+from evoes import bounded_reads
+
 #: The most nodes a YAML document may expand to through its aliases (a plain config has hundreds;
 #: a 1 kB "billion laughs" of nested aliases, billions), and the deepest nesting it may have.
 YAML_NODES = 1_000_000
@@ -100,14 +102,15 @@ def load_yaml(text: str, source: str):
 
 
 def read_yaml(path: str | os.PathLike):
-    """The YAML document in the text file ``path``; a directory, a binary or non-UTF-8 file or an
-    unreadable one is a ``ConfigError`` naming it."""
+    """The YAML document in the text file ``path``; a directory, a binary or non-UTF-8 file, one
+    over ``bounded_reads.CONFIG_BYTES`` or an unreadable one is a ``ConfigError`` naming it."""
     path = os.fspath(path)
     if os.path.isdir(path):
         raise ConfigError(f"{path} is a directory, not a config file (a YAML file)")
     try:
-        with open(path, "rb") as handle:
-            blob = handle.read()
+        blob = bounded_reads.read_bytes(path, bounded_reads.CONFIG_BYTES, "a config")
+    except bounded_reads.TooLarge as error:
+        raise ConfigError(str(error)) from None
     except FileNotFoundError:
         raise ConfigError(f"no config file at {path}") from None
     except OSError as error:
