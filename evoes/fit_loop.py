@@ -45,6 +45,8 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     progress = validation.boolean("progress", progress)
     allow_pickle = validation.boolean("allow_pickle", allow_pickle)
     log_dir = validation.optional(validation.path, "log_dir", log_dir)
+    if log_dir is not None:
+        run_folder.check_layout(log_dir)
     checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
     callbacks, function = as_callbacks(callback)
     if checkpoint_path is not None:

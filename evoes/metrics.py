@@ -16,16 +16,26 @@ import time
 
 import numpy as np
 
-from evoes.run_folder import HISTORY, save_bcs
+from evoes.run_folder import BY_ENV_STEPS, HISTORY, PROGRESS, check_layout, save_bcs
 
 #: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std and
 #: the namespaced keys callbacks add (``eval/...``).
 SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "total_env_steps", "seconds")
 
-PROGRESS = "progress.csv"
-#: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
-BY_ENV_STEPS = "by_env_steps"
 EVENTS_PREFIX = "events.out.tfevents."
+
+
+def replace_with(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it, removed if the rename fails."""
+    tmp = f"{path}.tmp"
+    try:
+        with open(tmp, "w", newline="") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.isfile(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def wait_for_a_later_event_file_name(directory) -> None:
@@ -139,10 +149,7 @@ class ProgressCSV:
         writer = csv.DictWriter(text, self.columns, restval="", lineterminator="\n")
         writer.writeheader()
         writer.writerows(self.rows)
-        tmp = f"{self.path}.tmp"
-        with open(tmp, "w", newline="") as handle:
-            handle.write(text.getvalue())
-        os.replace(tmp, self.path)
+        replace_with(self.path, text.getvalue())
 
     def write(self, record: dict) -> None:
         row = flat(record)
@@ -164,15 +171,11 @@ class MetricsWriter:
     def __init__(self, log_dir, history: list[dict]):
         if not isinstance(log_dir, (str, os.PathLike)):
             raise TypeError(f"log_dir must be a path, got {log_dir!r}")
-        if os.path.exists(log_dir) and not os.path.isdir(log_dir):
-            raise ValueError(f"log_dir {os.fspath(log_dir)} is a file, not a directory")
+        check_layout(log_dir)
         os.makedirs(log_dir, exist_ok=True)
         self.log_dir = log_dir
         path = os.path.join(log_dir, HISTORY)
-        tmp = f"{path}.tmp"
-        with open(tmp, "w") as handle:
-            handle.writelines(json.dumps(record) + "\n" for record in history)
-        os.replace(tmp, path)
+        replace_with(path, "".join(json.dumps(record) + "\n" for record in history))
         self.file = open(path, "a", buffering=1)
         self.total_seconds = 0.0
         self.csv = ProgressCSV(os.path.join(log_dir, PROGRESS), [self._timed(record) for record in history])

@@ -23,7 +23,13 @@ CONFIG = "config.yaml"
 CHECKPOINT = "checkpoint.evoes"
 LEGACY_CHECKPOINT = "checkpoint.pt"
 HISTORY = "history.jsonl"
+PROGRESS = "progress.csv"
 BCS = "bcs"
+#: The TensorBoard run (a subdirectory of the log) whose step axis is ``total_env_steps``.
+BY_ENV_STEPS = "by_env_steps"
+#: What a run folder holds, and the kind of each: what ``check_layout`` finds in its place must be that.
+FILES = (CONFIG, HISTORY, PROGRESS, CHECKPOINT, f"{HISTORY}.tmp", f"{PROGRESS}.tmp")
+DIRECTORIES = (BCS, BY_ENV_STEPS)
 #: The most one generation's BC file may unpack to (float32 BCs: 10⁶ samples of 64 values).
 BCS_BYTES = 256 * 2**20
 
@@ -33,6 +39,23 @@ def write_config(path, config: dict, comment: str = "") -> None:
     with open(path, "w") as handle:
         handle.writelines(f"# {line}\n" for line in comment.splitlines())
         yaml.safe_dump(config, handle, sort_keys=False, default_flow_style=False)
+
+
+def check_layout(log_dir) -> None:
+    """Refuse a run folder whose entries are not of the kind evoes writes there (``history.jsonl``
+    a directory, ``bcs`` a file, the folder itself a file): checked before the first generation,
+    not found after one."""
+    log_dir = os.fspath(log_dir)
+    if os.path.exists(log_dir) and not os.path.isdir(log_dir):
+        raise ValueError(f"log_dir {log_dir} is a file, not a directory")
+    for name in FILES:
+        path = os.path.join(log_dir, name)
+        if os.path.lexists(path) and not os.path.isfile(path):
+            raise ValueError(f"{path} is not a file (a directory?), but the run writes its {name} there: move it away")
+    for name in DIRECTORIES:
+        path = os.path.join(log_dir, name)
+        if os.path.lexists(path) and not os.path.isdir(path):
+            raise ValueError(f"{path} is not a directory, but the run keeps its {name}/ there: move it away")
 
 
 def checkpoint_path(run_dir: str | os.PathLike) -> str:

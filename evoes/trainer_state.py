@@ -7,6 +7,7 @@ import numpy as np
 import torch
 
 from evoes import checkpoint, run_config, validation
+from evoes.checkpoint import fields
 from evoes.errors import InsufficientMemoryError
 
 
@@ -19,22 +20,38 @@ def load(cls, path, env, allow_pickle, overrides: dict):
     env = env if env is not None else state["env_id"]
     if env is None:
         raise ValueError(f"{os.fspath(path)} was trained on an env without an id: pass env= to Trainer.load")
+    if "env_kwargs" not in overrides:
+        try:
+            fields.check_env_paths(env if isinstance(env, str) else None, state["env_kwargs"])
+        except ValueError as error:
+            raise checkpoint.CheckpointError(path, f"{error}; if you trust the file, pass the kwargs yourself "
+                                                   "(Trainer.load(..., env_kwargs={...}))") from None
     settings = {**run_config.restored(state), **overrides}
+    config, execution = run_config.split(settings, "Trainer.load")  # the file's values are checked: an error is the overrides'
     trainer = cls.__new__(cls)
     try:
-        config, execution = run_config.split(settings, "Trainer.load")
         trainer._build(state["strategy"], env, config, execution, restoring=True)
-    except (checkpoint.CheckpointError, InsufficientMemoryError):  # the machine's limit, not the file's fault
+    except checkpoint.CheckpointError:
         raise
-    except ValueError as error:  # a type error can only be the caller's: the file's types are checked
-        given = f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}" if overrides else ""
-        raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes{given}: {error}") from None
+    except InsufficientMemoryError as error:  # the machine's limit, named by the fields that size the run
+        raise InsufficientMemoryError(
+            f"{os.fspath(path)}: the run it describes does not fit in memory (its fields 'noise.size' {state['noise']['size']:,}, "
+            f"'block_size' {state['block_size']:,}, 'strategy' population_size {state['strategy'].population_size:,}"
+            f"{', with ' + _given(overrides) if overrides else ''}): {error}") from None
+    except (TypeError, ValueError, OSError) as error:  # env kwargs reach the env unchecked: a bad type is the file's too
+        given = f" with {_given(overrides)}" if overrides else ""
+        raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes (env {state['env_id']!r}, its field "
+                                               f"'env.kwargs' {validation.quoted(state['env_kwargs'])}){given}: {error}") from None
     checkpoint.check_optimizer(path, state, trainer)
     try:
         trainer.load_state_dict(state)
     except (ValueError, KeyError, TypeError, RuntimeError) as error:
         raise checkpoint.CheckpointError(path, f"does not fit the trainer it describes ({error})") from None
     return trainer
+
+
+def _given(overrides: dict) -> str:
+    return ", ".join(f"{k}={validation.quoted(v)}" for k, v in overrides.items())
 
 
 def check(trainer, state: dict) -> None:

@@ -19,10 +19,14 @@ IN_PROCESS_STEPS = 20_000
 
 
 def check_backend(name: str, value):
-    """A backend name (a string, checked by ``make_backend``), a ``Backend`` instance or None; ``TypeError`` otherwise."""
+    """A backend name (one of ``NAMES``), a ``Backend`` instance or None: a ``TypeError`` or
+    ``ValueError`` naming ``name`` otherwise, where the setting is read."""
     if value is not None and not isinstance(value, (str, Backend)):
         raise TypeError(f"{name} must be one of {', '.join(map(repr, NAMES))} or a Backend instance, "
-                        f"got {value!r} ({type(value).__name__})")
+                        f"got {validation.quoted(value)} ({type(value).__name__})")
+    if isinstance(value, str) and value not in NAMES:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, NAMES))} or a Backend instance, got {validation.quoted(value)}"
+                         f"{validation.suggestion(value, NAMES)}")
     return value
 
 

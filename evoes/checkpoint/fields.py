@@ -8,8 +8,10 @@ failed check raises ``TypeError`` or ``ValueError`` whose message starts with "t
 which ``evoes.checkpoint`` reports with the file's path.
 """
 
+import importlib.util
 import math
 import numbers
+import os
 
 import numpy as np
 import torch
@@ -327,3 +329,48 @@ def check_pending(pending: dict, population, population_size: int) -> None:
         groups = arrays[key].reshape(-1, size)
         if (groups != groups[:, :1]).any():
             raise ValueError(f"{_field(f'state.pending.{key}')} differs within a mirrored pair (a pair shares it)")
+
+
+# -- env kwargs that name files ----------------------------------------------------------------------
+#: Argument names that name a file or directory (gymnasium's MuJoCo envs: ``xml_file``).
+PATH_SUFFIXES = ("_file", "_path", "_dir", "_filename")
+
+
+def _names_a_path(key: str, value) -> bool:
+    return isinstance(value, str) and (key.endswith(PATH_SUFFIXES) or os.sep in value or value.startswith(("~", ".")))
+
+
+def _package_directory(env_id: str | None) -> str | None:
+    """The directory of the module that builds ``env_id`` (its assets lie under it), or None."""
+    if env_id is None:
+        return None
+    import gymnasium as gym
+
+    try:
+        entry = gym.spec(env_id).entry_point
+    except Exception:  # an id gymnasium does not know: nothing is the env's own
+        return None
+    if not isinstance(entry, str):
+        return None
+    try:
+        spec = importlib.util.find_spec(entry.split(":")[0])
+    except (ImportError, ValueError):
+        return None
+    return os.path.realpath(os.path.dirname(spec.origin)) if spec is not None and spec.origin else None
+
+
+def check_env_paths(env_id: str | None, env_kwargs: dict) -> None:
+    """Refuse env kwargs of a checkpoint that name a file outside the env's package (its assets):
+    a checkpoint must not make the loader open any path. A plain name (``"ant.xml"``) is resolved
+    by the env among its own assets, and passes."""
+    root = _package_directory(env_id)
+    for key, value in env_kwargs.items():
+        if not _names_a_path(key, value):
+            continue
+        if os.sep not in value and not value.startswith(("~", ".")):
+            continue  # a file of the env's own assets, by name
+        resolved = os.path.realpath(os.path.expanduser(value))
+        if root is None or os.path.commonpath([root, resolved]) != root:
+            inside = f"outside {root}, the package of {env_id}" if root else f"and {env_id!r} has no package of its own"
+            raise ValueError(f"{_field(f'env.kwargs.{key}')} names the path {_short(value)}, {inside}: a checkpoint may name "
+                             "only the env's own files")

@@ -226,6 +226,83 @@ def load_trainer(path: str, **overrides) -> Trainer:
         raise ConfigError(f"{checkpoint}: {error}") from None
 
 
+def resume_trainer(run_dir: str, config: dict, source: str, **overrides) -> Trainer:
+    """The trainer of ``run_dir``'s checkpoint, resumed as ``config`` (``source``, the run's
+    config.yaml) asks: its execution settings checked and blamed on ``source``, and every run
+    setting it gives compared with what the checkpoint was trained with. A config edit that the
+    checkpoint would override is refused, never kept silently."""
+    execution = {**execution_arguments(config), **overrides}
+    try:
+        run_config.Execution(**execution_arguments(config))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: {error}") from None
+    checkpoint = checkpoint_in(run_dir)
+    kwargs = config["env"]["kwargs"]
+    if kwargs:  # the user's config names them: env files included, they are the user's, not only the checkpoint's
+        saved = _saved_env_kwargs(checkpoint)
+        if plain(kwargs) != plain(saved):
+            raise ConfigError(_overridden(source, checkpoint, [("env.kwargs", kwargs, saved)]))
+        execution["env_kwargs"] = kwargs
+    trainer = load_trainer(checkpoint, **execution)
+    differences = _differences(config, describe(trainer), trainer)
+    if differences:
+        trainer.close()
+        raise ConfigError(_overridden(source, checkpoint, differences))
+    return trainer
+
+
+def _saved_env_kwargs(checkpoint: str) -> dict:
+    from evoes import checkpoint as checkpoints
+
+    try:
+        return checkpoints.load(checkpoint)["env_kwargs"]
+    except CheckpointError as error:
+        raise ConfigError(str(error)) from None
+
+
+def _differences(config: dict, described: dict, trainer: Trainer) -> list[tuple[str, object, object]]:
+    """(key, the config's value, the checkpoint's) of each run setting ``config`` gives that the
+    trained run (``described``) does not have."""
+    out = []
+    if config["strategy"]["name"] != described["strategy"]["name"]:
+        out.append(("strategy.name", config["strategy"]["name"], described["strategy"]["name"]))
+    hyperparameters = plain(trainer.strategy.hyperparameters())
+    out += [(f"strategy.{k}", v, hyperparameters.get(k)) for k, v in config["strategy"].items()
+            if k != "name" and plain(v) != hyperparameters.get(k)]
+    if config["env"]["id"] != trainer.env_id:
+        out.append(("env.id", config["env"]["id"], trainer.env_id))
+    if plain(config["env"]["kwargs"]) != plain(trainer.env_kwargs) and config["env"]["kwargs"]:
+        out.append(("env.kwargs", config["env"]["kwargs"], trainer.env_kwargs))
+    if "policy" in config:
+        policy = described["policy"] if isinstance(described["policy"], dict) else {"name": described["policy"]}
+        arguments = plain(trainer.policy.arguments())
+        if config["policy"]["name"] != policy["name"]:
+            out.append(("policy.name", config["policy"]["name"], policy["name"]))
+        out += [(f"policy.{k}", v, arguments.get(k)) for k, v in config["policy"].items()
+                if k != "name" and plain(v) != arguments.get(k)]
+    for field in run_config.saved_fields():
+        key = field.name
+        if key in config and key not in ("policy", "env_kwargs") and config[key] is not None and plain(config[key]) != described.get(key):
+            out.append((key, config[key], described.get(key)))
+    return out
+
+
+def _overridden(source: str, checkpoint: str, differences) -> str:
+    listed = "; ".join(f"{key} is {quoted(given)}, the checkpoint's {quoted(saved)}" for key, given, saved in differences)
+    return (f"{source}: {listed}. A resumed run keeps the settings its checkpoint ({checkpoint}) was trained with: put "
+            f"the value{'s' if len(differences) > 1 else ''} back, or train a new run (evoes train) to change "
+            f"{'them' if len(differences) > 1 else 'it'}")
+
+
+def check_resumed_fit(trainer: Trainer, config: dict, source: str) -> None:
+    """The ``fit`` keys of a resumed run's config (its generations as the total the run goes to),
+    checked as ``fit`` checks them, blamed on ``source``."""
+    try:
+        trainer.check_fit(**fit_arguments(config))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: {error}") from None
+
+
 def checkpoint_in(path: str, what: str = "checkpoint") -> str:
     """``path`` itself, or the checkpoint of the run directory ``path``."""
     candidate = checkpoint_path(path) if os.path.isdir(path) else path

@@ -73,10 +73,9 @@ def run_resume(args) -> int:
     plain = _read_plain(path)
     plain.pop("init_from", None)  # the run starts from its own checkpoint now, wherever its source went
     config = configs.check(plain, path)
-    overrides = configs.execution_arguments(config)
-    if args.workers is not None:
-        overrides["workers"] = args.workers
-    trainer = configs.load_trainer(args.run_dir, **overrides)
+    overrides = {} if args.workers is None else {"workers": args.workers}
+    trainer = configs.resume_trainer(args.run_dir, config, path, **overrides)
+    configs.check_resumed_fit(trainer, config, path)
     fit = configs.fit_arguments(config)
     if args.generations is not None:
         fit["generations"] = args.generations
