@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, CheckpointError, EvaluationError, GMMSplit, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import GMM, CheckpointError, EvaluationError, GMMSplit, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
 from evoes import checkpoint, register_behavior, register_policy, register_strategy
 from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES, ConstantPolicy
@@ -562,3 +562,61 @@ def test_a_checkpoint_written_before_the_redesign_resumes_bit_exact(name, make):
     resumed.fit(1, progress=False)
     assert torch.equal(resumed.population.mean, straight.population.mean)
     assert_same_state(resumed, straight)
+
+
+# -- values a checkpoint hands to the env, and sizes it asks for -----------------------------------------
+@pytest.fixture(scope="module")
+def cheetah(tmp_path_factory) -> pathlib.Path:
+    """A generation of HalfCheetah with a linear policy, saved."""
+    path = tmp_path_factory.mktemp("cheetah") / "cheetah.ckpt"
+    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy="linear", workers=0, horizon=2)
+    trainer.fit(1, progress=False)
+    trainer.save(path)
+    return path
+
+
+def with_env_kwargs(source, tmp_path, **kwargs) -> pathlib.Path:
+    description, tensors = checkpoint.read(source)
+    description["env"]["kwargs"].update(kwargs)
+    path = tmp_path / "kwargs.ckpt"
+    checkpoint.write(path, description, tensors)
+    return path
+
+
+@pytest.mark.parametrize("value", ["/nonexistent/model.xml", "/etc/hostname", "../../model.xml", "~/model.xml",
+                                   "./half_cheetah.xml"])
+def test_an_env_file_outside_the_envs_package_is_refused_unless_passed(cheetah, tmp_path, value):
+    path = with_env_kwargs(cheetah, tmp_path, xml_file=value)
+    with pytest.raises(CheckpointError) as error:
+        Trainer.load(path, workers=0)
+    message = str(error.value)
+    assert message.startswith(f"{path}: the field 'env.kwargs.xml_file' names the path") and "env_kwargs=" in message
+    with pytest.raises(CheckpointError, match="cannot build the trainer it describes"):  # passed: the user's, tried
+        Trainer.load(path, workers=0, env_kwargs={"xml_file": value})
+
+
+def test_an_env_file_of_the_envs_own_assets_is_kept(cheetah, tmp_path):
+    import gymnasium.envs.mujoco as assets
+
+    for value in ("half_cheetah.xml", os.path.join(os.path.dirname(assets.__file__), "assets", "half_cheetah.xml")):
+        assert Trainer.load(with_env_kwargs(cheetah, tmp_path, xml_file=value), workers=0).env_kwargs["xml_file"] == value
+
+
+@pytest.mark.parametrize("kwargs", [{"ctrl_cost_weight": "a"}, {"forward_reward_weight": [1, 2]}, {"no_such_argument": 1}])
+def test_an_env_kwarg_the_env_refuses_is_named_with_the_file(cheetah, tmp_path, kwargs):
+    path = with_env_kwargs(cheetah, tmp_path, **kwargs)
+    with pytest.raises(CheckpointError) as error:
+        Trainer.load(path, workers=0)
+    assert str(error.value).startswith(f"{path}: cannot build the trainer it describes") and "'env.kwargs'" in str(error.value)
+
+
+@pytest.mark.parametrize("edit, field", [(setter("block_size", value=10**9), "'block_size' 1,000,000,000"),
+                                         (setter("noise", "size", value=10**10), "'noise.size' 10,000,000,000")])
+def test_a_run_too_large_for_the_machine_names_the_file_and_field(tmp_path, monkeypatch, edit, field):
+    from evoes import resources
+
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**30)
+    path = rechecksummed(tmp_path, edit)
+    with pytest.raises(InsufficientMemoryError) as error:
+        Trainer.load(path, workers=0)
+    assert str(error.value).startswith(f"{path}: the run it describes does not fit") and field in str(error.value)

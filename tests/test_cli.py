@@ -286,3 +286,83 @@ def test_an_error_line_is_bounded(capsys):
 
     line = one_line(ValueError("x" * 10**6 + " the end"))
     assert len(line) < MESSAGE_LIMIT + 100 and line.startswith("xxx") and "the end" in line and "1,000,008 characters" in line
+
+
+# -- resume: every value checked where it is read, and blamed on the file it came from -----------------
+CARTPOLE = {"strategy": {"name": "maxvar", "population_size": 4, "sigma": 0.1}, "env": "CartPole-v1", "horizon": 5,
+            "policy": "linear", "workers": 0, "generations": 1}
+
+
+@pytest.fixture
+def trained(tmp_path):
+    """A one-generation CartPole run of `evoes train`, and the text of its config.yaml."""
+    run_dir = tmp_path / "run"
+    assert main(["train", config_file(tmp_path, CARTPOLE), "--out", str(run_dir), "--quiet"]) == 0
+    return run_dir, (run_dir / "config.yaml").read_text()
+
+
+def edited(run_dir, text, old, new):
+    assert old in text
+    (run_dir / "config.yaml").write_text(text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("  sigma: 0.1", "  sigma: 0.5", "strategy.sigma"),
+    ("  population_size: 4", "  population_size: 6", "strategy.population_size"),
+    ("seed: 0", "seed: 3", "seed"),
+    ("horizon: 5", "horizon: 7", "horizon"),
+    ("policy: linear", "policy: mlp", "policy.name"),
+    ("obs_probability: 0.01", "obs_probability: 0.5", "obs_probability"),
+    ("  kwargs: {}", "  kwargs: {sutton_barto_reward: true}", "env.kwargs"),
+])
+@pytest.mark.parametrize("more", [[], ["--generations", "1"]])
+def test_a_config_edit_the_checkpoint_would_override_is_refused_not_kept(trained, capsys, old, new, key, more):
+    run_dir, text = trained
+    edited(run_dir, text, old, new)
+    assert main(["resume", str(run_dir), "--quiet", *more]) == 2
+    err = capsys.readouterr().err
+    assert f"{run_dir / 'config.yaml'}: {key} is " in err and "the checkpoint's" in err and "evoes train" in err, err
+    assert Trainer.load(run_dir / "checkpoint.evoes", workers=0).generation == 1
+    assert (run_dir / "config.yaml").read_text() == text.replace(old, new, 1)  # not rewritten with --generations
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("generations: 1", "generations: -4", "generations must be positive"),
+    ("checkpoint_every: 1", "checkpoint_every: 0", "checkpoint_every must be positive"),
+    ("seconds: null", "seconds: -1", "seconds must be positive"),
+    ("env_steps: null", "env_steps: 0", "env_steps must be positive"),
+    ("engine: gymnasium", "engine: warp", "engine must be one of"),
+    ("backend: serial", "backend: nope", "backend must be one of"),
+    ("worker_timeout: 600.0", "worker_timeout: -1", "worker_timeout must be positive"),
+    ("ray_address: null", "ray_address: bad addr", "ray_address must be"),
+    ("ray_connect_timeout: 30.0", "ray_connect_timeout: 0", "ray_connect_timeout must be positive"),
+    ("engine_threads: 1", "engine_threads: 0", "engine_threads must be positive"),
+])
+def test_a_bad_value_in_config_yaml_is_blamed_on_config_yaml(trained, capsys, old, new, key):
+    run_dir, text = trained
+    edited(run_dir, text, old, new)
+    assert main(["resume", str(run_dir), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {run_dir / 'config.yaml'}: {key}" in err and "checkpoint.evoes" not in err, err
+
+
+@pytest.mark.parametrize("name, replace", [("history.jsonl", "dir"), ("progress.csv", "dir"), ("bcs", "file"),
+                                           ("by_env_steps", "file"), ("config.yaml.tmp", None)])
+def test_the_run_folders_layout_is_checked_before_the_first_generation(trained, capsys, name, replace):
+    import shutil
+
+    run_dir, _ = trained
+    path = run_dir / name
+    if name == "config.yaml.tmp":  # not part of the layout: resuming goes on
+        path.mkdir()
+        assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 0
+        return
+    shutil.rmtree(path) if path.is_dir() else path.unlink()
+    path.mkdir() if replace == "dir" else path.write_text("")
+    before = sorted(os.listdir(run_dir))
+    assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 2
+    assert f"{path} is not a {'file' if replace == 'dir' else 'directory'}" in capsys.readouterr().err
+    assert sorted(os.listdir(run_dir)) == before and Trainer.load(run_dir / "checkpoint.evoes", workers=0).generation == 1
+    with pytest.raises(ValueError, match=f"{path} is not a"):
+        Trainer(MaxVar(population_size=4), "CartPole-v1", policy="linear", horizon=3, workers=0).fit(
+            1, progress=False, log_dir=run_dir)
