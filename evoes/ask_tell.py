@@ -121,9 +121,11 @@ class AskTell:
             return self.population.parameters_of(samples)
         rows = np.asarray(index)
         if rows.dtype.kind not in "iu" or rows.ndim > 1:
-            raise TypeError(f"index must be an integer or a 1-D array of integers, got {index!r}")
+            raise TypeError(f"index must be an integer or a 1-D array of integers, got {validation.quoted(index)}")
         if rows.size and (rows.min() < -len(samples) or rows.max() >= len(samples)):
-            raise ValueError(f"index must be within the {len(samples)} samples, got {index!r}")
+            raise ValueError(f"index must be within the {len(samples)} samples, got {validation.quoted(index)}")
+        size = 3 * 4 * rows.size * self.population.dim
+        resources.check_fits(resources.MemoryEstimate({"dense parameters": size}, {"the number of indices": size}))
         params = self.population.parameters_of(samples.subset(np.atleast_1d(rows)))
         return params[0] if rows.ndim == 0 else params
 

@@ -256,6 +256,9 @@ class Trainer:
         n = validation.positive_int("n", n)
         seed = validation.optional(validation.non_negative_int, "seed", seed)
         components = validation.boolean("components", components)
+        bc_dim = self._bc_dim or (self.policy.obs_dim if self.behavior == "final_obs" else 1)
+        size = n * (resources.DRIVER_PER_SAMPLE + 3 * 8 * bc_dim)
+        resources.check_fits(resources.MemoryEstimate({f"{n:,} samples": size}, {"n": size}))
         entropy = np.random.SeedSequence(self.seed, spawn_key=(9, self.generation)) if seed is None else seed
         rng = np.random.default_rng(entropy)
         samples = generation.sample(self.population, n, rng)

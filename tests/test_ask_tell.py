@@ -268,3 +268,12 @@ def test_episode_lengths_are_bounded_before_they_are_cast(lengths):
     with pytest.raises(ValueError, match="lengths"):
         es.tell(bcs=params, fitness=params[:, 0], lengths=lengths)
     assert es.tell(bcs=params, fitness=params[:, 0], lengths=np.full(8, 2**40))["env_steps"] == 8 * 2**40
+
+
+def test_rebuilding_many_samples_is_estimated_first(monkeypatch):
+    es = AskTell(MaxVar(population_size=4), init_params=np.zeros(1000))
+    es.ask(dense=False)
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**20)
+    assert es.parameters_of([0, 1]).shape == (2, 1000)
+    with pytest.raises(InsufficientMemoryError, match="lower the number of indices"):
+        es.parameters_of(np.zeros(10**5, dtype=np.int64))

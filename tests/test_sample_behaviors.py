@@ -67,3 +67,13 @@ def test_mixtures_give_each_sample_its_component():
 def test_bad_arguments_are_refused_by_name(n, seed, error):
     with pytest.raises(error, match="seed" if n == 4 else r"\bn\b"):
         make().sample_behaviors(n, seed=seed)
+
+
+def test_a_number_of_samples_too_large_for_memory_is_refused_before_drawing(monkeypatch):
+    from evoes import InsufficientMemoryError, resources
+
+    trainer = make()
+    monkeypatch.setattr(resources, "available_memory", lambda: 2**30)
+    assert trainer.sample_behaviors(4).shape == (4, 1)
+    with pytest.raises(InsufficientMemoryError, match="lower n"):
+        trainer.sample_behaviors(10**9)
