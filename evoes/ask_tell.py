@@ -178,7 +178,7 @@ class AskTell:
         values = validation.real_batch("lengths", lengths, (n,), "one episode length per sample")
         bad = (values < 0) | (values != np.round(values)) | (values > MAX_LENGTH)
         if bad.any():
-            raise ValueError(f"lengths must be whole numbers of steps in [0, {MAX_LENGTH}], got {values[bad][0]:.6g}")
+            raise ValueError(f"lengths must be non-negative whole numbers of steps, at most {MAX_LENGTH} (2**53), got {values[bad][0]:.6g}")
         if values.sum() > MAX_GENERATION_STEPS:
             raise ValueError(f"lengths sum to {values.sum():.6g} steps, more than the {MAX_GENERATION_STEPS} a generation's "
                              "record can count")
