@@ -11,9 +11,9 @@ import torch
 
 from evoes import checkpoint, generation, resources, validation
 from evoes.checkpoint import fields
+from evoes.errors import InsufficientMemoryError
 from evoes.evaluation import EvaluationResult
 from evoes.metrics import generation_record, total_env_steps
-from evoes.errors import InsufficientMemoryError
 from evoes.noise_table import NoiseTable
 from evoes.populations import Samples
 from evoes.specs import build_strategy, strategy_spec
