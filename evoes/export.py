@@ -27,13 +27,15 @@ import os
 import gymnasium as gym
 import numpy as np
 
-from evoes import validation
+from evoes import bounded_reads, validation
 from evoes.mean_policy import MeanPolicy, component_index
 from evoes.specs import build_policy, policy_spec
 from evoes.version import __version__
 
 FORMAT = "evoes-policy"
 VERSION = 2
+#: The most an exported policy may unpack to: its parameters (float32) and observation statistics.
+POLICY_BYTES = 4 * 2**30
 
 
 @validation.keyword_hints
@@ -111,8 +113,11 @@ class ExportedPolicy(MeanPolicy):
     def __init__(self, path: str | os.PathLike):
         path = os.fspath(path)
         try:
+            bounded_reads.check_archive(path, POLICY_BYTES)
             with np.load(path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
+        except bounded_reads.TooLarge:
+            raise
         except (OSError, ValueError) as error:
             raise ValueError(f"{path} is not an exported evoes policy: {error}") from None
         if str(arrays.get("format", "")) != FORMAT:

@@ -14,6 +14,7 @@ import os
 
 
 from evoes import CheckpointError, Trainer, policies, run_config
+from evoes.validation import quoted
 from evoes.behaviors import BEHAVIORS
 from evoes.run_description import describe, plain
 from evoes import run_folder
@@ -82,20 +83,20 @@ def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
             close = difflib.get_close_matches(str(key), list(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             section = f" in {where.rstrip('.')}" if where else ""
-            raise ConfigError(f"{source}: unknown key {where + str(key)!r}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
+            raise ConfigError(f"{source}: unknown key {quoted(where + str(key))}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
 
 
 def _check_type(key: str, value, annotation, default, source: str):
     try:
         return config_types.coerce(annotation, default, value)
     except TypeError:
-        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {value!r}") from None
+        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {quoted(value)}") from None
 
 
 def _unknown_name(kind: str, key: str, name, known: list[str], source: str) -> ConfigError:
     close = difflib.get_close_matches(str(name), known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return ConfigError(f"{source}: {key}: unknown {kind} {name!r}{hint}; known: {', '.join(known)}")
+    return ConfigError(f"{source}: {key}: unknown {kind} {quoted(name)}{hint}; known: {', '.join(known)}")
 
 
 # -- reading and checking -----------------------------------------------------------------------
@@ -116,8 +117,8 @@ def read(path: str | os.PathLike, overrides=()) -> dict:
 def apply_override(config: dict, item: str, source: str = "--set") -> None:
     key, sep, text = item.partition("=")
     if not sep or not key:
-        raise ConfigError(f"--set {item!r}: write key=value, for example --set strategy.sigma=0.05")
-    value = load_yaml(text, f"--set {item!r}: the value") if text else None
+        raise ConfigError(f"--set {quoted(item)}: write key=value, for example --set strategy.sigma=0.05")
+    value = load_yaml(text, f"--set {quoted(item)}: the value") if text else None
     parts = key.split(".")
     node = config
     for depth, part in enumerate(parts[:-1]):
@@ -127,7 +128,7 @@ def apply_override(config: dict, item: str, source: str = "--set") -> None:
         elif child is None:
             child = {}
         elif not isinstance(child, dict):
-            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {child!r}, not a section")
+            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {quoted(child)}, not a section")
         node[part] = child
         node = child
     node[parts[-1]] = value
@@ -146,7 +147,7 @@ def check(config: dict, source: str) -> dict:
     strategy = config["strategy"]
     strategy = {"name": strategy} if isinstance(strategy, str) else strategy
     if not isinstance(strategy, dict) or not isinstance(strategy.get("name"), str):
-        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {config['strategy']!r}")
+        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {quoted(config['strategy'])}")
     if strategy["name"] not in STRATEGIES:
         raise _unknown_name("strategy", "strategy.name", strategy["name"], STRATEGIES.names(), source)
     hyperparameters = {k: v for k, v in strategy.items() if k != "name"}
@@ -166,7 +167,7 @@ def check(config: dict, source: str) -> dict:
     env = {"id": env} if isinstance(env, str) else env
     if not isinstance(env, dict) or not isinstance(env.get("id"), str):
         raise ConfigError(f"{source}: env must be a Gymnasium id or a mapping with an id, for example "
-                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {config['env']!r}")
+                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {quoted(config['env'])}")
     _check_keys(env, {"id": None, "kwargs": None}, "env.", source)
     import gymnasium as gym
 
@@ -174,11 +175,11 @@ def check(config: dict, source: str) -> dict:
         evoes_ids = sorted(i for i in gym.registry if i.startswith("evoes/"))
         close = difflib.get_close_matches(env["id"], list(gym.registry), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ConfigError(f"{source}: env: unknown Gymnasium id {env['id']!r}{hint}; evoes envs: {', '.join(evoes_ids)}; "
+        raise ConfigError(f"{source}: env: unknown Gymnasium id {quoted(env['id'])}{hint}; evoes envs: {', '.join(evoes_ids)}; "
                           f"any id registered with Gymnasium works")
     kwargs = env.get("kwargs") or {}
     if not isinstance(kwargs, dict):
-        raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {kwargs!r}")
+        raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {quoted(kwargs)}")
     out["env"] = {"id": env["id"], "kwargs": dict(kwargs)}
 
     if config.get("policy") is not None:
@@ -186,7 +187,7 @@ def check(config: dict, source: str) -> dict:
         policy = {"name": policy} if isinstance(policy, str) else policy
         if not isinstance(policy, dict) or not isinstance(policy.get("name"), str):
             raise ConfigError(f"{source}: policy must be a name or a mapping with a name, for example "
-                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {config['policy']!r}")
+                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {quoted(config['policy'])}")
         cls = policy_class(policy["name"])
         if cls is None:
             raise _unknown_name("policy", "policy.name", policy["name"], policy_names(), source)
@@ -223,6 +224,83 @@ def load_trainer(path: str, **overrides) -> Trainer:
         raise ConfigError(str(error)) from None  # it names the file already
     except (TypeError, ValueError) as error:
         raise ConfigError(f"{checkpoint}: {error}") from None
+
+
+def resume_trainer(run_dir: str, config: dict, source: str, **overrides) -> Trainer:
+    """The trainer of ``run_dir``'s checkpoint, resumed as ``config`` (``source``, the run's
+    config.yaml) asks: its execution settings checked and blamed on ``source``, and every run
+    setting it gives compared with what the checkpoint was trained with. A config edit that the
+    checkpoint would override is refused, never kept silently."""
+    execution = {**execution_arguments(config), **overrides}
+    try:
+        run_config.Execution(**execution_arguments(config))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: {error}") from None
+    checkpoint = checkpoint_in(run_dir)
+    kwargs = config["env"]["kwargs"]
+    if kwargs:  # the user's config names them: env files included, they are the user's, not only the checkpoint's
+        saved = _saved_env_kwargs(checkpoint)
+        if plain(kwargs) != plain(saved):
+            raise ConfigError(_overridden(source, checkpoint, [("env.kwargs", kwargs, saved)]))
+        execution["env_kwargs"] = kwargs
+    trainer = load_trainer(checkpoint, **execution)
+    differences = _differences(config, describe(trainer), trainer)
+    if differences:
+        trainer.close()
+        raise ConfigError(_overridden(source, checkpoint, differences))
+    return trainer
+
+
+def _saved_env_kwargs(checkpoint: str) -> dict:
+    from evoes import checkpoint as checkpoints
+
+    try:
+        return checkpoints.load(checkpoint)["env_kwargs"]
+    except CheckpointError as error:
+        raise ConfigError(str(error)) from None
+
+
+def _differences(config: dict, described: dict, trainer: Trainer) -> list[tuple[str, object, object]]:
+    """(key, the config's value, the checkpoint's) of each run setting ``config`` gives that the
+    trained run (``described``) does not have."""
+    out = []
+    if config["strategy"]["name"] != described["strategy"]["name"]:
+        out.append(("strategy.name", config["strategy"]["name"], described["strategy"]["name"]))
+    hyperparameters = plain(trainer.strategy.hyperparameters())
+    out += [(f"strategy.{k}", v, hyperparameters.get(k)) for k, v in config["strategy"].items()
+            if k != "name" and plain(v) != hyperparameters.get(k)]
+    if config["env"]["id"] != trainer.env_id:
+        out.append(("env.id", config["env"]["id"], trainer.env_id))
+    if plain(config["env"]["kwargs"]) != plain(trainer.env_kwargs) and config["env"]["kwargs"]:
+        out.append(("env.kwargs", config["env"]["kwargs"], trainer.env_kwargs))
+    if "policy" in config:
+        policy = described["policy"] if isinstance(described["policy"], dict) else {"name": described["policy"]}
+        arguments = plain(trainer.policy.arguments())
+        if config["policy"]["name"] != policy["name"]:
+            out.append(("policy.name", config["policy"]["name"], policy["name"]))
+        out += [(f"policy.{k}", v, arguments.get(k)) for k, v in config["policy"].items()
+                if k != "name" and plain(v) != arguments.get(k)]
+    for field in run_config.saved_fields():
+        key = field.name
+        if key in config and key not in ("policy", "env_kwargs") and config[key] is not None and plain(config[key]) != described.get(key):
+            out.append((key, config[key], described.get(key)))
+    return out
+
+
+def _overridden(source: str, checkpoint: str, differences) -> str:
+    listed = "; ".join(f"{key} is {quoted(given)}, the checkpoint's {quoted(saved)}" for key, given, saved in differences)
+    return (f"{source}: {listed}. A resumed run keeps the settings its checkpoint ({checkpoint}) was trained with: put "
+            f"the value{'s' if len(differences) > 1 else ''} back, or train a new run (evoes train) to change "
+            f"{'them' if len(differences) > 1 else 'it'}")
+
+
+def check_resumed_fit(trainer: Trainer, config: dict, source: str) -> None:
+    """The ``fit`` keys of a resumed run's config (its generations as the total the run goes to),
+    checked as ``fit`` checks them, blamed on ``source``."""
+    try:
+        trainer.check_fit(**fit_arguments(config))
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{source}: {error}") from None
 
 
 def checkpoint_in(path: str, what: str = "checkpoint") -> str:
