@@ -8,15 +8,29 @@ from benchmarks import suite
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
 
 STRATEGIES = ("standard", "maxvar", "maxent")
+#: Run only when asked for: Standard ES trained towards -x (fitness minus the final x), the
+#: backward reach that Evolvability ES's backward side is compared with.
+BACKWARD = "standard-backward"
 
 
 def make_strategy(name: str, scale: suite.Scale):
     shared = dict(population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
     if name == "standard":
         return StandardES(fitness="final_x", **shared)
+    if name == BACKWARD:
+        return StandardES(fitness="backward_x", **shared)
     if name == "maxvar":
-        return MaxVar(**shared)
-    return MaxEnt(kernel_std=scale.kernel_std, **shared)
+        return MaxVar(bc_normalizer=scale.bc_normalizer, **shared)
+    return MaxEnt(kernel_std=scale.kernel_std, bc_normalizer=scale.bc_normalizer, **shared)
+
+
+def run_settings(scale: suite.Scale) -> dict:
+    """The Trainer settings a scale fixes beyond the strategy: the horizon, and the authors' code's
+    deterministic resets and observation without the absolute position where the scale asks."""
+    settings = dict(horizon=scale.horizon, deterministic_resets=scale.deterministic_resets)
+    if not scale.position_in_inputs:
+        settings["env_kwargs"] = {"exclude_current_positions_from_observation": True}
+    return settings
 
 
 def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
@@ -27,7 +41,7 @@ def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> 
         for seed in range(scale.seeds):
             directory = suite.run_dir(out, name, f"seed{seed}")
             suite.train(
-                lambda: Trainer(make_strategy(name, scale), env, horizon=scale.horizon, seed=seed, workers=scale.workers),
+                lambda: Trainer(make_strategy(name, scale), env, seed=seed, workers=scale.workers, **run_settings(scale)),
                 scale.generations,
                 directory,
                 final_samples=scale.final_samples,
@@ -78,6 +92,10 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
         for entry in summary.values():
             entry["forward_reach_vs_standard"] = entry["final_max_x_median"] / forward if forward > 0 else None
             entry["backward_reach_vs_standard"] = -entry["final_min_x_median"] / forward if forward > 0 else None
+    if BACKWARD in summary:
+        backward = -summary[BACKWARD]["final_min_x_median"]
+        for entry in summary.values():
+            entry["backward_reach_vs_standard_backward"] = -entry["final_min_x_median"] / backward if backward > 0 else None
     return bands, summary
 
 
@@ -139,5 +157,6 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str, st
 def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None, variants: tuple = ()) -> int:
     """An experiment's command line; ``variants`` are other env ids it may run instead of ``env``
     (``--env``)."""
-    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES, envs=(env, *variants))
+    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES, envs=(env, *variants),
+                              more_strategies=(BACKWARD,), settings=True)
     return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

@@ -29,6 +29,11 @@ class Scale:
     kernel_std: float = 1.0
     workers: int | None = None
     final_samples: int = 2000
+    #: The locomotion experiments' settings of the authors' code, off by default: every episode
+    #: reset with the run's seed, no absolute position in the inputs, MaxVar/MaxEnt's BC normaliser.
+    deterministic_resets: bool = False
+    position_in_inputs: bool = True
+    bc_normalizer: str = "whiten"
 
 
 PAPER = dict(population=10_000, sigma=0.02, lr=0.01, l2=0.05, horizon=1000, generations=100, seeds=6, adapt_generations=20,
@@ -55,9 +60,12 @@ def domain(argv, domains: dict) -> tuple[str, list[str]]:
 
 def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: str | None = None,
           strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = (),
-          envs: tuple[str, ...] = ()):
+          envs: tuple[str, ...] = (), more_strategies: tuple[str, ...] = (), settings: bool = False):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
-    ``--strategies`` option picks which of them to run (all by default); with ``pretrained``, a
+    ``--strategies`` option picks which of them (or of ``more_strategies``) to run (all of
+    ``strategies`` by default); with ``settings``, the options of the authors' code that the
+    locomotion experiments take (``--deterministic-resets``, ``--no-position``,
+    ``--bc-normalizer``); with ``pretrained``, a
     ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``;
     with ``envs``, ``--env`` (the first by default)."""
     import argparse
@@ -74,7 +82,14 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--final-samples", type=int, help="samples of each final population to evaluate for the figures")
     parser.add_argument("--out", default=out or f"results/{experiment}")
     if strategies:
-        parser.add_argument("--strategies", nargs="+", choices=strategies, default=list(strategies))
+        parser.add_argument("--strategies", nargs="+", choices=(*strategies, *more_strategies), default=list(strategies))
+    if settings:
+        parser.add_argument("--deterministic-resets", action="store_true", default=None,
+                            help="reset every episode with the run's seed (the authors' code's --env-deterministic)")
+        parser.add_argument("--no-position", dest="position_in_inputs", action="store_false", default=None,
+                            help="leave the absolute position out of the policy's inputs (PyBullet's observation has none)")
+        parser.add_argument("--bc-normalizer", choices=("whiten", "rank"),
+                            help="MaxVar/MaxEnt's BC normaliser (default whiten; the authors' code ranks)")
     if pretrained:
         parser.add_argument("--pretrained", default=pretrained, help="where the pre-trained populations' runs are")
     if envs:
@@ -84,7 +99,8 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     args = parser.parse_args(argv)
     scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
                          population=args.population, horizon=args.horizon, l2=args.l2,
-                         final_samples=args.final_samples)
+                         final_samples=args.final_samples,
+                         **{key: getattr(args, key, None) for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer")})
     return scale, args
 
 

@@ -34,6 +34,11 @@ def _behavior(name, value):
     return None if value is None else validation.callable_or_name(name, value, "a behaviour name")
 
 
+def _flag(name, value):
+    """True or False; None (a checkpoint saved before the setting existed) is False."""
+    return False if value is None else validation.boolean(name, value)
+
+
 def _env_kwargs(name, value):
     value = validation.optional(validation.mapping, name, value)
     for key in value or ():
@@ -66,7 +71,10 @@ class RunConfig(_Declared):
     statistics fed by a share ``obs_probability`` of the samples, clipped at ``obs_clip``
     standard deviations. Workers roll out fixed blocks of ``block_size`` samples (default:
     ``evoes.rollout.default_block_size`` of the population), perturbed from a shared noise table of
-    ``noise_table_size`` values (default: ``evoes.generation.noise_table_size``).
+    ``noise_table_size`` values (default: ``evoes.generation.noise_table_size``). With
+    ``deterministic_resets``, every episode is reset with the run's ``seed``, so every episode starts
+    from the same state (the authors' code's ``--env-deterministic``); by default each mirrored pair
+    draws its own reset.
     """
 
     policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True)
@@ -80,6 +88,7 @@ class RunConfig(_Declared):
     obs_clip: float = setting(5.0, validation.finite_positive, saved=("observation", "clip"))
     noise_table_size: int | None = setting(None, _optional(validation.positive_int), saved=("noise", "size"), resolved=True)
     block_size: int | None = setting(None, _optional(validation.positive_int), saved=("block_size",), resolved=True)
+    deterministic_resets: bool = setting(False, _flag, saved=("deterministic_resets",))
 
     def state(self) -> dict:
         """The saved settings, nested as ``Trainer.state_dict()`` holds them."""

@@ -23,6 +23,23 @@ class QuadraticEnv(gym.Env):
         return np.array([reward], dtype=np.float32), reward, True, False, {}
 
 
+class RandomStartEnv(gym.Env):
+    """One step that leaves the state as ``reset`` drew it from the env's seed: the final
+    observation is the episode's start."""
+
+    def __init__(self):
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.state = self.np_random.uniform(-1.0, 1.0, size=2).astype(np.float32)
+        return self.state.copy(), {}
+
+    def step(self, action):
+        return self.state.copy(), 0.0, True, False, {}
+
+
 class TupleActionEnv(QuadraticEnv):
     def __init__(self):
         super().__init__()

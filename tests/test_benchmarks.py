@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks import __main__ as cli
 from benchmarks import adaptation, ant, cheetah, gmm, suite
-from evoes import MaxVar, Trainer
+from evoes import MaxVar, Trainer, run_folder
 
 
 def test_cli_lists_every_experiment(capsys):
@@ -58,6 +58,23 @@ def test_cheetah_smoke(tmp_path, capsys):
     assert bc.shape == (16, 1) and summary["strategies"]["maxent"]["final_samples"] == 16
     assert summary["strategies"]["standard"]["forward_reach_vs_standard"] in (1.0, None)
     assert {os.path.basename(p) for p in summary["plots"]} >= {"final_population.png", "shares.png"}
+
+
+def test_cheetah_takes_the_authors_settings_and_standard_es_towards_minus_x(tmp_path, capsys):
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "default"), "--strategies", "maxent"]) == 0
+    default = Trainer.load(run_folder.checkpoint_path(tmp_path / "default" / "maxent" / "seed0"), workers=0)
+    out = tmp_path / "authors"
+    assert cheetah.main(["--scale", "tiny", "--out", str(out), "--strategies", "standard-backward", "maxent",
+                         "--deterministic-resets", "--no-position", "--bc-normalizer", "rank"]) == 0
+    summary = _check_summary(capsys, out, ["strategies"])
+    maxent = Trainer.load(run_folder.checkpoint_path(out / "maxent" / "seed0"), workers=0)
+    backward = Trainer.load(run_folder.checkpoint_path(out / "standard-backward" / "seed0"), workers=0)
+    assert not default.config.deterministic_resets and maxent.config.deterministic_resets
+    assert default.policy.obs_dim == maxent.policy.obs_dim + 1  # the absolute x left out
+    assert (default.strategy.bc_normalizer, maxent.strategy.bc_normalizer) == ("whiten", "rank")
+    assert backward.fitness == "backward_x"
+    assert summary["strategies"]["standard-backward"]["backward_reach_vs_standard_backward"] in (1.0, None)
+    assert "standard" not in summary["strategies"] and summary["scale"]["position_in_inputs"] is False
 
 
 def test_a_curve_settles_where_its_running_mean_stops_moving():

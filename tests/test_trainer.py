@@ -10,7 +10,7 @@ import torch
 
 from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
-from helpers import QuadraticEnv, TupleActionEnv
+from helpers import QuadraticEnv, RandomStartEnv, TupleActionEnv
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -229,3 +229,25 @@ def test_adaptation_from_a_checkpoint_keeps_policy_and_observation_statistics(tm
     assert record["fitness_mean"] == pytest.approx(record["bc_mean"][0])
     with pytest.raises(ValueError, match="init_params or init_from"):
         Trainer(StandardES(population_size=8), "evoes/HalfCheetah-v5", init_from=pretrained, init_params=np.zeros(3), workers=0)
+
+
+@pytest.mark.parametrize("deterministic", [False, True])
+def test_deterministic_resets_start_every_episode_from_the_runs_seed(deterministic):
+    trainer = Trainer(StandardES(population_size=8, sigma=0.1, lr=0.01), RandomStartEnv(), behavior="final_obs", workers=0,
+                      seed=5, deterministic_resets=deterministic)
+    trainer.fit(2, progress=False)
+    starts = np.concatenate([trainer.last_result.bc, trainer.sample_behaviors(6)])
+    seeded = RandomStartEnv().reset(seed=5)[0]
+    if deterministic:
+        assert np.array_equal(starts, np.tile(seeded, (len(starts), 1)))
+    else:
+        assert len(np.unique(starts, axis=0)) > 1
+    assert trainer.state_dict()["deterministic_resets"] is deterministic
+
+
+def test_deterministic_resets_are_kept_by_the_checkpoint(tmp_path):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0, deterministic_resets=True)
+    trainer.save(tmp_path / "run.evoes")
+    assert Trainer.load(tmp_path / "run.evoes").config.deterministic_resets is True
+    with pytest.raises(TypeError, match="deterministic_resets"):
+        Trainer(small(), ENV, workers=0, deterministic_resets="yes")
