@@ -12,12 +12,17 @@ evoes/Ant-fast-v0               evoes/Ant-v5 with MuJoCo's implicitfast integrat
                                 four); behaves differently from Ant-v5 (smaller
                                 spread, earlier falls: results/RESULTS.md); not
                                 the paper's simulator, nor is Ant-v5
+evoes/SymmetricLine-v0          a mirror-symmetric 1-D locomotion check: a body     final_x
+                                moved by its one leg's gait, 100 steps
 evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
 evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
 ==============================  ==================================================  ==========
 
 Locomotion runs 1,000 steps, as in the paper; an early termination ends the episode there and
-its BC is the position at termination. ``Trainer.fit()`` with no budget trains a preset's
+its BC is the position at termination. HalfCheetah's and Ant's ``env_kwargs=
+{"exclude_current_positions_from_observation": True}`` leave the absolute position out of the
+inputs (PyBullet's observation, which the authors' code used, has none); the BCs read it from
+``info`` all the same. ``Trainer.fit()`` with no budget trains a preset's
 ``generations``: the paper's 100 for locomotion, the S1 runs' 1,000 (MaxVar) and 3,000 (MaxEnt)
 for the interference pattern, which starts from x = 1.0 (as the S1 runs do) and is evaluated in
 the driver's process by default (a one-step rollout costs less than sending it to a worker).
@@ -82,6 +87,13 @@ PRESETS: dict[str, Preset] = {
         max_episode_steps=1000,
         behavior="final_xy",
         description="evoes/Ant-v5 with the implicitfast integrator in place of RK4: about 4x fewer model evaluations.",
+    ),
+    "evoes/SymmetricLine-v0": Preset(
+        entry_point="evoes.envs.symmetric_line:SymmetricLineEnv",
+        max_episode_steps=100,
+        behavior="final_x",
+        description="A body moved by a one-leg gait on a line: mirroring x, p and the leg action maps the task onto itself.",
+        workers=0,
     ),
     "evoes/PointMaze-v0": Preset(
         entry_point="evoes.envs.wrappers:make_maze",

@@ -77,6 +77,15 @@ def test_cheetah_takes_the_authors_settings_and_standard_es_towards_minus_x(tmp_
     assert "standard" not in summary["strategies"] and summary["scale"]["position_in_inputs"] is False
 
 
+def test_symmetry_smoke(tmp_path, capsys):
+    from benchmarks import symmetry
+
+    assert symmetry.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxvar", "maxent"]) == 0
+    summary = _check_summary(capsys, tmp_path, ["strategies"])
+    assert set(summary["strategies"]) == {"maxvar", "maxent"} and summary["env"] == "evoes/SymmetricLine-v0"
+    assert 0 <= summary["strategies"]["maxent"]["share_beyond_minus_d"] <= 1
+
+
 def test_a_curve_settles_where_its_running_mean_stops_moving():
     from benchmarks.locomotion import settled_at
 

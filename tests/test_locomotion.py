@@ -42,6 +42,34 @@ def test_locomotion_presets_follow_the_paper():
     assert cheetah.reset(seed=0)[0][0] == pytest.approx(cheetah.unwrapped.data.qpos[0])
 
 
+def test_symmetric_line_maps_every_trajectory_onto_its_mirror():
+    from evoes.envs.symmetric_line import SymmetricLineEnv
+
+    rng = np.random.default_rng(0)
+    env, mirror = SymmetricLineEnv(), SymmetricLineEnv()
+    env.reset(seed=3)
+    mirror.reset(seed=3)
+    mirror.state = -env.state
+    for _ in range(50):
+        target, foot = rng.uniform(-1, 1, size=2)
+        x = env.step(np.array([target, foot]))[4]["x_position"]
+        assert mirror.step(np.array([-target, foot]))[4]["x_position"] == -x
+    gait = SymmetricLineEnv()
+    gait.reset(seed=0)
+    for t in range(100):  # stroke from +1 to -1 with the foot down, return with it up
+        gait.step(np.array([-1.0, 1.0]) if t % 2 else np.array([1.0, -1.0]))
+    assert gait.state[0] == pytest.approx(9.9, abs=0.2)
+
+
+@pytest.mark.parametrize("engine", ["gymnasium", "mujoco"])
+def test_halfcheetah_without_the_position_in_its_inputs(engine):
+    trainer = Trainer(StandardES(fitness="final_x", population_size=4, sigma=0.02, lr=0.01), CHEETAH, horizon=5, workers=0,
+                      engine=engine, env_kwargs={"exclude_current_positions_from_observation": True})
+    trainer.fit(1, progress=False)
+    assert trainer.policy.obs_dim == 17
+    assert np.all(trainer.last_result.bc != 0) and np.all(np.abs(trainer.last_result.bc) < 1)  # final x from info
+
+
 def test_mlp_policy_shapes_init_and_batched_forward():
     env = gym.make(CHEETAH)
     policy = MLPPolicy(env.observation_space, env.action_space)
