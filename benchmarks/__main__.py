@@ -8,6 +8,7 @@ EXPERIMENTS = {
     "interference": ("benchmarks.interference", "S1: MaxVar and MaxEnt on the interference pattern"),
     "cheetah": ("benchmarks.cheetah", "figure 1, S2a: Standard ES, MaxVar, MaxEnt on HalfCheetah (final x)"),
     "symmetry": ("benchmarks.symmetry", "a bug check for figure 1: MaxVar and MaxEnt on a mirror-symmetric 1-D task split evenly"),
+    "engine-agreement": ("benchmarks.engine_agreement", "a committed population re-evaluated sample by sample on the gymnasium and mujoco engines"),
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
