@@ -10,6 +10,7 @@ EXPERIMENTS = {
     "symmetry": ("benchmarks.symmetry", "a bug check for figure 1: MaxVar and MaxEnt on a mirror-symmetric 1-D task split evenly"),
     "engine-agreement": ("benchmarks.engine_agreement", "a committed population re-evaluated sample by sample on the gymnasium and mujoco engines"),
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
+    "ant-falls": ("benchmarks.ant_falls", "the committed Ant populations' samples: falls, slow walkers and the share per ring of radius"),
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
     "throughput": ("benchmarks.throughput", "policy-steps/s of both engines on HalfCheetah and Ant against the physics ceiling and a naive loop"),

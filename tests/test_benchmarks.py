@@ -86,6 +86,30 @@ def test_symmetry_smoke(tmp_path, capsys):
     assert 0 <= summary["strategies"]["maxent"]["share_beyond_minus_d"] <= 1
 
 
+def test_engine_agreement_rolls_the_same_samples_on_both_engines(tmp_path, capsys):
+    from benchmarks import engine_agreement
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "run"), "--strategies", "maxent"]) == 0
+    capsys.readouterr()
+    assert engine_agreement.main(["--run", str(tmp_path / "run" / "maxent" / "seed0"), "--samples", "6", "--workers", "0",
+                                  "--distance", "0.01", "--out", str(tmp_path / "check")]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["max_abs_difference"] < 1e-6 and summary["mujoco"]["max_x"] == pytest.approx(summary["gymnasium"]["max_x"])
+    assert summary["mujoco"]["max_x"] != summary["mujoco"]["min_x"]
+
+
+def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
+    from benchmarks import ant_falls
+
+    # x, y, length, ended early, final torso height
+    rows = np.array([[0.1, 0.0, 30, 1, 0.15], [0.5, 0.5, 80, 1, 1.05], [1.0, 0.0, 500, 0, 0.5], [12.0, 0.0, 500, 0, 0.6]])
+    stats = ant_falls.ending(rows, 500, r=4.0)
+    assert stats["ended_early"] == 0.5 and stats["fell_below_0.2"] == 0.25 and stats["rose_above_1.0"] == 0.25
+    assert stats["slow_walkers_within_r_half"] == 0.25 and stats["inside_r_half_that_ended_early"] == pytest.approx(2 / 3)
+    profile = ant_falls.radial_profile(rows[:, :2], ring=5.0)
+    assert profile["share"] == [0.75, 0.0, 0.25] and profile["edges"][:2] == [0.0, 5.0]
+
+
 def test_a_curve_settles_where_its_running_mean_stops_moving():
     from benchmarks.locomotion import settled_at
 

@@ -1,0 +1,84 @@
+"""Figure 2's missing hole, looked into (issue 27 item 7): the committed Ant populations'
+samples re-evaluated with their episode lengths, falls told from slow walkers, and the share of
+samples per ring of radius. ``python -m benchmarks run ant-falls [--runs DIR] [--samples N]``.
+
+Ant-v5 ends an episode when the torso's height leaves [0.2, 1.0] m. Of ``N`` fresh samples of each
+final population: the share that ended early, split by the torso's height at the end (below 0.2
+m: fell; above 1.0 m: rose past the upper bound, which PyBullet's Ant does not have), and the
+share that ran the whole horizon but ended within r/2 of the origin (slow walkers). The radial
+profile is of the ``final_samples.npz`` the run kept (2,000 samples), in rings of ``--ring`` m.
+"""
+
+import argparse
+import os
+
+import numpy as np
+
+from benchmarks import suite
+from evoes import Trainer, run_folder
+from evoes.episode import Episode
+
+HEALTHY_Z = (0.2, 1.0)
+
+
+def xy_length_and_height(episode: Episode) -> np.ndarray:
+    """Final (x, y), episode length, 1 if it ended early, and the torso's final height (the
+    observation's third value where the preset keeps the position in it)."""
+    x, y, z = episode.observation[:3]
+    return np.array([episode.info.get("x_position", x), episode.info.get("y_position", y), episode.length,
+                     float(episode.terminated), z])
+
+
+def ending(rows: np.ndarray, horizon: int, r: float) -> dict:
+    radius = np.linalg.norm(rows[:, :2], axis=1)
+    early = rows[:, 3] > 0
+    return {
+        "samples": len(rows),
+        "ended_early": float(early.mean()),
+        "fell_below_0.2": float((early & (rows[:, 4] < HEALTHY_Z[0] + 1e-3)).mean()),
+        "rose_above_1.0": float((early & (rows[:, 4] > HEALTHY_Z[1] - 1e-3)).mean()),
+        "episode_length_median": float(np.median(rows[:, 2])),
+        "episode_length_of_early_endings_median": float(np.median(rows[early, 2])) if early.any() else None,
+        "slow_walkers_within_r_half": float((~early & (radius < r / 2)).mean()),
+        "inside_r_half_that_ended_early": float(early[radius < r / 2].mean()) if (radius < r / 2).any() else None,
+        "full_horizon": horizon,
+    }
+
+
+def radial_profile(bc: np.ndarray, ring: float) -> dict:
+    radius = np.linalg.norm(bc[:, :2], axis=1)
+    edges = np.arange(0.0, radius.max() + ring, ring)
+    counts, _ = np.histogram(radius, edges)
+    return {"ring_m": ring, "edges": edges.tolist(), "share": (counts / len(bc)).round(4).tolist()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks run ant-falls", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", default="results/ant-fig2-60", help="an ant experiment's output (STRATEGY/seed0 folders)")
+    parser.add_argument("--strategies", nargs="+", default=["standard", "maxvar", "maxent"])
+    parser.add_argument("--samples", type=int, default=400)
+    parser.add_argument("--r", type=float, default=4.0, help="the experiment's r (slow walkers end within r/2)")
+    parser.add_argument("--ring", type=float, default=5.0)
+    parser.add_argument("--workers", type=int)
+    parser.add_argument("--out", default="results/why-forward/ant-falls")
+    args = parser.parse_args(argv)
+    summary = {"experiment": "ant-falls", "runs": suite.repository_path(args.runs), "strategies": {}}
+    for name in args.strategies:
+        directory = os.path.join(args.runs, name, "seed0")
+        trainer = Trainer.load(run_folder.checkpoint_path(directory), behavior=xy_length_and_height,
+                               **({} if args.workers is None else {"workers": args.workers}))
+        try:
+            rows = trainer.sample_behaviors(args.samples)
+        finally:
+            trainer.close()
+        kept, _ = suite.load_final_samples(directory)
+        summary["strategies"][name] = {"generation": trainer.generation, **ending(rows, trainer.horizon, args.r),
+                                       "radial_profile": radial_profile(kept, args.ring)}
+    os.makedirs(args.out, exist_ok=True)
+    summary.update(out=os.path.abspath(args.out), command=suite.command_line(), machine=suite.machine())
+    return suite.finish(summary)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
