@@ -110,6 +110,23 @@ def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
     assert profile["share"] == [0.75, 0.0, 0.25] and profile["edges"][:2] == [0.0, 5.0]
 
 
+def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_generations(tmp_path, capsys):
+    from benchmarks import why_forward
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "cheetah"), "--strategies", "standard", "maxent"]) == 0
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "why-forward" / "backward-ceiling"),
+                         "--strategies", "standard-backward"]) == 0
+    capsys.readouterr()
+    assert why_forward.main(["--results", str(tmp_path), "--out", str(tmp_path / "why-forward")]) == 0
+    entry = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"]["baseline (60 generations): maxent"]
+    last = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][-1][:, 0]
+    maxent, standard, backward = last("cheetah/maxent"), last("cheetah/standard"), last("why-forward/backward-ceiling/standard-backward")
+    assert entry["generations"] == entry["standard_generations"] == 2
+    assert entry["forward_ratio_training"] == pytest.approx(maxent.max() / standard.max())
+    assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
+    assert entry["final_samples_each"] == 16 and os.path.exists(tmp_path / "why-forward" / "reach_curves.png")
+
+
 def test_a_curve_settles_where_its_running_mean_stops_moving():
     from benchmarks.locomotion import settled_at
 

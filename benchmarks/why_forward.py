@@ -1,0 +1,141 @@
+"""Why one mean does not run forwards as far as Standard ES (issue 27): every condition's reach
+towards +x and -x against a Standard ES trained in that direction, at equal generations, from the
+committed run folders (no training). ``python -m benchmarks run why-forward``.
+
+For each condition, at the last generation G that its Evolvability ES and Standard ES runs share:
+the forward ratio (max x of the Evolvability ES samples over max x of Standard ES's towards +x)
+and the backward ratio (-min x over -min x of Standard ES towards -x, where that run exists),
+once of the generation's training samples (the runs' ``bcs``, medians over seeds) and once of the
+evaluated final samples where both runs kept them at G (the first k of each, k the smaller count,
+so that both maxima are over as many samples). The figure draws each run's per-generation reach in
+both directions beside the Standard ES trained that way.
+"""
+
+import argparse
+import os
+
+import numpy as np
+
+from benchmarks import suite
+
+RESULTS = "results"
+#: condition -> (the Evolvability ES runs' experiment folder, the Standard ES runs' folder).
+CONDITIONS = {
+    "baseline (60 generations)": ("cheetah", "cheetah"),
+    "100 generations": ("why-forward/like-for-like", "why-forward/like-for-like"),
+    "deterministic resets": ("why-forward/deterministic-resets", "why-forward/deterministic-resets"),
+    "no absolute position": ("why-forward/no-position", "why-forward/no-position"),
+    "horizon 330": ("why-forward/horizon-330", "why-forward/horizon-330"),
+    "rank-normalised BCs": ("why-forward/rank", "cheetah"),
+    "authors' setting on MuJoCo": ("why-forward/authors-setting", "why-forward/authors-setting"),
+    "population 100": ("why-forward/population-100", "cheetah"),
+    "population 400": ("why-forward/population-400", "cheetah"),
+}
+BACKWARD = "why-forward/backward-ceiling"
+EVOLVABILITY = ("maxent", "maxvar")
+
+
+def seeds(root: str, folder: str, strategy: str) -> list[str]:
+    path = os.path.join(root, folder, strategy)
+    if not os.path.isdir(path):
+        return []
+    return [os.path.join(path, s) for s in sorted(os.listdir(path)) if s.startswith("seed") and os.path.exists(os.path.join(path, s, "bcs"))]
+
+
+def reach_curves(run: str) -> tuple[np.ndarray, np.ndarray]:
+    """Max x and -min x of each generation's training samples."""
+    bcs, _ = suite.load_bcs(run)
+    return np.array([b[:, 0].max() for b in bcs]), np.array([-b[:, 0].min() for b in bcs])
+
+
+def final_reach(run: str, generation: int, k: int | None = None) -> tuple[float, float, int] | None:
+    if not os.path.exists(os.path.join(run, suite.FINAL_SAMPLES)):
+        return None
+    with np.load(os.path.join(run, suite.FINAL_SAMPLES)) as kept:
+        if int(kept["generation"]) != generation:
+            return None
+        x = kept["bc"][:k, 0]
+    return float(x.max()), float(-x.min()), len(x)
+
+
+def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
+    """The ratios of ``runs`` (one strategy, several seeds) against Standard ES at equal generations."""
+    curves = [reach_curves(r) for r in runs]
+    forward_std = [reach_curves(r)[0] for r in standard]
+    backward_std = [reach_curves(r)[1] for r in backward]
+    g = min(len(c[0]) for c in curves + [(f, f) for f in forward_std]) - 1
+    ratio_curve = np.median([c[0][: g + 1] for c in curves], 0) / np.median([f[: g + 1] for f in forward_std], 0)
+    out = {"seeds": len(runs), "generations": g + 1, "standard_generations": g + 1, "standard_seeds": len(standard),
+           "forward_ratio_training_range_from_generation_20": [float(ratio_curve[20:].min()), float(ratio_curve[20:].max())]
+           if g > 20 else None,
+           "forward_training": float(np.median([c[0][g] for c in curves])),
+           "backward_training": float(np.median([c[1][g] for c in curves])),
+           "standard_forward_training": float(np.median([f[g] for f in forward_std]))}
+    out["forward_ratio_training"] = out["forward_training"] / out["standard_forward_training"]
+    if backward_std and all(len(b) > g for b in backward_std):
+        out["standard_backward_training"] = float(np.median([b[g] for b in backward_std]))
+        out["backward_ratio_training"] = out["backward_training"] / out["standard_backward_training"]
+    finals = [final_reach(r, g + 1) for r in runs]
+    standard_finals = [final_reach(r, g + 1) for r in standard]
+    if None not in finals and None not in standard_finals:
+        k = min(n for *_, n in finals + standard_finals)
+        finals = [final_reach(r, g + 1, k) for r in runs]
+        standard_finals = [final_reach(r, g + 1, k) for r in standard]
+        out.update(final_samples_each=k, forward_final=float(np.median([f[0] for f in finals])),
+                   backward_final=float(np.median([f[1] for f in finals])),
+                   standard_forward_final=float(np.median([f[0] for f in standard_finals])))
+        out["forward_ratio_final"] = out["forward_final"] / out["standard_forward_final"]
+        backward_finals = [final_reach(r, g + 1, k) for r in backward]
+        if backward_finals and None not in backward_finals:
+            out["standard_backward_final"] = float(np.median([f[1] for f in backward_finals]))
+            out["backward_ratio_final"] = out["backward_final"] / out["standard_backward_final"]
+    return out
+
+
+def figure(root: str, out: str) -> str:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    colours = {"maxent": "tab:green", "maxvar": "tab:orange"}
+    for side, ax in enumerate(axes):
+        for strategy in EVOLVABILITY:
+            for i, run in enumerate(seeds(root, "cheetah", strategy)):
+                ax.plot(reach_curves(run)[side], color=colours[strategy], alpha=0.7, lw=1,
+                        label=f"{strategy} (3 seeds)" if i == 0 else None)
+        reference = seeds(root, "cheetah", "standard") if side == 0 else seeds(root, BACKWARD, "standard-backward")
+        for i, run in enumerate(reference):
+            ax.plot(reach_curves(run)[side], color="tab:blue", lw=2, alpha=0.8,
+                    label=(f"Standard ES towards {'+' if side == 0 else '-'}x ({len(reference)} seed{'s' * (len(reference) > 1)})"
+                           if i == 0 else None))
+        samples = len(suite.load_bcs(reference[0])[0][0]) if reference else 0
+        ax.set(xlabel="generation", ylabel="reach (m)" if side == 0 else None,
+               title=f"HalfCheetah, {'forward: max x' if side == 0 else 'backward: -min x'} of each generation's {samples} samples")
+        ax.legend(fontsize="small")
+    return suite.save(fig, out, "reach_curves.png")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks run why-forward", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="results/why-forward")
+    parser.add_argument("--results", default=RESULTS, help="the folder holding the experiments' outputs")
+    args = parser.parse_args(argv)
+    root = args.results
+    backward = seeds(root, BACKWARD, "standard-backward")
+    table = {}
+    for condition, (folder, standard_folder) in CONDITIONS.items():
+        standard = seeds(root, standard_folder, "standard")
+        for strategy in EVOLVABILITY:
+            runs = seeds(root, folder, strategy)
+            if runs and standard:
+                table[f"{condition}: {strategy}"] = {"runs": os.path.join(root, folder, strategy),
+                                                     "standard": os.path.join(root, standard_folder, "standard"),
+                                                     **compare(runs, standard, backward)}
+    os.makedirs(args.out, exist_ok=True)
+    summary = {"experiment": "why-forward", "conditions": table, "plots": [figure(root, args.out)] if backward else [],
+               "out": os.path.abspath(args.out), "command": suite.command_line(), "machine": suite.machine()}
+    return suite.finish(summary)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
