@@ -10,6 +10,7 @@ EXPERIMENTS = {
     "symmetry": ("benchmarks.symmetry", "a bug check for figure 1: MaxVar and MaxEnt on a mirror-symmetric 1-D task split evenly"),
     "engine-agreement": ("benchmarks.engine_agreement", "a committed population re-evaluated sample by sample on the gymnasium and mujoco engines"),
     "why-forward": ("benchmarks.why_forward", "issue 27: each condition's reach both ways against Standard ES trained that way, at equal generations"),
+    "reset-sensitivity": ("benchmarks.reset_sensitivity", "the same perturbations of a committed population from two start states: how much of final x is the reset's"),
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "ant-falls": ("benchmarks.ant_falls", "the committed Ant populations' samples: falls, slow walkers and the share per ring of radius"),
     "adaptation": ("benchmarks.adaptation", "figures 3, S3, S4: Standard ES from pre-trained and random populations, and PPO"),

@@ -98,6 +98,20 @@ def test_engine_agreement_rolls_the_same_samples_on_both_engines(tmp_path, capsy
     assert summary["mujoco"]["max_x"] != summary["mujoco"]["min_x"]
 
 
+def test_reset_sensitivity_changes_only_the_start_state(tmp_path, capsys):
+    from benchmarks import reset_sensitivity
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "run"), "--strategies", "maxent"]) == 0
+    run = str(tmp_path / "run" / "maxent" / "seed0")
+    same = reset_sensitivity.evaluate(run, 1, 4, 0)
+    assert np.array_equal(same, reset_sensitivity.evaluate(run, 1, 4, 0))
+    assert not np.array_equal(same, reset_sensitivity.evaluate(run, 2, 4, 0))
+    capsys.readouterr()
+    assert reset_sensitivity.main(["--run", run, "--samples", "4", "--workers", "0", "--out", str(tmp_path / "check")]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["max_abs_difference"] > 0 and summary["reset_seeds"] == [1, 2]
+
+
 def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
     from benchmarks import ant_falls
 
