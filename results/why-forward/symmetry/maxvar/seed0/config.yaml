@@ -1,0 +1,35 @@
+# written by Trainer.fit (evoes 0.1.0): the run as a config; `evoes resume` goes on with it
+strategy:
+  name: maxvar
+  population_size: 100
+  sigma: 0.02
+  lr: 0.01
+  l2: 0.005
+  mirrored: true
+  optimizer: adam
+  fitness: null
+  bc_normalizer: whiten
+env:
+  id: evoes/SymmetricLine-v0
+  kwargs: {}
+policy: mlp
+behavior: final_x
+seed: 0
+horizon: 100
+obs_probability: 0.01
+obs_clip: 5.0
+noise_table_size: 33554432
+block_size: 8
+deterministic_resets: false
+workers: 0
+backend: serial
+ray_address: null
+ray_connect_timeout: 30.0
+ray_dashboard: false
+worker_timeout: 600.0
+engine: gymnasium
+engine_threads: 1
+generations: 30
+env_steps: null
+seconds: null
+checkpoint_every: 1
