@@ -58,6 +58,16 @@ def final_reach(run: str, generation: int, k: int | None = None) -> tuple[float,
     return float(x.max()), float(-x.min()), len(x)
 
 
+def training_ratio(runs: list[str], standard: list[str], generations: int) -> float | None:
+    """The median max x of ``runs`` over Standard ES's, of the training samples of generation
+    ``generations`` (counted from 1); None if a run is shorter."""
+    forward = [reach_curves(r)[0] for r in runs]
+    reference = [reach_curves(r)[0] for r in standard]
+    if min(len(c) for c in forward + reference) < generations:
+        return None
+    return float(np.median([c[generations - 1] for c in forward]) / np.median([c[generations - 1] for c in reference]))
+
+
 def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
     """The ratios of ``runs`` (one strategy, several seeds) against Standard ES at equal generations."""
     curves = [reach_curves(r) for r in runs]
@@ -75,6 +85,13 @@ def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
     if backward_std and all(len(b) > g for b in backward_std):
         out["standard_backward_training"] = float(np.median([b[g] for b in backward_std]))
         out["backward_ratio_training"] = out["backward_training"] / out["standard_backward_training"]
+    elif backward_std:  # the -x run is shorter: both ratios at its last generation
+        h = min(len(b) for b in backward_std) - 1
+        out["at_standard_backward_generations"] = {
+            "generations": h + 1, "backward_training": float(np.median([c[1][h] for c in curves])),
+            "standard_backward_training": float(np.median([b[h] for b in backward_std])),
+            "backward_ratio_training": float(np.median([c[1][h] for c in curves]) / np.median([b[h] for b in backward_std])),
+            "forward_ratio_training": float(ratio_curve[h])}
     finals = [final_reach(r, g + 1) for r in runs]
     standard_finals = [final_reach(r, g + 1) for r in standard]
     if None not in finals and None not in standard_finals:
@@ -128,9 +145,12 @@ def main(argv=None) -> int:
         for strategy in EVOLVABILITY:
             runs = seeds(root, folder, strategy)
             if runs and standard:
+                entry = compare(runs, standard, backward)
+                baseline = seeds(root, "cheetah", strategy), seeds(root, "cheetah", "standard")
+                if folder != "cheetah" and all(baseline):
+                    entry["baseline_forward_ratio_training_at_these_generations"] = training_ratio(*baseline, entry["generations"])
                 table[f"{condition}: {strategy}"] = {"runs": os.path.join(root, folder, strategy),
-                                                     "standard": os.path.join(root, standard_folder, "standard"),
-                                                     **compare(runs, standard, backward)}
+                                                     "standard": os.path.join(root, standard_folder, "standard"), **entry}
     os.makedirs(args.out, exist_ok=True)
     summary = {"experiment": "why-forward", "conditions": table, "plots": [figure(root, args.out)] if backward else [],
                "out": os.path.abspath(args.out), "command": suite.command_line(), "machine": suite.machine()}
