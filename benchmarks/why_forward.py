@@ -124,10 +124,11 @@ def figure(root: str, out: str) -> str:
             ax.plot(reach_curves(run)[side], color="tab:blue", lw=2, alpha=0.8,
                     label=(f"Standard ES towards {'+' if side == 0 else '-'}x ({len(reference)} seed{'s' * (len(reference) > 1)})"
                            if i == 0 else None))
-        samples = len(suite.load_bcs(reference[0])[0][0]) if reference else 0
         ax.set(xlabel="generation", ylabel="reach (m)" if side == 0 else None,
-               title=f"HalfCheetah, {'forward: max x' if side == 0 else 'backward: -min x'} of each generation's {samples} samples")
+               title="forward: max x" if side == 0 else "backward: -min x")
         ax.legend(fontsize="small")
+    samples = len(suite.load_bcs(seeds(root, "cheetah", "standard")[0])[0][0])
+    fig.suptitle(f"HalfCheetah-v5: the reach of each generation's {samples} training samples, every run drawn")
     return suite.save(fig, out, "reach_curves.png")
 
 
