@@ -188,7 +188,7 @@ def _load_legacy(path) -> dict:
         "strategy": strategy, "policy": loads(old["policy"]), "behavior": loads(old["behavior"]),
         "fitness": strategy.fitness or "episode_return", "env_id": old["env_id"], "env_kwargs": old["env_kwargs"],
         "population_sigma": strategy.sigma, "seed": old["seed"], "horizon": old["horizon"], "block_size": old["block_size"],
-        "noise": old["noise"], "observation": old["obs_settings"], "generation": old["generation"], "bc_dim": old["bc_dim"],
+        "noise": old["noise"], "observation": old["obs_settings"], "deterministic_resets": False, "generation": old["generation"], "bc_dim": old["bc_dim"],
         "history": old["history"], "budget": None, "population": old["population"], "optimizer": old["optimizer"],
         "rng": old["rng"], "obs_stats": old["obs_stats"], "strategy_state": {},
     }
