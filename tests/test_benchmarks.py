@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks import __main__ as cli
 from benchmarks import adaptation, ant, cheetah, gmm, suite
-from evoes import MaxVar, Trainer
+from evoes import MaxVar, Trainer, run_folder
 
 
 def test_cli_lists_every_experiment(capsys):
@@ -62,6 +62,87 @@ def test_cheetah_smoke(tmp_path, capsys):
     assert bc.shape == (16, 1) and summary["strategies"]["maxent"]["final_samples"] == 16
     assert summary["strategies"]["standard"]["forward_reach_vs_standard"] in (1.0, None)
     assert {os.path.basename(p) for p in summary["plots"]} >= {"final_population.png", "shares.png"}
+
+
+def test_cheetah_takes_the_authors_settings_and_standard_es_towards_minus_x(tmp_path, capsys):
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "default"), "--strategies", "maxent"]) == 0
+    default = Trainer.load(run_folder.checkpoint_path(tmp_path / "default" / "maxent" / "seed0"), workers=0)
+    out = tmp_path / "authors"
+    assert cheetah.main(["--scale", "tiny", "--out", str(out), "--strategies", "standard-backward", "maxent",
+                         "--deterministic-resets", "--no-position", "--bc-normalizer", "rank"]) == 0
+    summary = _check_summary(capsys, out, ["strategies"])
+    maxent = Trainer.load(run_folder.checkpoint_path(out / "maxent" / "seed0"), workers=0)
+    backward = Trainer.load(run_folder.checkpoint_path(out / "standard-backward" / "seed0"), workers=0)
+    assert not default.config.deterministic_resets and maxent.config.deterministic_resets
+    assert default.policy.obs_dim == maxent.policy.obs_dim + 1  # the absolute x left out
+    assert (default.strategy.bc_normalizer, maxent.strategy.bc_normalizer) == ("whiten", "rank")
+    assert backward.fitness == "backward_x"
+    assert summary["strategies"]["standard-backward"]["backward_reach_vs_standard_backward"] in (1.0, None)
+    assert "standard" not in summary["strategies"] and summary["scale"]["position_in_inputs"] is False
+
+
+def test_symmetry_smoke(tmp_path, capsys):
+    from benchmarks import symmetry
+
+    assert symmetry.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxvar", "maxent"]) == 0
+    summary = _check_summary(capsys, tmp_path, ["strategies"])
+    assert set(summary["strategies"]) == {"maxvar", "maxent"} and summary["env"] == "evoes/SymmetricLine-v0"
+    assert 0 <= summary["strategies"]["maxent"]["share_beyond_minus_d"] <= 1
+
+
+def test_engine_agreement_rolls_the_same_samples_on_both_engines(tmp_path, capsys):
+    from benchmarks import engine_agreement
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "run"), "--strategies", "maxent"]) == 0
+    capsys.readouterr()
+    assert engine_agreement.main(["--run", str(tmp_path / "run" / "maxent" / "seed0"), "--samples", "6", "--workers", "0",
+                                  "--distance", "0.01", "--out", str(tmp_path / "check")]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["max_abs_difference"] < 1e-6 and summary["mujoco"]["max_x"] == pytest.approx(summary["gymnasium"]["max_x"])
+    assert summary["mujoco"]["max_x"] != summary["mujoco"]["min_x"]
+
+
+def test_reset_sensitivity_changes_only_the_start_state(tmp_path, capsys):
+    from benchmarks import reset_sensitivity
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "run"), "--strategies", "maxent"]) == 0
+    run = str(tmp_path / "run" / "maxent" / "seed0")
+    same = reset_sensitivity.evaluate(run, 1, 4, 0)
+    assert np.array_equal(same, reset_sensitivity.evaluate(run, 1, 4, 0))
+    assert not np.array_equal(same, reset_sensitivity.evaluate(run, 2, 4, 0))
+    capsys.readouterr()
+    assert reset_sensitivity.main(["--run", run, "--samples", "4", "--workers", "0", "--out", str(tmp_path / "check")]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["max_abs_difference"] > 0 and summary["reset_seeds"] == [1, 2]
+
+
+def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
+    from benchmarks import ant_falls
+
+    # x, y, length, ended early, final torso height
+    rows = np.array([[0.1, 0.0, 30, 1, 0.15], [0.5, 0.5, 80, 1, 1.05], [1.0, 0.0, 500, 0, 0.5], [12.0, 0.0, 500, 0, 0.6]])
+    stats = ant_falls.ending(rows, 500, r=4.0)
+    assert stats["ended_early"] == 0.5 and stats["fell_below_0.2"] == 0.25 and stats["rose_above_1.0"] == 0.25
+    assert stats["slow_walkers_within_r_half"] == 0.25 and stats["inside_r_half_that_ended_early"] == pytest.approx(2 / 3)
+    profile = ant_falls.radial_profile(rows[:, :2], ring=5.0)
+    assert profile["share"] == [0.75, 0.0, 0.25] and profile["edges"][:2] == [0.0, 5.0]
+
+
+def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_generations(tmp_path, capsys):
+    from benchmarks import why_forward
+
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "cheetah"), "--strategies", "standard", "maxent"]) == 0
+    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "why-forward" / "backward-ceiling"),
+                         "--strategies", "standard-backward"]) == 0
+    capsys.readouterr()
+    assert why_forward.main(["--results", str(tmp_path), "--out", str(tmp_path / "why-forward")]) == 0
+    entry = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"]["baseline (60 generations): maxent"]
+    last = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][-1][:, 0]
+    maxent, standard, backward = last("cheetah/maxent"), last("cheetah/standard"), last("why-forward/backward-ceiling/standard-backward")
+    assert entry["generations"] == entry["standard_generations"] == 2
+    assert entry["forward_ratio_training"] == pytest.approx(maxent.max() / standard.max())
+    assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
+    assert entry["final_samples_each"] == 16 and os.path.exists(tmp_path / "why-forward" / "reach_curves.png")
 
 
 def test_a_curve_settles_where_its_running_mean_stops_moving():

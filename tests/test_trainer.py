@@ -10,7 +10,7 @@ import torch
 
 from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
-from helpers import QuadraticEnv, TupleActionEnv
+from helpers import QuadraticEnv, RandomStartEnv, TupleActionEnv
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -292,3 +292,25 @@ def test_the_memory_estimate_counts_the_behaviours_declared_width():
              for behavior in ("final_x", "final_xy")}
     assert parts["final_x"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 1)
     assert parts["final_xy"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 2)
+
+
+@pytest.mark.parametrize("deterministic", [False, True])
+def test_deterministic_resets_start_every_episode_from_the_runs_seed(deterministic):
+    trainer = Trainer(StandardES(population_size=8, sigma=0.1, lr=0.01), RandomStartEnv(), behavior="final_obs", workers=0,
+                      seed=5, deterministic_resets=deterministic)
+    trainer.fit(2, progress=False)
+    starts = np.concatenate([trainer.last_result.bc, trainer.sample_behaviors(6)])
+    seeded = RandomStartEnv().reset(seed=5)[0]
+    if deterministic:
+        assert np.array_equal(starts, np.tile(seeded, (len(starts), 1)))
+    else:
+        assert len(np.unique(starts, axis=0)) > 1
+    assert trainer.state_dict()["deterministic_resets"] is deterministic
+
+
+def test_deterministic_resets_are_kept_by_the_checkpoint(tmp_path):
+    trainer = Trainer(small(), ENV, init_params=[1.0], workers=0, deterministic_resets=True)
+    trainer.save(tmp_path / "run.evoes")
+    assert Trainer.load(tmp_path / "run.evoes").config.deterministic_resets is True
+    with pytest.raises(TypeError, match="deterministic_resets"):
+        Trainer(small(), ENV, workers=0, deterministic_resets="yes")
