@@ -76,5 +76,6 @@ nav:
       - Behaviours: api/behaviors.md
       - Envs: api/envs.md
       - Policies and export: api/export.md
+      - Loggers and evaluation: api/loggers.md
       - Backends and engines: api/backends.md
       - Errors: api/errors.md

@@ -6,6 +6,8 @@ else the env's own ``step``), with the policy's observation statistics read and 
 from episode seeds drawn from ``seed``: the same call gives the same numbers.
 """
 
+import typing
+
 import numpy as np
 
 from evoes import validation
@@ -16,8 +18,8 @@ from evoes.evaluation import Block, EvaluationResult, WorkerSpec, blocks
 from evoes.mean_policy import MeanPolicy, of_trainer
 
 
-def evaluate_policy(policy, env=None, n_episodes: int = 10, deterministic: bool = True, *,
-                    return_episode_rewards: bool = False, return_bcs: bool = False, behavior=None,
+def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int = 10, deterministic: bool = True, *,
+                    return_episode_rewards: bool = False, return_bcs: bool = False, behavior: str | typing.Callable | None = None,
                     horizon: int | None = None, seed: int = 0, env_kwargs: dict | None = None,
                     component: int | None = None, engine: str = "auto"):
     """Run ``policy`` for ``n_episodes`` episodes on ``env``; ``(mean_return, std_return)``.

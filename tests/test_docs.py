@@ -102,6 +102,7 @@ def test_the_site_builds_strictly_with_every_link_and_image_resolved(tmp_path):
 
 
 def test_a_list_right_after_a_paragraph_line_gets_the_blank_line_python_markdown_needs():
+    pytest.importorskip("mkdocs", reason="the docs extra (pip install -e '.[docs]') is not installed")
     from results_figures import lists_after_paragraphs
 
     assert lists_after_paragraphs("How:\n- a\n  more\n- b\n") == "How:\n\n- a\n  more\n- b\n"
