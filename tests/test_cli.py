@@ -391,3 +391,18 @@ def test_the_run_folders_layout_is_checked_before_the_first_generation(trained, 
     with pytest.raises(ValueError, match=f"{path} is not a"):
         Trainer(MaxVar(population_size=4), "CartPole-v1", policy="linear", horizon=3, workers=0).fit(
             1, progress=False, log_dir=run_dir)
+
+
+def test_resume_says_a_folder_does_not_exist_or_was_trained_on_a_factory(tmp_path, capsys):
+    import gymnasium as gym
+
+    assert main(["resume", str(tmp_path / "nothere"), "--quiet"]) == 2
+    assert f"{tmp_path / 'nothere'} does not exist" in capsys.readouterr().err
+    run_dir = tmp_path / "pm"
+    Trainer(MaxVar(population_size=4, sigma=0.1), lambda: gym.make("Pendulum-v1"), horizon=5, workers=0).fit(
+        1, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
+    assert main(["resume", str(run_dir), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "was trained on an env instance or factory" in err and f"Trainer.load({str(run_dir)!r}, env=YOUR_ENV).fit()" in err
+    assert "must be a Gymnasium id" not in err
+    assert Trainer.load(run_dir, env=lambda: gym.make("Pendulum-v1"), workers=0).generation == 1

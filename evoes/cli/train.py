@@ -68,9 +68,19 @@ def run_train(args) -> int:
 
 def run_resume(args) -> int:
     path = os.path.join(args.run_dir, CONFIG)
+    if not os.path.exists(args.run_dir):
+        raise configs.ConfigError(f"{args.run_dir} does not exist")
+    if not os.path.isdir(args.run_dir):
+        raise configs.ConfigError(f"{args.run_dir} is a file, not a run directory")
     if not os.path.exists(path):
-        raise configs.ConfigError(f"{args.run_dir} is not a run directory of `evoes train`: it has no {CONFIG}")
+        raise configs.ConfigError(f"{args.run_dir} is not a run directory of `evoes train` or `fit(log_dir=)`: it has no {CONFIG}")
     plain = _read_plain(path)
+    env = plain.get("env")
+    if isinstance(env, dict) and "id" in env and env["id"] is None:
+        raise configs.ConfigError(
+            f"{args.run_dir} was trained on an env instance or factory, which has no Gymnasium id for `evoes resume` to "
+            f"build: go on in Python with Trainer.load({os.fspath(args.run_dir)!r}, env=YOUR_ENV).fit(), or register the env "
+            f"with gymnasium.register and set its id under env: in {path}")
     plain.pop("init_from", None)  # the run starts from its own checkpoint now, wherever its source went
     config = configs.check(plain, path)
     overrides = {} if args.workers is None else {"workers": args.workers}
