@@ -12,12 +12,19 @@ evoes/Ant-fast-v0               evoes/Ant-v5 with MuJoCo's implicitfast integrat
                                 four); behaves differently from Ant-v5 (smaller
                                 spread, earlier falls: results/RESULTS.md); not
                                 the paper's simulator, nor is Ant-v5
+evoes/HalfCheetahBullet-v0      PyBullet's HalfCheetahBulletEnv-v0 (the paper's     final_x
+                                simulator), PyBullet's observation (no position;
+                                ``position_in_observation=True`` appends x)
+evoes/AntBullet-v0              PyBullet's AntBulletEnv-v0, PyBullet's observation  final_xy
+                                (``position_in_observation=True`` appends x, y);
+                                falls (torso below 0.26 m) terminate the episode
 evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
 evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
 ==============================  ==================================================  ==========
 
 Locomotion runs 1,000 steps, as in the paper; an early termination ends the episode there and
-its BC is the position at termination. ``Trainer.fit()`` with no budget trains a preset's
+its BC is the position at termination. The Bullet presets need the extra ``evoes[bullet]``
+(``evoes.envs.bullet``); their 1,000 steps are 16.5 s of simulated time, MuJoCo's 50 s. ``Trainer.fit()`` with no budget trains a preset's
 ``generations``: the paper's 100 for locomotion, the S1 runs' 1,000 (MaxVar) and 3,000 (MaxEnt)
 for the interference pattern, which starts from x = 1.0 (as the S1 runs do) and is evaluated in
 the driver's process by default (a one-step rollout costs less than sending it to a worker).
@@ -82,6 +89,20 @@ PRESETS: dict[str, Preset] = {
         max_episode_steps=1000,
         behavior="final_xy",
         description="evoes/Ant-v5 with the implicitfast integrator in place of RK4: about 4x fewer model evaluations.",
+    ),
+    "evoes/HalfCheetahBullet-v0": Preset(
+        entry_point="evoes.envs.bullet:BulletLocomotionEnv",
+        kwargs={"bullet_id": "HalfCheetahBulletEnv-v0"},
+        max_episode_steps=1000,
+        behavior="final_x",
+        description="2-D locomotion (5.1) on PyBullet, the paper's simulator: BC final x; PyBullet's observation.",
+    ),
+    "evoes/AntBullet-v0": Preset(
+        entry_point="evoes.envs.bullet:BulletLocomotionEnv",
+        kwargs={"bullet_id": "AntBulletEnv-v0"},
+        max_episode_steps=1000,
+        behavior="final_xy",
+        description="3-D locomotion (5.2) on PyBullet, the paper's simulator: BC final (x, y); PyBullet's observation.",
     ),
     "evoes/PointMaze-v0": Preset(
         entry_point="evoes.envs.wrappers:make_maze",
