@@ -73,6 +73,13 @@ class BulletLocomotionEnv(gym.Env):
     def robot(self):
         return self.bullet_env.robot
 
+    @property
+    def dt(self) -> float:
+        """Simulated seconds a step, as MuJoCo envs' ``dt`` (PyBullet's scene exists from the first reset on)."""
+        if self.bullet_env.scene is None:
+            raise RuntimeError(f"{self.bullet_id} has no scene before its first reset")
+        return self.bullet_env.scene.dt
+
     def _observe(self, observation) -> tuple[np.ndarray, dict]:
         x, y, _ = self.bullet_env.robot.body_xyz
         observation = np.asarray(observation, dtype=np.float32)

@@ -116,7 +116,7 @@ def test_adaptation_strategies_pick_the_pretrained_starts_and_the_random_start_a
 
 @pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
                                           ("ant", "--env"), ("interference", "--scale"),
-                                          ("throughput", "--envs"), ("scaling", "--workers")])
+                                          ("throughput", "--envs"), ("scaling", "--workers"), ("bullet", "--seeds")])
 def test_each_experiment_lists_its_own_options(name, option, capsys):
     from benchmarks.__main__ import main
 
@@ -144,3 +144,21 @@ def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, c
     assert [c["component"] for c in split] == [0, 1] or len(split) == 1
     assert sum(c["samples"] for c in split) == adaptation.TINY.final_samples
     assert {"share_beyond_plus_d", "share_beyond_minus_d", "mean_final_position"} <= set(split[0])
+
+
+def test_bullet_smoke(capsys):
+    pytest.importorskip("pybullet_envs_gymnasium", reason='pybullet is not installed: pip install "evoes[bullet]"')
+    from benchmarks import bullet
+
+    argv = ["--envs", "HalfCheetahBullet", "AntBullet", "--seconds", "0.2", "--population", "4", "--horizon", "5",
+            "--workers", "0", "--seeds", "0"]
+    assert bullet.main(argv) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    steps = [r for r in lines if r["kind"] == "env_steps"]
+    assert [r["env"] for r in steps] == ["evoes/HalfCheetahBullet-v0", "evoes/AntBullet-v0"]
+    assert all(r["steps"] > 0 and r["time_step_s"] == 0.0165 for r in steps)
+    cheetah_run, ant_run = [r for r in lines if r["kind"] == "initial_population"]
+    assert cheetah_run["engine"] == "gymnasium" and cheetah_run["episode_length_mean"] == 5
+    x = cheetah_run["final_x"]
+    assert x["min"] <= x["p5"] <= x["p95"] <= x["max"] and x["std"] > 0
+    assert "final_y" in ant_run and "final_y" not in cheetah_run

@@ -38,6 +38,7 @@ def test_presets_pass_both_env_checkers_and_append_the_position_on_request(env_i
     assert env.spec.max_episode_steps == 1000
     assert env.observation_space.shape == (size + axes * position,)
     observation, info = env.reset(seed=3)
+    assert env.unwrapped.dt == pytest.approx(0.0165)
     for _ in range(30):
         observation, _, terminated, truncated, info = env.step(env.action_space.sample())
     body = env.unwrapped.robot.body_xyz
