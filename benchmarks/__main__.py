@@ -12,6 +12,7 @@ EXPERIMENTS = {
     "gmm": ("benchmarks.gmm", "S5, S6: one component, vanilla two-component GMM, and a split of the trained component"),
     "throughput": ("benchmarks.throughput", "policy-steps/s of both engines on HalfCheetah and Ant against the physics ceiling and a naive loop"),
     "bullet": ("benchmarks.bullet", "PyBullet's HalfCheetah and Ant (the paper's simulator) beside MuJoCo: env steps/s, a random-init population's final-x spread"),
+    "paper-simulator": ("benchmarks.paper_simulator", "Standard ES, MaxVar, MaxEnt on PyBullet's HalfCheetah in the authors' setting: forward ratio at equal generations"),
     "instructions": ("benchmarks.instructions", "instructions per policy-step (callgrind) of physics, gym's env.step and both engines"),
     "scaling": ("benchmarks.scaling", "policy-steps/s and efficiency at 1 to 16 workers beside the ceiling (the lent 16-core device)"),
     "trajectory-cost": ("benchmarks.trajectory_cost", "µs per policy-step and memory of recording trajectories (max_x, obs+reward+info) against final_x, both engines"),

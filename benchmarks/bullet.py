@@ -12,9 +12,12 @@ Two kinds of JSON line:
   ``--workers`` processes, every preset on ``--engine``): its seconds and policy-steps per second, and
   the spread of the samples' final x (and y on Ant): min, max, standard deviation, 5th and 95th
   percentiles.
+Each line carries the machine's load average when it was measured: on a machine that other work
+shares, compare the CPU µs of lines measured together rather than their wall-clock rates.
 """
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -94,12 +97,13 @@ def main(argv=None) -> int:
     for name in args.envs:
         if args.seconds > 0:
             emit(_rounded({"kind": "env_steps", "env": ENVS[name], "seconds": args.seconds,
-                           **env_steps(ENVS[name], args.seconds), **common}))
+                           **env_steps(ENVS[name], args.seconds), "load_average": os.getloadavg(), **common}))
     for name in args.envs:
         for seed in args.seeds:
             result = initial_population(ENVS[name], args.population, args.horizon, args.workers, seed, args.engine)
             emit(_rounded({"kind": "initial_population", "env": ENVS[name], "seed": seed, "population": args.population,
-                           "sigma": SIGMA, "horizon": args.horizon, "workers": args.workers, **result, **common}))
+                           "sigma": SIGMA, "horizon": args.horizon, "workers": args.workers, **result,
+                           "load_average": os.getloadavg(), **common}))
     return 0
 
 

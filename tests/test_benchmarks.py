@@ -116,7 +116,8 @@ def test_adaptation_strategies_pick_the_pretrained_starts_and_the_random_start_a
 
 @pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
                                           ("ant", "--env"), ("interference", "--scale"),
-                                          ("throughput", "--envs"), ("scaling", "--workers"), ("bullet", "--seeds")])
+                                          ("throughput", "--envs"), ("scaling", "--workers"), ("bullet", "--seeds"),
+                                          ("paper-simulator", "--strategies")])
 def test_each_experiment_lists_its_own_options(name, option, capsys):
     from benchmarks.__main__ import main
 
@@ -162,3 +163,17 @@ def test_bullet_smoke(capsys):
     x = cheetah_run["final_x"]
     assert x["min"] <= x["p5"] <= x["p95"] <= x["max"] and x["std"] > 0
     assert "final_y" in ant_run and "final_y" not in cheetah_run
+
+
+def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
+    pytest.importorskip("pybullet_envs_gymnasium", reason='pybullet is not installed: pip install "evoes[bullet]"')
+    from benchmarks import paper_simulator
+
+    assert paper_simulator.main(["--scale", "tiny", "--strategies", "standard", "--out", str(tmp_path)]) == 0
+    assert paper_simulator.main(["--scale", "tiny", "--strategies", "maxent", "--generations", "3", "--out", str(tmp_path)]) == 0
+    summary = json.loads([line for line in capsys.readouterr().out.splitlines() if line.startswith("{")][-1])
+    standard, maxent = summary["strategies"]["standard"], summary["strategies"]["maxent"]
+    assert (standard["generations"], maxent["generations"]) == (2, 3)
+    assert standard["forward_ratio_vs_standard"] == [[1.0, 1.0]]
+    ratios, own, reference = maxent["forward_ratio_vs_standard"][0], maxent["per_seed"][0], standard["per_seed"][0]
+    assert len(ratios) == 2 and ratios[1] == pytest.approx(own["max_x"][1] / reference["max_x"][1])

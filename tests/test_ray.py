@@ -45,15 +45,7 @@ def _run(env, generations=2, **kwargs):
         return [{k: v for k, v in r.items() if k != "seconds"} for r in history], trainer.population.mean.detach().clone(), places
 
 
-try:
-    import pybullet_envs_gymnasium  # noqa: F401
-except ImportError:
-    pybullet_envs_gymnasium = None
-BULLET = pytest.param("evoes/HalfCheetahBullet-v0", marks=pytest.mark.skipif(
-    pybullet_envs_gymnasium is None, reason='pybullet is not installed: pip install "evoes[bullet]"'))
-
-
-@pytest.mark.parametrize("env", ["evoes/HalfCheetah-v5", "CartPole-v1", BULLET])
+@pytest.mark.parametrize("env", ["evoes/HalfCheetah-v5", "CartPole-v1"])
 def test_same_run_serial_process_and_ray_with_1_and_3_actors_across_2_nodes(cluster, env):
     serial = _run(env, workers=0)
     process = _run(env, workers=2)

@@ -1,0 +1,88 @@
+"""Standard ES, MaxVar and MaxEnt on PyBullet's HalfCheetah (``evoes/HalfCheetahBullet-v0``), the authors' setting.
+
+    python -m benchmarks run paper-simulator [--strategies standard maxent] [--generations 60]
+        [--workers 2] [--out results/why-forward/bullet-cheetah]
+
+The setting of the authors' code (uber-research/Evolvability-ES) as far as evoes has it: the paper's
+simulator with PyBullet's own observation (no absolute position), BCs centred-ranked
+(``bc_normalizer="rank"``), MaxEnt's kernel exp(-‖Δ‖²/1²) (``kernel="authors"``, bandwidth 1.0),
+L2 0.005, σ 0.02, lr 0.01, horizon 1,000; population 200 where theirs is 10,000. Resets are
+evoes's: PyBullet's own reset (joints uniform in ±0.1) with a fresh seed per mirrored pair, where
+the authors re-seed every episode with the run's seed.
+
+Each strategy's run folder (``OUT/STRATEGY/seed0``) resumes where it stopped, so ``--generations``
+can grow in steps and strategies can run in separate processes into one ``--out``. The summary
+covers every strategy folder in ``--out``: per generation, the max and min final x over the
+generation's training samples, and each strategy's forward ratio, its max x over Standard ES's at
+the same generation, for the generations both have.
+"""
+
+import os
+
+import numpy as np
+
+from benchmarks import suite
+from evoes import MaxEnt, MaxVar, StandardES, Trainer
+
+ENV = "evoes/HalfCheetahBullet-v0"
+STRATEGIES = ("standard", "maxvar", "maxent")
+SCALES = {
+    "default": suite.Scale(population=200, sigma=0.02, lr=0.01, l2=0.005, horizon=1000, generations=60, seeds=1,
+                           distance=5.0, workers=2, final_samples=0),
+    "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.005, horizon=10, generations=2, seeds=1, distance=0.01,
+                        workers=0, final_samples=0),
+}
+
+
+def make_strategy(name: str, scale: suite.Scale):
+    shared = dict(population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
+    if name == "standard":
+        return StandardES(fitness="final_x", **shared)
+    if name == "maxvar":
+        return MaxVar(bc_normalizer="rank", **shared)
+    return MaxEnt(bc_normalizer="rank", kernel="authors", kernel_std=1.0, **shared)
+
+
+def curves(directory: str) -> dict:
+    """Per generation: the max and min final x of the training samples."""
+    bcs, _ = suite.load_bcs(directory)
+    return {"max_x": [float(b[:, 0].max()) for b in bcs], "min_x": [float(b[:, 0].min()) for b in bcs]}
+
+
+def summarise(out: str, seeds: int) -> dict:
+    found = {name: [os.path.join(out, name, f"seed{s}") for s in range(seeds)] for name in STRATEGIES
+             if all(os.path.isdir(os.path.join(out, name, f"seed{s}", "bcs")) for s in range(seeds))}
+    summary = {}
+    for name, directories in found.items():
+        per_seed = [curves(d) for d in directories]
+        summary[name] = {"generations": min(len(c["max_x"]) for c in per_seed), "per_seed": per_seed}
+    if "standard" in summary:
+        reference = summary["standard"]["per_seed"]
+        for name, entry in summary.items():
+            ratios = []
+            for own, standard in zip(entry["per_seed"], reference):
+                both = min(len(own["max_x"]), len(standard["max_x"]))
+                ratios.append([own["max_x"][g] / standard["max_x"][g] if standard["max_x"][g] > 0 else None
+                               for g in range(both)])
+            entry["forward_ratio_vs_standard"] = ratios
+            entry["backward_ratio_vs_standard_forward"] = [
+                [-own["min_x"][g] / standard["max_x"][g] if standard["max_x"][g] > 0 else None for g in range(len(r))]
+                for own, standard, r in zip(entry["per_seed"], reference, ratios)]
+    return summary
+
+
+def main(argv=None) -> int:
+    scale, args = suite.parse("paper-simulator", SCALES, argv, __doc__, strategies=STRATEGIES,
+                              out="results/why-forward/bullet-cheetah")
+    for name in args.strategies:
+        for seed in range(scale.seeds):
+            suite.train(lambda: Trainer(make_strategy(name, scale), ENV, horizon=scale.horizon, seed=seed,
+                                        workers=scale.workers),
+                        scale.generations, suite.run_dir(args.out, name, f"seed{seed}"), final_samples=scale.final_samples)
+    return suite.finish({"experiment": "paper-simulator", "env": ENV, "scale": suite.describe(scale),
+                         "strategies": summarise(args.out, scale.seeds), "out": os.path.abspath(args.out),
+                         "command": suite.command_line(), "machine": suite.machine()})
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
