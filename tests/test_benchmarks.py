@@ -148,7 +148,7 @@ def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, c
 
 
 def test_bullet_smoke(capsys):
-    pytest.importorskip("pybullet_envs_gymnasium", reason='pybullet is not installed: pip install "evoes[bullet]"')
+    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
     from benchmarks import bullet
 
     argv = ["--envs", "HalfCheetahBullet", "AntBullet", "--seconds", "0.2", "--population", "4", "--horizon", "5",
@@ -166,7 +166,7 @@ def test_bullet_smoke(capsys):
 
 
 def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
-    pytest.importorskip("pybullet_envs_gymnasium", reason='pybullet is not installed: pip install "evoes[bullet]"')
+    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
     from benchmarks import paper_simulator
 
     assert paper_simulator.main(["--scale", "tiny", "--strategies", "standard", "--out", str(tmp_path)]) == 0

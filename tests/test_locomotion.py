@@ -25,7 +25,7 @@ def strip(history):
 @pytest.mark.parametrize("env_id", sorted(evoes.envs.PRESETS))
 def test_presets_pass_the_env_checker(env_id):
     if "Bullet" in env_id:
-        pytest.importorskip("pybullet_envs_gymnasium", reason='pybullet is not installed: pip install "evoes[bullet]"')
+        pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
     env = evoes.envs.make_env(env_id)
     check_env(env.unwrapped, skip_render_check=True)
     observation, info = env.reset(seed=0)
