@@ -5,8 +5,8 @@
 
 Two kinds of JSON line:
 - ``"kind": "env_steps"``, one per env: ``env.step`` of the preset with uniform random actions on
-  one core for ``--seconds`` (resetting when an episode ends), in steps per second of wall time
-  and CPU µs per step;
+  one core for ``--seconds`` (resetting when an episode ends), the envs taking turns of 0.5 s so
+  that each sees the same load, in steps per second of wall time and CPU µs per step;
 - ``"kind": "initial_population"``, one per (env, seed): the first generation of a trainer from
   the policy's random init (population ``--population``, σ = 0.02, horizon ``--horizon``, on
   ``--workers`` processes, every preset on ``--engine``): its seconds and policy-steps per second, and
@@ -29,26 +29,46 @@ ENVS = {"HalfCheetahBullet": "evoes/HalfCheetahBullet-v0", "AntBullet": "evoes/A
 SIGMA = 0.02
 
 
-def env_steps(env_id: str, seconds: float, seed: int = 0) -> dict:
-    """``env.step`` with uniform random actions for ``seconds`` on this core."""
-    import evoes.envs
+class Stepper:
+    """One preset's env stepped with uniform random actions, resetting when an episode ends, with
+    the wall and CPU seconds its steps took."""
 
-    env = evoes.envs.make_env(env_id)
-    env.action_space.seed(seed)
-    env.reset(seed=seed)
-    time_step = float(env.unwrapped.dt)
-    steps, episodes = 0, 0
-    start, cpu = time.perf_counter(), time.process_time()
-    while time.perf_counter() - start < seconds:
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        steps += 1
-        if terminated or truncated:
-            episodes += 1
-            env.reset(seed=seed + episodes)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-    env.close()
-    return {"steps": steps, "steps_per_s": steps / wall, "cpu_us_per_step": cpu / steps * 1e6,
-            "time_step_s": time_step}
+    def __init__(self, env_id: str, seed: int = 0):
+        import evoes.envs
+
+        self.env, self.seed = evoes.envs.make_env(env_id), seed
+        self.env.action_space.seed(seed)
+        self.env.reset(seed=seed)
+        self.time_step = float(self.env.unwrapped.dt)
+        self.steps, self.episodes, self.wall, self.cpu = 0, 0, 0.0, 0.0
+
+    def run(self, seconds: float) -> None:
+        env = self.env
+        start, cpu = time.perf_counter(), time.process_time()
+        while time.perf_counter() - start < seconds:
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            self.steps += 1
+            if terminated or truncated:
+                self.episodes += 1
+                env.reset(seed=self.seed + self.episodes)
+        self.wall += time.perf_counter() - start
+        self.cpu += time.process_time() - cpu
+
+    def result(self) -> dict:
+        return {"steps": self.steps, "steps_per_s": self.steps / self.wall, "cpu_us_per_step": self.cpu / self.steps * 1e6,
+                "time_step_s": self.time_step}
+
+
+def env_steps(env_ids: list[str], seconds: float, burst: float = 0.5) -> dict:
+    """``seconds`` of ``env.step`` for each env on this core, in turns of ``burst`` seconds, so that
+    every env sees the same share of whatever else the machine runs."""
+    steppers = {env_id: Stepper(env_id) for env_id in env_ids}
+    for _ in range(max(1, round(seconds / burst))):
+        for stepper in steppers.values():
+            stepper.run(burst)
+    for stepper in steppers.values():
+        stepper.env.close()
+    return {env_id: stepper.result() for env_id, stepper in steppers.items()}
 
 
 def spread(values: np.ndarray) -> dict:
@@ -94,10 +114,10 @@ def main(argv=None) -> int:
                         help="the trainer's engine (auto: mujoco for the MuJoCo presets)")
     args = parser.parse_args(argv)
     common = {"benchmark": "bullet", "command": command_line(), "machine": machine()}
-    for name in args.envs:
-        if args.seconds > 0:
-            emit(_rounded({"kind": "env_steps", "env": ENVS[name], "seconds": args.seconds,
-                           **env_steps(ENVS[name], args.seconds), "load_average": os.getloadavg(), **common}))
+    if args.seconds > 0:
+        for env_id, result in env_steps([ENVS[name] for name in args.envs], args.seconds).items():
+            emit(_rounded({"kind": "env_steps", "env": env_id, "seconds": args.seconds, **result,
+                           "load_average": os.getloadavg(), **common}))
     for name in args.envs:
         for seed in args.seeds:
             result = initial_population(ENVS[name], args.population, args.horizon, args.workers, seed, args.engine)
