@@ -14,6 +14,12 @@ evoes/Ant-fast-v0               evoes/Ant-v5 with MuJoCo's implicitfast integrat
                                 the paper's simulator, nor is Ant-v5
 evoes/SymmetricLine-v0          a mirror-symmetric 1-D locomotion check: a body     final_x
                                 moved by its one leg's gait, 100 steps
+evoes/HalfCheetahBullet-v0      PyBullet's HalfCheetahBulletEnv-v0 (the paper's     final_x
+                                simulator), PyBullet's observation (no position;
+                                ``position_in_observation=True`` appends x)
+evoes/AntBullet-v0              PyBullet's AntBulletEnv-v0, PyBullet's observation  final_xy
+                                (``position_in_observation=True`` appends x, y);
+                                falls (torso below 0.26 m) terminate the episode
 evoes/PointMaze-v0              gymnasium-robotics PointMaze_UMaze-v3, flattened    final_xy
 evoes/AntMaze-v0                gymnasium-robotics AntMaze_UMaze-v5, flattened      final_xy
 ==============================  ==================================================  ==========
@@ -22,7 +28,8 @@ Locomotion runs 1,000 steps, as in the paper; an early termination ends the epis
 its BC is the position at termination. HalfCheetah's and Ant's ``env_kwargs=
 {"exclude_current_positions_from_observation": True}`` leave the absolute position out of the
 inputs (PyBullet's observation, which the authors' code used, has none); the BCs read it from
-``info`` all the same. ``Trainer.fit()`` with no budget trains a preset's
+``info`` all the same. The Bullet presets need the extra ``evoes[bullet]``
+(``evoes.envs.bullet``); their 1,000 steps are 16.5 s of simulated time, MuJoCo's 50 s. ``Trainer.fit()`` with no budget trains a preset's
 ``generations``: the paper's 100 for locomotion, the S1 runs' 1,000 (MaxVar) and 3,000 (MaxEnt)
 for the interference pattern, which starts from x = 1.0 (as the S1 runs do) and is evaluated in
 the driver's process by default (a one-step rollout costs less than sending it to a worker).
@@ -94,6 +101,20 @@ PRESETS: dict[str, Preset] = {
         behavior="final_x",
         description="A body moved by a one-leg gait on a line: mirroring x, p and the leg action maps the task onto itself.",
         workers=0,
+    ),
+    "evoes/HalfCheetahBullet-v0": Preset(
+        entry_point="evoes.envs.bullet:BulletLocomotionEnv",
+        kwargs={"bullet_id": "HalfCheetahBulletEnv-v0"},
+        max_episode_steps=1000,
+        behavior="final_x",
+        description="2-D locomotion (5.1) on PyBullet, the paper's simulator: BC final x; PyBullet's observation.",
+    ),
+    "evoes/AntBullet-v0": Preset(
+        entry_point="evoes.envs.bullet:BulletLocomotionEnv",
+        kwargs={"bullet_id": "AntBulletEnv-v0"},
+        max_episode_steps=1000,
+        behavior="final_xy",
+        description="3-D locomotion (5.2) on PyBullet, the paper's simulator: BC final (x, y); PyBullet's observation.",
     ),
     "evoes/PointMaze-v0": Preset(
         entry_point="evoes.envs.wrappers:make_maze",

@@ -201,7 +201,8 @@ def test_adaptation_strategies_pick_the_pretrained_starts_and_the_random_start_a
 
 @pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
                                           ("ant", "--env"), ("interference", "--scale"),
-                                          ("throughput", "--envs"), ("scaling", "--workers")])
+                                          ("throughput", "--envs"), ("scaling", "--workers"), ("bullet", "--seeds"),
+                                          ("paper-simulator", "--strategies")])
 def test_each_experiment_lists_its_own_options(name, option, capsys):
     from benchmarks.__main__ import main
 
@@ -276,3 +277,35 @@ def test_results_round_every_share_one_way_half_up_on_the_exact_value():
     assert [share(v) for v in (0.125, 0.975, 0.1495, 0.7625, 0.355, 1.0, 0.0)] == \
         ["0.13", "0.98", "0.15", "0.76", "0.36", "1.00", "0.00"]
     assert round(0.975, 2) == 0.97  # what float rounding would have written
+
+
+def test_bullet_smoke(capsys):
+    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
+    from benchmarks import bullet
+
+    argv = ["--envs", "HalfCheetahBullet", "AntBullet", "--seconds", "0.2", "--population", "4", "--horizon", "5",
+            "--workers", "0", "--seeds", "0"]
+    assert bullet.main(argv) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
+    steps = [r for r in lines if r["kind"] == "env_steps"]
+    assert [r["env"] for r in steps] == ["evoes/HalfCheetahBullet-v0", "evoes/AntBullet-v0"]
+    assert all(r["steps"] > 0 and r["time_step_s"] == 0.0165 for r in steps)
+    cheetah_run, ant_run = [r for r in lines if r["kind"] == "initial_population"]
+    assert cheetah_run["engine"] == "gymnasium" and cheetah_run["episode_length_mean"] == 5
+    x = cheetah_run["final_x"]
+    assert x["min"] <= x["p5"] <= x["p95"] <= x["max"] and x["std"] > 0
+    assert "final_y" in ant_run and "final_y" not in cheetah_run
+
+
+def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
+    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
+    from benchmarks import paper_simulator
+
+    assert paper_simulator.main(["--scale", "tiny", "--strategies", "standard", "--out", str(tmp_path)]) == 0
+    assert paper_simulator.main(["--scale", "tiny", "--strategies", "maxent", "--generations", "3", "--out", str(tmp_path)]) == 0
+    summary = json.loads([line for line in capsys.readouterr().out.splitlines() if line.startswith("{")][-1])
+    standard, maxent = summary["strategies"]["standard"], summary["strategies"]["maxent"]
+    assert (standard["generations"], maxent["generations"]) == (2, 3)
+    assert standard["forward_ratio_vs_standard"] == [[1.0, 1.0]]
+    ratios, own, reference = maxent["forward_ratio_vs_standard"][0], maxent["per_seed"][0], standard["per_seed"][0]
+    assert len(ratios) == 2 and ratios[1] == pytest.approx(own["max_x"][1] / reference["max_x"][1])
