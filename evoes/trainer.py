@@ -350,7 +350,9 @@ class Trainer:
         first; the optimizer's settings are the strategy's, whatever the file says. ``path`` is a
         checkpoint or a run folder (``evoes train``'s, ``fit(log_dir=...)``'s), whose checkpoint it loads."""
         if os.path.isdir(path):
-            path = run_folder.checkpoint_path(path)
+            folder, path = path, run_folder.checkpoint_path(path)
+            if not os.path.exists(path):
+                raise checkpoint.CheckpointError(folder, f"a directory with no {os.path.basename(path)}: not a run folder")
         return trainer_state.load(cls, path, env, allow_pickle, overrides)
 
     def load_state_dict(self, state: dict) -> None:
