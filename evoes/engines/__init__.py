@@ -14,9 +14,8 @@ with the tasks' observations and rewards in ``locomotion``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import functools
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
@@ -87,8 +86,7 @@ def _choice(engine: str, probe: gym.Env, env_id: str | None, instance: bool) -> 
         if not supported_class(probe):
             return "gymnasium", "an env instance runs in this process on the gymnasium engine"
         why = not_rebuilt(probe) or "it has no id"
-        hint = _faster(probe, env_id) if unsupported_reason(probe) is not None else (
-            "; a factory that makes it gets the mujoco engine" if supported_class(probe) else "")
+        hint = _faster(probe, env_id) if unsupported_reason(probe) is not None else "; a factory that makes it gets the mujoco engine"
         return "gymnasium", f"an env instance that the mujoco engine cannot rebuild ({why}) runs in this process{hint}"
     reason = unsupported_reason(probe)
     if reason is None:
