@@ -122,6 +122,8 @@ class ExecutionPlan:
     block_size: int
     envs: list | None = None
     reason: str = ""
+    #: Whether the env is a MuJoCo locomotion env that a different ``env`` would run on the mujoco engine.
+    faster_elsewhere: bool = False
 
 
 def default_block_size(population: int) -> int:

@@ -94,7 +94,7 @@ class Trainer:
                                             generation_steps=None if limit is None else limit * self.strategy.population_size)
         self.workers = self._backend_choice.workers
         self.engine, self.block_size, self.engine_reason = plan.engine, plan.block_size, plan.reason
-        if plan.engine == "gymnasium" and execution.engine == "auto" and ("instead" in plan.reason or "a factory" in plan.reason):
+        if plan.faster_elsewhere and execution.engine == "auto":
             warnings.warn(f"{self.env_name} runs on the gymnasium engine: {plan.reason}", stacklevel=3)
         self.engine_threads = execution.engine_threads
         self.execution = execution

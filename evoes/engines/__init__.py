@@ -59,10 +59,11 @@ def execution_plan(resolved: ResolvedEnv, probe: gym.Env, engine: str = "auto", 
     blocks of one, on the gymnasium engine (``rebuilt`` first turns one that ``gymnasium.make``
     makes again into its id)."""
     instance = resolved.instance is not None
-    chosen, reason = choose_engine(engine, probe, resolved.env_id, instance=instance, why=True)
+    engine = check_engine("engine", engine)
+    chosen, reason, hint = _choice(engine, probe, resolved.env_id, instance)
     if instance:
-        return ExecutionPlan(chosen, 1, [resolved.instance], reason)
-    return ExecutionPlan(chosen, block_size or default_block_size(population_size), None, reason)
+        return ExecutionPlan(chosen, 1, [resolved.instance], reason + hint, bool(hint))
+    return ExecutionPlan(chosen, block_size or default_block_size(population_size), None, reason + hint, bool(hint))
 
 
 def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False, why: bool = False):
@@ -72,30 +73,31 @@ def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: boo
     ``TypeError``/``ValueError`` naming an env argument (such as ``forward_reward_weight``) that
     mujoco's task of the env cannot compute with."""
     engine = check_engine("engine", engine)
-    chosen, reason = _choice(engine, probe, env_id, instance)
-    return (chosen, reason) if why else chosen
+    chosen, reason, hint = _choice(engine, probe, env_id, instance)
+    return (chosen, reason + hint) if why else chosen
 
 
-def _choice(engine: str, probe: gym.Env, env_id: str | None, instance: bool) -> tuple[str, str]:
+def _choice(engine: str, probe: gym.Env, env_id: str | None, instance: bool) -> tuple[str, str, str]:
+    """(engine, why, what to pass for the faster mujoco engine where it is one of its envs, or "")."""
     if engine == "gymnasium":
-        return engine, "engine='gymnasium' was asked for"
+        return engine, "engine='gymnasium' was asked for", ""
     if instance:
         if engine == "mujoco":
             raise ValueError("engine='mujoco' builds its own simulations from an env id or factory; "
                              "an env instance is evaluated with engine='gymnasium'")
         if not supported_class(probe):
-            return "gymnasium", "an env instance runs in this process on the gymnasium engine"
+            return "gymnasium", "an env instance runs in this process on the gymnasium engine", ""
         why = not_rebuilt(probe) or "it has no id"
         hint = _faster(probe, env_id) if unsupported_reason(probe) is not None else "; a factory that makes it gets the mujoco engine"
-        return "gymnasium", f"an env instance that the mujoco engine cannot rebuild ({why}) runs in this process{hint}"
+        return "gymnasium", f"an env instance that the mujoco engine cannot rebuild ({why}) runs in this process", hint
     reason = unsupported_reason(probe)
     if reason is None:
         task_for(probe)  # refuses, naming it, an env argument the task cannot compute with
         what = env_id or "the factory's env"
-        return "mujoco", "engine='mujoco' was asked for" if engine == "mujoco" else f"the mujoco engine reproduces {what} exactly"
+        return "mujoco", "engine='mujoco' was asked for" if engine == "mujoco" else f"the mujoco engine reproduces {what} exactly", ""
     if engine == "mujoco":
         raise ValueError(f"engine='mujoco' cannot run {env_id or 'this env'}: {reason}; use engine='gymnasium'")
-    return "gymnasium", f"the mujoco engine cannot run it: {reason}{_faster(probe, env_id)}"
+    return "gymnasium", f"the mujoco engine cannot run it: {reason}", _faster(probe, env_id)
 
 
 def _faster(probe: gym.Env, env_id: str | None) -> str:
