@@ -6,9 +6,10 @@
 The setting of the authors' code (uber-research/Evolvability-ES) as far as evoes has it: the paper's
 simulator with PyBullet's own observation (no absolute position), BCs centred-ranked
 (``bc_normalizer="rank"``), MaxEnt's kernel exp(-‖Δ‖²/1²) (``kernel="authors"``, bandwidth 1.0),
-L2 0.005, σ 0.02, lr 0.01, horizon 1,000; population 200 where theirs is 10,000. Resets are
-evoes's: PyBullet's own reset (joints uniform in ±0.1) with a fresh seed per mirrored pair, where
-the authors re-seed every episode with the run's seed.
+L2 0.005, σ 0.02, lr 0.01, horizon 1,000; population 200 where theirs is 10,000. Every episode is
+reset with the run's seed, as the authors' ``--env-deterministic`` does (``--random-resets`` draws
+PyBullet's reset, joints uniform in ±0.1, with a fresh seed per mirrored pair, as evoes does by
+default).
 
 Each strategy's run folder (``OUT/STRATEGY/seed0``) resumes where it stopped, so ``--generations``
 can grow in steps and strategies can run in separate processes into one ``--out``. The summary
@@ -18,6 +19,7 @@ the same generation, for the generations both have.
 """
 
 import os
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,9 +30,9 @@ ENV = "evoes/HalfCheetahBullet-v0"
 STRATEGIES = ("standard", "maxvar", "maxent")
 SCALES = {
     "default": suite.Scale(population=200, sigma=0.02, lr=0.01, l2=0.005, horizon=1000, generations=60, seeds=1,
-                           distance=5.0, workers=2, final_samples=0),
+                           distance=5.0, workers=2, final_samples=0, deterministic_resets=True),
     "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.005, horizon=10, generations=2, seeds=1, distance=0.01,
-                        workers=0, final_samples=0),
+                        workers=0, final_samples=0, deterministic_resets=True),
 }
 
 
@@ -71,13 +73,20 @@ def summarise(out: str, seeds: int) -> dict:
     return summary
 
 
+def random_resets(parser) -> None:
+    parser.add_argument("--random-resets", action="store_true",
+                        help="a fresh reset per mirrored pair (evoes' default) instead of the authors' run-seed reset")
+
+
 def main(argv=None) -> int:
     scale, args = suite.parse("paper-simulator", SCALES, argv, __doc__, strategies=STRATEGIES,
-                              out="results/why-forward/bullet-cheetah")
+                              out="results/why-forward/bullet-cheetah", extra=random_resets)
+    if args.random_resets:
+        scale = replace(scale, deterministic_resets=False)
     for name in args.strategies:
         for seed in range(scale.seeds):
             suite.train(lambda: Trainer(make_strategy(name, scale), ENV, horizon=scale.horizon, seed=seed,
-                                        workers=scale.workers),
+                                        workers=scale.workers, deterministic_resets=scale.deterministic_resets),
                         scale.generations, suite.run_dir(args.out, name, f"seed{seed}"), final_samples=scale.final_samples)
     return suite.finish({"experiment": "paper-simulator", "env": ENV, "scale": suite.describe(scale),
                          "strategies": summarise(args.out, scale.seeds), "out": os.path.abspath(args.out),

@@ -71,14 +71,14 @@ def domain(argv, domains: dict) -> tuple[str, list[str]]:
 
 def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: str | None = None,
           strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = (),
-          envs: tuple[str, ...] = (), more_strategies: tuple[str, ...] = (), settings: bool = False):
+          envs: tuple[str, ...] = (), more_strategies: tuple[str, ...] = (), settings: bool = False, extra=None):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
     ``--strategies`` option picks which of them (or of ``more_strategies``) to run (all of
     ``strategies`` by default); with ``settings``, the options of the authors' code that the
     locomotion experiments take (``--deterministic-resets``, ``--no-position``,
     ``--bc-normalizer``); with ``pretrained``, a
     ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``;
-    with ``envs``, ``--env`` (the first by default)."""
+    with ``envs``, ``--env`` (the first by default); ``extra(parser)`` adds an experiment's own options."""
     import argparse
 
     parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
@@ -110,6 +110,8 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
         parser.add_argument("--env", default=envs[0], choices=envs, help="the env id (default: %(default)s)")
     if domains:
         parser.add_argument("--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)")
+    if extra:
+        extra(parser)
     args = parser.parse_args(argv)
     if args.figures_only:
         return saved_scale(args.out), args
