@@ -30,7 +30,7 @@ _EXPORTS = {
     "Episode": "evoes.episode",
     "Trajectory": "evoes.trajectory",
     "trajectory": "evoes.trajectory",
-    "AskTell": "evoes.ask_tell",
+    "AskTell": "evoes.search.ask_tell",
     "EvaluationError": "evoes.errors",
     "InsufficientMemoryError": "evoes.errors",
     "CheckpointError": "evoes.checkpoint",

@@ -17,7 +17,8 @@ import re
 
 import numpy as np
 
-from evoes import checkpoint, generation, result_checks, validation
+from evoes import checkpoint, result_checks, validation
+from evoes.search import seeds
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.behaviors import get_behavior
 from evoes.engines import execution_plan
@@ -230,7 +231,7 @@ class EvalCallback(Callback):
             instance = resolved.instance
             factory = lambda: instance  # noqa: E731 - the only env an instance gives
         spec = dataclasses.replace(
-            trainer._spec(), env_factory=factory, env_name=f"{name} (evaluation)", fitness=get_behavior("episode_return"),
+            trainer.worker_spec(), env_factory=factory, env_name=f"{name} (evaluation)", fitness=get_behavior("episode_return"),
             fitness_name="episode_return", horizon=self.horizon or trainer.horizon,
             block_size=plan.block_size, engine=plan.engine,
         )
@@ -258,13 +259,13 @@ class EvalCallback(Callback):
 
     def _evaluate(self, trainer, at: int) -> dict:
         population = trainer.population
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(at,)))
+        rng = seeds.evaluation_rng(self.seed, at)
         seeds = rng.integers(0, 2**31 - 1, self.episodes)
         centers = population.centers()
         means = Samples(np.zeros(len(centers), dtype=np.int64), np.zeros(len(centers), dtype=np.float32), np.arange(len(centers)))
         values = self._run(trainer, at, centers, 0.0, means, seeds, "eval")
         if self.samples:
-            samples = generation.sample(population, self.samples, rng)
+            samples = population.sample_exactly(self.samples, rng)
             values.update(self._run(trainer, at, centers, population.sigma, samples, seeds, "eval/samples"))
         return values
 

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from evoes import checkpoint, validation
+from evoes.search import seeds
 
 
 def source(init_from) -> dict:
@@ -48,11 +49,9 @@ def initial_params(policy, init_params, rng) -> torch.Tensor:
     """``init_params`` checked against ``policy``, or the policy's own initialisation from ``rng``."""
     if init_params is None:
         return policy_params(policy, rng)
-    values = validation.real_array("init_params", init_params)
+    values = validation.float32_values("init_params", init_params)
     if len(values) != policy.num_params:
         raise ValueError(f"init_params has {len(values)} values but the policy has {policy.num_params} parameters")
-    if len(values) and np.abs(values).max() > np.finfo(np.float32).max:
-        raise ValueError(f"init_params must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
     return torch.from_numpy(values.astype(np.float32))
 
 
@@ -69,4 +68,4 @@ def policy_params(policy, rng) -> torch.Tensor:
 
 def component_params(policy, seed: int, k: int) -> torch.Tensor:
     """The policy's own initialisation for mixture component ``k``, seeded from the run's seed."""
-    return policy_params(policy, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(8, k))))
+    return policy_params(policy, seeds.component_rng(seed, k))

@@ -5,6 +5,15 @@ import numpy as np
 from evoes import validation
 
 
+def table_size(given: int | None, num_params: int) -> int:
+    """``given``, else the default table: 1,000 values a parameter within [2**20, 2**25], and at
+    least 4 a parameter; refused if smaller than the parameters."""
+    size = given or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
+    if size < num_params:
+        raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
+    return size
+
+
 class NoiseTable:
     """``size`` standard-normal float32 values generated from ``seed``.
 

@@ -5,28 +5,30 @@ import copy
 import dataclasses
 import inspect
 import os
-import time
 import warnings
 from typing import Callable
 
 import numpy as np
 import torch
 
-from evoes import checkpoint, fit_loop, generation, initialization, mean_policy, resources, result_checks, run_config, run_folder
-from evoes import trainer_state, validation
+from evoes import checkpoint, fit_loop, initialization, mean_policy, resources, result_checks, run_config, run_folder, validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior, width as behaviour_width
 from evoes.budget import Budget
 from evoes.engines import execution_plan, rebuilt
 from evoes.envs.resolve import resolve_env
-from evoes.metrics import generation_record, total_env_steps, with_totals
-from evoes.noise_table import NoiseTable
+from evoes.metrics import with_totals
+from evoes.checkpoint import fields
+from evoes.errors import InsufficientMemoryError
+from evoes.noise_table import NoiseTable, table_size
+from evoes.search import gradient_step, seeds
+from evoes.search.ask_tell import AskTell
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 from evoes.run_config import Execution, RunConfig
 from evoes.threads import driver_threads
 from evoes.evaluation import EvaluationRequest, WorkerSpec
-from evoes.strategies import Outcome, Strategy, as_strategy
+from evoes.strategies import Strategy, as_strategy
 from evoes.trajectory import check_declarations
 
 
@@ -44,42 +46,47 @@ class Trainer:
     def __init__(self, strategy: Strategy | str, env, **settings):
         strategy = as_strategy(strategy)
         config, execution = run_config.split(settings)
-        self._build(strategy, env, config, execution, restoring=False)
+        if config.init_from is not None and config.init_params is not None:
+            raise ValueError("pass init_params or init_from, not both")
+        if config.init_from is None and strategy.requires_source:
+            raise ValueError(f"{type(strategy).__name__} starts from a trained population: pass init_from=")
+        source = initialization.source(config.init_from) if config.init_from is not None else None
+        policy = config.policy if config.policy is not None or source is None else source["policy"]
+        self._set_up(strategy, env, config, execution, policy)
+        preset_params = self.preset.init_params if self.preset is not None and policy is None else None
+        init = initialization.start(self.policy, source, config.init_params, preset_params, seeds.streams(self.seed).init_rng)
+        self.search = AskTell.starting_at(
+            strategy, self.seed, self.config.noise_table_size, init,
+            initializer=lambda k: initialization.component_params(self.policy, self.seed, k),
+            source_sigma=source["sigma"] if source else None,
+        )
+        if source is not None:
+            self.obs_stats.load_state_dict(source["obs_stats"])
 
-    def _build(self, strategy: Strategy, env, config: RunConfig, execution: Execution, restoring: bool) -> None:
-        """Everything ``__init__`` sets up; ``Trainer.load`` calls it with ``restoring=True``, for a
-        run whose population, optimizer and statistics come from the file instead of a source."""
-        self.strategy = strategy
+    def _set_up(self, strategy: Strategy, env, config: RunConfig, execution: Execution, policy) -> None:
+        """What a new run and a restored one share: the env, policy, behaviour, execution plan and
+        backend, observation statistics and settings; everything but the search state."""
+        self._strategy = strategy
+        self.search: AskTell | None = None
         if config.env_kwargs and not isinstance(env, str):
             raise ValueError(f"env_kwargs are passed to gymnasium.make and need an env id, got env={env!r}")
         self.seed = config.seed
-        self.env_kwargs = dict(config.env_kwargs or {})
-        source, policy, init_params = None, config.policy, config.init_params
-        if not restoring:
-            if config.init_from is not None and init_params is not None:
-                raise ValueError("pass init_params or init_from, not both")
-            if config.init_from is None and self.strategy.requires_source:
-                raise ValueError(f"{type(self.strategy).__name__} starts from a trained population: pass init_from=")
-            source = initialization.source(config.init_from) if config.init_from is not None else None
-            if source is not None and policy is None:
-                policy = source["policy"]
-        resolved = rebuilt(resolve_env(env, self.env_kwargs), execution.engine)
+        resolved = rebuilt(resolve_env(env, dict(config.env_kwargs or {})), execution.engine)
         self.env_kwargs = resolved.env_kwargs
         self._env_instance, self._env_factory, self.env_id = resolved.instance, resolved.factory, resolved.env_id
         self.preset = preset = resolved.preset
         probe = resolved.probe()
         try:
             self.env_name = resolved.name(probe)
-            policy_is_preset = policy is None
             self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
-            plan = execution_plan(resolved, probe, execution.engine, config.block_size, self.strategy.population_size)
+            plan = execution_plan(resolved, probe, execution.engine, config.block_size, strategy.population_size)
             episode_limit = getattr(probe.spec, "max_episode_steps", None)
         finally:
             if self._env_instance is None:
                 probe.close()
         self.behavior = config.behavior or (preset.behavior if preset else "final_obs")
         self._behavior_fn = get_behavior(self.behavior)
-        self.fitness = self.strategy.fitness or "episode_return"
+        self.fitness = strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
         check_declarations({("behaviour", _name(self.behavior, "behavior")): self._behavior_fn,
                             ("fitness", _name(self.fitness, "fitness")): self._fitness_fn}, self.policy.obs_dim, self.env_name)
@@ -91,63 +98,83 @@ class Trainer:
         self._backend_choice = make_backend(execution.backend, workers, plan=plan, ray_address=execution.ray_address,
                                             worker_timeout=execution.worker_timeout, ray_connect_timeout=execution.ray_connect_timeout,
                                             ray_dashboard=execution.ray_dashboard,
-                                            generation_steps=None if limit is None else limit * self.strategy.population_size)
+                                            generation_steps=None if limit is None else limit * strategy.population_size)
         self.workers = self._backend_choice.workers
         self.engine, self.block_size, self.engine_reason = plan.engine, plan.block_size, plan.reason
         if plan.faster_elsewhere and execution.engine == "auto":
             warnings.warn(f"{self.env_name} runs on the gymnasium engine: {plan.reason}", stacklevel=3)
         self.engine_threads = execution.engine_threads
         self.execution = execution
-
-        seeds = generation.streams(self.seed)
-        self.rng = seeds.rng
-        self._noise_size = generation.noise_table_size(config.noise_table_size, self.policy.num_params)
-        resources.check_fits(self.memory_estimate())
-        self.noise = NoiseTable(self._noise_size, seeds.noise_seed)
-        preset_params = preset.init_params if preset is not None and policy_is_preset else None
-        init = initialization.start(self.policy, source, init_params, preset_params, seeds.init_rng)
-        self.population = self.strategy.make_population(
-            init, self.noise, initializer=lambda k: initialization.component_params(self.policy, self.seed, k),
-            rng=seeds.mixture_rng, source_sigma=source["sigma"] if source else None,
-        )
-        self.optimizer = self.strategy.make_optimizer(self.population.parameters())
-        self.obs_stats = ObservationStatistics((self.policy.obs_dim,), config.obs_probability, config.obs_clip)
-        if source is not None:
-            self.obs_stats.load_state_dict(source["obs_stats"])
         self.config = dataclasses.replace(config, policy=self.policy, behavior=self.behavior, horizon=self.horizon,
-                                          env_kwargs=dict(self.env_kwargs), noise_table_size=self.noise.size,
-                                          block_size=self.block_size, init_params=None, init_from=None)
-        self.history: list[dict] = []
-        self.generation = 0
+                                          env_kwargs=dict(self.env_kwargs), block_size=self.block_size, init_params=None,
+                                          init_from=None,
+                                          noise_table_size=table_size(config.noise_table_size, self.policy.num_params))
+        resources.check_fits(self.memory_estimate())
+        self.obs_stats = ObservationStatistics((self.policy.obs_dim,), config.obs_probability, config.obs_clip)
         self.last_result = None
         self.budget: Budget | None = None
-        self._bc_dim = None
         self._backend = None
         self._announced = False
+
+    # -- the search state (``AskTell``), which the trainer composes -------------------------------
+    @property
+    def strategy(self) -> Strategy:
+        return self._strategy
+
+    @property
+    def population(self):
+        return self.search.population
+
+    @property
+    def optimizer(self):
+        return self.search.optimizer
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return self.search.rng
+
+    @property
+    def noise(self) -> NoiseTable:
+        return self.search.noise
+
+    @property
+    def generation(self) -> int:
+        return self.search.generation
+
+    @generation.setter
+    def generation(self, value: int) -> None:
+        self.search.generation = value
+
+    @property
+    def history(self) -> list[dict]:
+        return self.search.history
+
+    @history.setter
+    def history(self, value: list[dict]) -> None:
+        self.search.history = value
 
     # -- construction helpers ---------------------------------------------------------------
     def memory_estimate(self) -> resources.MemoryEstimate:
         """What the first generation allocates (see ``evoes.resources.estimate``): checked before
         anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
-        known = getattr(self, "_bc_dim", None) or behaviour_width(self._behavior_fn, self.policy.obs_dim)
-        bc_dim = known or 1
+        bc_dim = self.behaviour_width() or 1
         return resources.estimate(
             population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
-            components=self.strategy.components, noise_size=self._noise_size, workers=self.workers,
+            components=self.strategy.components, noise_size=self.config.noise_table_size, workers=self.workers,
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
 
     def behaviour_width(self) -> int | None:
         """How many values the run's behaviour returns, where that is known before a generation:
         from a generation run or restored, else from the behaviour itself (``behaviors.width``)."""
-        if self._bc_dim is not None:
-            return self._bc_dim
-        if self.history and isinstance(self.history[-1].get("bc_mean"), list):
+        if self.search is not None and self.search.bc_dim is not None:
+            return self.search.bc_dim
+        if self.search is not None and self.history and isinstance(self.history[-1].get("bc_mean"), list):
             return len(self.history[-1]["bc_mean"])
         return behaviour_width(self._behavior_fn, self.policy.obs_dim)
 
-    def _spec(self) -> WorkerSpec:
+    def worker_spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""
         return WorkerSpec(env_factory=self._env_factory, env_name=self.env_name, policy=self.policy, behavior=self._behavior_fn,
                           behavior_name=_name(self.behavior, "behavior"), fitness=self._fitness_fn,
@@ -163,7 +190,7 @@ class Trainer:
     def backend(self) -> Backend:
         """The backend, started on first use; its workers live until ``close``."""
         if self._backend is None:
-            self._backend_choice.start(self._spec())
+            self._backend_choice.start(self.worker_spec())
             self._backend = self._backend_choice
         return self._backend
 
@@ -225,50 +252,32 @@ class Trainer:
         fit_loop.checked(self, **bound.arguments)
 
     def step(self) -> dict:
-        """One generation: sample, evaluate, update; returns its history record. A generation that
+        """One generation: ask, evaluate, tell; returns its history record. A generation that
         fails leaves the trainer as it was at its start, so ``fit`` can be called again."""
-        state = copy.deepcopy(self._run_state())
+        search, g = self.search, self.generation
+        snapshot, observations = search.snapshot(), copy.deepcopy(self.obs_stats.state_dict())
         try:
             with driver_threads():
-                return self._generation()
+                gradient_step.check_start(self.population, self.obs_stats, self.optimizer, self.env_name, g)
+                asked = search.draw(self.obs_stats.probability)
+                result = self._evaluate(g, asked.samples, asked.env_seeds, asked.observed)
+                self._check(result, g)
+                record = search.update(asked, result)
+                self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
         except BaseException:
-            self._load_run_state(state)
+            search.restore(snapshot)
+            self.obs_stats.load_state_dict(observations)
             raise
-
-    def _run_state(self) -> dict:
-        return trainer_state.run_state(self)
-
-    def _load_run_state(self, state: dict) -> None:
-        trainer_state.load_run_state(self, state)
-
-    def _generation(self) -> dict:
-        start = time.perf_counter()
-        g = self.generation
-        generation.check_start(self.population, self.obs_stats, self.optimizer, self.env_name, g)
-        drawn = generation.draw(self.population, self.strategy, self.rng, self.obs_stats.probability)
-        samples = drawn.samples
-        result = self._evaluate(g, samples, drawn.env_seeds, drawn.record)
-        self._check(result, g)
-        outcome = Outcome(torch.from_numpy(result.bc), torch.from_numpy(result.fitness))
-        loss, objective = generation.update(self.strategy, self.population, self.optimizer, outcome, samples, g)
-        self.obs_stats.merge(result.moments[i] for i in sorted(result.moments))
-
-        self.generation += 1
-        self.last_samples, self.last_result = samples, result
-        record = generation_record(
-            g, result, samples, self.population.components, loss, objective, time.perf_counter() - start,
-        )
-        record["total_env_steps"] = total_env_steps(self.history) + record["env_steps"]
+        self.last_samples, self.last_result = asked.samples, result
         record["workers_lost"] = self.backend.workers_lost
-        self.history.append(record)
         return record
 
-    def _evaluate(self, g: int, samples, env_seeds, record_mask):
+    def _evaluate(self, g: int, samples, env_seeds, observed):
         if self.config.deterministic_resets:
             env_seeds = np.full_like(env_seeds, self.seed)
         obs_mean, obs_std = self.obs_stats.snapshot()
         request = EvaluationRequest(
-            g, self.population.centers(), self.population.sigma, samples, env_seeds, record_mask,
+            g, self.population.centers(), self.population.sigma, samples, env_seeds, observed,
             obs_mean, obs_std, self.obs_stats.clip,
         )
         return self.backend.evaluate(request)
@@ -287,15 +296,13 @@ class Trainer:
         n = validation.positive_int("n", n)
         seed = validation.optional(validation.non_negative_int, "seed", seed)
         components = validation.boolean("components", components)
-        bc_dim = self._bc_dim or (self.policy.obs_dim if self.behavior == "final_obs" else 1)
+        bc_dim = self.behaviour_width() or 1
         size = n * (resources.DRIVER_PER_SAMPLE + 3 * 8 * bc_dim)
         resources.check_fits(resources.MemoryEstimate({f"{n:,} samples": size}, {"n": size}))
-        entropy = np.random.SeedSequence(self.seed, spawn_key=(9, self.generation)) if seed is None else seed
-        rng = np.random.default_rng(entropy)
-        samples = generation.sample(self.population, n, rng)
+        rng = seeds.sample_behaviors_rng(self.seed, self.generation) if seed is None else np.random.default_rng(seed)
+        samples = self.population.sample_exactly(n, rng)
         result = self._evaluate(self.generation, samples, samples.env_seed, np.zeros(n, dtype=bool))
-        spec = self._spec()
-        result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, self.generation)
+        result_checks.finite(result.bc, "behaviour", _name(self.behavior, "behavior"), self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, *,
@@ -306,15 +313,17 @@ class Trainer:
         return mean_policy.of_trainer(self, component).predict(observation, state, episode_start, deterministic)
 
     def _check(self, result, g: int) -> None:
-        spec = self._spec()
-        result_checks.finite(result.bc, "behaviour", spec.behavior_name, self.env_name, g)
-        result_checks.finite(result.fitness.reshape(-1, 1), "fitness", spec.fitness_name, self.env_name, g)
-        self._bc_dim = result_checks.same_width(result.bc, self._bc_dim, spec.behavior_name, self.env_name, g)
+        behaviour = _name(self.behavior, "behavior")
+        result_checks.finite(result.bc, "behaviour", behaviour, self.env_name, g)
+        result_checks.finite(result.fitness.reshape(-1, 1), "fitness", _name(self.fitness, "fitness"), self.env_name, g)
+        result_checks.same_width(result.bc, self.search.bc_dim, behaviour, self.env_name, g)
 
     # -- persistence -------------------------------------------------------------------------
     def state_dict(self) -> dict:
         """The whole driver state: the strategy, policy and behaviour objects, settings, and the
-        population, optimizer, RNG, observation statistics, strategy state, history and budget."""
+        search state (population, optimizer, RNG, strategy state, history), the observation
+        statistics and the budget."""
+        search = self.search.run_state(optimizer_settings=True)
         return {
             "strategy": self.strategy,
             "fitness": self.fitness,
@@ -322,7 +331,12 @@ class Trainer:
             "population_sigma": self.population.sigma,
             **self.config.state(),
             "noise": {"size": self.noise.size, "seed": self.noise.seed},
-            **self._run_state(),
+            "population": search["population"],
+            "optimizer": search["optimizer"],
+            "rng": search["rng"],
+            "obs_stats": self.obs_stats.state_dict(),
+            "strategy_state": search["strategy_state"],
+            "bc_dim": self.search.bc_dim,
             "history": list(self.history),
             "generation": self.generation,
             "budget": self.budget.state_dict() if self.budget is not None else None,
@@ -335,7 +349,12 @@ class Trainer:
 
         The file is data (see ``evoes.checkpoint``): strategies, policies and behaviours go by
         their registered names. One that is not registered is refused with how to register it,
-        unless ``allow_pickle=True``; such a file then opens only with ``allow_pickle=True``."""
+        unless ``allow_pickle=True``; such a file then opens only with ``allow_pickle=True``.
+
+        Raises:
+            ValueError: the population mean is not finite (nothing is written).
+            PickleRefused: an unregistered object without ``allow_pickle``.
+        """
         allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         bad = [p for p in self.population.parameters() if not torch.isfinite(p).all()]
         if bad:
@@ -345,27 +364,102 @@ class Trainer:
     @classmethod
     def load(cls, path: str | os.PathLike, env=None, *, allow_pickle: bool = False, **overrides) -> "Trainer":
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
-        for a checkpoint saved with it). ``env`` defaults to the saved env id; ``overrides``
-        (such as ``workers``) are passed to the constructor. Every field of the file is checked
-        first; the optimizer's settings are the strategy's, whatever the file says. ``path`` is a
-        checkpoint or a run folder (``evoes train``'s, ``fit(log_dir=...)``'s), whose checkpoint it loads."""
+        for a checkpoint saved with it).
+
+        Args:
+            path: a checkpoint, or a run folder (``evoes train``'s, ``fit(log_dir=...)``'s) whose
+                checkpoint it loads.
+            env: the env (an id, instance or factory); the saved env id by default.
+            allow_pickle: open a checkpoint saved with ``allow_pickle=True``.
+            **overrides: settings passed to the constructor instead of the file's (such as ``workers``).
+
+        Returns:
+            The trainer, built as its constructor would from the saved settings and ``overrides``,
+            its state the file's (no starting population is drawn).
+
+        Raises:
+            CheckpointError: a file that does not fit the trainer it describes, naming the field;
+                every field is checked first, the optimizer state against the rebuilt trainer.
+            InsufficientMemoryError: the run it describes does not fit in memory.
+        """
         if os.path.isdir(path):
             folder, path = path, run_folder.checkpoint_path(path)
             if not os.path.exists(path):
                 raise checkpoint.CheckpointError(folder, f"a directory with no {os.path.basename(path)}: not a run folder")
-        return trainer_state.load(cls, path, env, allow_pickle, overrides)
+        allow_pickle = validation.boolean("allow_pickle", allow_pickle)
+        state = checkpoint.load(path, allow_pickle=allow_pickle)
+        env = env if env is not None else state["env_id"]
+        if env is None:
+            raise ValueError(f"{os.fspath(path)} was trained on an env without an id: pass env= to Trainer.load")
+        if "env_kwargs" not in overrides:
+            try:
+                fields.check_env_paths(env if isinstance(env, str) else None, state["env_kwargs"])
+            except ValueError as error:
+                raise checkpoint.CheckpointError(path, f"{error}; if you trust the file, pass the kwargs yourself "
+                                                       "(Trainer.load(..., env_kwargs={...}))") from None
+        settings = {**run_config.restored(state), **overrides}
+        config, execution = run_config.split(settings, "Trainer.load")  # the file's values are checked: an error is the overrides'
+        trainer = cls.__new__(cls)
+        given = f" with {_given(overrides)}" if overrides else ""
+        try:
+            trainer._set_up(state["strategy"], env, config, execution, config.policy)
+            trainer.search = trainer._restored_search(state)
+        except checkpoint.CheckpointError:
+            raise
+        except InsufficientMemoryError as error:  # the machine's limit, named by the fields that size the run
+            raise InsufficientMemoryError(
+                f"{os.fspath(path)}: the run it describes does not fit in memory (its fields 'noise.size' {state['noise']['size']:,}, "
+                f"'block_size' {state['block_size']:,}, 'strategy' population_size {state['strategy'].population_size:,}"
+                f"{given.replace(' with ', ', with ', 1)}): {error}") from None
+        except (TypeError, ValueError, OSError) as error:  # env kwargs reach the env unchecked: a bad type is the file's too
+            raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes (env {state['env_id']!r}, its field "
+                                                   f"'env.kwargs' {validation.quoted(state['env_kwargs'])}){given}: {error}") from None
+        checkpoint.check_optimizer(path, state, trainer)
+        try:
+            trainer.load_state_dict(state)
+        except (ValueError, KeyError, TypeError, RuntimeError) as error:
+            raise checkpoint.CheckpointError(path, f"does not fit the trainer it describes ({error})") from None
+        return trainer
+
+    def _restored_search(self, state: dict) -> AskTell:
+        """A search of this run's shape, its noise table the file's; its state comes from
+        ``load_state_dict`` (the starting means are placeholders, nothing is drawn for them)."""
+        zeros = torch.zeros(self.policy.num_params)
+        search = AskTell.starting_at(self.strategy, self.seed, self.config.noise_table_size, zeros, initializer=lambda k: zeros)
+        search.use_noise(state["noise"]["size"], state["noise"]["seed"])
+        return search
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore what ``state_dict`` returned (the objects themselves are not replaced)."""
-        trainer_state.check(self, state)
-        if state["noise"]["seed"] != self.noise.seed or state["noise"]["size"] != self.noise.size:
-            self.noise = NoiseTable(state["noise"]["size"], state["noise"]["seed"])
-            self.population.noise = self.noise
+        """Restore what ``state_dict`` returned (the objects themselves are not replaced).
+
+        Raises:
+            ValueError: a population or observation statistics that do not fit this trainer.
+        """
+        self._check_state(state)
+        if self.search.use_noise(state["noise"]["size"], state["noise"]["seed"]):
             self.close()
-        self._load_run_state(state)
+        self.search.load_run_state(state)
+        self.obs_stats.load_state_dict(state["obs_stats"])
+        self.search.bc_dim = state["bc_dim"]
         self.history = with_totals(list(state["history"]))
         self.generation = state["generation"]
         self.budget = Budget.from_state(state["budget"]) if state.get("budget") else None
+
+    def _check_state(self, state: dict) -> None:
+        """Refuse a ``state_dict`` whose population or observation statistics do not fit this trainer."""
+        current = self.population.state_dict()
+        if set(state["population"]) != set(current):
+            raise ValueError(f"population state has {sorted(state['population'])}, this population {sorted(current)}")
+        for key, value in state["population"].items():
+            if not isinstance(value, torch.Tensor) or value.shape != current[key].shape:
+                shape = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
+                raise ValueError(f"population {key} has shape {shape}, the policy's {self.policy.num_params} parameters "
+                                 f"need {tuple(current[key].shape)}")
+            if not torch.isfinite(value).all():
+                raise ValueError(f"population {key} is not finite")
+        obs = state["obs_stats"]
+        if np.shape(obs["mean"]) != self.obs_stats.shape or np.shape(obs["var"]) != self.obs_stats.shape:
+            raise ValueError(f"observation statistics have shape {np.shape(obs['mean'])}, observations {self.obs_stats.shape}")
 
     # -- resources ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -385,6 +479,10 @@ class Trainer:
             self.close()
         except Exception:
             pass
+
+
+def _given(overrides: dict) -> str:
+    return ", ".join(f"{k}={validation.quoted(v)}" for k, v in overrides.items())
 
 
 def _name(fn, default: str) -> str:

@@ -250,6 +250,14 @@ def real_array(name: str, value) -> np.ndarray:
     return array
 
 
+def float32_values(name: str, value) -> np.ndarray:
+    """``real_array``'s values, refused unless they fit in float32 (a population's parameters)."""
+    values = real_array(name, value)
+    if values.size and np.abs(values).max() > np.finfo(np.float32).max:
+        raise ValueError(f"{name} must fit in float32 (|x| <= 3.4e38), got {np.abs(values).max():.3g}")
+    return values
+
+
 def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarray:
     """An array of finite real numbers of ``shape`` (``None``: any positive size), as float64:
     one row per sample for ask/tell (numpy, lists, tensors, JAX arrays). ``what`` names a row."""

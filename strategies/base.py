@@ -37,6 +37,9 @@ class Strategy:
     """
 
     name = "strategy"
+    #: What the loss reads of a generation's results: ``AskTell.tell`` requires these (a strategy of
+    #: your own reads both unless it says otherwise).
+    reads: tuple[str, ...] = ("bcs", "fitness")
     population_size = Hyperparameter(1000, int, partial(validation.integer, minimum=2),
                                      doc="samples drawn each generation (even when mirrored)")
     sigma = Hyperparameter(0.02, float, validation.finite_positive, doc="the fixed standard deviation of the perturbations")

@@ -69,6 +69,11 @@ class GMM(Strategy):
             raise ValueError(f"components must be at most population_size // {per_component} = {self.population_size // per_component} so that "
                              f"each component can get samples{pairs}, got {self.components} components for population_size {self.population_size}")
 
+    @property
+    def reads(self) -> tuple[str, ...]:
+        """The base strategy's."""
+        return self.base.reads
+
     def loss(self, outcome, log_prob):
         return self.base.loss(outcome, log_prob)
 

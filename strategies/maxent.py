@@ -30,6 +30,7 @@ class MaxEnt(Strategy):
     """
 
     name = "maxent"
+    reads = ("bcs",)
     kernel_std = Hyperparameter(1.0, float, validation.finite_positive, doc="the kernel's width on the normalised BCs")
     kernel = Hyperparameter("gaussian", str, partial(validation.one_of, choices=KERNELS),
                             doc="\"gaussian\" (the paper: exp(-d²/2h²)) or \"authors\" (their code: exp(-d²/h²))")

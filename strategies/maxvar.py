@@ -19,6 +19,7 @@ class MaxVar(Strategy):
     """
 
     name = "maxvar"
+    reads = ("bcs",)
     bc_normalizer = Hyperparameter("whiten", str, partial(validation.one_of, choices=NORMALIZERS),
                                    doc="\"whiten\" (the paper: zero mean, unit std per dimension) or \"rank\" (centred ranks, the authors' code)")
 

@@ -23,6 +23,7 @@ class NoveltyES(Strategy):
     """
 
     name = "novelty"
+    reads = ("bcs",)
     k = Hyperparameter(10, int, validation.positive_int, doc="nearest neighbours in the archive that novelty averages over")
     archive_samples = Hyperparameter(0, int, validation.non_negative_int,
                                       doc="sampled BCs archived each generation besides the mean policy's")
@@ -91,6 +92,7 @@ class NSRES(NoveltyES):
     """
 
     name = "nsr"
+    reads = ("bcs", "fitness")
     fitness_weight = Hyperparameter(0.5, float, validation.probability, doc="w: the loss is w·fitness + (1 - w)·novelty")
     adaptive = Hyperparameter(False, bool, validation.boolean, doc="adapt w as NSRA-ES does")
     weight_step = Hyperparameter(0.05, float, validation.probability, doc="how much an adaptive w moves at a time")

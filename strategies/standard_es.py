@@ -15,6 +15,7 @@ class StandardES(Strategy):
     """
 
     name = "standard"
+    reads = ("fitness",)
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         ranked = centered_ranks(outcome.fitness)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, QualityEvolvability, StandardES, Trainer
 from evoes import checkpoint, resources
 from evoes.populations import Samples
 
@@ -277,3 +277,63 @@ def test_rebuilding_many_samples_is_estimated_first(monkeypatch):
     assert es.parameters_of([0, 1]).shape == (2, 1000)
     with pytest.raises(InsufficientMemoryError, match="lower the number of indices"):
         es.parameters_of(np.zeros(10**5, dtype=np.int64))
+
+
+TELLS = {
+    "standard-fitness-only": (lambda: StandardES(population_size=6, sigma=0.1), "fitness"),
+    "maxvar-bcs-only": (lambda: MaxVar(population_size=6, sigma=0.1), "bcs"),
+    "maxent-bcs-only": (lambda: MaxEnt(population_size=6, sigma=0.1), "bcs"),
+    "gmm-reads-its-base": (lambda: GMM(base="maxent", components=2, population_size=8, sigma=0.1), "bcs"),
+}
+
+
+def told(es, g):
+    """This generation's results of ``es.ask()``'s parameters, from a fixed function of them."""
+    params = es.ask()
+    return {"bcs": params[:, :2] * (g + 1.0), "fitness": -(params ** 2).sum(axis=1)}
+
+
+@pytest.mark.parametrize("case", TELLS)
+def test_tell_takes_only_what_the_strategy_reads_and_the_run_is_the_same(case, tmp_path):
+    strategy, reads = TELLS[case]
+    components = strategy().components
+    theta = np.linspace(-1.0, 1.0, 6 * components, dtype=np.float32).reshape(components, 6).squeeze()
+    both, alone = AskTell(strategy(), init_params=theta, seed=2), AskTell(strategy(), init_params=theta, seed=2)
+    assert alone.strategy.reads == (reads,)
+    for g in range(3):
+        results = told(both, g)
+        assert np.array_equal(told(alone, g)[reads], results[reads])
+        both.tell(**results)
+        record = alone.tell(**{reads: results[reads]})
+    assert all(torch.equal(v, alone.population.state_dict()[k]) for k, v in both.population.state_dict().items())
+    unread = {"bcs": ("bc_mean", "bc_std", "bc_min", "bc_max"), "fitness": ("fitness_max", "fitness_mean")}
+    assert not set(unread["fitness" if reads == "bcs" else "bcs"]) & set(record)
+    assert set(unread[reads]) <= set(record)
+    alone.save(tmp_path / "alone.evoes")
+    again = AskTell.load(tmp_path / "alone.evoes")
+    assert again.generation == 3 and again.bc_dim == (2 if reads == "bcs" else None)
+
+
+@pytest.mark.parametrize("strategy, given, missing", [
+    (lambda: StandardES(population_size=6), "bcs", "fitness"),
+    (lambda: MaxEnt(population_size=6), "fitness", "bcs"),
+    (lambda: QualityEvolvability(population_size=6), "bcs", "fitness"),
+])
+def test_a_missing_result_the_strategy_reads_is_a_type_error_naming_it_and_the_strategy(strategy, given, missing):
+    es = AskTell(strategy(), init_params=np.zeros(4, dtype=np.float32), seed=0)
+    params = es.ask()
+    with pytest.raises(TypeError, match=rf"missing {missing}=: {type(es.strategy).__name__} reads"):
+        es.tell(**{given: params[:, :2] if given == "bcs" else params.sum(axis=1)})
+    assert es.generation == 0 and es.samples is not None
+
+
+def test_maximize_false_minimises_the_fitness_told():
+    theta = np.full(4, 0.5, dtype=np.float32)
+    minimising, negated = (AskTell(StandardES(population_size=6, sigma=0.1), init_params=theta, seed=1) for _ in range(2))
+    for _ in range(3):
+        cost = (minimising.ask() ** 2).sum(axis=1)
+        assert np.array_equal((negated.ask() ** 2).sum(axis=1), cost)
+        record = minimising.tell(fitness=cost, maximize=False)
+        negated.tell(fitness=-cost)
+    assert torch.equal(minimising.mean, negated.mean)
+    assert record["fitness_mean"] == pytest.approx(cost.mean())

@@ -49,7 +49,7 @@ def test_a_worker_imports_the_rollout_code_without_torch():
     trainer = Trainer(MaxEnt(population_size=8, sigma=0.02), "evoes/HalfCheetah-v5", workers=0, horizon=5)
     code = ("import sys, cloudpickle; from evoes.backends.rollout_worker import RolloutWorker; "
             "RolloutWorker(cloudpickle.loads(sys.stdin.buffer.read())); print('torch' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], input=cloudpickle.dumps(trainer._spec()), capture_output=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], input=cloudpickle.dumps(trainer.worker_spec()), capture_output=True, check=True)
     assert out.stdout.decode().strip() == "False"
 
 

@@ -103,9 +103,7 @@ def test_samples_carry_their_pairs_components_and_env_seeds_drawn_as_before(mirr
 
 
 def test_any_number_of_samples_is_the_start_of_a_draw_of_whole_pairs():
-    from evoes.generation import sample
-
     population = make()
-    odd, even = sample(population, 7, np.random.default_rng(1)), population.sample(8, np.random.default_rng(1))
+    odd, even = population.sample_exactly(7, np.random.default_rng(1)), population.sample(8, np.random.default_rng(1))
     for field in ("noise_index", "sign", "component", "env_seed"):
         assert np.array_equal(getattr(odd, field), getattr(even, field)[:7])

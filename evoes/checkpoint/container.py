@@ -1,7 +1,7 @@
 """The checkpoint container: JSON and tensors in one safetensors file, checksummed, written atomically.
 
 Format only, as stable-baselines3's ``save_util``: what a description means is its writer's
-(``evoes.checkpoint`` for a trainer, ``evoes.ask_tell`` for an ``AskTell``). A SHA-256 over the
+(``evoes.checkpoint`` for a trainer, ``evoes.search.ask_tell`` for an ``AskTell``). A SHA-256 over the
 description, the tensor table and the tensor bytes is checked before anything is parsed further,
 the header's size and nesting are bounded, and ``torch.save`` pickles are recognised and refused.
 """

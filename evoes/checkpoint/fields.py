@@ -120,9 +120,10 @@ def _history(history, generation: int, name: str = "history") -> None:
 
 
 def _bc_dim(bc_dim, history: list, generation: int, name: str = "bc_dim") -> None:
-    """``None`` before the first generation, then the BC width the last record describes."""
+    """``None`` before the first generation (and in an ask/tell run told no BCs), then the BC
+    width the last record describes."""
     if bc_dim is None:
-        if generation > 0:
+        if generation > 0 and "bc_mean" in history[-1]:
             raise ValueError(f"{_field(name)} is null, but the run is at generation {generation} (its BCs have a width)")
         return
     _check(validation.positive_int, name, bc_dim)

@@ -106,6 +106,12 @@ class Population:
         sign = np.tile(np.array([1.0, -1.0][:size], dtype=np.float32), count)
         return Samples(np.repeat(index, size).astype(np.int64), sign, np.repeat(component, size).astype(np.int64), np.repeat(env_seed, size))
 
+    def sample_exactly(self, n: int, rng: np.random.Generator) -> Samples:
+        """``n`` samples, any ``n``: whole groups (mirrored pairs) are drawn, the last cut short, so
+        the first ``n`` are those of the next even draw (``Trainer.sample_behaviors``)."""
+        size = self.group_size
+        return self.sample(-(-n // size) * size, rng).subset(np.arange(n))
+
     def _draw_components(self, count: int, rng: np.random.Generator) -> np.ndarray:
         """The component of each of ``count`` groups: all 0 here, drawing nothing."""
         return np.zeros(count, dtype=np.int64)

@@ -1,12 +1,9 @@
-"""One generation's draws and update, shared by ``Trainer`` and ``AskTell``.
+"""One update of a search distribution from a generation's outcome, and the checks around it.
 
-Both take their random numbers from the same streams in the same order (the samples, then the
-env seeds, then the draws that pick the rollouts recorded for the observation statistics) and
-update with the same steps (loss, backward, optimizer step, ``strategy.update``), so ask/tell with
-the trainer's BCs and fitnesses gives the trainer's run bit for bit.
+The strategy's loss through the population's log-density, backward, one optimizer step and
+``strategy.update``, with the checks that name what broke when a number is not finite (the loss,
+its gradient, the new mean) and, before a generation is evaluated, that what it starts from is finite.
 """
-
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -18,69 +15,21 @@ from evoes.strategies import Outcome, Strategy
 from evoes.threads import on_driver_threads
 
 
-@dataclass
-class Streams:
-    """The random streams a seed gives: the generations' draws, the noise table's seed, the
-    policy's initialisation and a mixture's initial means."""
-
-    rng: np.random.Generator
-    noise_seed: int
-    init_rng: np.random.Generator
-    mixture_rng: np.random.Generator
-
-
-def streams(seed: int) -> Streams:
-    sequences = np.random.SeedSequence(seed).spawn(3)
-    return Streams(
-        rng=np.random.default_rng(sequences[0]),
-        noise_seed=int(sequences[1].generate_state(1)[0]),
-        init_rng=np.random.default_rng(sequences[2]),
-        mixture_rng=np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,))),
-    )
-
-
-def noise_table_size(given: int | None, num_params: int) -> int:
-    """``given``, else the default table: 1,000 values a parameter within [2**20, 2**25], and at
-    least 4 a parameter; refused if smaller than the parameters."""
-    size = given or max(min(max(1000 * num_params, 2**20), 2**25), 4 * num_params)
-    if size < num_params:
-        raise ValueError(f"noise_table_size must be at least the policy's {num_params} parameters, got {size}")
-    return size
-
-
-@dataclass
-class Draw:
-    """A generation's samples (their env seeds with them: mirrored pairs share one) and the
-    rollouts whose states feed the observation statistics."""
-
-    samples: Samples
-    record: np.ndarray
-
-    @property
-    def env_seeds(self) -> np.ndarray:
-        return self.samples.env_seed
-
-
-def sample(population, n: int, rng: np.random.Generator) -> Samples:
-    """``n`` samples of ``population``, any ``n``: whole groups (mirrored pairs) are drawn, the
-    last cut short, so the first ``n`` are those of the next even draw (``sample_behaviors``)."""
-    size = population.group_size
-    return population.sample(-(-n // size) * size, rng).subset(np.arange(n))
-
-
 @on_driver_threads
-def draw(population, strategy: Strategy, rng: np.random.Generator, record_probability: float) -> Draw:
-    """A generation's draws, in the order every driver takes them (the record draws are taken even
-    when nothing is recorded, so the stream stays the same)."""
-    n = strategy.population_size
-    return Draw(population.sample(n, rng), rng.random(n) < record_probability)
+def step(strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int) -> tuple[float, float]:
+    """The strategy's update from a generation's outcome; returns (loss, objective).
 
+    Args:
+        strategy: whose loss, objective and ``update`` are applied.
+        population: the search distribution whose parameters the optimizer steps.
+        optimizer: the strategy's optimizer over ``population.parameters()``.
+        outcome: the samples' BCs and fitnesses.
+        samples: the samples the outcome belongs to.
+        generation: named in the errors.
 
-@on_driver_threads
-def update(strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int) -> tuple[float, float]:
-    """The strategy's update from a generation's outcome: its loss through the population's
-    log-density, one optimizer step and ``strategy.update``; returns (loss, objective). Raises an
-    ``EvaluationError`` naming the generation if the loss, gradient or new mean is not finite."""
+    Raises:
+        EvaluationError: naming the generation, if the loss, gradient or new mean is not finite.
+    """
     log_prob = population.log_prob(samples)
     loss = strategy.loss(outcome, log_prob)
     if not torch.isfinite(loss):
@@ -110,7 +59,12 @@ def _objective(strategy: Strategy, outcome: Outcome, loss: torch.Tensor) -> floa
 def check_start(population, obs_stats, optimizer, env_name: str, g: int) -> None:
     """Before generation ``g`` is evaluated: the population mean, the observation statistics the
     policy's inputs are normalised with and the optimizer's hyperparameters (which the user may
-    have changed since construction) are finite, so that no NaN is blamed on the fitness."""
+    have changed since construction) are finite, so that no NaN is blamed on the fitness.
+
+    Raises:
+        EvaluationError: naming the generation and what is not finite.
+        ValueError: an optimizer hyperparameter out of its range.
+    """
     centers = population.centers()
     if not np.isfinite(centers).all():
         raise EvaluationError(f"generation {g}: the population mean is not finite ({int((~np.isfinite(centers)).sum())} "
