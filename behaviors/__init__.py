@@ -8,8 +8,8 @@ from typing import Callable
 
 import numpy as np
 
-from evoes.episode import Episode
-from evoes.registry import Registry
+from evoes.rollouts.episode import Episode
+from evoes.util.registry import Registry
 
 BEHAVIORS = Registry("evoes.behaviors", "behaviour")
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from evoes.episode import Episode
-from evoes.trajectory import trajectory
+from evoes.rollouts.episode import Episode
+from evoes.rollouts.trajectory import trajectory
 
 
 def _width(n: int):

@@ -25,7 +25,8 @@ import numpy as np
 
 from benchmarks import ant, cheetah, suite
 from benchmarks.locomotion import make_strategy
-from evoes import StandardES, Trainer, run_folder
+from evoes import StandardES, Trainer
+from evoes.run import run_folder
 
 PRETRAINED = ("maxvar", "maxent")
 CAPTION = "Evolvability pre-training is not counted (as in meta-learning comparisons); PPO starts from scratch."
@@ -215,7 +216,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
 
 def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out, population: int) -> list[str]:
     """The reach curves by generation and by env steps (with PPO) and seed 0's heat-maps; every
-    figure follows ``evoes.plotting``'s rule."""
+    figure follows ``evoes.outputs.plotting``'s rule."""
     import matplotlib.pyplot as plt
 
     name = domain.env.split("/")[-1]

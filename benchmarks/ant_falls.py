@@ -15,8 +15,9 @@ import os
 import numpy as np
 
 from benchmarks import suite
-from evoes import Trainer, run_folder
-from evoes.episode import Episode
+from evoes import Trainer
+from evoes.run import run_folder
+from evoes.rollouts.episode import Episode
 
 HEALTHY_Z = (0.2, 1.0)
 

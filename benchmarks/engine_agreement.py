@@ -12,7 +12,8 @@ import os
 import numpy as np
 
 from benchmarks import suite
-from evoes import Trainer, run_folder
+from evoes import Trainer
+from evoes.run import run_folder
 
 
 def evaluate(run: str, engine: str, n: int, workers: int | None) -> np.ndarray:

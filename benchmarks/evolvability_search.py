@@ -27,7 +27,7 @@ from benchmarks.interference import ENV, TOLERANCE, variants
 from evoes import MaxEnt, NoiseTable, Samples, Trainer, get_behavior
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.envs import MOST_SENSITIVE_X, make_env
-from evoes.evaluation import EvaluationRequest, WorkerSpec
+from evoes.rollouts.messages import EvaluationRequest, WorkerSpec
 from evoes.policies import make_policy
 
 START = 1.0

@@ -90,7 +90,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
 
 def figure(directories: dict, two_d: bool, out: str) -> str:
     """Per base: the single component, then each component of the vanilla and the split GMM
-    (seed 0's run folders in ``directories[base][variant]``), following ``evoes.plotting``'s rule."""
+    (seed 0's run folders in ``directories[base][variant]``), following ``evoes.outputs.plotting``'s rule."""
     import matplotlib.pyplot as plt
 
     panels = [("one", None)] + [(v, k) for v in ("vanilla", "split") for k in range(COMPONENTS)]

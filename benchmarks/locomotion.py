@@ -6,7 +6,8 @@ import os
 import numpy as np
 
 from benchmarks import suite
-from evoes import MaxEnt, MaxVar, StandardES, Trainer, run_folder
+from evoes import MaxEnt, MaxVar, StandardES, Trainer
+from evoes.run import run_folder
 
 STRATEGIES = ("standard", "maxvar", "maxent")
 #: Run only when asked for: Standard ES trained towards -x (fitness minus the final x), the
@@ -102,7 +103,7 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
 
 def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, distance: float) -> list[str]:
     """Seed 0's heat-maps (per generation, and of the final populations) and the curves over seeds;
-    every figure follows ``evoes.plotting``'s rule (samples beyond the axes counted on them)."""
+    every figure follows ``evoes.outputs.plotting``'s rule (samples beyond the axes counted on them)."""
     import matplotlib.pyplot as plt
 
     paths = []

@@ -12,7 +12,7 @@ import argparse
 
 from benchmarks.common import command_line, emit, machine
 from benchmarks.throughput import ENVS, _rounded, ceiling_worker, evoes_generations, spread
-from evoes.evaluation import default_block_size
+from evoes.rollouts.messages import default_block_size
 
 
 def main(argv=None) -> int:

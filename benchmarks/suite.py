@@ -9,8 +9,8 @@ import numpy as np
 
 from benchmarks.common import command_line, machine  # noqa: F401  (also sets the Agg backend)
 from evoes import Trainer
-from evoes import run_folder
-from evoes.plotting import (  # noqa: F401  (the experiments' figures)
+from evoes.run import run_folder
+from evoes.outputs.plotting import (  # noqa: F401  (the experiments' figures)
     Generations,
     Samples,
     axis_limit,

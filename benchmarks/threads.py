@@ -5,7 +5,7 @@
 One JSON line a (strategy, population, parameters, threads): milliseconds per update (median of
 ``--repeats``) and the ratio against 1 thread measured in the same run. ``--load N`` starts N
 busy processes for the duration, as other jobs on a shared machine would. This is the
-measurement behind ``evoes.threads``' rule for the driver's threads.
+measurement behind ``evoes.util.threads``' rule for the driver's threads.
 """
 
 import argparse

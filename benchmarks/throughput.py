@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from benchmarks.common import command_line, emit, machine
-from evoes.evaluation import default_block_size
+from evoes.rollouts.messages import default_block_size
 
 ENVS = {"HalfCheetah": "evoes/HalfCheetah-v5", "Ant": "evoes/Ant-v5"}
 HORIZON, LONG_POPULATION_HORIZON = 1000, 100

@@ -35,7 +35,7 @@ def engine_for(engine: str, behavior, block: int, horizon: int):
     import evoes.envs
     from evoes.engines import make_engine
     from evoes.policies import make_policy
-    from evoes.evaluation import WorkerSpec
+    from evoes.rollouts.messages import WorkerSpec
 
     probe = evoes.envs.make_env(ENV)
     policy = make_policy("mlp", probe.observation_space, probe.action_space)
@@ -46,7 +46,7 @@ def engine_for(engine: str, behavior, block: int, horizon: int):
 
 
 def a_block(policy, block: int):
-    from evoes.evaluation import Block
+    from evoes.rollouts.messages import Block
 
     rng = np.random.default_rng(0)
     center = policy.initial_params(rng)

@@ -21,7 +21,7 @@ import sys
 
 from benchmarks.common import command_line, machine
 
-IMPORTS = ("import sys, time; s = time.perf_counter(); {prelude}from evoes.rollout import RolloutWorker; "
+IMPORTS = ("import sys, time; s = time.perf_counter(); {prelude}from evoes.backends.rollout_worker import RolloutWorker; "
            "print(time.perf_counter() - s, 'torch' in sys.modules)")
 TORCH = "import time; s = time.perf_counter(); import torch; print(time.perf_counter() - s, True)"
 RUN = """

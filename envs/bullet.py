@@ -17,7 +17,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 #: PyBullet's ids and how many coordinates of the body position each appends with ``position_in_observation``.
 POSITION_AXES = {"HalfCheetahBulletEnv-v0": 1, "AntBulletEnv-v0": 2}

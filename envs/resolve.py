@@ -6,7 +6,8 @@ from typing import Callable
 
 import gymnasium as gym
 
-from evoes import result_checks, validation
+from evoes.rollouts import result_checks
+from evoes.util import validation
 from evoes.envs import make_env
 from evoes.envs.presets import Preset, preset_for
 

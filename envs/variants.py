@@ -14,7 +14,7 @@ import tempfile
 
 from gymnasium.envs.mujoco import ant_v5
 
-from evoes import validation
+from evoes.util import validation
 
 INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
 ANT_XML = os.path.join(os.path.dirname(ant_v5.__file__), "assets", "ant.xml")

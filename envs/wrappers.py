@@ -3,7 +3,7 @@
 import gymnasium as gym
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 
 class GoalPositionInfo(gym.Wrapper):

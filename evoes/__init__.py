@@ -9,30 +9,28 @@ on first use (PEP 562), so a worker process that needs only the rollout code nev
 """
 
 import importlib
-import sys
-import types
 
 import evoes.envs  # noqa: F401 (registers the presets with Gymnasium)
 from evoes.version import __version__  # noqa: F401
 
 #: Each public name and the module that defines it.
 _EXPORTS = {
-    "expectation": "evoes.expectation",
-    "likelihood_ratio": "evoes.expectation",
-    "NoiseTable": "evoes.noise_table",
+    "expectation": "evoes.search.expectation",
+    "likelihood_ratio": "evoes.search.expectation",
+    "NoiseTable": "evoes.search.noise_table",
     "Population": "evoes.populations",
     "IsotropicGaussian": "evoes.populations",
     "GaussianMixture": "evoes.populations",
     "Samples": "evoes.populations",
-    "Trainer": "evoes.trainer",
-    "RunConfig": "evoes.run_config",
-    "Execution": "evoes.run_config",
-    "Episode": "evoes.episode",
-    "Trajectory": "evoes.trajectory",
-    "trajectory": "evoes.trajectory",
+    "Trainer": "evoes.run.trainer",
+    "RunConfig": "evoes.run.run_config",
+    "Execution": "evoes.run.run_config",
+    "Episode": "evoes.rollouts.episode",
+    "Trajectory": "evoes.rollouts.trajectory",
+    "trajectory": "evoes.rollouts.trajectory",
     "AskTell": "evoes.search.ask_tell",
-    "EvaluationError": "evoes.errors",
-    "InsufficientMemoryError": "evoes.errors",
+    "EvaluationError": "evoes.util.errors",
+    "InsufficientMemoryError": "evoes.util.errors",
     "CheckpointError": "evoes.checkpoint",
     "register_policy": "evoes.policies",
     "Strategy": "evoes.strategies",
@@ -48,30 +46,15 @@ _EXPORTS = {
     "register_strategy": "evoes.strategies",
     "get_behavior": "evoes.behaviors",
     "register_behavior": "evoes.behaviors",
-    "export_policy": "evoes.export",
-    "load_policy": "evoes.export",
-    "evaluate_policy": "evoes.policy_evaluation",
-    "Logger": "evoes.metrics",
-    "WandbLogger": "evoes.loggers",
-    "MLflowLogger": "evoes.loggers",
+    "export_policy": "evoes.outputs.export",
+    "load_policy": "evoes.outputs.export",
+    "evaluate_policy": "evoes.outputs.policy_evaluation",
+    "Logger": "evoes.outputs.metrics",
+    "WandbLogger": "evoes.outputs.loggers",
+    "MLflowLogger": "evoes.outputs.loggers",
 }
 
 __all__ = list(_EXPORTS)
-
-
-class _Package(types.ModuleType):
-    """The package, whose public ``expectation`` and ``trajectory`` stay the functions when their
-    submodules (of the same names) are imported: the import system sets a package's attribute to
-    each submodule it loads, which an eager ``from evoes.expectation import expectation`` used to
-    overwrite."""
-
-    def __setattr__(self, name, value):
-        if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == f"{__name__}.{name}":
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str):

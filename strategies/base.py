@@ -7,7 +7,7 @@ from typing import Callable
 
 import torch
 
-from evoes import validation
+from evoes.util import validation
 from evoes.populations import IsotropicGaussian
 from evoes.populations.base import groups
 from evoes.strategies.hyperparameters import Hyperparameter, declare
@@ -75,7 +75,7 @@ class Strategy:
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        declare(cls, super(cls, cls)._rows, super(cls, cls)._assigned)
+        cls._rows, cls._assigned = declare(cls, super(cls, cls)._rows, super(cls, cls)._assigned)
 
     def __post_init__(self) -> None:
         """Checks across hyperparameters, once each has passed its own; state derived from them."""
@@ -174,6 +174,6 @@ class Strategy:
         return f"{type(self).__name__}({args})"
 
 
-declare(Strategy, {}, {})
+Strategy._rows, Strategy._assigned = declare(Strategy, {}, {})
 Strategy.__init__.__signature__ = inspect.Signature(
     [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *Strategy.__signature__.parameters.values()])

@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from evoes import validation
+from evoes.util import validation
 from evoes.populations import GaussianMixture
 from evoes.populations.base import group_size
 from evoes.strategies.base import Strategy

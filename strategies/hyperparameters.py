@@ -11,14 +11,14 @@ when the class is created; its ``__init__`` checks and keeps them, as it always 
 
 import inspect
 
-from evoes.signatures import keyword_parameters
+from evoes.util.signatures import keyword_parameters
 
 EMPTY = inspect.Parameter.empty
 
 
 class Hyperparameter:
     """A hyperparameter: its ``default``, its ``annotation`` (the type a config gives it) and its
-    ``check``, an ``evoes.validation`` function of (name, value) that returns the value normalised
+    ``check``, an ``evoes.util.validation`` function of (name, value) that returns the value normalised
     or raises (``TypeError`` for a wrong type, ``ValueError`` for a wrong value)."""
 
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
@@ -58,10 +58,10 @@ class Hyperparameter:
         return inspect.Parameter(self.name, inspect.Parameter.KEYWORD_ONLY, default=self.default, annotation=self.annotation)
 
 
-def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> None:
-    """Set, once, when ``cls`` is created: ``cls._rows``, the hyperparameters its constructor takes
-    (what ``hyperparameters()``, the checkpoint and the config read), ``cls._assigned``, those
-    that ``Strategy.__init__`` checks and keeps, and ``cls.__signature__``.
+def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> tuple[dict, dict]:
+    """Once, when ``cls`` is created: returns (rows, assigned), the hyperparameters its constructor
+    takes (what ``hyperparameters()``, the checkpoint and the config read) and those that
+    ``Strategy.__init__`` checks and keeps; sets ``cls.__doc__`` and ``cls.__signature__``.
 
     A class that declares a row taking the rest (GMM's ``base``) takes its other hyperparameters
     from that row's strategy, not from its parent's rows."""
@@ -74,12 +74,12 @@ def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> None:
         rows = {**(inherited_rows if forwards else {}), **own, **signed}
     else:
         rows = own if wraps else {**inherited_rows, **own}
-    cls._rows, cls._assigned = rows, assigned
     cls.__doc__ = described(cls.__doc__, rows)
     parameters = [row.parameter() for row in rows.values()]
     if any(row.takes_rest for row in rows.values()):
         parameters.append(inspect.Parameter("hyperparameters", inspect.Parameter.VAR_KEYWORD))
     cls.__signature__ = inspect.Signature(parameters)
+    return rows, assigned
 
 
 def described(doc: str | None, rows: dict) -> str:

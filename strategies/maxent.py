@@ -5,9 +5,9 @@ from functools import partial
 import torch
 from torch.utils.checkpoint import checkpoint
 
-from evoes import validation
-from evoes.expectation import expectation
-from evoes.normalize import get_normalizer
+from evoes.util import validation
+from evoes.search.expectation import expectation
+from evoes.search.normalize import get_normalizer
 from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.hyperparameters import Hyperparameter
 from evoes.strategies.maxvar import MaxVar

@@ -4,9 +4,9 @@ from functools import partial
 
 import torch
 
-from evoes import validation
-from evoes.expectation import expectation
-from evoes.normalize import NORMALIZERS, get_normalizer
+from evoes.util import validation
+from evoes.search.expectation import expectation
+from evoes.search.normalize import NORMALIZERS, get_normalizer
 from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.hyperparameters import Hyperparameter
 

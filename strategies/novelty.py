@@ -3,9 +3,9 @@
 import numpy as np
 import torch
 
-from evoes import validation
-from evoes.expectation import expectation
-from evoes.normalize import centered_ranks
+from evoes.util import validation
+from evoes.search.expectation import expectation
+from evoes.search.normalize import centered_ranks
 from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.hyperparameters import Hyperparameter
 

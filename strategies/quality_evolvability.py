@@ -4,7 +4,7 @@ from functools import partial
 
 import torch
 
-from evoes import validation
+from evoes.util import validation
 from evoes.strategies.base import Outcome, Strategy
 from evoes.strategies.hyperparameters import Hyperparameter
 from evoes.strategies.maxent import MaxEnt

@@ -4,7 +4,7 @@ The package registers ``standard``, ``maxvar``, ``maxent``, ``gmm``, ``gmm-split
 ``nsr`` and ``quality-evolvability``; a third-party package can add its own.
 """
 
-from evoes.registry import Registry
+from evoes.util.registry import Registry
 from evoes.strategies.base import Strategy
 
 STRATEGIES = Registry("evoes.strategies", "strategy")

@@ -2,8 +2,8 @@
 
 import torch
 
-from evoes.expectation import expectation
-from evoes.normalize import centered_ranks
+from evoes.search.expectation import expectation
+from evoes.search.normalize import centered_ranks
 from evoes.strategies.base import Outcome, Strategy
 
 

@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, QualityEvolvability, StandardES, Trainer
-from evoes import checkpoint, resources
+from evoes import checkpoint
+from evoes.run import resources
 from evoes.populations import Samples
 
 ENV = "evoes/InterferencePattern-v0"

@@ -8,7 +8,8 @@ import pytest
 
 from benchmarks import __main__ as cli
 from benchmarks import adaptation, ant, cheetah, gmm, suite
-from evoes import MaxVar, Trainer, run_folder
+from evoes import MaxVar, Trainer
+from evoes.run import run_folder
 
 
 def test_cli_lists_every_experiment(capsys):
@@ -234,7 +235,7 @@ def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, c
 
 def test_figures_only_redraws_from_the_run_folders_under_the_figure_rule(ant_runs, monkeypatch, capsys):
     """--figures-only trains nothing, leaves summary.json as it is, and every figure it draws follows
-    evoes.plotting's rule: one colour scale and one colour bar for a figure's heat-maps, titles with
+    evoes.outputs.plotting's rule: one colour scale and one colour bar for a figure's heat-maps, titles with
     seed, samples and generation, no range over one seed, samples beyond the axes counted."""
     summary = (ant_runs / "summary.json").read_bytes()
     checkpoint = ant_runs / "maxent" / "seed0" / "checkpoint.evoes"

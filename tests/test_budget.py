@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
-from evoes import budget as budget_module
+from evoes.run import budget as budget_module
 from helpers import QuadraticEnv
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps

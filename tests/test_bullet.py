@@ -12,7 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import evoes.envs
 from evoes import MaxEnt, Trainer
 from evoes.behaviors.builtin import final_x
-from evoes.trajectory import trajectory
+from evoes.rollouts.trajectory import trajectory
 
 try:
     import pybullet_envs_gymnasium  # noqa: F401

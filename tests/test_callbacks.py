@@ -11,11 +11,11 @@ import pytest
 import torch
 
 from evoes import GMM, MaxEnt, MaxVar, Trainer
-from evoes import budget as budget_module
-from evoes.callbacks import Callback, CheckpointCallback, EvalCallback, StopOnThreshold
-from evoes.errors import UserCodeError
-from evoes.metrics import BY_ENV_STEPS, PROGRESS, RECORD_KEYS, total_env_steps
-from evoes.run_folder import load_history
+from evoes.run import budget as budget_module
+from evoes.run.callbacks import Callback, CheckpointCallback, EvalCallback, StopOnThreshold
+from evoes.util.errors import UserCodeError
+from evoes.outputs.metrics import BY_ENV_STEPS, PROGRESS, RECORD_KEYS, total_env_steps
+from evoes.run.run_folder import load_history
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps
 

@@ -676,7 +676,7 @@ def test_an_env_kwarg_the_env_refuses_is_named_with_the_file(cheetah, tmp_path, 
 @pytest.mark.parametrize("edit, field", [(setter("block_size", value=10**9), "'block_size' 1,000,000,000"),
                                          (setter("noise", "size", value=10**10), "'noise.size' 10,000,000,000")])
 def test_a_run_too_large_for_the_machine_names_the_file_and_field(tmp_path, monkeypatch, edit, field):
-    from evoes import resources
+    from evoes.run import resources
 
     monkeypatch.setattr(resources, "available_memory", lambda: 2**30)
     path = rechecksummed(tmp_path, edit)

@@ -10,7 +10,7 @@ import yaml
 from evoes import MaxVar, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
 from evoes.cli import main
-from evoes.run_folder import load_bcs, load_history
+from evoes.run.run_folder import load_bcs, load_history
 from evoes.strategies import STRATEGIES
 
 # The minimal config, as it is.
@@ -279,7 +279,8 @@ def test_plot_prints_the_path_it_wrote(small_run, tmp_path, capsys, monkeypatch)
 
 
 def test_what_a_command_reads_is_bounded(small_run, capsys, monkeypatch):
-    from evoes import bounded_reads, run_folder
+    from evoes.util import bounded_reads
+    from evoes.run import run_folder
 
     assert main(["train", "/dev/zero"]) == 2
     assert "/dev/zero is larger than the 16 MiB a config may have" in capsys.readouterr().err

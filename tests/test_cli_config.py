@@ -5,7 +5,8 @@ import inspect
 import pytest
 import yaml
 
-from evoes import Strategy, bounded_reads, register_strategy
+from evoes import Strategy, register_strategy
+from evoes.util import bounded_reads
 from evoes.cli import config as configs
 from evoes.cli import safe_yaml  # YAML_NODES moved there (issue 18)
 from evoes.cli.config import ConfigError
@@ -190,7 +191,7 @@ def test_an_error_quotes_a_few_hundred_characters_of_a_huge_value(tmp_path, body
 
 
 def test_validation_quotes_values_short():
-    from evoes import validation
+    from evoes.util import validation
 
     with pytest.raises(TypeError) as error:
         validation.integer("n", "x" * 10**6)

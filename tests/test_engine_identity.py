@@ -10,7 +10,7 @@ from evoes.behaviors import get_behavior
 from evoes.engines import GymnasiumEngine, MujocoBatchEnv, MujocoEngine, choose_engine
 from evoes.envs import ForwardProgressReward
 from evoes.policies import make_policy
-from evoes.rollout import Block, WorkerSpec
+from evoes.rollouts.messages import Block, WorkerSpec
 
 #: Enough noise for the 2x256 MLP's ~75K parameters, quick to build.
 SMALL_TABLE = 400_000

@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer, resources, validation
-from evoes.result_checks import env_from_factory
+from evoes import GMM, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes.run import resources
+from evoes.util import validation
+from evoes.rollouts.result_checks import env_from_factory
 
 ENV = "evoes/InterferencePattern-v0"
 NAN, INF = float("nan"), float("inf")
@@ -555,7 +557,7 @@ def test_output_files_that_are_directories_are_refused_before_any_work(tmp_path)
     trainer = Trainer.load(FIXTURE, workers=0)
     raises(ValueError, lambda: export_policy(trainer, tmp_path), "path", "is a directory")
     raises(ValueError, lambda: export_policy(trainer, "/proc/policy.npz"), "cannot be written")
-    from evoes.video import record
+    from evoes.outputs.video import record
 
     raises(ValueError, lambda: record(trainer, tmp_path, 0), "path", "is a directory")
     assert os.listdir(tmp_path) == []
@@ -784,7 +786,7 @@ def test_an_env_id_unlike_any_says_how_to_register_one():
 
 # -- issue 20: ask/tell and callbacks ---------------------------------------------------------------
 from evoes import AskTell  # noqa: E402
-from evoes.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold  # noqa: E402
+from evoes.run.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold  # noqa: E402
 
 
 def asked(n=4, dim=2, **kwargs):
@@ -883,7 +885,7 @@ def test_callback_arguments_refused(make, error, words):
 @pytest.mark.parametrize(
     "callback,error,words",
     [
-        ([StopOnThreshold("fitness_max", 1.0), print], TypeError, ["callback[1] must be an evoes.callbacks.Callback"]),
+        ([StopOnThreshold("fitness_max", 1.0), print], TypeError, ["callback[1] must be an evoes.run.callbacks.Callback"]),
         ((StopOnThreshold, ), TypeError, ["callback[0]"]),
         (StopOnThreshold("fitness_maxx", 1.0), ValueError, ["no key 'fitness_maxx'", "did you mean 'fitness_max'"]),
         (StopOnThreshold("bc_mean", 1.0), TypeError, ["'bc_mean' holds", "not a number", "'bc_mean/0'"]),
@@ -903,7 +905,7 @@ import functools  # noqa: E402
 import evoes  # noqa: E402
 import evoes.populations  # noqa: E402
 from evoes import GMMSplit, NSRES, NoveltyES, QualityEvolvability  # noqa: E402
-from evoes.errors import UserCodeError  # noqa: E402
+from evoes.util.errors import UserCodeError  # noqa: E402
 from evoes.policies import ConstantPolicy, LinearPolicy, MLPPolicy, Policy  # noqa: E402
 
 CHEETAH = "evoes/HalfCheetah-v5"
@@ -1203,7 +1205,7 @@ def test_a_population_mean_made_non_finite_by_the_user_is_named_before_evaluatio
     (lambda: Trainer(NoveltyES(population_size=10**11), ENV, workers=0), ["samples", "population_size"]),
 ])
 def test_populations_that_cannot_fit_on_this_machine_are_refused_before_allocating(monkeypatch, make, words):
-    monkeypatch.setattr("evoes.trainer.NoiseTable", lambda *args: pytest.fail("the noise table was allocated"))
+    monkeypatch.setattr("evoes.run.trainer.NoiseTable", lambda *args: pytest.fail("the noise table was allocated"))
     raises(InsufficientMemoryError, make, "needs up to", *words)  # the machine's real available memory
 
 
@@ -1247,7 +1249,7 @@ def test_maxent_block_entries_set_by_the_user_is_checked_at_construction(value, 
     lambda noise: evoes.populations.GaussianMixture(torch.tensor([[0.0, 0.0], [NAN, 0.0]]), 0.1, noise),
 ])
 def test_population_with_a_non_finite_mean_is_refused(make):
-    from evoes.noise_table import NoiseTable
+    from evoes.search.noise_table import NoiseTable
 
     raises(ValueError, lambda: make(NoiseTable(64, 0)), "must be finite", "1 non-finite")
 

@@ -14,7 +14,7 @@ from evoes.behaviors import get_behavior
 from evoes.cli import main
 from evoes.engines import GymnasiumEngine
 from evoes.envs import make_env
-from evoes.rollout import Block, WorkerSpec
+from evoes.rollouts.messages import Block, WorkerSpec
 
 
 def trainer_action(trainer, observations):

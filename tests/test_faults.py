@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from evoes import Trainer
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 from evoes.strategies import MaxVar
 from fault_envs import StartFaultFactory, TriggeredFaultEnv
 

@@ -10,7 +10,7 @@ import torch
 
 from evoes import GMM, NSRES, GMMSplit, MaxEnt, MaxVar, NoveltyES, QualityEvolvability, StandardES, Strategy, register_strategy
 from evoes.cli import config as configs
-from evoes.specs import build_strategy, strategy_spec
+from evoes.checkpoint.by_name import build_strategy, strategy_spec
 from evoes.strategies import STRATEGIES, Hyperparameter, Outcome
 
 EXAMPLES = [
@@ -90,7 +90,7 @@ def test_a_mixture_takes_its_shared_hyperparameters_from_its_base():
 
 
 def test_a_new_declared_hyperparameter_is_a_constructor_config_and_checkpoint_argument_at_once(tmp_path):
-    from evoes import validation
+    from evoes.util import validation
 
     class Tempered(MaxVar):
         temperature = Hyperparameter(1.0, float, validation.finite_positive)
@@ -146,7 +146,7 @@ def test_a_strategy_written_the_old_way_gets_its_rows_from_its_signature_once():
     (lambda: MaxVar(kernel_std=1.0), "unexpected keyword argument 'kernel_std'"),
 ])
 def test_booleans_are_not_numbers_for_any_strategy(make, message):
-    """Every strategy's arguments go through ``evoes.validation``: a wrong type is a TypeError, as for ``Trainer``."""
+    """Every strategy's arguments go through ``evoes.util.validation``: a wrong type is a TypeError, as for ``Trainer``."""
     with pytest.raises(TypeError, match=message):
         make()
 

@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import evoes.envs
 from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer
-from evoes.observation_stats import ObservationStatistics
+from evoes.search.observation_stats import ObservationStatistics
 from evoes.policies import MLPPolicy
 from helpers import FaultyEnv
 from stable_baselines3.common.running_mean_std import RunningMeanStd

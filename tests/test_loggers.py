@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from evoes import MaxVar, Trainer
-from evoes.loggers import ConsoleTable, Logger, table
+from evoes.outputs.loggers import ConsoleTable, Logger, table
 
 
 def trainer():
@@ -56,7 +56,7 @@ def test_a_logger_is_closed_when_a_generation_raises():
 
 def test_bad_logger_and_verbose_are_refused_before_training():
     t = trainer()
-    with pytest.raises(TypeError, match=r"logger\[1\] must be an evoes.metrics.Logger"):
+    with pytest.raises(TypeError, match=r"logger\[1\] must be an evoes.outputs.metrics.Logger"):
         t.fit(1, progress=False, logger=[Kept(), print])
     with pytest.raises(ValueError, match="verbose must be 0 .* or 1"):
         t.fit(1, progress=False, verbose=2)
@@ -111,7 +111,7 @@ def wandb_records(path, block=32768):
 
 def test_weights_and_biases_offline_gets_the_config_and_every_generation(tmp_path, monkeypatch):
     pytest.importorskip("wandb", reason="wandb is not installed (pip install 'evoes[wandb]')")
-    from evoes.loggers import WandbLogger
+    from evoes.outputs.loggers import WandbLogger
 
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
@@ -134,7 +134,7 @@ def test_weights_and_biases_offline_gets_the_config_and_every_generation(tmp_pat
 
 def test_mlflow_gets_the_config_as_params_and_each_generation_as_a_step(tmp_path):
     mlflow = pytest.importorskip("mlflow", reason="mlflow is not installed (pip install 'evoes[mlflow]')")
-    from evoes.loggers import MLflowLogger
+    from evoes.outputs.loggers import MLflowLogger
 
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     history = trainer().fit(2, progress=False, logger=MLflowLogger("evoes-test", tracking_uri=uri, run_name="first"))
@@ -152,7 +152,7 @@ def test_mlflow_gets_the_config_as_params_and_each_generation_as_a_step(tmp_path
 def test_a_logger_whose_package_is_missing_says_how_to_install_it_when_made(monkeypatch, name, module):
     import sys
 
-    from evoes import loggers
+    from evoes.outputs import loggers
 
     monkeypatch.setitem(sys.modules, module, None)  # import raises ImportError, as when not installed
     with pytest.raises(ImportError, match=rf"{module} is not installed: pip install 'evoes\[{module}\]'"):

@@ -6,8 +6,8 @@ import torch
 from torch.profiler import profile
 
 from evoes import GMM, IsotropicGaussian, MaxEnt, NoiseTable
-from evoes.expectation import expectation
-from evoes.normalize import whiten
+from evoes.search.expectation import expectation
+from evoes.search.normalize import whiten
 from evoes.populations import GaussianMixture
 from evoes.strategies import Outcome
 

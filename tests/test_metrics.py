@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from evoes import GMM, MaxEnt, MaxVar, StandardES, Trainer
-from evoes.run_folder import load_history
+from evoes.run.run_folder import load_history
 from evoes.strategies import Outcome
 
 ENV = "evoes/InterferencePattern-v0"
@@ -83,7 +83,7 @@ def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(t
 
 def test_a_python_run_with_a_log_dir_plots_like_a_cli_run(tmp_path):
     from evoes.cli import main
-    from evoes.run_folder import load_bcs
+    from evoes.run.run_folder import load_bcs
 
     trainer = Trainer(GMM(base="maxvar", components=2, population_size=6, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
     trainer.fit(2, progress=False, log_dir=tmp_path)
@@ -100,7 +100,7 @@ def test_a_resumed_writers_event_file_sorts_after_one_written_in_the_same_second
     import socket
     import time
 
-    from evoes.metrics import BY_ENV_STEPS, EVENTS_PREFIX, MetricsWriter
+    from evoes.outputs.metrics import BY_ENV_STEPS, EVENTS_PREFIX, MetricsWriter
 
     stamp = int(time.time()) + 1
     for directory in (tmp_path, tmp_path / BY_ENV_STEPS):

@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from evoes.plotting import (  # noqa: E402
+from evoes.outputs.plotting import (  # noqa: E402
     Generations,
     Samples,
     heatmaps_1d,
@@ -191,7 +191,7 @@ def _history(width, generations=3):
 def test_a_run_figure_labels_the_axes_with_what_the_behaviour_is(behavior, width, x, y):
     import matplotlib.pyplot as plt
 
-    from evoes.plotting import run_figure
+    from evoes.outputs.plotting import run_figure
 
     rng = np.random.default_rng(0)
     fig = run_figure(_history(width), [rng.normal(size=(20, width))] * 3, [np.zeros(20, int)] * 3, [0, 1, 2], behavior=behavior)

@@ -50,7 +50,7 @@ def test_render_writes_a_gif_for_a_gif_and_refuses_a_suffix_it_cannot_write(tmp_
 def test_each_frame_says_which_policy_it_shows():
     import numpy as np
 
-    from evoes.video import Captioned
+    from evoes.outputs.video import Captioned
 
     class Frames:
         """The least env Captioned wraps: one black frame."""

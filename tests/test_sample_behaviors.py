@@ -70,7 +70,8 @@ def test_bad_arguments_are_refused_by_name(n, seed, error):
 
 
 def test_a_number_of_samples_too_large_for_memory_is_refused_before_drawing(monkeypatch):
-    from evoes import InsufficientMemoryError, resources
+    from evoes import InsufficientMemoryError
+    from evoes.run import resources
 
     trainer = make()
     monkeypatch.setattr(resources, "available_memory", lambda: 2**30)

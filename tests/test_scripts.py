@@ -8,7 +8,7 @@ import textwrap
 import pytest
 
 from evoes import Trainer
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 from evoes.strategies import StandardES
 
 # No ``if __name__ == "__main__":``: a spawned worker that imported this would train again.

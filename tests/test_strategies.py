@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from evoes import IsotropicGaussian, MaxEnt, MaxVar, NoiseTable, StandardES, get_strategy, register_strategy
-from evoes.normalize import centered_ranks, whiten
+from evoes.search.normalize import centered_ranks, whiten
 from evoes.strategies import STRATEGIES, Outcome
 
 N, DIM, SIGMA = 12, 4, 0.2

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from evoes import AskTell, MaxVar, Trainer
-from evoes.threads import driver_threads
+from evoes.util.threads import driver_threads
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -47,11 +47,11 @@ def test_ask_tell_updates_at_one_thread_and_restores_the_callers(two_threads):
 
 
 def test_the_drivers_thread_count_does_not_change_the_run(monkeypatch):
-    import evoes.threads
+    import evoes.util.threads
 
     means = []
     for threads in (1, 2):
-        monkeypatch.setattr(evoes.threads, "DRIVER_THREADS", threads)
+        monkeypatch.setattr(evoes.util.threads, "DRIVER_THREADS", threads)
         CountsThreads.seen = []
         trainer = Trainer(CountsThreads(population_size=16, sigma=0.05), "evoes/HalfCheetah-v5", horizon=3, workers=0)
         trainer.fit(2, progress=False)

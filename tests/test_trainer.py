@@ -275,7 +275,7 @@ def test_help_lists_every_setting_with_its_meaning():
     import dataclasses
     import pydoc
 
-    from evoes.run_config import Execution, RunConfig
+    from evoes.run.run_config import Execution, RunConfig
 
     text = pydoc.render_doc(Trainer, renderer=pydoc.plaintext)
     for cls in (RunConfig, Execution):
@@ -285,7 +285,7 @@ def test_help_lists_every_setting_with_its_meaning():
 
 
 def test_the_memory_estimate_counts_the_behaviours_declared_width():
-    from evoes.resources import DRIVER_PER_SAMPLE
+    from evoes.run.resources import DRIVER_PER_SAMPLE
 
     n = 100
     parts = {behavior: Trainer(MaxVar(population_size=n), "evoes/Ant-v5", behavior=behavior, workers=0).memory_estimate().parts

@@ -10,7 +10,7 @@ from evoes import EvaluationError, MaxVar, Trainer, register_behavior, trajector
 from evoes.behaviors import get_behavior
 from evoes.engines import GymnasiumEngine, MujocoEngine
 from evoes.policies import make_policy
-from evoes.rollout import Block, WorkerSpec
+from evoes.rollouts.messages import Block, WorkerSpec
 
 SEEN = {}
 

@@ -9,9 +9,9 @@ import pytest
 
 import evoes
 from evoes import AskTell, MaxEnt, Trainer
-from evoes.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold
+from evoes.run.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold
 from evoes.policies import MLPPolicy
-from evoes.validation import ALIASES, keyword_hints, suggestion
+from evoes.util.validation import ALIASES, keyword_hints, suggestion
 
 ENV = "evoes/InterferencePattern-v0"
 

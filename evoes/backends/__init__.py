@@ -3,13 +3,13 @@ Ray actors (``ray``), each block on a ``RolloutWorker`` (``rollout_worker``). Th
 backends share one scheduler (``pool``) over the generation's ``ledger``; ``make_backend`` picks
 one for a run, within what the env's ``ExecutionPlan`` allows."""
 
-from evoes import validation
+from evoes.util import validation
 from evoes.backends.base import Backend
 from evoes.backends.process import DEFAULT_WORKER_TIMEOUT, ProcessBackend
 from evoes.backends.ray import RayBackend
 from evoes.backends.ray_session import DEFAULT_CONNECT_TIMEOUT, check_address
 from evoes.backends.serial import SerialBackend
-from evoes.evaluation import ExecutionPlan
+from evoes.rollouts.messages import ExecutionPlan
 
 NAMES = ("serial", "process", "ray")
 #: A generation of fewer policy-steps than this runs in the driver's process unless a backend or

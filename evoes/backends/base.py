@@ -1,12 +1,12 @@
 """The backend interface: the only part of evoes that knows about processes or clusters."""
 
-from evoes.evaluation import EvaluationRequest, EvaluationResult, WorkerSpec, blocks
+from evoes.rollouts.messages import EvaluationRequest, EvaluationResult, WorkerSpec, blocks
 
 
 class Backend:
     """Turns an ``EvaluationRequest`` into per-sample outcomes.
 
-    Work is cut into the fixed blocks of ``evoes.evaluation.blocks``, so a backend only chooses who
+    Work is cut into the fixed blocks of ``evoes.rollouts.messages.blocks``, so a backend only chooses who
     runs which block: outcomes are the same whatever the backend and the number of workers. A
     backend is configured when made (``ProcessBackend(workers=4)``) and bound to a run's
     ``WorkerSpec`` by ``start``; ``close`` stops its workers, and ``start`` may be called again.

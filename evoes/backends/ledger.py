@@ -1,6 +1,6 @@
 """One generation's blocks as a backend deals them out: what is left, what is done, what was lost.
 
-Blocks are the fixed unit of work (``evoes.evaluation.blocks``) and each block's result depends only
+Blocks are the fixed unit of work (``evoes.rollouts.messages.blocks``) and each block's result depends only
 on the request, so a block lost with its worker can be run again anywhere with the same result,
 and joining the results in block order gives the same outcomes as an undisturbed run.
 """
@@ -8,9 +8,9 @@ and joining the results in block order gives the same outcomes as an undisturbed
 import collections
 import logging
 
-from evoes import result_checks
-from evoes.errors import EvaluationError
-from evoes.evaluation import EvaluationResult
+from evoes.rollouts import result_checks
+from evoes.util.errors import EvaluationError
+from evoes.rollouts.messages import EvaluationResult
 
 logger = logging.getLogger("evoes")
 

@@ -12,7 +12,7 @@ import time
 
 from evoes.backends.base import Backend
 from evoes.backends.ledger import BlockLedger, StartLosses
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 
 DEFAULT_WORKER_TIMEOUT = 600.0
 START_TIMEOUT = 120.0  # a worker's start (imports, envs) may take longer than worker_timeout's blocks

@@ -18,12 +18,13 @@ from multiprocessing.connection import Connection, wait
 
 import cloudpickle
 
-from evoes import resources, validation
+from evoes.run import resources
+from evoes.util import validation
 from evoes.backends.exits import describe_exit
 from evoes.backends.ledger import logger
 from evoes.backends.pool import DEFAULT_WORKER_TIMEOUT, PoolBackend
 from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 CLOSE_GRACE_SECONDS = 2.0

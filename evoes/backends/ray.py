@@ -20,14 +20,14 @@ import time
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 from evoes.backends import exits
 from evoes.backends.pool import DEFAULT_WORKER_TIMEOUT, PoolBackend
 from evoes.backends.ray_session import CLUSTER_DASHBOARD, DEFAULT_CONNECT_TIMEOUT, Session, check_address, import_ray
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.backends.worker import describe, memory_status, peak_rss
-from evoes.errors import EvaluationError
-from evoes.noise_table import NoiseTable
+from evoes.util.errors import EvaluationError
+from evoes.search.noise_table import NoiseTable
 
 NOTE_WAIT_SECONDS = 2.0
 

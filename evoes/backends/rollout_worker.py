@@ -3,10 +3,10 @@ Ray actor: it rebuilds a block's parameters from the noise table and hands the b
 
 import numpy as np
 
-from evoes import result_checks
+from evoes.rollouts import result_checks
 from evoes.engines import make_engine
-from evoes.evaluation import Block, EvaluationRequest, EvaluationResult, WorkerSpec
-from evoes.noise_table import NoiseTable
+from evoes.rollouts.messages import Block, EvaluationRequest, EvaluationResult, WorkerSpec
+from evoes.search.noise_table import NoiseTable
 
 
 class RolloutWorker:

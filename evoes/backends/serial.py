@@ -2,7 +2,7 @@
 
 from evoes.backends.base import Backend
 from evoes.backends.rollout_worker import RolloutWorker
-from evoes.threads import on_driver_threads
+from evoes.util.threads import on_driver_threads
 
 
 class SerialBackend(Backend):

@@ -1,8 +1,8 @@
 """A trainer's checkpoint: what ``Trainer.state_dict()`` becomes on disk, and back, never running code.
 
 Strategies, policies and behaviours are saved by their registered names and constructor arguments
-(``evoes.specs``) and rebuilt from the registries on load; the run's settings are those that
-``evoes.run_config`` declares saved; arrays (population, Adam moments, observation statistics, a
+(``evoes.checkpoint.by_name``) and rebuilt from the registries on load; the run's settings are those that
+``evoes.run.run_config`` declares saved; arrays (population, Adam moments, observation statistics, a
 strategy's state) are tensors. The file is ``evoes.checkpoint.container`` (safetensors, checksum,
 atomic write) holding an ``evoes.checkpoint.data`` tree. Objects that are not registered can be
 kept only with ``allow_pickle=True`` at save, and such a file opens only with ``allow_pickle=True``.
@@ -18,7 +18,8 @@ import os
 import cloudpickle
 import torch
 
-from evoes import run_config, validation
+from evoes.run import run_config
+from evoes.util import validation
 from evoes.version import __version__
 from evoes.checkpoint import fields
 from evoes.checkpoint.container import (  # noqa: F401 (the container's names, as evoes.checkpoint has always had them)
@@ -26,7 +27,7 @@ from evoes.checkpoint.container import (  # noqa: F401 (the container's names, a
     _looks_pickled, _split, check_path, nesting, read_container, write,
 )
 from evoes.checkpoint.data import _decode, _described, _built, _Encoder, _pickles, load_data, save_data  # noqa: F401
-from evoes.specs import behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
+from evoes.checkpoint.by_name import behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
 
 #: The description's format of an ``AskTell`` state, in the same container.
 ASK_TELL_FORMAT = "evoes-ask-tell"
@@ -40,7 +41,7 @@ REQUIRED = {
 }
 STATE = ("population", "optimizer", "rng", "obs_stats", "strategy_state")
 #: Plain settings and counters, kept as they are under their names in ``Trainer.state_dict()``
-#: (the run's settings from ``evoes.run_config``; objects and the env are described separately).
+#: (the run's settings from ``evoes.run.run_config``; objects and the env are described separately).
 PLAIN = tuple(dict.fromkeys([*(f.metadata["saved"][0] for f in run_config.saved_fields() if not f.metadata["named"]),
                              "noise", "generation", "bc_dim"]))
 

@@ -18,7 +18,8 @@ import numpy as np
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
-from evoes import resources, validation
+from evoes.run import resources
+from evoes.util import validation
 
 FORMAT = "evoes-checkpoint"
 TEMP_SUFFIX = ".evoes-tmp"

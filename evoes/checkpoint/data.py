@@ -7,7 +7,7 @@ import torch
 
 from evoes.behaviors import get_behavior
 from evoes.checkpoint.container import DEPTH_LIMIT, CheckpointError, read_container, write
-from evoes.specs import Unregistered, behavior_spec
+from evoes.checkpoint.by_name import Unregistered, behavior_spec
 
 
 class _Encoder:

@@ -16,8 +16,9 @@ import os
 import numpy as np
 import torch
 
-from evoes import run_config, validation
-from evoes.budget import LIMITS, Budget
+from evoes.run import run_config
+from evoes.util import validation
+from evoes.run.budget import LIMITS, Budget
 
 #: Optimizer state entries that are running averages of squares: never negative.
 SQUARES = ("exp_avg_sq", "max_exp_avg_sq")
@@ -30,7 +31,7 @@ def _field(name: str) -> str:
 
 
 def _check(check, name: str, value, *args, **kwargs):
-    """``check`` from ``evoes.validation``, its message naming the field."""
+    """``check`` from ``evoes.util.validation``, its message naming the field."""
     return check(_field(name), value, *args, **kwargs)
 
 

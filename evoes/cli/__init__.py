@@ -13,7 +13,7 @@ import sys
 
 from evoes.cli import export, listing, plot, render, train
 from evoes.cli.config import ConfigError
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 
 COMMANDS = (train, listing, plot, render, export)
 

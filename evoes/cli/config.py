@@ -2,7 +2,7 @@
 
 A config names the strategy (and its hyperparameters), the env (an id, or an id and kwargs), the
 policy (a name, or a name and its constructor arguments), any setting of a run
-(``evoes.run_config``) and any keyword argument of ``Trainer.fit``. The allowed keys and their
+(``evoes.run.run_config``) and any keyword argument of ``Trainer.fit``. The allowed keys and their
 types are read from those declarations, so a new setting is a new key without touching this file;
 omitted keys take the Python API's defaults.
 """
@@ -13,13 +13,14 @@ import inspect
 import os
 
 
-from evoes import CheckpointError, Trainer, policies, run_config
-from evoes.validation import quoted
+from evoes import CheckpointError, Trainer, policies
+from evoes.run import run_config
+from evoes.util.validation import quoted
 from evoes.behaviors import BEHAVIORS
-from evoes.run_description import describe, plain
-from evoes import run_folder
-from evoes.run_folder import checkpoint_path
-from evoes.signatures import keyword_parameters
+from evoes.run.run_description import describe, plain
+from evoes.run import run_folder
+from evoes.run.run_folder import checkpoint_path
+from evoes.util.signatures import keyword_parameters
 from evoes.strategies import STRATEGIES, get_strategy
 from evoes.cli import config_types
 from evoes.cli.safe_yaml import YAML_DEPTH, YAML_NODES, ConfigError, load_yaml, read_yaml  # noqa: F401 (part of this module's API)
@@ -36,7 +37,7 @@ def _keyword_parameters(method, skip=()) -> dict[str, inspect.Parameter]:
 
 
 def trainer_parameters() -> dict[str, inspect.Parameter]:
-    """The run's settings that are top-level keys (``evoes.run_config``)."""
+    """The run's settings that are top-level keys (``evoes.run.run_config``)."""
     return {name: p for name, p in run_config.parameters().items() if name not in TRAINER_SECTIONS}
 
 
@@ -349,7 +350,7 @@ def build_trainer(config: dict, source: str) -> Trainer:
 
 
 def resolved(config: dict, trainer: Trainer) -> dict:
-    """``config`` with every omitted key filled in as the run used it (``evoes.run_description``:
+    """``config`` with every omitted key filled in as the run used it (``evoes.run.run_description``:
     the strategy's hyperparameters, the env's preset choices, the API's defaults), and the ``fit``
     keys; a key the config gives keeps its value."""
     out = describe(trainer)

@@ -1,6 +1,6 @@
 """``evoes export``: a checkpoint's mean policy as a numpy-only ``.npz`` (see ``evoes.load_policy``)."""
 
-from evoes import validation
+from evoes.util import validation
 from evoes.cli.help import command
 
 DESCRIPTION = """\
@@ -24,7 +24,7 @@ def add_commands(subparsers) -> None:
 
 def run(args) -> int:
     from evoes.cli.config import ConfigError, load_trainer
-    from evoes.export import export_policy
+    from evoes.outputs.export import export_policy
 
     validation.writable_file("--out", args.out)
     trainer = load_trainer(args.checkpoint, workers=0)

@@ -27,8 +27,8 @@ def run(args) -> int:
     import matplotlib.pyplot as plt
 
     from evoes.cli.config import ConfigError
-    from evoes.run_folder import load_bcs, load_history
-    from evoes.plotting import run_figure
+    from evoes.run.run_folder import load_bcs, load_history
+    from evoes.outputs.plotting import run_figure
 
     history = load_history(args.run_dir)
     generations, bcs, components = load_bcs(args.run_dir)
@@ -49,7 +49,7 @@ def _config(run_dir) -> dict:
     the trainer wrote it)."""
     import yaml
 
-    from evoes.run_folder import CONFIG
+    from evoes.run.run_folder import CONFIG
 
     path = os.path.join(run_dir, CONFIG)
     if not os.path.exists(path):
@@ -74,7 +74,7 @@ def image_path(out, run_dir, kinds: dict) -> tuple[str, str]:
     """(the file ``--out`` names, its image format): ``RUN_DIR/plot.png`` without ``--out``,
     ``DIR/plot.png`` for a directory, ``NAME.png`` for a name without a suffix; an unknown suffix
     is refused. The path printed is the path written."""
-    from evoes import validation
+    from evoes.util import validation
     from evoes.cli.config import ConfigError
 
     if out is None or os.path.isdir(out):

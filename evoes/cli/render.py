@@ -1,6 +1,6 @@
 """``evoes render``: an offscreen mp4 of the mean policy and K sampled perturbations."""
 
-from evoes import validation
+from evoes.util import validation
 from evoes.cli.help import command
 
 DESCRIPTION = """\
@@ -26,7 +26,7 @@ def add_commands(subparsers) -> None:
 
 def run(args) -> int:
     from evoes.cli.config import ConfigError, load_trainer
-    from evoes.video import record
+    from evoes.outputs.video import record
 
     validation.writable_file("--out", args.out)
     trainer = load_trainer(args.checkpoint, workers=0)

@@ -11,7 +11,7 @@ import os
 
 import yaml
 
-from evoes import bounded_reads
+from evoes.util import bounded_reads
 
 #: The most nodes a YAML document may expand to through its aliases (a plain config has hundreds;
 #: a 1 kB "billion laughs" of nested aliases, billions), and the deepest nesting it may have.

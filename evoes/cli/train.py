@@ -6,7 +6,7 @@ import sys
 from evoes import Trainer, __version__
 from evoes.cli import config as configs
 from evoes.cli.help import command
-from evoes.run_folder import CONFIG, checkpoint_path
+from evoes.run.run_folder import CONFIG, checkpoint_path
 
 TRAIN_HELP = """\
 CONFIG is a YAML file (see configs/ for the paper's experiments):

@@ -19,14 +19,14 @@ from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
-from evoes import validation
+from evoes.util import validation
 from evoes.engines.base import Engine, StateMoments
 from evoes.engines.batch import GymnasiumBatch, RowError
 from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, same_model, supported_class, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
 from evoes.engines.mujoco_engine import MujocoEngine
-from evoes.evaluation import ExecutionPlan, WorkerSpec, default_block_size
+from evoes.rollouts.messages import ExecutionPlan, WorkerSpec, default_block_size
 
 if TYPE_CHECKING:
     from evoes.envs.resolve import ResolvedEnv

@@ -8,13 +8,13 @@ import time
 
 import numpy as np
 
-from evoes import result_checks
+from evoes.rollouts import result_checks
 from evoes.engines.batch import RowError
-from evoes.episode import Episode
-from evoes.errors import EvaluationError
-from evoes.evaluation import Block, EvaluationResult, WorkerSpec
+from evoes.rollouts.episode import Episode
+from evoes.util.errors import EvaluationError
+from evoes.rollouts.messages import Block, EvaluationResult, WorkerSpec
 from evoes.policies.base import ActionError
-from evoes.trajectory import BadInfo, MissingInfo, Recorder, needs_of
+from evoes.rollouts.trajectory import BadInfo, MissingInfo, Recorder, needs_of
 
 
 class StateMoments:

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from evoes import result_checks
+from evoes.rollouts import result_checks
 
 
 class RowError(Exception):
@@ -32,7 +32,7 @@ class GymnasiumBatch:
     """Row k is ``envs[k]``, reset and stepped in turn through its own ``reset`` and ``step``.
 
     Every observation and reward is checked as it comes, naming the env ``env_name`` and row
-    k's sample ``index[k]`` of ``generation`` (see ``evoes.result_checks``). What ``reset`` and ``step``
+    k's sample ``index[k]`` of ``generation`` (see ``evoes.rollouts.result_checks``). What ``reset`` and ``step``
     return lives in buffers of the batch, valid until its next call.
     """
 

@@ -1,9 +1,9 @@
 """Any Gymnasium env, stepped through its own ``env.step``: one env per sample of a block."""
 
-from evoes import result_checks
+from evoes.rollouts import result_checks
 from evoes.engines.base import Engine
 from evoes.engines.batch import GymnasiumBatch
-from evoes.evaluation import Block, WorkerSpec
+from evoes.rollouts.messages import Block, WorkerSpec
 
 
 class GymnasiumEngine(Engine):

@@ -21,7 +21,7 @@ from gymnasium.envs.mujoco.hopper_v5 import HopperEnv
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 from gymnasium.utils import seeding
 
-from evoes import validation
+from evoes.util import validation
 
 #: The wrappers ``gymnasium.make`` adds, which change nothing the engine computes.
 MAKE_WRAPPERS = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)

@@ -2,7 +2,7 @@
 
 from evoes.engines.base import Engine
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv
-from evoes.evaluation import Block, WorkerSpec
+from evoes.rollouts.messages import Block, WorkerSpec
 
 
 class MujocoEngine(Engine):

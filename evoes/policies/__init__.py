@@ -4,11 +4,12 @@ Names resolve through a registry filled by ``register_policy`` and the ``evoes.p
 entry-point group; checkpoints name a policy by it, with its constructor arguments.
 """
 
-from evoes import result_checks, validation
+from evoes.rollouts import result_checks
+from evoes.util import validation
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
 from evoes.policies.mlp import LinearPolicy, MLPPolicy
-from evoes.registry import Registry
+from evoes.util.registry import Registry
 
 POLICIES = Registry("evoes.policies", "policy")
 

@@ -6,8 +6,8 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-from evoes.signatures import constructor_arguments
-from evoes.validation import keyword_hints
+from evoes.util.signatures import constructor_arguments
+from evoes.util.validation import keyword_hints
 
 
 class ActionError(ValueError):
@@ -22,7 +22,7 @@ class Policy:
     function from B observations (B, obs_dim) to B actions: the forward pass for many policies at
     once. Box actions are clipped to the bounds; Discrete actions are the argmax of the outputs.
     ``actor`` puts the observation normalisation in front. ``export`` and ``imported`` carry one
-    parameter vector to an exported policy file and back (``evoes.export``).
+    parameter vector to an exported policy file and back (``evoes.outputs.export``).
     """
 
     def __init_subclass__(cls, **kwargs):

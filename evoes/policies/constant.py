@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 from evoes.policies.base import Policy
 
 

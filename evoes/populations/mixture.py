@@ -5,8 +5,8 @@ import math
 import numpy as np
 import torch
 
-from evoes import validation
-from evoes.noise_table import NoiseTable
+from evoes.util import validation
+from evoes.search.noise_table import NoiseTable
 from evoes.populations.base import Population, Samples, check_finite
 
 

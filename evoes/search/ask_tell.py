@@ -15,17 +15,19 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from evoes import checkpoint, resources, validation
+from evoes import checkpoint
+from evoes.run import resources
+from evoes.util import validation
 from evoes.checkpoint import fields
-from evoes.errors import InsufficientMemoryError
-from evoes.evaluation import EvaluationResult
-from evoes.metrics import generation_record, total_env_steps
-from evoes.noise_table import NoiseTable, table_size
+from evoes.util.errors import InsufficientMemoryError
+from evoes.rollouts.messages import EvaluationResult
+from evoes.outputs.metrics import generation_record, total_env_steps
+from evoes.search.noise_table import NoiseTable, table_size
 from evoes.populations import Samples
 from evoes.search import gradient_step, seeds
-from evoes.specs import build_strategy, strategy_spec
+from evoes.checkpoint.by_name import build_strategy, strategy_spec
 from evoes.strategies import Outcome, Strategy, get_strategy
-from evoes.threads import on_driver_threads
+from evoes.util.threads import on_driver_threads
 
 VERSION = 1
 #: The longest episode ``tell`` takes (lengths are exact in float64 below it) and the most steps
@@ -67,7 +69,7 @@ class AskTell:
         strategy: a ``Strategy`` or a registered strategy's name.
         init_params: the initial mean, (P,), or a ``GMM``'s (K, P), finite float32 values.
         seed: the run's seed (samples, env seeds, noise table).
-        noise_table_size: the shared noise table's length (default: ``evoes.noise_table.table_size``).
+        noise_table_size: the shared noise table's length (default: ``evoes.search.noise_table.table_size``).
 
     Raises:
         TypeError, ValueError: a bad argument, named.

@@ -8,11 +8,11 @@ its gradient, the new mean) and, before a generation is evaluated, that what it 
 import numpy as np
 import torch
 
-from evoes import validation
-from evoes.errors import EvaluationError
+from evoes.util import validation
+from evoes.util.errors import EvaluationError
 from evoes.populations import Samples
 from evoes.strategies import Outcome, Strategy
-from evoes.threads import on_driver_threads
+from evoes.util.threads import on_driver_threads
 
 
 @on_driver_threads

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 
 def table_size(given: int | None, num_params: int) -> int:

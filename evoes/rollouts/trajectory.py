@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import numbers
 import gymnasium as gym
 import numpy as np
 
-from evoes.errors import EvaluationError, UserCodeError, user_code_error
-from evoes.validation import quoted
+from evoes.util.errors import EvaluationError, UserCodeError, user_code_error
+from evoes.util.validation import quoted
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from evoes.errors import EvaluationError
+from evoes.util.errors import EvaluationError
 
 if TYPE_CHECKING:
     from evoes.policies import Policy

@@ -14,12 +14,15 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
-from evoes import checkpoint, result_checks, run_description, run_folder, validation
-from evoes.budget import Budget
-from evoes.callbacks import CallbackList, as_callbacks, function_answer
-from evoes.loggers import ConsoleTable, as_loggers
-from evoes.metrics import MetricsWriter
-from evoes.progress import Progress
+from evoes import checkpoint
+from evoes.rollouts import result_checks
+from evoes.run import run_description, run_folder
+from evoes.util import validation
+from evoes.run.budget import Budget
+from evoes.run.callbacks import CallbackList, as_callbacks, function_answer
+from evoes.outputs.loggers import ConsoleTable, as_loggers
+from evoes.outputs.metrics import MetricsWriter
+from evoes.run.progress import Progress
 from evoes.version import __version__
 
 

@@ -8,7 +8,7 @@ env is refused in words rather than by numpy's reshape.
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 
 def component_index(population, component: int | None) -> int:

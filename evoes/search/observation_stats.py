@@ -3,7 +3,7 @@
 import numpy as np
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-from evoes import validation
+from evoes.util import validation
 
 
 class ObservationStatistics:

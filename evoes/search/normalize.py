@@ -2,7 +2,7 @@
 
 import torch
 
-from evoes import validation
+from evoes.util import validation
 
 
 def centered_ranks(x: torch.Tensor) -> torch.Tensor:

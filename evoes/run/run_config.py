@@ -12,7 +12,7 @@ import inspect
 import typing
 from collections.abc import Callable
 
-from evoes import validation
+from evoes.util import validation
 from evoes.backends import DEFAULT_CONNECT_TIMEOUT, DEFAULT_WORKER_TIMEOUT, Backend, check_backend
 from evoes.backends.ray_session import check_address
 from evoes.engines import check_engine
@@ -73,8 +73,8 @@ class RunConfig(_Declared):
     the preset's); ``env_kwargs`` go to ``gymnasium.make``. Observations are normalised by running
     statistics fed by a share ``obs_probability`` of the samples, clipped at ``obs_clip``
     standard deviations. Workers roll out fixed blocks of ``block_size`` samples (default:
-    ``evoes.rollout.default_block_size`` of the population), perturbed from a shared noise table of
-    ``noise_table_size`` values (default: ``evoes.noise_table.table_size``). With
+    ``evoes.rollouts.messages.default_block_size`` of the population), perturbed from a shared noise table of
+    ``noise_table_size`` values (default: ``evoes.search.noise_table.table_size``). With
     ``deterministic_resets``, every episode is reset with the run's ``seed``, so every episode starts
     from the same state (the authors' code's ``--env-deterministic``); by default each mirrored pair
     draws its own reset.
@@ -119,7 +119,7 @@ class Execution(_Declared):
     """How a run is executed: never changes a result, never saved, given again on resume.
 
     ``backend`` is ``"process"`` (the default: ``workers`` processes, one per CPU this process may
-    use unless given, see ``evoes.resources``; a generation smaller than
+    use unless given, see ``evoes.run.resources``; a generation smaller than
     ``evoes.backends.IN_PROCESS_STEPS`` policy-steps runs serially unless workers are asked for),
     ``"serial"`` (this process; also ``workers=0``), ``"ray"`` (``workers`` Ray actors, on the
     cluster at ``ray_address`` or ``RAY_ADDRESS``, reached within ``ray_connect_timeout``

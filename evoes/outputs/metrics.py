@@ -2,7 +2,7 @@
 and TensorBoard, each a ``Logger``.
 
 The trainer builds the records; ``MetricsWriter`` writes them into a log folder, and any other
-``Logger`` passed to ``fit(logger=)`` gets them too (``evoes.loggers``: the console table of
+``Logger`` passed to ``fit(logger=)`` gets them too (``evoes.outputs.loggers``: the console table of
 ``fit(verbose=1)``, Weights & Biases, MLflow). After a resume the log holds each
 generation once: ``history.jsonl`` and ``progress.csv`` are rewritten from the trainer's history
 (the checkpoint's) and TensorBoard purges the events of generations the resumed run will redo, so
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from evoes.run_folder import BY_ENV_STEPS, HISTORY, PROGRESS, check_layout, save_bcs
+from evoes.run.run_folder import BY_ENV_STEPS, HISTORY, PROGRESS, check_layout, save_bcs
 
 #: Scalars TensorBoard shows for each generation, besides the per-dimension BC mean and std and
 #: the namespaced keys callbacks add (``eval/...``).

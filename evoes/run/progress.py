@@ -3,7 +3,7 @@
 import numpy as np
 from tqdm.auto import tqdm
 
-from evoes.budget import Budget
+from evoes.run.budget import Budget
 
 #: How each limit reads on the bar: its description and unit.
 LOOKS = {"generations": ("generations", "gen"), "env_steps": ("env steps", "step"), "seconds": ("seconds", "s")}

@@ -1,7 +1,7 @@
 """Loggers for ``fit(logger=...)`` besides the log folder's files: the console table that
 ``fit(verbose=1)`` prints, Weights & Biases and MLflow.
 
-Each is an ``evoes.metrics.Logger`` (``start(run, history)``, ``write(record)``, ``close()``);
+Each is an ``evoes.outputs.metrics.Logger`` (``start(run, history)``, ``write(record)``, ``close()``);
 write your own the same way. W&B and MLflow are optional (``pip install evoes[wandb]``,
 ``evoes[mlflow]``): a logger whose package is missing says so when it is made, before training.
 Both get the run's config once (W&B's ``config``, MLflow's params) and, each generation, the
@@ -14,8 +14,8 @@ import time
 import numpy as np
 from tqdm.auto import tqdm
 
-from evoes import validation
-from evoes.metrics import Logger, flat, scalars
+from evoes.util import validation
+from evoes.outputs.metrics import Logger, flat, scalars
 
 __all__ = ["Logger", "ConsoleTable", "WandbLogger", "MLflowLogger", "as_loggers"]
 
@@ -35,7 +35,7 @@ def as_loggers(logger) -> list[Logger]:
     for i, item in enumerate(items):
         if not isinstance(item, Logger):
             where = "logger" if not isinstance(logger, (list, tuple)) else f"logger[{i}]"
-            raise TypeError(f"{where} must be an evoes.metrics.Logger (such as evoes.loggers.WandbLogger), "
+            raise TypeError(f"{where} must be an evoes.outputs.metrics.Logger (such as evoes.outputs.loggers.WandbLogger), "
                             f"got {item!r} ({type(item).__name__})")
     return items
 

@@ -4,7 +4,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from evoes.errors import InsufficientMemoryError
+from evoes.util.errors import InsufficientMemoryError
 
 GiB = 2**30
 

@@ -3,7 +3,7 @@
 from importlib.metadata import entry_points
 from typing import Any
 
-from evoes import validation
+from evoes.util import validation
 
 
 class Registry:

@@ -1,7 +1,7 @@
 """Constructor signatures, read for what a registered object is rebuilt from.
 
 A leaf: it imports nothing of evoes, so policies, strategies and the checkpoint's naming
-(``evoes.specs``) can all use it without a circle.
+(``evoes.checkpoint.by_name``) can all use it without a circle.
 """
 
 import inspect

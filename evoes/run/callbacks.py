@@ -17,14 +17,16 @@ import re
 
 import numpy as np
 
-from evoes import checkpoint, result_checks, validation
-from evoes.search import seeds
+from evoes import checkpoint
+from evoes.rollouts import result_checks
+from evoes.util import validation
+from evoes.search.seeds import evaluation_rng
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.behaviors import get_behavior
 from evoes.engines import execution_plan
 from evoes.envs.resolve import resolve_env
-from evoes.evaluation import EvaluationRequest, blocks
-from evoes.metrics import BC_KEYS, RECORD_KEYS
+from evoes.rollouts.messages import EvaluationRequest, blocks
+from evoes.outputs.metrics import BC_KEYS, RECORD_KEYS
 from evoes.policies import make_policy
 from evoes.populations import Samples
 
@@ -118,7 +120,7 @@ def function_answer(function, answer, when: str) -> None:
         return
     if isinstance(answer, (bool, np.bool_)):
         raise ValueError(f"callback {name} returned False{when}, but a plain function runs once the record is logged and "
-                         f"cannot stop the run: return None, or subclass evoes.callbacks.Callback and return False "
+                         f"cannot stop the run: return None, or subclass evoes.run.callbacks.Callback and return False "
                          f"from its on_generation_end")
     raise TypeError(f"callback {name} must return None, got {result_checks.short(answer)} ({type(answer).__name__}){when}")
 
@@ -132,12 +134,12 @@ def as_callbacks(callback):
     if isinstance(callback, (list, tuple)):
         for i, item in enumerate(callback):
             if not isinstance(item, Callback):
-                raise TypeError(f"callback[{i}] must be an evoes.callbacks.Callback, got {item!r} ({type(item).__name__}); "
+                raise TypeError(f"callback[{i}] must be an evoes.run.callbacks.Callback, got {item!r} ({type(item).__name__}); "
                                 "pass a plain function as callback= on its own, or subclass Callback")
         return CallbackList(callback), None
     if callable(callback):
         return CallbackList([]), callback
-    raise TypeError(f"callback must be a callable of (trainer, record), an evoes.callbacks.Callback or a list of them, "
+    raise TypeError(f"callback must be a callable of (trainer, record), an evoes.run.callbacks.Callback or a list of them, "
                     f"got {callback!r} ({type(callback).__name__})")
 
 
@@ -259,7 +261,7 @@ class EvalCallback(Callback):
 
     def _evaluate(self, trainer, at: int) -> dict:
         population = trainer.population
-        rng = seeds.evaluation_rng(self.seed, at)
+        rng = evaluation_rng(self.seed, at)
         seeds = rng.integers(0, 2**31 - 1, self.episodes)
         centers = population.centers()
         means = Samples(np.zeros(len(centers), dtype=np.int64), np.zeros(len(centers), dtype=np.float32), np.arange(len(centers)))

@@ -13,7 +13,7 @@ import tempfile
 import gymnasium as gym
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 
 
 #: The video formats ``record`` writes, by the suffix of its path.

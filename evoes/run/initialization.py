@@ -10,7 +10,8 @@ import os
 import numpy as np
 import torch
 
-from evoes import checkpoint, validation
+from evoes import checkpoint
+from evoes.util import validation
 from evoes.search import seeds
 
 

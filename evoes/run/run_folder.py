@@ -17,7 +17,7 @@ import zipfile
 import numpy as np
 import yaml
 
-from evoes import bounded_reads
+from evoes.util import bounded_reads
 
 CONFIG = "config.yaml"
 CHECKPOINT = "checkpoint.evoes"

@@ -1,7 +1,7 @@
 """A trainer's run as the config that would make it again: what ``config.yaml`` in a run folder holds.
 
 Every key is filled in as the run resolved it: the strategy with all its hyperparameters, the env
-and its kwargs, the policy with its constructor arguments, each ``evoes.run_config`` setting
+and its kwargs, the policy with its constructor arguments, each ``evoes.run.run_config`` setting
 (presets applied) and how it was executed. ``evoes train`` writes it (with the ``fit`` keys of
 its config); ``Trainer.fit(log_dir=)`` writes it too, so a run started from Python plots, resumes
 and reads like one started from the command line.
@@ -10,7 +10,7 @@ and reads like one started from the command line.
 import dataclasses
 import inspect
 
-from evoes import run_config
+from evoes.run import run_config
 from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES
 from evoes.strategies import STRATEGIES

@@ -27,9 +27,9 @@ import os
 import gymnasium as gym
 import numpy as np
 
-from evoes import bounded_reads, validation
-from evoes.mean_policy import MeanPolicy, component_index
-from evoes.specs import build_policy, policy_spec
+from evoes.util import bounded_reads, validation
+from evoes.outputs.mean_policy import MeanPolicy, component_index
+from evoes.checkpoint.by_name import build_policy, policy_spec
 from evoes.version import __version__
 
 FORMAT = "evoes-policy"

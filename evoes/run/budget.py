@@ -9,7 +9,7 @@ by up to one generation.
 import time
 from dataclasses import asdict, dataclass, field
 
-from evoes import validation
+from evoes.util import validation
 
 #: Wall time, in seconds (a module attribute so tests can drive it).
 clock = time.perf_counter

@@ -1,5 +1,5 @@
 """A run: its state and one generation at a time (sample → evaluate → loss → optimizer step);
-``fit``'s loop around it is ``evoes.fit_loop``."""
+``fit``'s loop around it is ``evoes.run.fit_loop``."""
 
 import copy
 import dataclasses
@@ -11,25 +11,29 @@ from typing import Callable
 import numpy as np
 import torch
 
-from evoes import checkpoint, fit_loop, initialization, mean_policy, resources, result_checks, run_config, run_folder, validation
+from evoes import checkpoint
+from evoes.run import fit_loop, initialization, resources, run_config, run_folder
+from evoes.outputs import mean_policy
+from evoes.rollouts import result_checks
+from evoes.util import validation
 from evoes.backends import Backend, make_backend
 from evoes.behaviors import get_behavior, width as behaviour_width
-from evoes.budget import Budget
+from evoes.run.budget import Budget
 from evoes.engines import execution_plan, rebuilt
 from evoes.envs.resolve import resolve_env
-from evoes.metrics import with_totals
+from evoes.outputs.metrics import with_totals
 from evoes.checkpoint import fields
-from evoes.errors import InsufficientMemoryError
-from evoes.noise_table import NoiseTable, table_size
+from evoes.util.errors import InsufficientMemoryError
+from evoes.search.noise_table import NoiseTable, table_size
 from evoes.search import gradient_step, seeds
 from evoes.search.ask_tell import AskTell
-from evoes.observation_stats import ObservationStatistics
+from evoes.search.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
-from evoes.run_config import Execution, RunConfig
-from evoes.threads import driver_threads
-from evoes.evaluation import EvaluationRequest, WorkerSpec
+from evoes.run.run_config import Execution, RunConfig
+from evoes.util.threads import driver_threads
+from evoes.rollouts.messages import EvaluationRequest, WorkerSpec
 from evoes.strategies import Strategy, as_strategy
-from evoes.trajectory import check_declarations
+from evoes.rollouts.trajectory import check_declarations
 
 
 class Trainer:
@@ -37,7 +41,7 @@ class Trainer:
 
     ``strategy`` is a ``Strategy`` or a registered name; ``env`` a Gymnasium id (evoes presets
     included), an env instance (evaluated in this process) or a factory. The keyword settings are
-    declared in ``evoes.run_config``: ``RunConfig``'s fix what the run computes (policy, behaviour,
+    declared in ``evoes.run.run_config``: ``RunConfig``'s fix what the run computes (policy, behaviour,
     seed, starting point, horizon, observation statistics, noise table, blocks) and are saved with
     it; ``Execution``'s say how it runs (backend, workers, Ray, timeouts, engine) and never change
     a result: the same ``seed`` gives the same run whatever the backend, engine and workers.
@@ -116,6 +120,11 @@ class Trainer:
         self._backend = None
         self._announced = False
 
+    @property
+    def env_source(self):
+        """The env instance or factory the trainer was given (``None`` for an env id: ``env_id``)."""
+        return None if self.env_id is not None else self._env_instance or self._env_factory
+
     # -- the search state (``AskTell``), which the trainer composes -------------------------------
     @property
     def strategy(self) -> Strategy:
@@ -155,7 +164,7 @@ class Trainer:
 
     # -- construction helpers ---------------------------------------------------------------
     def memory_estimate(self) -> resources.MemoryEstimate:
-        """What the first generation allocates (see ``evoes.resources.estimate``): checked before
+        """What the first generation allocates (see ``evoes.run.resources.estimate``): checked before
         anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
         bc_dim = self.behaviour_width() or 1
@@ -231,12 +240,12 @@ class Trainer:
         the end (``allow_pickle`` as in ``save``); a path that cannot be written, or a trainer that
         cannot be saved, fails before the first generation. ``callback`` is a function
         ``callback(trainer, record)``, run after each generation once the record is logged and
-        saved, or an ``evoes.callbacks.Callback`` or a list of them (see ``evoes.callbacks``).
+        saved, or an ``evoes.run.callbacks.Callback`` or a list of them (see ``evoes.run.callbacks``).
 
         Ctrl-C undoes the generation it cuts short, saves to ``checkpoint_path`` (if given), prints
         one line saying how to go on and returns; the budget is left unfinished, so ``fit()`` with
         no budget goes on with the rest of it.
-        ``logger`` is an ``evoes.metrics.Logger`` or a list of them (``evoes.loggers``: Weights &
+        ``logger`` is an ``evoes.outputs.metrics.Logger`` or a list of them (``evoes.outputs.loggers``: Weights &
         Biases, MLflow), given each record after the callbacks; ``verbose=1`` prints each
         generation's record as a table, as stable-baselines3 does.
         """
@@ -309,7 +318,7 @@ class Trainer:
                 component: int | None = None):
         """stable-baselines3's ``predict`` for the population's mean policy (a mixture's
         ``component``): ``(actions, None)`` for one observation or a batch, acting as the rollouts
-        do with the current observation statistics (see ``evoes.mean_policy``)."""
+        do with the current observation statistics (see ``evoes.outputs.mean_policy``)."""
         return mean_policy.of_trainer(self, component).predict(observation, state, episode_start, deterministic)
 
     def _check(self, result, g: int) -> None:

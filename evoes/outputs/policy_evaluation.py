@@ -10,12 +10,12 @@ import typing
 
 import numpy as np
 
-from evoes import validation
+from evoes.util import validation
 from evoes.behaviors import get_behavior
 from evoes.engines import execution_plan, make_engine
 from evoes.envs.resolve import resolve_env
-from evoes.evaluation import Block, EvaluationResult, WorkerSpec, blocks
-from evoes.mean_policy import MeanPolicy, of_trainer
+from evoes.rollouts.messages import Block, EvaluationResult, WorkerSpec, blocks
+from evoes.outputs.mean_policy import MeanPolicy, of_trainer
 
 
 def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int = 10, deterministic: bool = True, *,
@@ -81,7 +81,7 @@ def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int 
 
 def _defaults(policy, env, env_kwargs, horizon, behavior, component):
     """The acting policy and, where not given, the env, kwargs, horizon and behaviour of its training."""
-    from evoes.trainer import Trainer
+    from evoes.run.trainer import Trainer
 
     if isinstance(policy, Trainer):
         acting = of_trainer(policy, component)
@@ -89,7 +89,7 @@ def _defaults(policy, env, env_kwargs, horizon, behavior, component):
             if policy.env_id is not None:
                 env, env_kwargs = policy.env_id, {**policy.env_kwargs, **(env_kwargs or {})}
             else:
-                env = policy._env_instance or policy._env_factory
+                env = policy.env_source
         horizon = horizon if horizon is not None else policy.horizon
         behavior = behavior if behavior is not None else policy.behavior
         return acting, env, env_kwargs, horizon, behavior

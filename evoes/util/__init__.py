@@ -1,0 +1,1 @@
+"""Small shared parts: argument checks, errors, signatures, registries, bounded reads, driver threads."""
