@@ -91,7 +91,9 @@ class Strategy:
         return keywords
 
     def arguments(self) -> dict:
-        """The constructor's keywords with the values this strategy holds: what rebuilds it."""
+        """Every constructor keyword with the value this strategy holds, as objects (a callable
+        fitness, a mixture's base as a ``Strategy``): ``type(s)(**s.arguments())`` rebuilds it in
+        this process. Files take ``hyperparameters()``, a mixture's base takes ``shared()``."""
         return {key: getattr(self, key) for key in type(self)._rows if hasattr(self, key)}
 
     def hyperparameters(self) -> dict:
@@ -104,7 +106,8 @@ class Strategy:
         return values
 
     def shared(self) -> dict:
-        """The hyperparameters every strategy has, as this one holds them."""
+        """Only the hyperparameters every strategy has (population size, σ, optimizer, lr, l2,
+        mirroring, fitness), as this one holds them: what a mixture's base hands its owner."""
         return {key: getattr(self, key) for key in Strategy._rows}
 
     def make_population(self, init_mean: torch.Tensor, noise, *, initializer=None, rng=None, source_sigma=None):

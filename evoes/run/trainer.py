@@ -1,13 +1,15 @@
-"""A run: its state and one generation at a time (sample → evaluate → loss → optimizer step);
-``fit``'s loop around it is ``evoes.run.fit_loop``."""
+"""A run: the search state (``AskTell``) composed with an evaluator (env, policy, engine, backend,
+observation statistics), one generation at a time (ask → evaluate → tell); ``fit``'s loop around
+it is ``evoes.run.fit_loop``."""
 
 import copy
 import dataclasses
 import inspect
 import os
 import warnings
-from typing import Callable
+from typing import Any, Callable
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -371,7 +373,8 @@ class Trainer:
         checkpoint.save(self.state_dict(), path, allow_pickle=allow_pickle)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env=None, *, allow_pickle: bool = False, **overrides) -> "Trainer":
+    def load(cls, path: str | os.PathLike, env: str | gym.Env | Callable[[], gym.Env] | None = None, *,
+             allow_pickle: bool = False, **overrides: Any) -> "Trainer":
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
         for a checkpoint saved with it).
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from evoes import checkpoint
 from evoes.run import resources
@@ -77,7 +78,7 @@ class AskTell:
     """
 
     @validation.keyword_hints
-    def __init__(self, strategy: Strategy | str, init_params, *, seed: int = 0, noise_table_size: int | None = None):
+    def __init__(self, strategy: Strategy | str, init_params: ArrayLike, *, seed: int = 0, noise_table_size: int | None = None):
         strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(strategy, Strategy):
             raise TypeError(f"strategy must be a Strategy instance or a registered name, got {strategy!r}")
@@ -180,7 +181,8 @@ class AskTell:
 
     # -- tell --------------------------------------------------------------------------------------
     @validation.keyword_hints
-    def tell(self, *, bcs=None, fitness=None, lengths=None, maximize: bool = True) -> dict:
+    def tell(self, *, bcs: ArrayLike | None = None, fitness: ArrayLike | None = None, lengths: ArrayLike | None = None,
+             maximize: bool = True) -> dict:
         """Update from the results of the samples asked for; returns the generation's record, as
         ``fit`` logs it.
 
