@@ -9,7 +9,7 @@ EXPERIMENTS = {
     "cheetah": ("benchmarks.cheetah", "figure 1, S2a: Standard ES, MaxVar, MaxEnt on HalfCheetah (final x)"),
     "symmetry": ("benchmarks.symmetry", "a bug check for figure 1: MaxVar and MaxEnt on a mirror-symmetric 1-D task split evenly"),
     "engine-agreement": ("benchmarks.engine_agreement", "a committed population re-evaluated sample by sample on the gymnasium and mujoco engines"),
-    "why-forward": ("benchmarks.why_forward", "issue 27: each condition's reach both ways against Standard ES trained that way, at equal generations"),
+    "why-forward": ("benchmarks.why_forward", "why one mean falls short forwards: each condition's reach both ways against Standard ES trained that way, at equal generations"),
     "reset-sensitivity": ("benchmarks.reset_sensitivity", "the same perturbations of a committed population from two start states: how much of final x is the reset's"),
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "ant-falls": ("benchmarks.ant_falls", "the committed Ant populations' samples: falls, slow walkers and the share per ring of radius"),

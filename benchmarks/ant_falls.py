@@ -1,4 +1,4 @@
-"""Figure 2's missing hole, looked into (issue 27 item 7): the committed Ant populations'
+"""Figure 2's missing hole, looked into: the committed Ant populations'
 samples re-evaluated with their episode lengths, falls told from slow walkers, and the share of
 samples per ring of radius. ``python -m benchmarks run ant-falls [--runs DIR] [--samples N]``.
 

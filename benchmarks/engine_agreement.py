@@ -1,5 +1,5 @@
 """The gymnasium and mujoco engines on a committed population, sample by sample: a bug check for
-figure 1 (issue 27 item 1). ``python -m benchmarks run engine-agreement [--run DIR] [--samples N]``.
+figure 1. ``python -m benchmarks run engine-agreement [--run DIR] [--samples N]``.
 
 Both engines roll out the same ``N`` samples of the run's final population, with the same resets
 (``Trainer.sample_behaviors`` with the run's default seed); the summary gives the largest

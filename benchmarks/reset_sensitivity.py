@@ -1,6 +1,6 @@
 """How much of a HalfCheetah sample's final x is its reset's: the same perturbations of a committed
-population rolled out from two different start states (issue 27, the deterministic-resets
-explanation). ``python -m benchmarks run reset-sensitivity [--run DIR] [--samples N]``.
+population rolled out from two different start states (a test of the
+deterministic-resets explanation). ``python -m benchmarks run reset-sensitivity [--run DIR] [--samples N]``.
 
 The run is loaded twice with ``deterministic_resets=True`` and a different ``seed`` each time, so
 every episode of one evaluation starts from the state of one seed's reset; ``sample_behaviors``

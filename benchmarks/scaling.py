@@ -1,5 +1,5 @@
 """How evoes scales with workers: policy-steps/s and seconds per generation at each worker count,
-beside the physics ceiling at the largest count, in one run (issue 12's measurement).
+beside the physics ceiling at the largest count, in one run.
 
     python -m benchmarks.scaling [--workers 1 2 4 8 16] [--population 1024] [--horizon 1000]
         [--backend process ray] [--env HalfCheetah]

@@ -1,4 +1,4 @@
-"""Why one mean does not run forwards as far as Standard ES (issue 27): every condition's reach
+"""Why one mean does not run forwards as far as Standard ES: every condition's reach
 towards +x and -x against a Standard ES trained in that direction, at equal generations, from the
 committed run folders (no training). ``python -m benchmarks run why-forward``.
 

@@ -62,8 +62,8 @@ __all__ = list(_EXPORTS)
 class _Package(types.ModuleType):
     """The package, whose public ``expectation`` and ``trajectory`` stay the functions when their
     submodules (of the same names) are imported: the import system sets a package's attribute to
-    each submodule it loads, which an eager ``from evoes.expectation import expectation`` used to
-    overwrite."""
+    each submodule it loads, which would otherwise replace the function on an eager
+    ``from evoes.expectation import expectation``."""
 
     def __setattr__(self, name, value):
         if isinstance(value, types.ModuleType) and _EXPORTS.get(name) == f"{__name__}.{name}":

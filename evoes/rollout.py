@@ -1,6 +1,6 @@
-"""The old home of the names split into ``evoes.evaluation`` (what backends and engines exchange,
-the cut into blocks) and ``evoes.backends.rollout_worker`` (``RolloutWorker``): kept so that old
-imports go on working. Nothing in evoes imports it; import from the new homes."""
+"""Aliases, under the module path ``evoes.rollout``, of what backends and engines exchange and the
+cut into blocks (defined in ``evoes.evaluation``) and of ``RolloutWorker`` (defined in
+``evoes.backends.rollout_worker``). Nothing in evoes imports this module; import from those."""
 
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.evaluation import Block, EvaluationRequest, EvaluationResult, WorkerSpec, blocks, default_block_size

@@ -73,7 +73,7 @@ class RunConfig(_Declared):
     the preset's); ``env_kwargs`` go to ``gymnasium.make``. Observations are normalised by running
     statistics fed by a share ``obs_probability`` of the samples, clipped at ``obs_clip``
     standard deviations. Workers roll out fixed blocks of ``block_size`` samples (default:
-    ``evoes.rollout.default_block_size`` of the population), perturbed from a shared noise table of
+    ``evoes.evaluation.default_block_size`` of the population), perturbed from a shared noise table of
     ``noise_table_size`` values (default: ``evoes.generation.noise_table_size``). With
     ``deterministic_resets``, every episode is reset with the run's ``seed``, so every episode starts
     from the same state (the authors' code's ``--env-deterministic``); by default each mirrored pair

@@ -5,8 +5,8 @@ what ``resume``, ``plot``, ``render``, ``export`` and the experiments' figures r
     RUN_DIR/history.jsonl        one record per generation
     RUN_DIR/progress.csv         the same, one column per value
     RUN_DIR/events.out.tfevents.*  TensorBoard (and RUN_DIR/by_env_steps/)
-    RUN_DIR/checkpoint.evoes     the last checkpoint (``checkpoint.pt`` in runs of evoes before 0.2,
-                                 still read: the name of torch's pickles, which the file is not)
+    RUN_DIR/checkpoint.evoes     the last checkpoint (read from ``checkpoint.pt`` where only that
+                                 exists: the name earlier evoes releases gave it, torch's pickles')
     RUN_DIR/bcs/gen_NNNN.npz     each generation's per-sample BCs and mixture components
 """
 

@@ -4,9 +4,9 @@ In the spirit of ``torch.distributions``' ``arg_constraints``: ``sigma = Hyperpa
 validation.finite_positive)`` in a strategy's class body is all there is to a hyperparameter. The
 constructor checks and keeps it under its name, ``inspect.signature`` and ``help()`` show it,
 ``hyperparameters()`` reports it, a checkpoint saves it and a YAML config accepts it, each read
-from the declaration. A subclass adds rows by declaring more. One written the older way, with an
-``__init__(self, *, foo=1, **kwargs)`` of its own, gets its rows read once from that signature
-when the class is created; its ``__init__`` checks and keeps them, as it always did.
+from the declaration. A subclass adds rows by declaring more. One with an
+``__init__(self, *, foo=1, **kwargs)`` of its own gets its rows read once from that signature
+when the class is created; its ``__init__`` checks and keeps them.
 """
 
 import inspect
@@ -35,7 +35,7 @@ class Hyperparameter:
 
     def __get__(self, strategy, owner=None):
         """The declaration, read from the class; the default, read from a strategy that holds no
-        value of its own (one unpickled from before the row was declared)."""
+        value of its own (one unpickled from a file written when its class did not declare the row)."""
         return self if strategy is None else self.default
 
     def __repr__(self) -> str:

@@ -358,7 +358,7 @@ FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
 
 
 def fixture_run() -> Trainer:
-    """The run that wrote ``tests/data/main-v2.ckpt`` (2 generations, evoes main of issue 17)."""
+    """The run that wrote ``tests/data/main-v2.ckpt`` (2 generations, by an earlier evoes): it must go on loading."""
     from functools import partial
 
     from evoes.policies import MLPPolicy
@@ -515,14 +515,14 @@ def test_a_description_too_deep_to_read_back_is_never_written(tmp_path):
 
 
 def test_a_header_over_the_limit_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(checkpoint.container, "HEADER_LIMIT", 1000)  # moved to the container (issue 18)
+    monkeypatch.setattr(checkpoint.container, "HEADER_LIMIT", 1000)  # the container reads the header
     with pytest.raises(CheckpointError, match=f"{FIXTURE}: .*header is \\d+ bytes, more than the 1000"):
         Trainer.load(FIXTURE)
 
 
 def fixture_mixture_run() -> Trainer:
-    """The run that wrote ``tests/data/main-issue18-mixture.evoes`` (2 generations, evoes main before
-    issue 18's redesign): a mirrored MaxEnt mixture with observation statistics."""
+    """The run that wrote ``tests/data/main-issue18-mixture.evoes`` (2 generations, by an earlier
+    evoes, which must go on loading): a mirrored MaxEnt mixture with observation statistics."""
     from functools import partial
 
     from evoes.policies import MLPPolicy

@@ -13,7 +13,7 @@ from evoes.cli import main
 from evoes.run_folder import load_bcs, load_history
 from evoes.strategies import STRATEGIES
 
-# The issue's minimal config, as it is.
+# A minimal config: the strategy, the env and the run's length.
 MINIMAL = """\
 strategy:
   name: maxent
@@ -212,7 +212,7 @@ def test_a_run_folder_of_an_earlier_evoes_with_checkpoint_pt_still_resumes_and_p
 
 
 def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
-    """Issue 20: ``fit(log_dir=)`` writes the run's resolved config, so ``evoes resume`` goes on
+    """``fit(log_dir=)`` writes the run's resolved config, so ``evoes resume`` goes on
     with a run started from Python, bit for bit, as with one started by ``evoes train``."""
     import torch
 

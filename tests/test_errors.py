@@ -298,7 +298,7 @@ def test_fit_argument_refused(name, value, error):
 
 # -- sizes that cannot fit: refused before anything is allocated -----------------------------------
 def dense(strategy):
-    """``strategy`` with MaxEnt's kernel computed whole (N×N), as before it was computed in row blocks."""
+    """``strategy`` with MaxEnt's kernel computed whole (N×N) rather than in row blocks."""
     strategy.block_entries = None
     return strategy
 
@@ -487,7 +487,7 @@ def test_checks_cost_nothing_on_good_values():
     assert isinstance(env, BadEnv)
 
 
-# -- issue 17: security switches, checkpoint files and the CLI's errors ------------------------------
+# -- security switches, checkpoint files and the CLI's errors ----------------------------------------
 # Every boolean switch is a real bool; a path where no file can be created fails before any work;
 # a bad config, checkpoint or --out is one line on stderr naming the file, with nothing written.
 import json  # noqa: E402
@@ -675,7 +675,7 @@ def test_no_traceback_reaches_the_terminal_from_the_command(tmp_path):
         assert argv[1] in done.stderr or argv[1] == "." and "is a directory" in done.stderr
 
 
-# -- issue 17: Ray sessions and worker starts ---------------------------------------------------------
+# -- Ray sessions and worker starts -------------------------------------------------------------------
 RAY_FORMS = "'auto' (the cluster `ray start` made on this machine), 'HOST:PORT'"
 
 
@@ -769,7 +769,7 @@ def test_ray_address_variable_of_a_bad_form_is_named(monkeypatch, value):
     assert not ray.is_initialized() and trainer.generation == 0
 
 
-# -- issue 20: a first day's names ------------------------------------------------------------------
+# -- a first day's names ----------------------------------------------------------------------------
 @pytest.mark.parametrize("env_id, close", [("evoes/HalfCheeta-v5", "evoes/HalfCheetah-v5"), ("evoes/Ant-v4", "evoes/Ant-v5"),
                                            ("CartPole-v9", "CartPole-v1")])
 def test_an_unknown_env_id_suggests_the_close_ones(env_id, close):
@@ -782,7 +782,7 @@ def test_an_env_id_unlike_any_says_how_to_register_one():
         Trainer(MaxVar(population_size=4), "zzzz")
 
 
-# -- issue 20: ask/tell and callbacks ---------------------------------------------------------------
+# -- ask/tell and callbacks -------------------------------------------------------------------------
 from evoes import AskTell  # noqa: E402
 from evoes.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold  # noqa: E402
 
@@ -897,7 +897,7 @@ def test_fit_refuses_bad_callbacks(callback, error, words):
     assert trainer.generation <= 1 and not trainer.history[1:]
 
 
-# -- issue 17: validation and memory (policies, strategies, Trainer, MuJoCo env kwargs, user code) --
+# -- validation and memory (policies, strategies, Trainer, MuJoCo env kwargs, user code) ------------
 import functools  # noqa: E402
 
 import evoes  # noqa: E402
@@ -1283,7 +1283,7 @@ def test_an_error_of_evoes_raised_inside_a_user_function_passes_unchanged():
     assert not isinstance(error, UserCodeError)
 
 
-# -- issue 28: the user's policy and the env's API are user code, named on every backend and engine ---
+# -- the user's policy and the env's API are user code, named on every backend and engine -------------
 class Misbehaving(LinearPolicy):
     """A linear policy whose forward misbehaves in its third step (``kind``): raises, returns one
     output too many, or strings; ``"bind"``: raises when bound to a block's parameters."""

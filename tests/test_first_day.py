@@ -37,8 +37,8 @@ def test_other_mujoco_warnings_still_reach_python():
 
 
 def test_a_worker_imports_the_rollout_code_without_torch():
-    """Issue 20: a process worker loads its spec (policy, behaviour, env factory) and builds its
-    rollout worker without importing torch, the few seconds a worker used to spend first."""
+    """A process worker loads its spec (policy, behaviour, env factory) and builds its rollout
+    worker without importing torch, which would cost it seconds before its first block."""
     import subprocess
     import sys
 

@@ -109,8 +109,8 @@ def test_a_new_declared_hyperparameter_is_a_constructor_config_and_checkpoint_ar
         STRATEGIES._items.pop("tempered-declared-test")
 
 
-def test_a_strategy_written_the_old_way_gets_its_rows_from_its_signature_once():
-    class Old(StandardES):
+def test_a_strategy_with_an_init_of_its_own_gets_its_rows_from_its_signature_once():
+    class OwnInit(StandardES):
         def __init__(self, *, keep: int = 100, **kwargs):
             super().__init__(**kwargs)
             self.keep = keep
@@ -120,13 +120,13 @@ def test_a_strategy_written_the_old_way_gets_its_rows_from_its_signature_once():
             super().__init__(population_size=4)
             self.scale = scale
 
-    assert list(Old._rows)[-1] == "keep" and "population_size" in Old._rows
+    assert list(OwnInit._rows)[-1] == "keep" and "population_size" in OwnInit._rows
     assert list(Closed._rows) == ["scale"]  # it passes nothing on, so its base's rows are not its arguments
-    old = Old(keep=3, sigma=0.5)
-    assert old.arguments() == {**StandardES(sigma=0.5).arguments(), "keep": 3}
+    own = OwnInit(keep=3, sigma=0.5)
+    assert own.arguments() == {**StandardES(sigma=0.5).arguments(), "keep": 3}
     assert Closed(scale=3.0).arguments() == {"scale": 3.0} and Closed().population_size == 4
     with pytest.raises(TypeError, match="unexpected keyword argument 'kept'"):
-        Old(kept=3)
+        OwnInit(kept=3)
 
 
 @pytest.mark.parametrize("make,message", [

@@ -34,7 +34,7 @@ def shrunk(code: str) -> str:
     for marker, substitutions in SHRINK:
         if marker in code:
             for old, new in substitutions:
-                assert old in code, f"the README example with {marker!r} no longer contains {old!r}"
+                assert old in code, f"the README example with {marker!r} does not contain {old!r}"
                 code = code.replace(old, new)
     return code
 
