@@ -68,7 +68,7 @@ def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> None:
     own = {name: row for name, row in vars(cls).items() if isinstance(row, Hyperparameter)}
     wraps = any(row.takes_rest for row in own.values())
     assigned = own if wraps else {**inherited_assigned, **own}
-    if "__init__" in vars(cls):  # written the older way: its own __init__ takes these, and passes the rest on or not
+    if "__init__" in vars(cls):  # an __init__ of its own takes these, and passes the rest on or not
         parameters, forwards = keyword_parameters(vars(cls)["__init__"])
         signed = {p.name: Hyperparameter(p.default, p.annotation, name=p.name) for p in parameters}
         rows = {**(inherited_rows if forwards else {}), **own, **signed}
