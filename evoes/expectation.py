@@ -16,7 +16,18 @@ def expectation(values: torch.Tensor, log_prob: torch.Tensor, dim: int = 0) -> t
     log-density under the distribution being optimised) and through ``values`` themselves, so
     nested expectations such as E_z[log E_z'[k(z, z')]] are written by composing calls.
 
-    ``log_prob`` broadcasts against ``values``; a 1-D ``log_prob`` is laid along ``dim``.
+    Args:
+        values: the quantity whose expectation is estimated, one entry per sample along ``dim``.
+        log_prob: the samples' log-density; broadcasts against ``values``, and a 1-D
+            ``log_prob`` is laid along ``dim``.
+        dim: the samples' dimension of ``values``.
+
+    Returns:
+        The mean of ``values`` along ``dim``, whose gradient is the likelihood-ratio estimate.
+
+    Raises:
+        TypeError: ``values`` or ``log_prob`` is not a torch tensor.
+        ValueError: a 1-D ``log_prob`` holds another number of samples than ``values`` along ``dim``.
     """
     if not isinstance(values, torch.Tensor) or not isinstance(log_prob, torch.Tensor):
         raise TypeError("expectation: values and log_prob must be torch tensors")

@@ -33,6 +33,12 @@ class Samples:
     Sample i has parameters ``centers[component[i]] + sigma * sign[i] * table[noise_index[i]:][:d]``.
     The population draws them in groups: a mirrored pair shares its offset, component and env
     seed, with signs +1 and -1.
+
+    Attributes:
+        noise_index: (N,) int64 offsets into the noise table.
+        sign: (N,) float32 signs, +1 or -1.
+        component: (N,) int64 mixture components (all 0 for one Gaussian).
+        env_seed: (N,) seeds the samples' envs are reset with, or None.
     """
 
     noise_index: np.ndarray
@@ -44,6 +50,7 @@ class Samples:
         return len(self.noise_index)
 
     def subset(self, rows) -> "Samples":
+        """The samples at ``rows`` (an index array, a mask or a slice), as ``Samples``."""
         env_seed = None if self.env_seed is None else self.env_seed[rows]
         return Samples(self.noise_index[rows], self.sign[rows], self.component[rows], env_seed)
 
@@ -98,7 +105,18 @@ class Population:
 
     def sample(self, n: int, rng: np.random.Generator) -> Samples:
         """``n`` samples in groups (mirrored pairs, or single samples). Each group's noise offset,
-        then its component, then its env seed are drawn from ``rng``, in that order."""
+        then its component, then its env seed are drawn from ``rng``, in that order.
+
+        Args:
+            n: how many samples (even where the population is mirrored).
+            rng: the generator every draw is taken from.
+
+        Returns:
+            The ``n`` samples' descriptors.
+
+        Raises:
+            ValueError: ``n`` is odd and the population is mirrored.
+        """
         size, count = self.group_size, groups(n, self.mirrored)
         index = rng.integers(0, self.noise.max_index(self.dim), count)
         component = self._draw_components(count, rng)

@@ -30,7 +30,19 @@ class _GaussianLogProb(torch.autograd.Function):
 
 
 class IsotropicGaussian(Population):
-    """N(θ, σ²I) with learnable mean θ and fixed σ; mirrored (antithetic) sampling by default."""
+    """N(θ, σ²I) with learnable mean θ and fixed σ; mirrored (antithetic) sampling by default.
+
+    Args:
+        mean: the initial θ, flattened to float32 (a copy).
+        sigma: the fixed standard deviation σ, positive.
+        noise: the table that perturbations are read from.
+        mirrored: whether samples come in pairs θ ± σε.
+
+    Raises:
+        ValueError: ``sigma`` is not positive, ``mean`` holds a non-finite value, or the table is
+            shorter than ``mean``.
+        TypeError: ``sigma`` is not a real number or ``mirrored`` not a bool.
+    """
 
     def __init__(self, mean: torch.Tensor, sigma: float, noise: NoiseTable, mirrored: bool = True):
         sigma = validation.finite_positive("sigma", sigma)

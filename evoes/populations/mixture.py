@@ -57,6 +57,17 @@ class GaussianMixture(Population):
 
     Each sample's component is drawn from the trainer's seeded RNG; mirrored pairs share their
     component and their noise, with opposite signs.
+
+    Args:
+        means: the initial μ_k, shape (K, dim), as float32 (a copy).
+        sigma: the fixed standard deviation σ of every component, positive.
+        noise: the table that perturbations are read from.
+        mirrored: whether samples come in pairs μ_k ± σε.
+
+    Raises:
+        ValueError: ``means`` is not of shape (K, dim) with K ≥ 1 or holds a non-finite value,
+            ``sigma`` is not positive, or the table is shorter than dim.
+        TypeError: ``sigma`` is not a real number or ``mirrored`` not a bool.
     """
 
     def __init__(self, means: torch.Tensor, sigma: float, noise: NoiseTable, mirrored: bool = True):
