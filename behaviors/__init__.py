@@ -15,6 +15,20 @@ BEHAVIORS = Registry("evoes.behaviors", "behaviour")
 
 
 def register_behavior(name: str, fn: Callable[[Episode], np.ndarray], *, overwrite: bool = False):
+    """Register a behaviour by name, for ``Trainer(behavior=name)``, ``fitness=name`` and checkpoints.
+
+    Args:
+        name: a non-empty string.
+        fn: ``fn(episode)`` returns the BC, a 1-D float array of the same length every episode.
+        overwrite: replace a behaviour already registered as ``name``.
+
+    Returns:
+        ``fn``.
+
+    Raises:
+        TypeError: ``fn`` is not callable, or ``name`` is not a string.
+        ValueError: ``name`` is empty, or already registered and ``overwrite`` is False.
+    """
     if not callable(fn):
         raise TypeError(f"behaviour {name!r} must be callable, got {fn!r}")
     return BEHAVIORS.register(name, fn, overwrite=overwrite)

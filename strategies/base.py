@@ -17,10 +17,15 @@ OPTIMIZERS = ("adam", "sgd")
 
 @dataclass
 class Outcome:
-    """Per-sample results of one generation, as the strategy's loss sees them."""
+    """Per-sample results of one generation, as the strategy's loss sees them.
 
-    bc: torch.Tensor  # (N, D) float64 behaviour characteristics
-    fitness: torch.Tensor  # (N,) float64
+    Attributes:
+        bc: (N, D) float64 behaviour characteristics, one row per sample.
+        fitness: (N,) float64 fitnesses, larger is better.
+    """
+
+    bc: torch.Tensor
+    fitness: torch.Tensor
 
 
 class Strategy:
@@ -108,7 +113,19 @@ class Strategy:
         """The search distribution this strategy trains, centred on ``init_mean``.
 
         Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
-        ``rng`` and the σ of the population they start from, if any."""
+        ``rng`` and the σ of the population they start from, if any.
+
+        Args:
+            init_mean: the flat initial mean (float32).
+            noise: the ``NoiseTable`` the population's perturbations are read from.
+            initializer: ``initializer(k)`` gives k fresh random initial means (mixtures only).
+            rng: a seeded ``numpy.random.Generator`` (mixtures only).
+            source_sigma: the σ of the trained population the run starts from, if any.
+
+        Returns:
+            The ``Population`` to train: here an ``IsotropicGaussian`` with this strategy's
+            ``sigma`` and ``mirrored``.
+        """
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)
 
     def make_optimizer(self, params) -> torch.optim.Optimizer:
@@ -119,6 +136,16 @@ class Strategy:
         return torch.optim.SGD(params, lr=lr, weight_decay=l2)
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
+        """The surrogate whose gradient descent is this strategy's update.
+
+        Args:
+            outcome: the generation's per-sample BCs and fitnesses.
+            log_prob: (N,) the samples' log-density under the population, carrying its gradient.
+
+        Returns:
+            A scalar tensor to minimise (its forward value estimates -J for the strategies built on
+            ``expectation``).
+        """
         raise NotImplementedError
 
     @torch.no_grad()
@@ -160,7 +187,15 @@ class Strategy:
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """Bytes ``loss`` and its backward allocate at least: here a few float64 copies of the
         BCs (normalised, squared) and of the per-sample values, or the parts' together; checked
-        before the first generation."""
+        before the first generation.
+
+        Args:
+            population_size: the samples N of a generation.
+            bc_dim: the BC's width D.
+
+        Returns:
+            A lower bound, in bytes.
+        """
         parts = self._parts().values()
         if parts:
             return sum(part.loss_memory(population_size, bc_dim) for part in parts)

@@ -80,7 +80,17 @@ class GMM(Strategy):
         return super().loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
     def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
-        """Component 0 starts at ``init_mean``; the others at fresh random initialisations."""
+        """Component 0 starts at ``init_mean``; the others at fresh random initialisations.
+
+        Args:
+            init_mean: the flat initial mean.
+            initializer: ``initializer(k)`` gives component k's fresh random mean.
+            rng: a seeded generator (read by ``GMMSplit``).
+            source_sigma: the σ of the trained population the run starts from (read by ``GMMSplit``).
+
+        Returns:
+            The (K, dim) initial means.
+        """
         return torch.stack([init_mean] + [initializer(k) for k in range(1, self.components)])
 
     def make_population(self, init_mean, noise, *, initializer=None, rng=None, source_sigma=None):

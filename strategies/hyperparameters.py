@@ -19,7 +19,15 @@ EMPTY = inspect.Parameter.empty
 class Hyperparameter:
     """A hyperparameter: its ``default``, its ``annotation`` (the type a config gives it) and its
     ``check``, an ``evoes.validation`` function of (name, value) that returns the value normalised
-    or raises (``TypeError`` for a wrong type, ``ValueError`` for a wrong value)."""
+    or raises (``TypeError`` for a wrong type, ``ValueError`` for a wrong value).
+
+    Args:
+        default: the value a strategy gets where none is given (none: the keyword is required).
+        annotation: the type shown in the signature and given to a YAML config's value.
+        check: ``check(name, value)``, the validation function; None accepts any value.
+        name: the attribute's name, set from the class body where not given.
+        doc: one line for ``help()``, the class docstring's Hyperparameters section and the docs.
+    """
 
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
     takes_rest = False

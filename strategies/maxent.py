@@ -37,12 +37,28 @@ class MaxEnt(Strategy):
     block_entries: int | None = 5 * 2**20
 
     def kernel_matrix(self, b: torch.Tensor, others: torch.Tensor | None = None) -> torch.Tensor:
-        """φ(B̂(z') - B̂(z)) with z along the rows of ``b`` and z' along ``others`` (default: ``b``)."""
+        """φ(B̂(z') - B̂(z)) with z along the rows of ``b`` and z' along ``others`` (default: ``b``).
+
+        Args:
+            b: (N, D) normalised BCs of the samples z.
+            others: (M, D) normalised BCs of the samples z'; None for ``b`` itself.
+
+        Returns:
+            The (N, M) kernel values.
+        """
         scale = 2 * self.kernel_std**2 if self.kernel == "gaussian" else self.kernel_std**2
         return torch.cdist(b, b if others is None else others).square().div_(-scale).exp_()
 
     def density(self, b: torch.Tensor, log_prob: torch.Tensor) -> torch.Tensor:
-        """The kernel-density estimate E_z'[φ(B̂(z') - B̂(z))] at each sample z (eq. 2), block by block."""
+        """The kernel-density estimate E_z'[φ(B̂(z') - B̂(z))] at each sample z (eq. 2), block by block.
+
+        Args:
+            b: (N, D) normalised BCs.
+            log_prob: (N,) the samples' log-density, through which the gradient flows.
+
+        Returns:
+            The (N,) density at each sample, differentiable through ``expectation``.
+        """
         n = b.shape[0]
         rows = self.block_rows(n)
         if rows >= n:

@@ -39,7 +39,16 @@ class NoveltyES(Strategy):
         return self._archive
 
     def novelty(self, bc: torch.Tensor, references: torch.Tensor) -> torch.Tensor:
-        """Mean Euclidean distance of each row of ``bc`` to its k nearest ``references``."""
+        """Mean Euclidean distance of each row of ``bc`` to its k nearest ``references``.
+
+        Args:
+            bc: (N, D) the samples' BCs.
+            references: (R, D) the BCs novelty is measured against (the archive and the mean's
+                stand-in, ``references(outcome)``); k is capped at R.
+
+        Returns:
+            The (N,) novelty of each sample.
+        """
         k = min(self.k, references.shape[0])
         return torch.cdist(bc, references).topk(k, dim=1, largest=False).values.mean(dim=1)
 
