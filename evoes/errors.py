@@ -6,6 +6,11 @@ class EvaluationError(RuntimeError):
     """An env, policy or behaviour failed or produced a non-finite value during training.
 
     ``generation`` and ``sample`` say where; the last saved checkpoint is left untouched.
+
+    Args:
+        message: what failed, naming the env, policy or behaviour.
+        generation: the generation it failed in, where known.
+        sample: the sample's index in the generation, where known.
     """
 
     def __init__(self, message: str, *, generation: int | None = None, sample: int | None = None):

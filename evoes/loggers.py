@@ -97,7 +97,16 @@ class WandbLogger(Logger):
     """Each generation's scalars to a Weights & Biases run, stepped by generation, the run's
     config as the run's ``config``. ``run``: a run already started (``wandb.init()``), left open
     at the end; otherwise one is started with ``project`` and ``init`` (``wandb.init``'s
-    arguments: ``mode="offline"``, ``dir``, ``name``, ``tags``...) and finished at the end."""
+    arguments: ``mode="offline"``, ``dir``, ``name``, ``tags``...) and finished at the end.
+
+    Args:
+        project: the W&B project of a run this logger starts.
+        run: a run already started, which the logger logs to and leaves open.
+        **init: further ``wandb.init`` keywords for a run this logger starts.
+
+    Raises:
+        ImportError: wandb is not installed (``pip install 'evoes[wandb]'``).
+    """
 
     def __init__(self, project: str | None = None, *, run=None, **init):
         self.wandb = _require("wandb", "wandb")
@@ -125,7 +134,18 @@ class MLflowLogger(Logger):
     new), stepped by generation; the run's config, flattened (``strategy/sigma``), as its params.
     ``tracking_uri``: where MLflow keeps runs (``sqlite:///mlflow.db``, a server; by default
     MLflow's own), opened when the logger is made, so a store that cannot be used fails before
-    training."""
+    training.
+
+    Args:
+        experiment: the MLflow experiment's name, a non-empty str.
+        tracking_uri: where MLflow keeps runs; None for MLflow's default.
+        run_name: the MLflow run's name; None for one MLflow picks.
+        tags: tags set on the run, a dict.
+
+    Raises:
+        ImportError: mlflow is not installed (``pip install 'evoes[mlflow]'``).
+        TypeError: ``experiment`` is not a non-empty str, or ``tags`` not a dict.
+    """
 
     #: MLflow takes at most this many params and metrics in one call.
     BATCH = 100

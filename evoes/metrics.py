@@ -152,13 +152,20 @@ class Logger:
     the callbacks have added their keys, and ``close()`` when it ends, whether or not it raised."""
 
     def start(self, run: dict, history: list[dict]) -> None:
-        pass
+        """Open the destination, before the first generation; nothing by default.
+
+        Args:
+            run: the run as its config, what ``config.yaml`` holds.
+            history: the records of the generations already run (a resumed run's), else empty.
+        """
 
     def write(self, record: dict) -> None:
+        """Send one generation's record (a dict: ``generation``, ``fitness_mean``, ``bc_mean``,
+        ..., the callbacks' keys included)."""
         raise NotImplementedError
 
     def close(self) -> None:
-        pass
+        """Flush and close, when the run ends, whether or not it raised; nothing by default."""
 
     def __enter__(self):
         return self

@@ -37,9 +37,15 @@ class Needs:
 
 @dataclass
 class Trajectory:
-    """One episode step by step: ``observation`` (length + 1, k), from the reset's to the last
-    step's, of the entries ``needs.observation`` names, in that order; ``reward`` (length,);
-    ``info[key]`` (length,) from each step's info."""
+    """One episode step by step, as ``Episode.trajectory`` holds it.
+
+    Attributes:
+        needs: what was recorded (the behaviours' and the fitness's declarations joined).
+        observation: (length + 1, k) the entries ``needs.observation`` names, in that order, from
+            the reset's observation to the last step's; None where none were declared.
+        reward: (length,) each step's reward; None where it was not declared.
+        info: ``info[key]`` (length,) from each step's info, for each declared key.
+    """
 
     needs: Needs
     observation: np.ndarray | None = None
@@ -47,7 +53,11 @@ class Trajectory:
     info: dict = field(default_factory=dict)
 
     def observed(self, index: int) -> np.ndarray:
-        """The recorded observation entry ``index`` of the flat observation, at every step."""
+        """The recorded observation entry ``index`` of the flat observation, at every step.
+
+        Raises:
+            KeyError: entry ``index`` was not declared, so not recorded.
+        """
         if index not in self.needs.observation:
             raise KeyError(f"observation entry {index} was not recorded (recorded: {list(self.needs.observation)}); "
                            f"declare it with @trajectory(observation=...)")
@@ -61,6 +71,19 @@ def trajectory(*, observation=(), info=(), reward: bool = False):
         @trajectory(info=("x_position",))
         def max_x(episode):
             return np.array([episode.trajectory.info["x_position"].max()])
+
+    Args:
+        observation: an index, or indices, of the flat observation to record each step.
+        info: a key, or keys, of the step's info to record (their values must be real numbers).
+        reward: record each step's reward.
+
+    Returns:
+        A decorator that marks the function with what it reads and returns it unchanged.
+
+    Raises:
+        TypeError: ``observation`` is not an int or a sequence of them, ``info`` not a str or a
+            sequence of them, or ``reward`` not a bool.
+        ValueError: an observation index is negative or an info key empty.
     """
     if isinstance(info, str):
         info = (info,)
