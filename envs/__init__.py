@@ -21,7 +21,15 @@ def register_envs() -> None:
 
 
 def make_env(env_id: str, **kwargs) -> gym.Env:
-    """``gymnasium.make`` plus what evoes needs: Dict observations flattened into a Box."""
+    """``gymnasium.make`` plus what evoes needs: Dict observations flattened into a Box.
+
+    Args:
+        env_id: a Gymnasium id (evoes' presets are registered on import).
+        **kwargs: ``gymnasium.make``'s keywords, for the env's constructor.
+
+    Returns:
+        The env, wrapped in ``FlattenObservation`` where its observations are a Dict.
+    """
     env = gym.make(env_id, **kwargs)
     if isinstance(env.observation_space, gym.spaces.Dict):
         env = gym.wrappers.FlattenObservation(env)

@@ -40,7 +40,23 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class Preset:
-    """How evoes registers and runs one task when the user does not say otherwise."""
+    """How evoes registers and runs one task when the user does not say otherwise.
+
+    Attributes:
+        entry_point: the env class, ``"module:Class"``, as ``gymnasium.register`` takes it.
+        kwargs: the env constructor's keywords.
+        max_episode_steps: Gymnasium's ``TimeLimit`` (None: none).
+        behavior: the registered behaviour a run uses by default.
+        policy: the policy a run uses by default (``"mlp"``, ``"linear"``, ``"constant"``).
+        horizon: the episode cap a run uses by default (None: the env's own limit).
+        description: one line for ``evoes envs`` and the docs.
+        generations: ``fit()``'s default budget: the paper's generations.
+        strategy_generations: the default budget per strategy name, where it differs.
+        workers: worker processes by default (None: one per core); 0 where a rollout costs less
+            than the transfer.
+        init_params: the initial mean when neither ``init_params`` nor ``init_from`` is given
+            (None: the policy's initialisation).
+    """
 
     entry_point: str
     kwargs: dict = field(default_factory=dict)
@@ -49,15 +65,13 @@ class Preset:
     policy: str = "mlp"
     horizon: int | None = None
     description: str = ""
-    #: ``fit()``'s default budget: the paper's generations, per strategy name where they differ.
     generations: int = 100
     strategy_generations: dict = field(default_factory=dict)
-    #: Worker processes by default (None: one per core); 0 where a rollout costs less than the transfer.
     workers: int | None = None
-    #: The initial mean when neither ``init_params`` nor ``init_from`` is given (None: the policy's init).
     init_params: tuple | None = None
 
     def default_generations(self, strategy_name: str) -> int:
+        """``fit()``'s default budget for the strategy registered as ``strategy_name``."""
         return self.strategy_generations.get(strategy_name, self.generations)
 
 

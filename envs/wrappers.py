@@ -58,7 +58,18 @@ class FlatGoalEnv(gym.Env):
 
 
 def make_maze(maze_id: str, **kwargs) -> gym.Env:
-    """A gymnasium-robotics maze with its position in ``info`` and its Dict observation flattened."""
+    """A gymnasium-robotics maze with its position in ``info`` and its Dict observation flattened.
+
+    Args:
+        maze_id: a gymnasium-robotics id, such as ``"PointMaze_UMaze-v3"``.
+        **kwargs: ``gymnasium.make``'s keywords for it.
+
+    Returns:
+        The maze wrapped in ``FlatGoalEnv``.
+
+    Raises:
+        ImportError: gymnasium-robotics is not installed.
+    """
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
@@ -68,7 +79,16 @@ def make_maze(maze_id: str, **kwargs) -> gym.Env:
 class ForwardProgressReward(gym.Wrapper):
     """Reward = the step's progress along +x (info ``x_position``), or along -x with
     ``direction=-1``, so an episode's return is its signed distance travelled: the fast-adaptation
-    task of the paper's 5.3 for reward-based learners such as PPO."""
+    task of the paper's 5.3 for reward-based learners such as PPO.
+
+    Args:
+        env: a MuJoCo locomotion env (its x from ``info["x_position"]``, else ``qpos[0]``).
+        direction: 1 rewards progress along +x, -1 along -x.
+
+    Raises:
+        TypeError: ``direction`` is not an integer.
+        ValueError: ``direction`` is neither 1 nor -1.
+    """
 
     def __init__(self, env: gym.Env, direction: int = 1):
         super().__init__(env)
