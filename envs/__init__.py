@@ -1,5 +1,7 @@
 """Gymnasium envs, wrappers and presets for the paper's tasks; importing this registers them."""
 
+from typing import Any
+
 import gymnasium as gym
 
 from evoes.envs import mujoco_messages
@@ -20,7 +22,7 @@ def register_envs() -> None:
             )
 
 
-def make_env(env_id: str, **kwargs) -> gym.Env:
+def make_env(env_id: str, **kwargs: Any) -> gym.Env:
     """``gymnasium.make`` plus what evoes needs: Dict observations flattened into a Box.
 
     Args:

@@ -1,5 +1,7 @@
 """Small Gymnasium wrappers that record what behaviour extractors need."""
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 
@@ -57,7 +59,7 @@ class FlatGoalEnv(gym.Env):
         self._flat.close()
 
 
-def make_maze(maze_id: str, **kwargs) -> gym.Env:
+def make_maze(maze_id: str, **kwargs: Any) -> gym.Env:
     """A gymnasium-robotics maze with its position in ``info`` and its Dict observation flattened.
 
     Args:

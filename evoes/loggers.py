@@ -10,6 +10,7 @@ scalars TensorBoard gets, stepped by generation.
 
 import importlib
 import time
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -108,7 +109,7 @@ class WandbLogger(Logger):
         ImportError: wandb is not installed (``pip install 'evoes[wandb]'``).
     """
 
-    def __init__(self, project: str | None = None, *, run=None, **init):
+    def __init__(self, project: str | None = None, *, run: Any = None, **init: Any):
         self.wandb = _require("wandb", "wandb")
         self.project, self.given, self.init = project, run, init
         self.run = None

@@ -7,7 +7,7 @@ and hand it over as ``Episode.trajectory``. A run whose behaviours declare nothi
 """
 
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,7 +65,8 @@ class Trajectory:
 
 
 @validation.keyword_hints
-def trajectory(*, observation=(), info=(), reward: bool = False):
+def trajectory(*, observation: int | Sequence[int] = (), info: str | Sequence[str] = (),
+               reward: bool = False) -> Callable[[Callable], Callable]:
     """Declare what a behaviour (or fitness) reads of its episode's steps::
 
         @trajectory(info=("x_position",))

@@ -4,6 +4,19 @@ In the spirit of ``torch.distributions.constraints``: one small function per kin
 so a hyperparameter is checked the same way wherever it appears. A wrong type raises
 ``TypeError``, a wrong value ``ValueError``; both name the argument, the value and what is allowed.
 Numpy scalars are accepted wherever Python ones are; booleans are refused where numbers are meant.
+
+Each check is ``check(name, value)`` (a ``Hyperparameter``'s ``check`` is one):
+
+    Args:
+        name: the argument as the error names it (``"sigma"``, ``"strategy.lr"``).
+        value: what was given.
+
+    Returns:
+        The value normalised (a Python ``int``, ``float``, ``bool``, ``tuple``...).
+
+    Raises:
+        TypeError: the value is of the wrong type.
+        ValueError: the value is of the right type but not allowed.
 """
 
 import difflib
@@ -43,10 +56,12 @@ def integer(name: str, value, *, minimum: int | None = None) -> int:
 
 
 def positive_int(name: str, value) -> int:
+    """An integer >= 1 (see ``integer``)."""
     return integer(name, value, minimum=1)
 
 
 def non_negative_int(name: str, value) -> int:
+    """An integer >= 0 (see ``integer``)."""
     return integer(name, value, minimum=0)
 
 
@@ -73,6 +88,7 @@ def extended_real(name: str, value) -> float:
 
 
 def finite_positive(name: str, value) -> float:
+    """A finite real number > 0, as a float."""
     value = real(name, value)
     if not value > 0:
         raise ValueError(f"{name} must be positive (a finite number > 0), got {value}")
@@ -80,6 +96,7 @@ def finite_positive(name: str, value) -> float:
 
 
 def non_negative(name: str, value) -> float:
+    """A finite real number >= 0, as a float."""
     value = real(name, value)
     if not value >= 0:
         raise ValueError(f"{name} must be non-negative (a finite number >= 0), got {value}")
@@ -87,6 +104,7 @@ def non_negative(name: str, value) -> float:
 
 
 def probability(name: str, value) -> float:
+    """A real number in [0, 1], as a float."""
     value = real(name, value)
     if not 0.0 <= value <= 1.0:
         raise ValueError(f"{name} must be a probability in [0, 1], got {value}")

@@ -5,10 +5,12 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Callable
 
+import numpy as np
 import torch
 
 from evoes import validation
-from evoes.populations import IsotropicGaussian
+from evoes.noise_table import NoiseTable
+from evoes.populations import IsotropicGaussian, Population
 from evoes.populations.base import groups
 from evoes.strategies.hyperparameters import Hyperparameter, declare
 
@@ -109,7 +111,9 @@ class Strategy:
         """The hyperparameters every strategy has, as this one holds them."""
         return {key: getattr(self, key) for key in Strategy._rows}
 
-    def make_population(self, init_mean: torch.Tensor, noise, *, initializer=None, rng=None, source_sigma=None):
+    def make_population(self, init_mean: torch.Tensor, noise: NoiseTable, *,
+                        initializer: Callable[[int], torch.Tensor] | None = None, rng: np.random.Generator | None = None,
+                        source_sigma: float | None = None) -> Population:
         """The search distribution this strategy trains, centred on ``init_mean``.
 
         Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
@@ -124,7 +128,7 @@ class Strategy:
 
         Returns:
             The ``Population`` to train: here an ``IsotropicGaussian`` with this strategy's
-            ``sigma`` and ``mirrored``.
+                ``sigma`` and ``mirrored``.
         """
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)
 
@@ -143,8 +147,8 @@ class Strategy:
             log_prob: (N,) the samples' log-density under the population, carrying its gradient.
 
         Returns:
-            A scalar tensor to minimise (its forward value estimates -J for the strategies built on
-            ``expectation``).
+            A scalar tensor to minimise (its forward value estimates -J for the strategies built
+                on ``expectation``).
         """
         raise NotImplementedError
 

@@ -1,5 +1,7 @@
 """Gaussian-mixture populations for meta-learning specialists (paper, 5.4): vanilla and splitting."""
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -79,7 +81,8 @@ class GMM(Strategy):
         """The base's, plus the responsibilities of each sample for each component."""
         return super().loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
-    def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
+    def initial_means(self, init_mean: torch.Tensor, initializer: Callable[[int], torch.Tensor], rng: np.random.Generator,
+                      source_sigma: float | None) -> torch.Tensor:
         """Component 0 starts at ``init_mean``; the others at fresh random initialisations.
 
         Args:

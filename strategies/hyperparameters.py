@@ -10,6 +10,8 @@ when the class is created; its ``__init__`` checks and keeps them.
 """
 
 import inspect
+from collections.abc import Callable
+from typing import Any
 
 from evoes.signatures import keyword_parameters
 
@@ -32,7 +34,8 @@ class Hyperparameter:
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
     takes_rest = False
 
-    def __init__(self, default=EMPTY, annotation=EMPTY, check=None, *, name: str | None = None, doc: str = ""):
+    def __init__(self, default: Any = EMPTY, annotation: Any = EMPTY, check: Callable[[str, Any], Any] | None = None, *,
+                 name: str | None = None, doc: str = ""):
         self.default, self.annotation, self.check, self.name = default, annotation, check, name
         self.__doc__ = doc
 

@@ -4,13 +4,15 @@ The package registers ``standard``, ``maxvar``, ``maxent``, ``gmm``, ``gmm-split
 ``nsr`` and ``quality-evolvability``; a third-party package can add its own.
 """
 
+from typing import Any
+
 from evoes.registry import Registry
 from evoes.strategies.base import Strategy
 
 STRATEGIES = Registry("evoes.strategies", "strategy")
 
 
-def get_strategy(name: str, **hyperparameters) -> Strategy:
+def get_strategy(name: str, **hyperparameters: Any) -> Strategy:
     """The strategy registered as ``name``, built with ``hyperparameters``.
 
     Args:
