@@ -1,5 +1,7 @@
 """Built-in behaviour characteristics: functions of a finished episode."""
 
+from collections.abc import Callable
+
 import numpy as np
 
 from evoes.episode import Episode
@@ -81,10 +83,18 @@ DIMENSIONS = {
 }
 
 
-def dimension_names(behavior, width: int) -> list[str]:
+def dimension_names(behavior: str | Callable, width: int) -> list[str]:
     """Names of the ``width`` dimensions of ``behavior`` (a registered name or a function): its
     declared ``dimensions``, the built-ins' above, ``obs[j]`` for ``final_obs`` (observation
-    indices, not positions), else ``NAME[j]``."""
+    indices, not positions), else ``NAME[j]``.
+
+    Args:
+        behavior: a registered behaviour name or a behaviour function.
+        width: how many values the behaviour returns.
+
+    Returns:
+        One name per dimension, ``width`` of them.
+    """
     name = behavior if isinstance(behavior, str) else getattr(behavior, "__name__", None) or "BC"
     declared = getattr(behavior, "dimensions", None) if not isinstance(behavior, str) else None
     if declared is None and isinstance(behavior, str):

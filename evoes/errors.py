@@ -43,7 +43,15 @@ _COMBINED: dict[type, type] = {}
 
 def user_code_error(message: str, error: Exception) -> UserCodeError:
     """A ``UserCodeError`` with ``message`` that is also an instance of ``type(error)``; a plain
-    one where that class cannot be combined (raise it ``from error``)."""
+    one where that class cannot be combined (raise it ``from error``).
+
+    Args:
+        message: what the user's function was and what it raised.
+        error: the exception it raised.
+
+    Returns:
+        The error to raise, not raised here.
+    """
     cls = type(error)
     try:
         if cls not in _COMBINED:

@@ -22,14 +22,18 @@ from package_names import exports, package_dirs  # noqa: E402
 
 
 def declaration(node) -> tuple[str, str | None, str | None] | None:
-    """(doc, default, type) of an attribute assigned ``Hyperparameter(default, type, ..., doc="...")``
-    (any call with a string ``doc=`` keyword), as source text; None for any other attribute."""
+    """(doc, default, type) of an attribute assigned a call with a string ``doc=`` keyword, as
+    source text: ``Hyperparameter(default, type, ..., doc="...")`` gives all three, a run setting's
+    ``setting(default, check, ..., doc="...")`` its doc and default (its type is the field's own
+    annotation); None for any other attribute."""
     value = getattr(node, "value", None)
     if not isinstance(value, ast.Call):
         return None
     for keyword in value.keywords:
         if keyword.arg == "doc" and isinstance(keyword.value, ast.Constant) and isinstance(keyword.value.value, str):
-            default, kind = (ast.unparse(arg) for arg in value.args[:2]) if len(value.args) >= 2 else (None, None)
+            default = ast.unparse(value.args[0]) if value.args else None
+            hyperparameter = isinstance(value.func, ast.Name) and value.func.id == "Hyperparameter"
+            kind = ast.unparse(value.args[1]) if hyperparameter and len(value.args) >= 2 else None
             return keyword.value.value, default, kind
     return None
 
@@ -46,7 +50,9 @@ class LazyExports(griffe.Extension):
         if attr.docstring is None:
             attr.docstring = griffe.Docstring(doc, parent=attr)
         if default is not None:
-            attr.value, attr.annotation = default, kind
+            attr.value = default
+        if kind is not None:
+            attr.annotation = kind
 
     def on_package(self, *, pkg: griffe.Module, loader: griffe.GriffeLoader, **kwargs) -> None:
         if pkg.name != "evoes":
