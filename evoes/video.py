@@ -45,7 +45,25 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
            fps: int | None = None, env_kwargs: dict | None = None) -> list[dict]:
     """Write one video of the mean policy (each component's centre for a mixture) followed by
     ``samples`` perturbations θ + σε drawn with ``seed``; returns one dict per episode (label,
-    return, length, first and last frame)."""
+    return, length, first and last frame).
+
+    Args:
+        trainer: the ``Trainer`` whose population is shown; its env must have a Gymnasium id.
+        path: the video file, ``.mp4`` or ``.gif``.
+        samples: how many perturbations follow the mean(s).
+        horizon: the most steps of each episode (default: the run's, else the env's time limit).
+        seed: the seed the perturbations are drawn with; episode i is reset with ``seed + i``.
+        fps: frames a second (default: the env's ``render_fps``; a GIF at most 10).
+        env_kwargs: keywords for ``gymnasium.make`` beside the run's ``env_kwargs``.
+
+    Returns:
+        One dict per episode, in the order they are shown.
+
+    Raises:
+        ValueError: ``path`` is not an ``.mp4`` or ``.gif`` or cannot be written, the run has no
+            env id, the env does not render ``rgb_array`` frames, or neither the run nor the env
+            limits an episode's length.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     from evoes.envs import make_env
 
