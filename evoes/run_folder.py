@@ -6,7 +6,7 @@ what ``resume``, ``plot``, ``render``, ``export`` and the experiments' figures r
     RUN_DIR/progress.csv         the same, one column per value
     RUN_DIR/events.out.tfevents.*  TensorBoard (and RUN_DIR/by_env_steps/)
     RUN_DIR/checkpoint.evoes     the last checkpoint (read from ``checkpoint.pt`` where only that
-                                 exists: the name earlier evoes releases gave it, torch's pickles')
+                                 exists: the name earlier versions of evoes gave it, torch's pickles')
     RUN_DIR/bcs/gen_NNNN.npz     each generation's per-sample BCs and mixture components
 """
 
