@@ -1,5 +1,7 @@
 """Gymnasium envs, wrappers and presets for the paper's tasks; importing this registers them."""
 
+from typing import Any
+
 import gymnasium as gym
 
 from evoes.envs import mujoco_messages
@@ -20,8 +22,16 @@ def register_envs() -> None:
             )
 
 
-def make_env(env_id: str, **kwargs) -> gym.Env:
-    """``gymnasium.make`` plus what evoes needs: Dict observations flattened into a Box."""
+def make_env(env_id: str, **kwargs: Any) -> gym.Env:
+    """``gymnasium.make`` plus what evoes needs: Dict observations flattened into a Box.
+
+    Args:
+        env_id: a Gymnasium id (evoes' presets are registered on import).
+        **kwargs: ``gymnasium.make``'s keywords, for the env's constructor.
+
+    Returns:
+        The env, wrapped in ``FlattenObservation`` where its observations are a Dict.
+    """
     env = gym.make(env_id, **kwargs)
     if isinstance(env.observation_space, gym.spaces.Dict):
         env = gym.wrappers.FlattenObservation(env)

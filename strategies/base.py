@@ -5,10 +5,12 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Callable
 
+import numpy as np
 import torch
 
 from evoes.util import validation
-from evoes.populations import IsotropicGaussian
+from evoes.search.noise_table import NoiseTable
+from evoes.populations import IsotropicGaussian, Population
 from evoes.populations.base import groups
 from evoes.strategies.hyperparameters import Hyperparameter, declare
 
@@ -17,10 +19,15 @@ OPTIMIZERS = ("adam", "sgd")
 
 @dataclass
 class Outcome:
-    """Per-sample results of one generation, as the strategy's loss sees them."""
+    """Per-sample results of one generation, as the strategy's loss sees them.
 
-    bc: torch.Tensor  # (N, D) float64 behaviour characteristics
-    fitness: torch.Tensor  # (N,) float64
+    Attributes:
+        bc: (N, D) float64 behaviour characteristics, one row per sample.
+        fitness: (N,) float64 fitnesses, larger is better.
+    """
+
+    bc: torch.Tensor
+    fitness: torch.Tensor
 
 
 class Strategy:
@@ -110,11 +117,25 @@ class Strategy:
         mirroring, fitness), as this one holds them: what a mixture's base hands its owner."""
         return {key: getattr(self, key) for key in Strategy._rows}
 
-    def make_population(self, init_mean: torch.Tensor, noise, *, initializer=None, rng=None, source_sigma=None):
+    def make_population(self, init_mean: torch.Tensor, noise: NoiseTable, *,
+                        initializer: Callable[[int], torch.Tensor] | None = None, rng: np.random.Generator | None = None,
+                        source_sigma: float | None = None) -> Population:
         """The search distribution this strategy trains, centred on ``init_mean``.
 
         Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
-        ``rng`` and the σ of the population they start from, if any."""
+        ``rng`` and the σ of the population they start from, if any.
+
+        Args:
+            init_mean: the flat initial mean (float32).
+            noise: the ``NoiseTable`` the population's perturbations are read from.
+            initializer: ``initializer(k)`` gives k fresh random initial means (mixtures only).
+            rng: a seeded ``numpy.random.Generator`` (mixtures only).
+            source_sigma: the σ of the trained population the run starts from, if any.
+
+        Returns:
+            The ``Population`` to train: here an ``IsotropicGaussian`` with this strategy's
+                ``sigma`` and ``mirrored``.
+        """
         return IsotropicGaussian(init_mean, self.sigma, noise, mirrored=self.mirrored)
 
     def make_optimizer(self, params) -> torch.optim.Optimizer:
@@ -125,6 +146,16 @@ class Strategy:
         return torch.optim.SGD(params, lr=lr, weight_decay=l2)
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
+        """The surrogate whose gradient descent is this strategy's update.
+
+        Args:
+            outcome: the generation's per-sample BCs and fitnesses.
+            log_prob: (N,) the samples' log-density under the population, carrying its gradient.
+
+        Returns:
+            A scalar tensor to minimise (its forward value estimates -J for the strategies built
+                on ``expectation``).
+        """
         raise NotImplementedError
 
     @torch.no_grad()
@@ -166,7 +197,15 @@ class Strategy:
     def loss_memory(self, population_size: int, bc_dim: int) -> int:
         """Bytes ``loss`` and its backward allocate at least: here a few float64 copies of the
         BCs (normalised, squared) and of the per-sample values, or the parts' together; checked
-        before the first generation."""
+        before the first generation.
+
+        Args:
+            population_size: the samples N of a generation.
+            bc_dim: the BC's width D.
+
+        Returns:
+            A lower bound, in bytes.
+        """
         parts = self._parts().values()
         if parts:
             return sum(part.loss_memory(population_size, bc_dim) for part in parts)

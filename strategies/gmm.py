@@ -1,5 +1,7 @@
 """Gaussian-mixture populations for meta-learning specialists (paper, 5.4): vanilla and splitting."""
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -84,8 +86,19 @@ class GMM(Strategy):
         """The base's, plus the responsibilities of each sample for each component."""
         return super().loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
-    def initial_means(self, init_mean: torch.Tensor, initializer, rng: np.random.Generator, source_sigma: float | None):
-        """Component 0 starts at ``init_mean``; the others at fresh random initialisations."""
+    def initial_means(self, init_mean: torch.Tensor, initializer: Callable[[int], torch.Tensor], rng: np.random.Generator,
+                      source_sigma: float | None) -> torch.Tensor:
+        """Component 0 starts at ``init_mean``; the others at fresh random initialisations.
+
+        Args:
+            init_mean: the flat initial mean.
+            initializer: ``initializer(k)`` gives component k's fresh random mean.
+            rng: a seeded generator (read by ``GMMSplit``).
+            source_sigma: the σ of the trained population the run starts from (read by ``GMMSplit``).
+
+        Returns:
+            The (K, dim) initial means.
+        """
         return torch.stack([init_mean] + [initializer(k) for k in range(1, self.components)])
 
     def make_population(self, init_mean, noise, *, initializer=None, rng=None, source_sigma=None):

@@ -4,12 +4,14 @@ In the spirit of ``torch.distributions``' ``arg_constraints``: ``sigma = Hyperpa
 validation.finite_positive)`` in a strategy's class body is all there is to a hyperparameter. The
 constructor checks and keeps it under its name, ``inspect.signature`` and ``help()`` show it,
 ``hyperparameters()`` reports it, a checkpoint saves it and a YAML config accepts it, each read
-from the declaration. A subclass adds rows by declaring more. One written the older way, with an
-``__init__(self, *, foo=1, **kwargs)`` of its own, gets its rows read once from that signature
-when the class is created; its ``__init__`` checks and keeps them, as it always did.
+from the declaration. A subclass adds rows by declaring more. One with an
+``__init__(self, *, foo=1, **kwargs)`` of its own gets its rows read once from that signature
+when the class is created; its ``__init__`` checks and keeps them.
 """
 
 import inspect
+from collections.abc import Callable
+from typing import Any
 
 from evoes.util.signatures import keyword_parameters
 
@@ -19,12 +21,21 @@ EMPTY = inspect.Parameter.empty
 class Hyperparameter:
     """A hyperparameter: its ``default``, its ``annotation`` (the type a config gives it) and its
     ``check``, an ``evoes.util.validation`` function of (name, value) that returns the value normalised
-    or raises (``TypeError`` for a wrong type, ``ValueError`` for a wrong value)."""
+    or raises (``TypeError`` for a wrong type, ``ValueError`` for a wrong value).
+
+    Args:
+        default: the value a strategy gets where none is given (none: the keyword is required).
+        annotation: the type shown in the signature and given to a YAML config's value.
+        check: ``check(name, value)``, the validation function; None accepts any value.
+        name: the attribute's name, set from the class body where not given.
+        doc: one line for ``help()``, the class docstring's Hyperparameters section and the docs.
+    """
 
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
     takes_rest = False
 
-    def __init__(self, default=EMPTY, annotation=EMPTY, check=None, *, name: str | None = None, doc: str = ""):
+    def __init__(self, default: Any = EMPTY, annotation: Any = EMPTY, check: Callable[[str, Any], Any] | None = None, *,
+                 name: str | None = None, doc: str = ""):
         self.default, self.annotation, self.check, self.name = default, annotation, check, name
         self.__doc__ = doc
 
@@ -35,7 +46,7 @@ class Hyperparameter:
 
     def __get__(self, strategy, owner=None):
         """The declaration, read from the class; the default, read from a strategy that holds no
-        value of its own (one unpickled from before the row was declared)."""
+        value of its own (one unpickled from a file written when its class did not declare the row)."""
         return self if strategy is None else self.default
 
     def __repr__(self) -> str:
@@ -68,7 +79,7 @@ def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> tuple[dict, 
     own = {name: row for name, row in vars(cls).items() if isinstance(row, Hyperparameter)}
     wraps = any(row.takes_rest for row in own.values())
     assigned = own if wraps else {**inherited_assigned, **own}
-    if "__init__" in vars(cls):  # written the older way: its own __init__ takes these, and passes the rest on or not
+    if "__init__" in vars(cls):  # an __init__ of its own takes these, and passes the rest on or not
         parameters, forwards = keyword_parameters(vars(cls)["__init__"])
         signed = {p.name: Hyperparameter(p.default, p.annotation, name=p.name) for p in parameters}
         rows = {**(inherited_rows if forwards else {}), **own, **signed}

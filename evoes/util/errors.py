@@ -6,6 +6,11 @@ class EvaluationError(RuntimeError):
     """An env, policy or behaviour failed or produced a non-finite value during training.
 
     ``generation`` and ``sample`` say where; the last saved checkpoint is left untouched.
+
+    Args:
+        message: what failed, naming the env, policy or behaviour.
+        generation: the generation it failed in, where known.
+        sample: the sample's index in the generation, where known.
     """
 
     def __init__(self, message: str, *, generation: int | None = None, sample: int | None = None):
@@ -38,7 +43,15 @@ _COMBINED: dict[type, type] = {}
 
 def user_code_error(message: str, error: Exception) -> UserCodeError:
     """A ``UserCodeError`` with ``message`` that is also an instance of ``type(error)``; a plain
-    one where that class cannot be combined (raise it ``from error``)."""
+    one where that class cannot be combined (raise it ``from error``).
+
+    Args:
+        message: what the user's function was and what it raised.
+        error: the exception it raised.
+
+    Returns:
+        The error to raise, not raised here.
+    """
     cls = type(error)
     try:
         if cls not in _COMBINED:
