@@ -178,7 +178,7 @@ class Trainer:
 
     def behaviour_width(self) -> int | None:
         """How many values the run's behaviour returns, where that is known before a generation:
-        from a generation run or restored, else from the behaviour itself (``behaviors.width``)."""
+        from a generation run or restored, else from the behaviour itself (``evoes.behaviors.width``)."""
         if self.search is not None and self.search.bc_dim is not None:
             return self.search.bc_dim
         if self.search is not None and self.history and isinstance(self.history[-1].get("bc_mean"), list):
@@ -294,16 +294,28 @@ class Trainer:
         return self.backend.evaluate(request)
 
     @validation.keyword_hints
-    def sample_behaviors(self, n: int, *, seed: int | None = None, components: bool = False):
+    def sample_behaviors(self, n: int, *, seed: int | None = None,
+                         components: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """The BCs of ``n`` fresh samples of the current population, an ``(n, bc_dim)`` array.
 
         What the paper's heat-maps show: the behaviours of the population itself, not of the
         training samples. The samples are rolled out on the trainer's backend and engine with the
         current observation statistics, but from their own RNG (``seed``, by default derived from
         the trainer's seed and generation), so training's RNG stream, optimizer and observation
-        statistics are untouched: a ``fit`` after this call is the ``fit`` it would have been. With
-        ``components=True``, returns ``(bcs, component)``, the mixture component of each sample
-        (all 0 for a Gaussian)."""
+        statistics are untouched: a ``fit`` after this call is the ``fit`` it would have been.
+
+        Args:
+            n: how many samples.
+            seed: their RNG's seed; by default derived from the trainer's seed and generation.
+            components: also return each sample's mixture component (all 0 for a Gaussian).
+
+        Returns:
+            The ``(n, bc_dim)`` BCs, or ``(bcs, component)`` with ``components=True``.
+
+        Raises:
+            InsufficientMemoryError: ``n`` samples do not fit in memory.
+            EvaluationError: a behaviour that is not finite, naming the env and generation.
+        """
         n = validation.positive_int("n", n)
         seed = validation.optional(validation.non_negative_int, "seed", seed)
         components = validation.boolean("components", components)
@@ -316,11 +328,21 @@ class Trainer:
         result_checks.finite(result.bc, "behaviour", _name(self.behavior, "behavior"), self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, *,
-                component: int | None = None):
-        """stable-baselines3's ``predict`` for the population's mean policy (a mixture's
-        ``component``): ``(actions, None)`` for one observation or a batch, acting as the rollouts
-        do with the current observation statistics (see ``evoes.outputs.mean_policy``)."""
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False, *,
+                component: int | None = None) -> tuple[np.ndarray, None]:
+        """stable-baselines3's ``predict`` for the population's mean policy: acting as the rollouts
+        do, with the current observation statistics (see ``evoes.outputs.mean_policy``).
+
+        Args:
+            observation: one observation or a batch.
+            state: SB3's recurrent state, ignored (the policies are feed-forward).
+            episode_start: SB3's episode starts, ignored.
+            deterministic: SB3's flag; the mean policy is deterministic either way.
+            component: a mixture's component (default 0).
+
+        Returns:
+            ``(actions, None)``, as SB3's ``predict``.
+        """
         return mean_policy.of_trainer(self, component).predict(observation, state, episode_start, deterministic)
 
     def _check(self, result, g: int) -> None:
