@@ -70,6 +70,36 @@ class FaultyEnv(gym.Env):
         return obs, float(np.sum(action)), False, self.t >= 10, {}
 
 
+class BadEnv(gym.Env):
+    """Five-step episodes; from its second episode on, ``fault`` puts ``value`` in the
+    observation (``"obs"``: at step 2, ``"reset_obs"``: at reset) or the reward (at step 2)."""
+
+    def __init__(self, fault=None, value=None):
+        self.fault, self.value = fault, value
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.episodes = 0
+
+    def _faulty(self, kind):
+        return self.fault == kind and self.episodes >= 2
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.episodes += 1
+        self.t = 0
+        obs = self.np_random.normal(size=3).astype(np.float32)
+        return (self.value if self._faulty("reset_obs") else obs), {}
+
+    def step(self, action):
+        self.t += 1
+        obs, reward = self.np_random.normal(size=3).astype(np.float32), float(np.sum(action))
+        if self.t == 2 and self._faulty("obs"):
+            obs = self.value
+        if self.t == 2 and self._faulty("reward"):
+            reward = self.value
+        return obs, reward, False, self.t >= 5, {}
+
+
 class WritesAFile:
     """Unpickling this writes ``target``: what a malicious checkpoint would do."""
 

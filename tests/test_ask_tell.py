@@ -11,8 +11,10 @@ import torch
 from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
 from evoes import checkpoint, resources
 from evoes.populations import Samples
+from refusals import raises
 
 ENV = "evoes/InterferencePattern-v0"
+NAN, INF = float("nan"), float("inf")
 
 
 def replayed(strategy, env, generations=3, **trainer_kwargs):
@@ -277,3 +279,73 @@ def test_rebuilding_many_samples_is_estimated_first(monkeypatch):
     assert es.parameters_of([0, 1]).shape == (2, 1000)
     with pytest.raises(InsufficientMemoryError, match="lower the number of indices"):
         es.parameters_of(np.zeros(10**5, dtype=np.int64))
+
+
+def asked(n=4, dim=2, **kwargs):
+    es = AskTell(MaxVar(population_size=n, sigma=0.1), init_params=np.zeros(dim), **kwargs)
+    es.ask()
+    return es
+
+
+TELL_CASES = [
+    ({"bcs": np.zeros(4), "fitness": np.zeros(4)}, ValueError, ["bcs must have shape (4, D)", "got shape (4,)"]),
+    ({"bcs": np.zeros((3, 2)), "fitness": np.zeros(4)}, ValueError, ["bcs must have shape (4, D)", "got shape (3, 2)"]),
+    ({"bcs": np.zeros((4, 2, 1)), "fitness": np.zeros(4)}, ValueError, ["bcs must have shape (4, D)", "(4, 2, 1)"]),
+    ({"bcs": np.zeros((4, 0)), "fitness": np.zeros(4)}, ValueError, ["bcs must have shape (4, D)", "(4, 0)"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros((4, 1))}, ValueError, ["fitness must have shape (4,)", "(4, 1)"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(5)}, ValueError, ["fitness must have shape (4,)", "(5,)"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": 1.0}, ValueError, ["fitness must have shape (4,)", "got shape ()"]),
+    ({"bcs": [[0.0], [NAN], [0.0], [INF]], "fitness": np.zeros(4)}, ValueError, ["bcs must be finite", "sample 1", "2 of 4"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": [0.0, 0.0, 0.0, -INF]}, ValueError, ["fitness must be finite", "sample 3"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": torch.tensor([0.0, NAN, 0.0, 0.0])}, ValueError, ["fitness must be finite"]),
+    ({"bcs": "0101", "fitness": np.zeros(4)}, TypeError, ["bcs must be an array of real numbers"]),
+    ({"bcs": np.zeros((4, 1), dtype=bool), "fitness": np.zeros(4)}, TypeError, ["bcs", "bool values"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": [None] * 4}, TypeError, ["fitness must be an array of real numbers"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, -1, 3]}, ValueError, ["lengths", "non-negative"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, 1.5, 3]}, ValueError, ["lengths", "whole numbers"]),
+    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2]}, ValueError, ["lengths must have shape (4,)"]),
+]
+
+
+@pytest.mark.parametrize("kwargs,error,words", TELL_CASES, ids=[str(i) for i in range(len(TELL_CASES))])
+def test_tell_refuses_bad_results_and_changes_nothing(kwargs, error, words):
+    es = asked()
+    params = es.parameters_of()
+    raises(error, lambda: es.tell(**kwargs), *words)
+    assert es.generation == 0 and es.history == [] and np.array_equal(es.parameters_of(), params)
+    es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4))  # still asked: the good results go in
+    assert es.generation == 1
+
+
+def test_ask_and_tell_out_of_order():
+    es = AskTell(MaxVar(population_size=4), init_params=[0.0])
+    raises(RuntimeError, lambda: es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4)), "no samples asked for", "call ask() first")
+    raises(RuntimeError, lambda: es.parameters_of(), "no samples asked for")
+    es.ask()
+    raises(RuntimeError, es.ask, "ask() was called twice without tell()", "generation 0")
+    es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4))
+    raises(RuntimeError, lambda: es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4)), "no samples asked for")
+    es.ask()
+    raises(ValueError, lambda: es.tell(bcs=np.zeros((4, 2)), fitness=np.zeros(4)), "bcs must have 1 values per sample", "got 2")
+
+
+@pytest.mark.parametrize(
+    "make,error,words",
+    [
+        (lambda: AskTell(MaxVar(population_size=4), init_params=[[0.0, 1.0]] * 2), ValueError, ["init_params must have shape (P,)"]),
+        (lambda: AskTell(GMM(components=3, population_size=6), init_params=[0.0]), ValueError, ["(3, P), one mean per component"]),
+        (lambda: AskTell(MaxVar(population_size=4), init_params=[]), ValueError, ["init_params must have shape (P,)"]),
+        (lambda: AskTell(MaxVar(population_size=4), init_params=[NAN]), ValueError, ["init_params must be finite"]),
+        (lambda: AskTell(MaxVar(population_size=4), init_params="theta"), TypeError, ["init_params"]),
+        (lambda: AskTell(MaxVar, init_params=[0.0]), TypeError, ["strategy must be a Strategy instance"]),
+        (lambda: AskTell("maxvr", init_params=[0.0]), ValueError, ["maxvar"]),
+        (lambda: AskTell(MaxVar(population_size=4), init_params=[0.0], seed=-1), ValueError, ["seed"]),
+        (lambda: AskTell(MaxVar(population_size=4), init_params=[0.0], noise_table_size=0), ValueError, ["noise_table_size"]),
+        (lambda: asked().ask(dense="no"), TypeError, ["dense must be True or False"]),
+        (lambda: asked().parameters_of(4), ValueError, ["index must be within the 4 samples"]),
+        (lambda: asked().parameters_of(1.5), TypeError, ["index must be an integer"]),
+        (lambda: asked().save(""), TypeError, ["path"]),
+    ],
+)
+def test_ask_tell_arguments_refused(make, error, words):
+    raises(error, make, *words)

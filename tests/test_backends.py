@@ -1,7 +1,10 @@
-"""Choosing a backend: names, instances, worker counts, and the hint when Ray is missing."""
+"""Choosing a backend: names, instances, worker counts, the hint when Ray is missing, and workers that
+start without torch."""
 
+import subprocess
 import sys
 
+import cloudpickle
 import gymnasium as gym
 import pytest
 import torch
@@ -95,3 +98,13 @@ def test_an_env_without_a_known_episode_limit_keeps_the_process_default():
 
     trainer = Trainer(MaxVar(population_size=8), QuadraticEnv, policy="constant")
     assert trainer._backend_choice.name == "process"
+
+
+def test_a_worker_imports_the_rollout_code_without_torch():
+    """A process worker loads its spec (policy, behaviour, env factory) and builds its rollout
+    worker without importing torch, which would cost each worker seconds to start."""
+    trainer = Trainer(MaxEnt(population_size=8, sigma=0.02), "evoes/HalfCheetah-v5", workers=0, horizon=5)
+    code = ("import sys, cloudpickle; from evoes.backends.rollout_worker import RolloutWorker; "
+            "RolloutWorker(cloudpickle.loads(sys.stdin.buffer.read())); print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], input=cloudpickle.dumps(trainer._spec()), capture_output=True, check=True)
+    assert out.stdout.decode().strip() == "False"

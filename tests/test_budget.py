@@ -7,6 +7,7 @@ import torch
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
 from evoes import budget as budget_module
 from helpers import QuadraticEnv
+from refusals import on_bad_env, raises, tiny
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps
 
@@ -135,3 +136,24 @@ def test_resume_finishes_the_same_budget(tmp_path):
     assert finished.budget.finished and finished.generation == 5
     finished.fit(2, progress=False)  # a finished budget: a new one
     assert finished.generation == 7 and finished.budget.spent_generations == 2
+
+
+STOP_ANSWERS = [1, 0, "yes", None, np.float64(1.0), [True], np.array([True]), torch.tensor(True)]
+
+
+@pytest.mark.parametrize("answer", STOP_ANSWERS, ids=[repr(v)[:30] for v in STOP_ANSWERS])
+def test_stop_must_return_a_real_bool(answer):
+    def criterion(record):
+        return answer
+
+    trainer = on_bad_env(tiny())
+    error = raises(TypeError, lambda: trainer.fit(3, progress=False, stop=criterion), "stop 'criterion' must return True or False",
+                   type(answer).__name__)
+    assert trainer.generation == 1 and "after generation 0" in str(error)
+
+
+@pytest.mark.parametrize("answer", [True, np.bool_(True)])
+def test_stop_accepts_python_and_numpy_booleans(answer):
+    trainer = on_bad_env(tiny())
+    history = trainer.fit(3, progress=False, stop=lambda record: answer)
+    assert len(history) == 1 and history[-1]["stopped_by"] == "stop"

@@ -3,6 +3,7 @@ the run alone, checkpoints kept by count and by best, the env-step axis, progres
 
 import csv
 import json
+import os
 import re
 
 import gymnasium as gym
@@ -16,8 +17,10 @@ from evoes.callbacks import Callback, CheckpointCallback, EvalCallback, StopOnTh
 from evoes.errors import UserCodeError
 from evoes.metrics import BY_ENV_STEPS, PROGRESS, RECORD_KEYS, total_env_steps
 from evoes.run_folder import load_history
+from refusals import raises, tiny
 
 ENV = "evoes/InterferencePattern-v0"  # one step an episode: a generation of 8 costs 8 env steps
+NAN, INF = float("nan"), float("inf")
 
 
 def make(**kwargs):
@@ -421,3 +424,43 @@ def test_the_keys_checked_before_the_first_generation_are_those_a_record_has():
     assert set(record) == set(RECORD_KEYS) | {"stopped_by"}
     mixture = Trainer(GMM(population_size=8, sigma=0.5, components=2), ENV, workers=0).fit(1, progress=False)[0]
     assert set(mixture) == set(RECORD_KEYS) | {"stopped_by", "components"}
+
+
+CALLBACK_CASES = [
+    (lambda: EvalCallback(ENV, every=0), ValueError, ["every must be positive"]),
+    (lambda: EvalCallback(ENV, episodes=True), TypeError, ["episodes must be an integer"]),
+    (lambda: EvalCallback(ENV, samples=-1), ValueError, ["samples must be non-negative"]),
+    (lambda: EvalCallback(ENV, seed=1.5), TypeError, ["seed must be an integer"]),
+    (lambda: EvalCallback("evoes/Nowhere-v0"), ValueError, ["unknown env id"]),
+    (lambda: EvalCallback(ENV, env_kwargs=[1]), TypeError, ["env_kwargs must be a dict"]),
+    (lambda: CheckpointCallback("ck", keep_last=0), ValueError, ["keep_last must be positive"]),
+    (lambda: CheckpointCallback("ck", best_mode="maximum"), ValueError, ["best_mode must be one of 'max', 'min'"]),
+    (lambda: CheckpointCallback("ck", best_key=3), TypeError, ["best_key must be a record key"]),
+    (lambda: CheckpointCallback("ck", prefix="a/b"), ValueError, ["prefix must be a plain file-name part"]),
+    (lambda: CheckpointCallback(None), TypeError, ["directory must be a path"]),
+    (lambda: StopOnThreshold("fitness_max", NAN), ValueError, ["threshold must be a finite number"]),
+    (lambda: StopOnThreshold("", 1.0), TypeError, ["key must be a record key"]),
+    (lambda: StopOnThreshold("fitness_max", 1.0, below="yes"), TypeError, ["below must be True or False"]),
+]
+
+
+@pytest.mark.parametrize("make,error,words", CALLBACK_CASES, ids=[str(i) for i in range(len(CALLBACK_CASES))])
+def test_callback_arguments_refused(make, error, words):
+    raises(error, make, *words)
+
+
+@pytest.mark.parametrize(
+    "callback,error,words",
+    [
+        ([StopOnThreshold("fitness_max", 1.0), print], TypeError, ["callback[1] must be an evoes.callbacks.Callback"]),
+        ((StopOnThreshold, ), TypeError, ["callback[0]"]),
+        (StopOnThreshold("fitness_maxx", 1.0), ValueError, ["no key 'fitness_maxx'", "did you mean 'fitness_max'"]),
+        (StopOnThreshold("bc_mean", 1.0), TypeError, ["'bc_mean' holds", "not a number", "'bc_mean/0'"]),
+        (EvalCallback("CartPole-v1"), ValueError, ["policy expects observations of shape"]),
+        (CheckpointCallback(os.devnull), ValueError, ["lies under", "not a directory"]),
+    ],
+)
+def test_fit_refuses_bad_callbacks(callback, error, words):
+    trainer = Trainer(tiny(), ENV, workers=0)
+    raises(error, lambda: trainer.fit(2, progress=False, callback=callback), *words)
+    assert trainer.generation <= 1 and not trainer.history[1:]

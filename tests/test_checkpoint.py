@@ -16,6 +16,7 @@ from evoes.policies import POLICIES, ConstantPolicy
 from evoes.strategies import STRATEGIES
 import portable
 from helpers import QuadraticEnv, WritesAFile, forge
+from refusals import NOT_BOOLS, raises, tiny
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -683,3 +684,33 @@ def test_a_run_too_large_for_the_machine_names_the_file_and_field(tmp_path, monk
     with pytest.raises(InsufficientMemoryError) as error:
         Trainer.load(path, workers=0)
     assert str(error.value).startswith(f"{path}: the run it describes does not fit") and field in str(error.value)
+
+
+@pytest.fixture(scope="module")
+def pickled(tmp_path_factory):
+    """A checkpoint holding a pickle whose loading would write ``target``."""
+    tmp = tmp_path_factory.mktemp("pickled")
+    trainer = Trainer(tiny(), ENV, behavior=WritesAFile(tmp / "pwned.txt"), init_params=[1.0], workers=0)
+    path = tmp / "pickled.ckpt"
+    trainer.save(path, allow_pickle=True)
+    return path, tmp / "pwned.txt"
+
+
+@pytest.mark.parametrize("value", NOT_BOOLS, ids=repr)
+def test_allow_pickle_that_is_not_a_bool_never_unpickles(pickled, value):
+    path, target = pickled
+    raises(TypeError, lambda: Trainer.load(path, allow_pickle=value), "allow_pickle must be True or False", repr(value))
+    raises(TypeError, lambda: checkpoint.load(path, allow_pickle=value), "allow_pickle must be True or False")
+    assert not target.exists()
+
+
+@pytest.mark.parametrize("bad,words", [
+    ("/proc/evoes-issue-17.ckpt", ["cannot be written", "no file can be created in /proc"]),
+    ("/proc/self/evoes/run.ckpt", ["cannot be written"]),
+    ("/sys/evoes-issue-17.ckpt", ["cannot be written", "/sys"]),
+    ("/dev/null/run.ckpt", ["lies under /dev/null, which is a file"]),
+])
+def test_a_checkpoint_path_where_no_file_can_be_created_fails_before_the_first_generation(bad, words):
+    trainer = Trainer(tiny(), ENV, init_params=[1.0], workers=0)
+    raises(ValueError, lambda: trainer.fit(1, progress=False, checkpoint_path=bad), "checkpoint_path", *words)
+    assert trainer.generation == 0 and trainer._backend is None

@@ -1,17 +1,25 @@
 """The ``evoes`` command end to end on tiny configs: train, resume, plot, list, and every --help."""
 
+import json
 import os
+import pathlib
+import shutil
+import subprocess
+import sys
 
 import matplotlib.image
 import numpy as np
 import pytest
 import yaml
 
-from evoes import MaxVar, Trainer, register_behavior
+from evoes import MaxVar, Trainer, checkpoint, register_behavior
 from evoes.behaviors import BEHAVIORS
 from evoes.cli import main
 from evoes.run_folder import load_bcs, load_history
 from evoes.strategies import STRATEGIES
+from helpers import forge
+
+FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
 
 # The issue's minimal config, as it is.
 MINIMAL = """\
@@ -406,3 +414,121 @@ def test_resume_says_a_folder_does_not_exist_or_was_trained_on_a_factory(tmp_pat
     assert "was trained on an env instance or factory" in err and f"Trainer.load({str(run_dir)!r}, env=YOUR_ENV).fit()" in err
     assert "must be a Gymnasium id" not in err
     assert Trainer.load(run_dir, env=lambda: gym.make("Pendulum-v1"), workers=0).generation == 1
+
+
+# The CLI: each case is (files to write in tmp_path, argv, words of the one line on stderr).
+RUN = ("strategy: {name: maxvar, population_size: 4, sigma: 0.5, lr: 0.05}\nenv: evoes/InterferencePattern-v0\n"
+       "init_params: [1.0]\nworkers: 0\n")
+
+
+LAUGHS = "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10)}]\n" for i in range(1, 8))
+
+
+CLI_CASES = {
+    "generations 0": ({"run.yaml": RUN + "generations: 0\n"}, ["train", "run.yaml"], ["run.yaml", "generations must be positive"]),
+    "env_steps 0": ({"run.yaml": RUN + "env_steps: 0\n"}, ["train", "run.yaml"], ["run.yaml", "env_steps"]),
+    "checkpoint_every 0": ({"run.yaml": RUN + "generations: 1\ncheckpoint_every: 0\n"}, ["train", "run.yaml"],
+                           ["run.yaml", "checkpoint_every must be positive"]),
+    "generations 0 by --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "generations=0"],
+                               ["run.yaml", "generations must be positive"]),
+    "duplicate top-level key": ({"run.yaml": RUN + "generations: 1\nworkers: 2\n"}, ["train", "run.yaml"],
+                                ["run.yaml", "the key 'workers' is given twice", "line 6"]),
+    "duplicate key in a section": ({"run.yaml": RUN.replace("lr: 0.05", "lr: 0.05, sigma: 2") + "generations: 1\n"},
+                                   ["train", "run.yaml"], ["run.yaml", "the key 'sigma' is given twice"]),
+    "duplicate key in --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "env={id: a, id: b}"],
+                               ["--set", "the key 'id' is given twice"]),
+    "alias bomb": ({"run.yaml": "l0: &l0 [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n" + LAUGHS + RUN.replace("[1.0]", "*l7")},
+                   ["train", "run.yaml"], ["run.yaml", "aliases expand to more than 1,000,000 values"]),
+    "recursive alias": ({"run.yaml": RUN.replace("[1.0]", "&a [*a]") + "generations: 1\n"}, ["train", "run.yaml"],
+                        ["run.yaml", "an alias refers to a node that contains it"]),
+    "deep nesting": ({"run.yaml": RUN + "generations: 1\nseed: " + "[" * 5000 + "]" * 5000 + "\n"}, ["train", "run.yaml"],
+                     ["run.yaml", "nested more than 64 levels deep"]),
+    "invalid YAML": ({"run.yaml": "strategy: [\n"}, ["train", "run.yaml"], ["run.yaml is not valid YAML", "line 2"]),
+    "binary config": ({"run.yaml": bytes(range(256)) * 4}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
+    "NUL bytes": ({"run.yaml": b"strategy: maxvar\x00\n"}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
+    "directory config": ({"conf/a": ""}, ["train", "conf"], ["conf is a directory, not a config file"]),
+    "unwritable run directory": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--out", "/proc/evoes-run"],
+                                 ["checkpoint_path /proc/evoes-run/checkpoint.evoes cannot be written"]),
+    "export --out a directory": ({"out/a": ""}, ["export", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
+    "render --out a directory": ({"out/a": ""}, ["render", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
+    "export a binary file": ({"x.ckpt": bytes(range(256))}, ["export", "x.ckpt", "--out", "p.npz"], ["x.ckpt: not an evoes checkpoint"]),
+    "export a tampered file": ({"x.ckpt": "generation=-1"}, ["export", "x.ckpt", "--out", "p.npz"],
+                               ["x.ckpt: the field 'generation' must be non-negative"]),
+    "render a tampered file": ({"x.ckpt": "horizon=0"}, ["render", "x.ckpt", "--out", "v.mp4"], ["x.ckpt: the field 'horizon'"]),
+    "resume a tampered run": ({"run/x": "run", "run/checkpoint.evoes": "observation.clip=-1"}, ["resume", "run"],
+                              ["checkpoint.evoes: the field 'observation.clip'"]),
+    "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.evoes": "deep"}, ["resume", "run"],
+                              ["checkpoint.evoes: its description nests arrays or objects more than 64 deep"]),
+    "plot a history that is not JSON lines": ({"run/history.jsonl": '{"generation": 0}\nnot json\n'}, ["plot", "run"],
+                                              ["run/history.jsonl: line 2 is not a history record"]),
+    "plot a history nested without bound": ({"run/history.jsonl": "[" * 100_000 + "]" * 100_000 + "\n"}, ["plot", "run"],
+                                            ["run/history.jsonl: line 1 is not a history record"]),
+    "plot a binary history": ({"run/history.jsonl": bytes(range(256))}, ["plot", "run"], ["run/history.jsonl: not a history", "UTF-8"]),
+    "plot a BC file that is not one": ({"run/bcs/gen_0000.npz": b"PK\x03\x04 not a zip"}, ["plot", "run"],
+                                       ["run/bcs/gen_0000.npz: not a BC file"]),
+    "resume a run whose config repeats a key": ({"run/x": "run", "run/config.yaml": RUN + "generations: 1\ngenerations: 2\n"},
+                                                ["resume", "run"], ["config.yaml: the key 'generations' is given twice"]),
+}
+
+
+def _tampered(path: pathlib.Path, edit: str) -> None:
+    """``path`` rewritten from the fixture with a ``key.sub=value`` (JSON value) edit, or ``deep``:
+    a description nested 400 levels, either with its checksum recomputed."""
+    description, tensors = checkpoint.read(FIXTURE)
+    if edit == "deep":
+        forge(path, json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400), tensors)
+        return
+    keys, _, value = edit.partition("=")
+    node = description
+    for key in keys.split(".")[:-1]:
+        node = node[key]
+    node[keys.split(".")[-1]] = json.loads(value)
+    checkpoint.write(path, description, tensors)
+
+
+def _write_case(tmp_path, files: dict) -> None:
+    for name, content in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if content == "run":  # a run directory of `evoes train` (2 generations), its checkpoint the fixture
+            assert main(["train", str(write_run(tmp_path)), "--out", str(path.parent), "--quiet"]) == 0
+            shutil.copy(FIXTURE, path.parent / "checkpoint.evoes")
+        elif isinstance(content, bytes):
+            path.write_bytes(content)
+        elif name.endswith((".ckpt", ".pt", ".evoes")):
+            _tampered(path, content)
+        else:
+            path.write_text(content)
+
+
+def write_run(tmp_path) -> pathlib.Path:
+    path = tmp_path / "good.yaml"
+    path.write_text("strategy: {name: maxvar, population_size: 8, sigma: 0.1, lr: 0.05}\nenv: CartPole-v1\n"
+                    "policy: {name: mlp, hidden: [8]}\nhorizon: 20\nseed: 3\nobs_probability: 0.5\n"
+                    "noise_table_size: 4096\nworkers: 0\ngenerations: 2\n")
+    return path
+
+
+@pytest.mark.parametrize("case", list(CLI_CASES))
+def test_cli_user_errors_are_one_line_naming_the_file_and_write_nothing(tmp_path, monkeypatch, capsys, case):
+    files, argv, words = CLI_CASES[case]
+    monkeypatch.chdir(tmp_path)
+    _write_case(tmp_path, files)
+    capsys.readouterr()
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"evoes {argv[0]}: error: ") and "Traceback" not in err, err
+    for word in words:
+        assert word in err, f"{word!r} not in {err!r}"
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # nothing written, no run directory
+    assert not (tmp_path / "runs").exists()
+
+
+def test_no_traceback_reaches_the_terminal_from_the_command(tmp_path):
+    _tampered(tmp_path / "x.ckpt", "deep")
+    (tmp_path / "dup.yaml").write_text("strategy: maxvar\nstrategy: maxent\n")
+    for argv in (["export", "x.ckpt", "--out", "p.npz"], ["train", "dup.yaml"], ["train", "."]):
+        done = subprocess.run([sys.executable, "-m", "evoes", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
+        assert argv[1] in done.stderr or argv[1] == "." and "is a directory" in done.stderr

@@ -1,5 +1,6 @@
 """Exported policies: numpy-only, and the same actions as the trainer's own mean policy."""
 
+import os
 from pathlib import Path
 
 import gymnasium as gym
@@ -9,12 +10,15 @@ import torch
 
 import evoes
 import portable
-from evoes import GMM, MaxVar, Trainer
+from evoes import GMM, MaxVar, Trainer, export_policy
 from evoes.behaviors import get_behavior
 from evoes.cli import main
 from evoes.engines import GymnasiumEngine
 from evoes.envs import make_env
 from evoes.rollout import Block, WorkerSpec
+from refusals import raises
+
+FIXTURE = Path(__file__).parent / "data" / "main-v2.ckpt"
 
 
 def trainer_action(trainer, observations):
@@ -194,3 +198,13 @@ def test_the_action_tolerance_still_catches_a_changed_field(tmp_path, field, cha
     policy = evoes.load_policy(tmp_path / "changed.npz")
     with pytest.raises(AssertionError):
         assert_actions_close(policy(POLICY_OBSERVATIONS), POLICY_ACTIONS)
+
+
+def test_output_files_that_are_directories_are_refused_before_any_work(tmp_path):
+    trainer = Trainer.load(FIXTURE, workers=0)
+    raises(ValueError, lambda: export_policy(trainer, tmp_path), "path", "is a directory")
+    raises(ValueError, lambda: export_policy(trainer, "/proc/policy.npz"), "cannot be written")
+    from evoes.video import record
+
+    raises(ValueError, lambda: record(trainer, tmp_path, 0), "path", "is a directory")
+    assert os.listdir(tmp_path) == []

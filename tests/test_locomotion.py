@@ -1,4 +1,5 @@
-"""Locomotion presets, MLP policies, observation statistics and the worker-process engine."""
+"""Locomotion presets, MLP policies, observation statistics, the worker-process engine, and the env
+arguments the mujoco engine refuses at construction."""
 
 import os
 
@@ -13,9 +14,11 @@ from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer
 from evoes.observation_stats import ObservationStatistics
 from evoes.policies import MLPPolicy
 from helpers import FaultyEnv
+from refusals import raises, tiny
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 CHEETAH = "evoes/HalfCheetah-v5"
+NAN, INF = float("nan"), float("inf")
 
 
 def strip(history):
@@ -217,3 +220,35 @@ def test_non_finite_final_observation_is_caught():
     trainer = Trainer(MaxVar(population_size=4, sigma=0.1), lambda: FaultyEnv("nan", fault_step=10), workers=0)
     with pytest.raises(EvaluationError, match="non-finite observation at generation 0, sample 0"):
         trainer.fit(1, progress=False)
+
+
+MUJOCO_KWARG_CASES = [
+    (CHEETAH, "forward_reward_weight", "a", TypeError),
+    (CHEETAH, "forward_reward_weight", NAN, ValueError),
+    (CHEETAH, "ctrl_cost_weight", None, TypeError),
+    (CHEETAH, "ctrl_cost_weight", INF, ValueError),
+    (CHEETAH, "reset_noise_scale", "0.1", TypeError),
+    (CHEETAH, "frame_skip", 2.5, TypeError),
+    (CHEETAH, "frame_skip", "5", TypeError),
+    ("evoes/Ant-v5", "healthy_z_range", (0.2, NAN), ValueError),
+    ("evoes/Ant-v5", "healthy_z_range", "ab", TypeError),
+    ("evoes/Ant-v5", "contact_force_range", (-1.0, "x"), TypeError),
+    ("evoes/Ant-v5", "contact_cost_weight", "x", TypeError),
+    ("evoes/Ant-v5", "terminate_when_unhealthy", "yes", TypeError),
+    ("evoes/Ant-v5", "main_body", "nobody", ValueError),
+    ("Hopper-v5", "healthy_state_range", (NAN, 100.0), ValueError),
+    ("Hopper-v5", "healthy_reward", "1", TypeError),
+    ("Walker2d-v5", "healthy_angle_range", (-1.0,), ValueError),
+]
+
+
+@pytest.mark.parametrize("env,name,value,error", MUJOCO_KWARG_CASES, ids=[f"{e}-{n}={v!r}"[:50] for e, n, v, _ in MUJOCO_KWARG_CASES])
+def test_env_kwargs_the_mujoco_engine_cannot_use_are_named_at_construction(env, name, value, error):
+    raises(error, lambda: Trainer(tiny(StandardES), env, env_kwargs={name: value}, policy="linear", workers=0,
+                                  noise_table_size=2**14), name)
+
+
+def test_mujoco_engine_accepts_numpy_env_kwargs_and_open_ranges():
+    trainer = Trainer(tiny(StandardES), "Hopper-v5", policy="linear", workers=0, noise_table_size=2**14,
+                      env_kwargs={"forward_reward_weight": np.float32(2.0), "healthy_z_range": (0.7, INF), "frame_skip": np.int64(4)})
+    assert trainer.engine == "mujoco"

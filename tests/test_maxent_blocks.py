@@ -5,11 +5,14 @@ import pytest
 import torch
 from torch.profiler import profile
 
-from evoes import GMM, IsotropicGaussian, MaxEnt, NoiseTable
+from evoes import GMM, IsotropicGaussian, MaxEnt, NoiseTable, Trainer
 from evoes.expectation import expectation
 from evoes.normalize import whiten
 from evoes.populations import GaussianMixture
 from evoes.strategies import Outcome
+from refusals import raises
+
+ENV = "evoes/InterferencePattern-v0"
 
 N, DIM, SIGMA = 30, 6, 0.3
 SCALES = {"gaussian": 2 * 0.7**2, "authors": 0.7**2}
@@ -127,3 +130,10 @@ def test_block_entries_none_is_the_dense_form(sampled):
     got = grads(lambda x, lp: strategy.loss(Outcome(x, x[:, 0]), lp), bc, log_prob)
     want = grads(lambda x, lp: dense_loss(x, lp, "authors"), bc, log_prob)
     torch.testing.assert_close(got, want, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("value,error", [("x", TypeError), (2.5, TypeError), (True, TypeError), (0, ValueError), (-4, ValueError)])
+def test_maxent_block_entries_set_by_the_user_is_checked_at_construction(value, error):
+    strategy = MaxEnt(population_size=8)
+    strategy.block_entries = value
+    raises(error, lambda: Trainer(strategy, ENV, workers=0), "block_entries")

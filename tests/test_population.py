@@ -1,11 +1,16 @@
-"""The Gaussian population's log_prob and its streamed gradient agree with a dense computation."""
+"""The Gaussian population's log_prob and its streamed gradient agree with a dense computation; its
+mean is a finite, detached tensor."""
 
 import numpy as np
 import pytest
 import torch
 from torch.distributions import Normal
 
-from evoes import IsotropicGaussian, NoiseTable
+import evoes.populations
+from evoes import GMM, IsotropicGaussian, MaxVar, NoiseTable, Trainer
+from refusals import raises
+
+NAN, INF = float("nan"), float("inf")
 
 
 def make(dim=5, sigma=0.3, mirrored=True):
@@ -109,3 +114,26 @@ def test_any_number_of_samples_is_the_start_of_a_draw_of_whole_pairs():
     odd, even = sample(population, 7, np.random.default_rng(1)), population.sample(8, np.random.default_rng(1))
     for field in ("noise_index", "sign", "component", "env_seed"):
         assert np.array_equal(getattr(odd, field), getattr(even, field)[:7])
+
+
+@pytest.mark.parametrize("make", [
+    lambda noise: evoes.populations.IsotropicGaussian(torch.tensor([0.0, NAN]), 0.1, noise),
+    lambda noise: evoes.populations.IsotropicGaussian(np.array([INF, 0.0]), 0.1, noise),
+    lambda noise: evoes.populations.IsotropicGaussian([1e39, 0.0], 0.1, noise),
+    lambda noise: evoes.populations.GaussianMixture(torch.tensor([[0.0, 0.0], [NAN, 0.0]]), 0.1, noise),
+])
+def test_population_with_a_non_finite_mean_is_refused(make):
+    from evoes.noise_table import NoiseTable
+
+    raises(ValueError, lambda: make(NoiseTable(64, 0)), "must be finite", "1 non-finite")
+
+
+@pytest.mark.parametrize("strategy", [MaxVar(population_size=4, sigma=0.5),
+                                      GMM(base="maxvar", components=2, population_size=4, sigma=0.5)])
+def test_the_population_mean_is_a_detached_tensor(strategy):
+    trainer = Trainer(strategy, "evoes/InterferencePattern-v0", workers=0)
+    mean = trainer.population.mean
+    assert isinstance(mean, torch.Tensor) and not mean.requires_grad
+    assert mean.numpy().shape == (1,)
+    trainer.fit(1, progress=False)
+    assert np.isfinite(trainer.population.mean.numpy()).all()

@@ -1,5 +1,7 @@
 """What ``env`` may be: gymnasium vector envs are taken as the one env they batch, or refused
-before training with what to pass instead."""
+before training with what to pass instead; an unknown id gets the close ones."""
+
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -72,3 +74,15 @@ def test_an_id_registered_only_for_make_vec_is_refused():
             Trainer(MaxVar(population_size=4), "test/VectorOnly-v0")
     finally:
         del gym.registry["test/VectorOnly-v0"]
+
+
+@pytest.mark.parametrize("env_id, close", [("evoes/HalfCheeta-v5", "evoes/HalfCheetah-v5"), ("evoes/Ant-v4", "evoes/Ant-v5"),
+                                           ("CartPole-v9", "CartPole-v1")])
+def test_an_unknown_env_id_suggests_the_close_ones(env_id, close):
+    with pytest.raises(ValueError, match=f"unknown env id {re.escape(repr(env_id))}; did you mean .*{re.escape(repr(close))}"):
+        Trainer(MaxVar(population_size=4), env_id)
+
+
+def test_an_env_id_unlike_any_says_how_to_register_one():
+    with pytest.raises(ValueError, match=r"unknown env id 'zzzz'; an id must be registered with gymnasium"):
+        Trainer(MaxVar(population_size=4), "zzzz")

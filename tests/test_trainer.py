@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, register_behavior
+from evoes import GMM, EvaluationError, MaxEnt, MaxVar, StandardES, Trainer, register_behavior
 from evoes.behaviors import BEHAVIORS
-from helpers import QuadraticEnv, RandomStartEnv, TupleActionEnv
+from helpers import BadEnv, QuadraticEnv, RandomStartEnv, TupleActionEnv
+from refusals import raises, tiny
 
 ENV = "evoes/InterferencePattern-v0"
+NAN, INF = float("nan"), float("inf")
 
 
 def small(strategy_cls=MaxVar, **kwargs):
@@ -314,3 +316,104 @@ def test_deterministic_resets_are_kept_by_the_checkpoint(tmp_path):
     assert Trainer.load(tmp_path / "run.evoes").config.deterministic_resets is True
     with pytest.raises(TypeError, match="deterministic_resets"):
         Trainer(small(), ENV, workers=0, deterministic_resets="yes")
+
+
+def test_numpy_and_0d_numbers_are_accepted_and_normalised():
+    strategy = MaxEnt(population_size=np.int64(16), sigma=np.float32(0.5), lr=torch.tensor(0.01), l2=np.int8(0),
+                      kernel_std=np.float64(1.0), mirrored=np.bool_(True))
+    assert type(strategy.population_size) is int and strategy.population_size == 16
+    assert all(type(getattr(strategy, k)) is float for k in ("sigma", "lr", "l2", "kernel_std"))
+    assert strategy.mirrored is True
+    assert GMM(components=np.int32(3), population_size=8).components == 3
+    trainer = Trainer(tiny(), ENV, seed=np.int64(3), workers=np.int64(0), horizon=np.int32(5), block_size=np.uint8(4),
+                      noise_table_size=np.int64(2**12), obs_probability=np.float32(0.5), obs_clip=np.int64(3))
+    assert (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size, trainer.noise.size) == (3, 0, 5, 4, 2**12)
+    assert all(type(v) is int for v in (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size))
+    trainer.fit(np.int64(1), progress=False, checkpoint_every=np.int16(1))
+    assert trainer.generation == 1
+
+
+def _integer_cases(name, minimum, optional=True):
+    cases = [(name, v, TypeError) for v in (True, False, 1.0, 2.5, "4", [4], 1 + 0j)]
+    cases += [(name, v, ValueError) for v in range(minimum - 3, minimum)]
+    return cases + ([] if optional else [(name, None, TypeError)])
+
+
+TRAINER_CASES = (
+    _integer_cases("seed", 0, optional=False)
+    + _integer_cases("workers", 0)
+    + _integer_cases("horizon", 1)
+    + _integer_cases("block_size", 1)
+    + _integer_cases("noise_table_size", 1)
+    + [("noise_table_size", 10**12 + 0.5, TypeError)]
+    + [("obs_probability", v, ValueError) for v in (-0.1, 1.5, NAN, INF)]
+    + [("obs_probability", v, TypeError) for v in ("0.1", None, True)]
+    + [("obs_clip", v, ValueError) for v in (0, -5.0, NAN, INF)]
+    + [("obs_clip", v, TypeError) for v in ("5", None, False)]
+    + [("env_kwargs", v, TypeError) for v in ([("a", 1)], "render_mode=human", 1)]
+    + [("behavior", v, TypeError) for v in (1, 2.5, [1], b"final_obs")]
+    + [("init_params", v, TypeError) for v in (["a"], "1.0", [1 + 2j], [True], {"x": 1}, [[1.0], [1.0, 2.0]], [None], object())]
+    + [("init_params", v, ValueError) for v in ([NAN], [INF], np.array([-INF]), [1.0, 2.0], [])]
+    + [("init_params", v, ValueError) for v in ([1e39],)]
+)
+
+
+@pytest.mark.parametrize("name,value,error", TRAINER_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in TRAINER_CASES])
+def test_trainer_argument_refused(name, value, error):
+    raises(error, lambda: Trainer(tiny(), ENV, **{"workers": 0, name: value}), name)
+
+
+def test_noise_table_smaller_than_the_policy_is_refused():
+    raises(ValueError, lambda: Trainer(tiny(), "evoes/HalfCheetah-v5", noise_table_size=1000, workers=0),
+           "noise_table_size", "1000", "parameters")
+
+
+@pytest.mark.parametrize(
+    "call,error,words",
+    [
+        (lambda: Trainer(MaxVar, ENV), TypeError, ["strategy", "class MaxVar", "MaxVar(...)"]),
+        (lambda: Trainer(3, ENV), TypeError, ["strategy", "3"]),
+        (lambda: Trainer(tiny(), None), TypeError, ["env", "None"]),
+        (lambda: Trainer(tiny(), 42), TypeError, ["env", "42"]),
+        (lambda: Trainer(tiny(), BadEnv(), env_kwargs={"x": 1}, workers=0), ValueError, ["env_kwargs", "env id"]),
+        (lambda: Trainer(tiny(), "NoSuchEnv-v9"), ValueError, ["NoSuchEnv-v9"]),
+        (lambda: Trainer(tiny(), BadEnv(), workers=2), ValueError, ["env instance", "workers=0"]),
+        (lambda: Trainer(tiny(), ENV, init_from=3, workers=0), TypeError, ["init_from", "3"]),
+    ],
+)
+def test_strategy_and_env_arguments_refused(call, error, words):
+    raises(error, call, *words)
+
+
+FIT_CASES = (
+    [("generations", v, TypeError) for v in (True, 1.0, "3", [1])]
+    + [("generations", v, ValueError) for v in (0, -1, -100)]
+    + [("checkpoint_every", v, TypeError) for v in (True, 1.5, "1", None)]
+    + [("checkpoint_every", v, ValueError) for v in (0, -1)]
+    + [("progress", v, TypeError) for v in ("no", 0, 1, None)]
+    + [("log_dir", v, TypeError) for v in (1, "", ["runs"])]
+    + [("checkpoint_path", v, TypeError) for v in (1, "", b"ck.pt")]
+    + [("callback", v, TypeError) for v in (1, "print", [print])]
+)
+
+
+@pytest.mark.parametrize("name,value,error", FIT_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in FIT_CASES])
+def test_fit_argument_refused(name, value, error):
+    trainer = Trainer(tiny(), ENV, workers=0)
+    kwargs = {"generations": 1, "progress": False, name: value}
+    raises(error, lambda: trainer.fit(**kwargs), name)
+    assert trainer.generation == 0 and trainer._backend is None
+
+
+ENGINE_BACKEND_CASES = (
+    [("engine", v, TypeError) for v in (3, 3.0, None, ["mujoco"], b"auto", True)]
+    + [("engine", v, ValueError) for v in ("mujco", "MuJoCo", "")]
+    + [("backend", v, TypeError) for v in (3.0, 3, ["process"], object(), True, b"serial")]
+    + [("backend", v, ValueError) for v in ("proces", "threads")]
+    + [("env_kwargs", v, TypeError) for v in ({1: 2}, {None: 1}, {("a",): 1}, {b"x": 1})]
+)
+
+
+@pytest.mark.parametrize("name,value,error", ENGINE_BACKEND_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in ENGINE_BACKEND_CASES])
+def test_engine_backend_and_env_kwargs_of_the_wrong_kind(name, value, error):
+    raises(error, lambda: Trainer(tiny(), ENV, **{name: value}), name)

@@ -1,4 +1,4 @@
-"""Unknown keywords of every public constructor and method get the closest known one."""
+"""Unknown keywords and names get the closest known one, and every boolean switch must be a real bool."""
 
 import os
 import tempfile
@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 import evoes
-from evoes import AskTell, MaxEnt, Trainer
+from evoes import GMM, NSRES, AskTell, MaxEnt, MaxVar, StandardES, Trainer, checkpoint, register_behavior, register_policy, register_strategy
 from evoes.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold
-from evoes.policies import MLPPolicy
+from evoes.policies import ConstantPolicy, MLPPolicy
 from evoes.validation import ALIASES, keyword_hints, suggestion
+from refusals import NOT_BOOLS, raises, tiny
 
 ENV = "evoes/InterferencePattern-v0"
 
@@ -88,3 +89,37 @@ def test_trainer_load_takes_a_run_folder(tmp_path):
     run = trainer()
     run.fit(2, progress=False, log_dir=tmp_path / "run", checkpoint_path=tmp_path / "run" / "checkpoint.evoes")
     assert Trainer.load(tmp_path / "run", workers=0).generation == 2
+
+
+@pytest.mark.parametrize(
+    "call,words",
+    [
+        (lambda: MaxVar(optimizer="adma"), ["optimizer", "'adma'", "did you mean 'adam'?"]),
+        (lambda: MaxEnt(kernel="gausian"), ["kernel", "did you mean 'gaussian'?"]),
+        (lambda: MaxVar(bc_normalizer="whitten"), ["bc_normalizer", "did you mean 'whiten'?"]),
+        (lambda: Trainer("maxnet", ENV), ["unknown strategy 'maxnet'", "did you mean 'maxent'?"]),
+        (lambda: GMM(base="maxvr"), ["unknown base strategy 'maxvr'", "did you mean 'maxvar'?"]),
+        (lambda: Trainer(tiny(), ENV, behavior="final_ob", workers=0), ["unknown behaviour 'final_ob'", "did you mean 'final_obs'"]),
+        (lambda: Trainer(tiny(StandardES, fitness="episode_retrun"), ENV, workers=0), ["did you mean 'episode_return'?"]),
+        (lambda: Trainer(tiny(), ENV, policy="mpl", workers=0), ["unknown policy 'mpl'", "did you mean 'mlp'?"]),
+        (lambda: Trainer(tiny(), ENV, policy="xyz", workers=0), ["unknown policy 'xyz'", "'constant', 'linear', 'mlp'"]),
+    ],
+)
+def test_unknown_names_suggest_the_closest(call, words):
+    raises(ValueError, call, *words)
+
+
+@pytest.mark.parametrize("value", NOT_BOOLS, ids=repr)
+def test_every_boolean_switch_is_a_real_bool(tmp_path, value):
+    trainer = Trainer(tiny(), ENV, init_params=[1.0], workers=0)
+    raises(TypeError, lambda: trainer.save(tmp_path / "a.ckpt", allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: checkpoint.encode(trainer.state_dict(), allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.fit(1, progress=False, allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.fit(1, progress=value), "progress must be True or False")
+    raises(TypeError, lambda: trainer.check_fit(generations=1, allow_pickle=value), "allow_pickle must be True or False")
+    raises(TypeError, lambda: trainer.sample_behaviors(2, components=value), "components must be True or False")
+    raises(TypeError, lambda: NSRES(adaptive=value), "adaptive must be True or False")
+    raises(TypeError, lambda: MaxVar(mirrored=value), "mirrored must be True or False")
+    for register, obj in ((register_strategy, MaxVar), (register_policy, ConstantPolicy), (register_behavior, len)):
+        raises(TypeError, lambda: register("issue-17", obj, overwrite=value), "overwrite must be True or False")
+    assert trainer.generation == 0 and not (tmp_path / "a.ckpt").exists()
