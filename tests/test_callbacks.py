@@ -63,7 +63,7 @@ def test_callback_objects_lists_and_plain_functions_each_get_their_hooks(tmp_pat
     trainer = make()
     trainer.fit(2, progress=False, log_dir=tmp_path, callback=lambda t, r: logged_when_called.append(
         [line["generation"] for line in load_history(tmp_path)]))
-    assert logged_when_called == [[0], [0, 1]]  # a plain function runs after the record is logged, as before
+    assert logged_when_called == [[0], [0, 1]]  # a plain function runs after the record is logged
 
     seen = []
 

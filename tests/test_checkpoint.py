@@ -359,7 +359,7 @@ FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
 
 
 def fixture_run() -> Trainer:
-    """The run that wrote ``tests/data/main-v2.ckpt`` (2 generations, evoes main of issue 17)."""
+    """The run that wrote ``tests/data/main-v2.ckpt`` (2 generations, checkpoint format 2)."""
     from functools import partial
 
     from evoes.policies import MLPPolicy
@@ -516,14 +516,14 @@ def test_a_description_too_deep_to_read_back_is_never_written(tmp_path):
 
 
 def test_a_header_over_the_limit_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(checkpoint.container, "HEADER_LIMIT", 1000)  # moved to the container (issue 18)
+    monkeypatch.setattr(checkpoint.container, "HEADER_LIMIT", 1000)
     with pytest.raises(CheckpointError, match=f"{FIXTURE}: .*header is \\d+ bytes, more than the 1000"):
         Trainer.load(FIXTURE)
 
 
 def fixture_mixture_run() -> Trainer:
-    """The run that wrote ``tests/data/main-issue18-mixture.evoes`` (2 generations, evoes main before
-    issue 18's redesign): a mirrored MaxEnt mixture with observation statistics."""
+    """The run that wrote ``tests/data/main-issue18-mixture.evoes`` (2 generations, written by the
+    checkpoint writer before the current container): a mirrored MaxEnt mixture with observation statistics."""
     from functools import partial
 
     from evoes.policies import MLPPolicy
@@ -705,9 +705,9 @@ def test_allow_pickle_that_is_not_a_bool_never_unpickles(pickled, value):
 
 
 @pytest.mark.parametrize("bad,words", [
-    ("/proc/evoes-issue-17.ckpt", ["cannot be written", "no file can be created in /proc"]),
+    ("/proc/evoes-run.ckpt", ["cannot be written", "no file can be created in /proc"]),
     ("/proc/self/evoes/run.ckpt", ["cannot be written"]),
-    ("/sys/evoes-issue-17.ckpt", ["cannot be written", "/sys"]),
+    ("/sys/evoes-run.ckpt", ["cannot be written", "/sys"]),
     ("/dev/null/run.ckpt", ["lies under /dev/null, which is a file"]),
 ])
 def test_a_checkpoint_path_where_no_file_can_be_created_fails_before_the_first_generation(bad, words):

@@ -21,7 +21,7 @@ from helpers import forge
 
 FIXTURE = pathlib.Path(__file__).parent / "data" / "main-v2.ckpt"
 
-# The issue's minimal config, as it is.
+# A small config as a user writes it: a strategy, an env, a horizon and a budget.
 MINIMAL = """\
 strategy:
   name: maxent

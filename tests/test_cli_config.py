@@ -7,7 +7,7 @@ import yaml
 
 from evoes import Strategy, bounded_reads, register_strategy
 from evoes.cli import config as configs
-from evoes.cli import safe_yaml  # YAML_NODES moved there (issue 18)
+from evoes.cli import safe_yaml
 from evoes.cli.config import ConfigError
 from evoes.strategies import STRATEGIES
 

@@ -165,7 +165,7 @@ def test_an_unregistered_policy_is_refused_saying_how_to_register_it(tmp_path):
         evoes.export_policy(trainer, tmp_path / "custom.npz")
 
 
-# Written by main before issue 18 (format version 1) on another processor: a 3-8-8-1 MLP trained on Pendulum-v1.
+# Written in export format version 1 on another processor: a 3-8-8-1 MLP trained on Pendulum-v1.
 POLICY_FIXTURE = Path(__file__).parent / "data" / "main-v1-policy.npz"
 POLICY_OBSERVATIONS = np.array([[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32)
 # Its actions for POLICY_OBSERVATIONS on the machine that wrote it.

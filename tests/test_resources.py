@@ -14,7 +14,7 @@ CHEETAH = "evoes/HalfCheetah-v5"
 
 
 def dense(strategy):
-    """``strategy`` with MaxEnt's kernel computed whole (N×N), as before it was computed in row blocks."""
+    """``strategy`` with MaxEnt's kernel computed whole (N×N), not in row blocks."""
     strategy.block_entries = None
     return strategy
 

@@ -103,7 +103,7 @@ def test_a_missing_info_key_or_observation_entry_names_the_env_and_sample():
         _run(MujocoEngine, "evoes/HalfCheetah-v5", too_far, horizon=3)
 
 
-# -- issue 28: a declaration, and what the env's info holds, are the user's: named as such ------------
+# -- a declaration, and what the env's info holds, are the user's: named as such ------------
 @pytest.mark.parametrize("kwargs, error, words", [
     ({"info": 123}, TypeError, "trajectory(info=...) must be an info key (a str) or a list or tuple of them, got 123 (int)"),
     ({"info": b"x_position"}, TypeError, "trajectory(info=...) must be an info key"),

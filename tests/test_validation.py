@@ -121,5 +121,5 @@ def test_every_boolean_switch_is_a_real_bool(tmp_path, value):
     raises(TypeError, lambda: NSRES(adaptive=value), "adaptive must be True or False")
     raises(TypeError, lambda: MaxVar(mirrored=value), "mirrored must be True or False")
     for register, obj in ((register_strategy, MaxVar), (register_policy, ConstantPolicy), (register_behavior, len)):
-        raises(TypeError, lambda: register("issue-17", obj, overwrite=value), "overwrite must be True or False")
+        raises(TypeError, lambda: register("switch-test", obj, overwrite=value), "overwrite must be True or False")
     assert trainer.generation == 0 and not (tmp_path / "a.ckpt").exists()
