@@ -239,9 +239,14 @@ def cluster():
     cluster.shutdown()
 
 
+#: Enough noise for HalfCheetah's default MLP, quick to build and to put in the object store (the
+#: default table is 2**25 values).
+SMALL_TABLE = 400_000
+
+
 def _run(env, generations=2, **kwargs):
     strategy = MaxEnt(population_size=8, sigma=0.05)
-    with Trainer(strategy, env, horizon=20, seed=11, block_size=2, **kwargs) as trainer:
+    with Trainer(strategy, env, horizon=20, seed=11, block_size=2, noise_table_size=SMALL_TABLE, **kwargs) as trainer:
         history = trainer.fit(generations, progress=False)
         places = trainer.backend.locations() if trainer.backend.name == "ray" else None
         return [{k: v for k, v in r.items() if k != "seconds"} for r in history], trainer.population.mean.detach().clone(), places
