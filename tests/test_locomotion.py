@@ -18,6 +18,8 @@ from refusals import raises, tiny
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 CHEETAH = "evoes/HalfCheetah-v5"
+#: Enough noise for the default MLP, quick to build and to send to workers (the default is 2**25 values).
+SMALL_TABLE = 400_000
 NAN, INF = float("nan"), float("inf")
 
 
@@ -120,7 +122,8 @@ def test_worker_count_determinism_on_halfcheetah():
     runs = []
     for workers in (1, 2):
         strategy = MaxEnt(population_size=12, sigma=0.05, lr=0.02)
-        with Trainer(strategy, CHEETAH, horizon=30, workers=workers, block_size=4, seed=5, obs_probability=0.5) as t:
+        with Trainer(strategy, CHEETAH, horizon=30, workers=workers, block_size=4, seed=5, obs_probability=0.5,
+                     noise_table_size=SMALL_TABLE) as t:
             assert t.engine == "mujoco"
             t.fit(2, progress=False)
             runs.append((strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy(), t.obs_stats.snapshot()))
@@ -158,7 +161,8 @@ def test_custom_callable_behaviour_on_worker_processes():
     def speed_and_height(episode):
         return [episode.info["x_velocity"], float(episode.env.data.qpos[1])]
 
-    with Trainer(MaxVar(population_size=8, sigma=0.05), CHEETAH, behavior=speed_and_height, horizon=5, workers=2) as t:
+    with Trainer(MaxVar(population_size=8, sigma=0.05), CHEETAH, behavior=speed_and_height, horizon=5, workers=2,
+                 noise_table_size=SMALL_TABLE) as t:
         record = t.fit(1, progress=False)[-1]
     assert len(record["bc_mean"]) == 2 and record["bc_std"][0] > 0
 

@@ -74,7 +74,7 @@ def test_backends_give_the_same_trajectory_behaviours():
     runs = []
     for workers in (0, 2):
         with Trainer(MaxVar(population_size=8, sigma=0.05), "evoes/HalfCheetah-v5", behavior="max_x", horizon=20,
-                     seed=2, workers=workers, block_size=3) as trainer:
+                     seed=2, workers=workers, block_size=3, noise_table_size=400_000) as trainer:
             trainer.fit(2, progress=False)
             runs.append((trainer.population.mean.clone(), trainer.last_result.bc.copy()))
     assert torch.equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
