@@ -75,7 +75,7 @@ def test_the_block_size_does_not_change_the_run(env, engine):
     means = []
     for block_size in (3, 16):
         with Trainer(MaxEnt(population_size=16, sigma=0.02, lr=0.01), env, horizon=25, seed=1, workers=0,
-                     block_size=block_size, engine=engine, obs_probability=0.5) as trainer:
+                     block_size=block_size, engine=engine, obs_probability=0.5, noise_table_size=400_000) as trainer:
             trainer.fit(2, progress=False)
             means.append(trainer.population.mean.detach().clone())
     assert torch.equal(*means)
