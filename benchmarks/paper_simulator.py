@@ -21,7 +21,6 @@ the same generation, for the generations both have.
 import os
 from dataclasses import replace
 
-import numpy as np
 
 from benchmarks import suite
 from evoes import MaxEnt, MaxVar, StandardES, Trainer

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from evoes import IsotropicGaussian, MaxEnt, MaxVar, NoiseTable, NoveltyES, NSRES, QualityEvolvability, StandardES, Trainer, get_strategy
-from evoes.strategies import Outcome, Strategy
+from evoes.strategies import Outcome
 
 N, DIM, SIGMA = 12, 4, 0.2
 ENV = "evoes/InterferencePattern-v0"

@@ -74,7 +74,7 @@ def test_backends_give_the_same_trajectory_behaviours():
     runs = []
     for workers in (0, 2):
         with Trainer(MaxVar(population_size=8, sigma=0.05), "evoes/HalfCheetah-v5", behavior="max_x", horizon=20,
-                     seed=2, workers=workers, block_size=3) as trainer:
+                     seed=2, workers=workers, block_size=3, noise_table_size=400_000) as trainer:
             trainer.fit(2, progress=False)
             runs.append((trainer.population.mean.clone(), trainer.last_result.bc.copy()))
     assert torch.equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
@@ -103,7 +103,7 @@ def test_a_missing_info_key_or_observation_entry_names_the_env_and_sample():
         _run(MujocoEngine, "evoes/HalfCheetah-v5", too_far, horizon=3)
 
 
-# -- a declaration, and what the env's info holds, are the user's: named as such ----------------------
+# -- a declaration, and what the env's info holds, are the user's: named as such ------------
 @pytest.mark.parametrize("kwargs, error, words", [
     ({"info": 123}, TypeError, "trajectory(info=...) must be an info key (a str) or a list or tuple of them, got 123 (int)"),
     ({"info": b"x_position"}, TypeError, "trajectory(info=...) must be an info key"),
