@@ -103,18 +103,18 @@ for _kind in ("raise", "wide", "text", "bind"):
 
 
 POLICY_FAULTS = [
-    ("raise", ["policy Misbehaving_raise raised ArithmeticError: policy blew up", "(in step 2 at generation 0, samples 0-"]),
+    ("raise", ["policy Misbehaving_raise raised ArithmeticError: policy blew up", "(in step 2 at generation 0, samples "]),
     ("wide", ["policy Misbehaving_wide forward returned outputs of shape (", "but the action space", "in step 2 at generation 0"]),
     ("text", ["policy Misbehaving_text forward returned <U1 values, not real numbers", "in step 2"]),
     ("bind", ["policy Misbehaving_bind raised ArithmeticError: no parameters today", "when bound to the block's parameters"]),
 ]
 
 
-POLICY_CASES_28 = ([(kind, words, f"serial-{engine}") for kind, words in POLICY_FAULTS for engine in ("gymnasium", "mujoco")]
+POLICY_CASES = ([(kind, words, f"serial-{engine}") for kind, words in POLICY_FAULTS for engine in ("gymnasium", "mujoco")]
                    + [(*POLICY_FAULTS[0], "process-gymnasium"), (*POLICY_FAULTS[1], "process-mujoco")])  # workers cost seconds each
 
 
-@pytest.mark.parametrize("kind,words,where", POLICY_CASES_28, ids=[f"{k}-{w}" for k, _, w in POLICY_CASES_28])
+@pytest.mark.parametrize("kind,words,where", POLICY_CASES, ids=[f"{k}-{w}" for k, _, w in POLICY_CASES])
 def test_a_policy_that_raises_or_returns_the_wrong_actions_is_named_with_generation_and_sample(kind, words, where):
     backend, engine = where.split("-")
     env = bad_env() if engine == "gymnasium" else CHEETAH
@@ -123,6 +123,8 @@ def test_a_policy_that_raises_or_returns_the_wrong_actions_is_named_with_generat
     with trainer:
         error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), *words)
     assert error.generation == 0 and error.sample in (0, 2) and trainer.generation == 0
+    if "samples " in words[-1]:  # the block that failed first (with two workers, either) is the one named
+        assert f"samples {error.sample}-{error.sample + 1})" in str(error)
     if backend == "serial":
         assert error.__cause__ is not None
     else:
