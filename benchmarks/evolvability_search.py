@@ -27,7 +27,7 @@ from benchmarks.interference import ENV, TOLERANCE, variants
 from evoes import MaxEnt, NoiseTable, Samples, Trainer, get_behavior
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.envs import MOST_SENSITIVE_X, make_env
-from evoes.evaluation import EvaluationRequest, WorkerSpec
+from evoes.evaluation import EvaluationRequest, ObservationNormalization, WorkerSpec
 from evoes.policies import make_policy
 
 START = 1.0
@@ -84,7 +84,8 @@ class OffspringEvaluator:
         )
         request = EvaluationRequest(
             generation, candidates.astype(np.float32), sigma, samples, rng.integers(0, 2**31 - 1, n),
-            np.zeros(n, dtype=bool), np.zeros(self.policy.obs_dim, np.float32), np.ones(self.policy.obs_dim, np.float32), 5.0,
+            np.zeros(n, dtype=bool),
+            ObservationNormalization(np.zeros(self.policy.obs_dim, np.float32), np.ones(self.policy.obs_dim, np.float32), 5.0),
         )
         rows = [np.arange(start, min(start + 256, n)) for start in range(0, n, 256)]
         result = self.worker.evaluate(request, rows)

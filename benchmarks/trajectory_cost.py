@@ -46,15 +46,15 @@ def engine_for(engine: str, behavior, block: int, horizon: int):
 
 
 def a_block(policy, block: int):
-    from evoes.evaluation import Block
+    from evoes.evaluation import Block, ObservationNormalization
 
     rng = np.random.default_rng(0)
     center = policy.initial_params(rng)
     params = center + np.float32(0.02) * rng.standard_normal((block, center.size), dtype=np.float32)
     dim = policy.obs_dim
     return Block(generation=0, index=np.arange(block), params=params.astype(np.float32), env_seeds=np.arange(block),
-                 record=np.zeros(block, bool), obs_mean=np.zeros(dim, np.float32), obs_std=np.ones(dim, np.float32),
-                 obs_clip=5.0)
+                 record=np.zeros(block, bool),
+                 normalization=ObservationNormalization(np.zeros(dim, np.float32), np.ones(dim, np.float32), 5.0))
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,7 @@
 """What crosses between the driver, the backends and the engines, and nothing that runs it.
 
-The worker spec (sent once), a generation's request and its per-sample result, the block an
-engine is given, the fixed cut of a generation into blocks, and an env's execution plan (engine,
+The worker spec (sent once), a generation's request and its per-sample result, the observation
+normalisation its policies see, the block an engine is given, the fixed cut of a generation into blocks, and an env's execution plan (engine,
 block size, whether it runs in the driver's process). A leaf: it imports nothing of evoes but its
 errors, so engines, backends and the trainer all build on it without a circle.
 """
@@ -18,6 +18,25 @@ from evoes.errors import EvaluationError
 if TYPE_CHECKING:
     from evoes.policies import Policy
     from evoes.populations import Samples
+
+
+@dataclass(frozen=True, eq=False)
+class ObservationNormalization:
+    """What a policy's inputs are, fixed for a generation: ``clip((obs - mean) / std, ±clip)``.
+
+    ``mean`` and ``std`` are float32 arrays of the observation's width (from
+    ``ObservationStatistics.normalization``, or an exported policy's file); ``clip`` is the bound
+    in standard deviations. Requests, blocks, ``Policy.actor`` and mean policies all carry this
+    one value.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    clip: float
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` (N, obs_dim) as the policy sees it."""
+        return np.clip((obs - self.mean) / self.std, -self.clip, self.clip)
 
 
 @dataclass
@@ -43,7 +62,8 @@ class WorkerSpec:
 
 @dataclass
 class EvaluationRequest:
-    """One generation's work: the component means, σ, the sample descriptors, the fixed stats."""
+    """One generation's work: the component means, σ, the sample descriptors, the seeds, which
+    rollouts to record, and the observation normalisation fixed for the generation."""
 
     generation: int
     centers: np.ndarray
@@ -51,9 +71,7 @@ class EvaluationRequest:
     samples: Samples
     env_seeds: np.ndarray
     record: np.ndarray
-    obs_mean: np.ndarray
-    obs_std: np.ndarray
-    obs_clip: float
+    normalization: ObservationNormalization
 
 
 @dataclass
@@ -93,8 +111,8 @@ class Block:
     """One block of samples to roll out: all an engine is given besides the worker's spec.
 
     ``params`` holds the block's policy parameters, (B, num_params) float32; ``record`` marks the
-    rollouts whose states feed the observation statistics; the policy sees
-    ``clip((obs - obs_mean) / obs_std, ±obs_clip)``.
+    rollouts whose states feed the observation statistics; the policy sees its observations
+    through ``normalization``.
     """
 
     generation: int
@@ -102,9 +120,7 @@ class Block:
     params: np.ndarray
     env_seeds: np.ndarray
     record: np.ndarray
-    obs_mean: np.ndarray
-    obs_std: np.ndarray
-    obs_clip: float
+    normalization: ObservationNormalization
 
     def __len__(self) -> int:
         return len(self.index)

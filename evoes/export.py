@@ -28,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from evoes import bounded_reads, validation
+from evoes.evaluation import ObservationNormalization
 from evoes.mean_policy import MeanPolicy, component_index
 from evoes.specs import build_policy, policy_spec
 from evoes.version import __version__
@@ -51,7 +52,7 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
         raise TypeError(f"an exported policy keeps its arguments as JSON, and those of {spec['name']!r} are not "
                         f"({error}): {spec['arguments']!r}") from None
     arrays = policy.export(np.asarray(population.centers()[component], dtype=np.float32))
-    obs_mean, obs_std = trainer.obs_stats.snapshot()
+    normalization = trainer.obs_stats.normalization()
     observation = policy.observation_space
     fields = {
         "format": np.str_(FORMAT),
@@ -61,9 +62,9 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
         "observation_low": np.broadcast_to(observation.low, observation.shape),
         "observation_high": np.broadcast_to(observation.high, observation.shape),
         "uses_observations": np.bool_(policy.uses_observations),
-        "obs_mean": obs_mean,
-        "obs_std": obs_std,
-        "obs_clip": np.float32(trainer.obs_stats.clip),
+        "obs_mean": normalization.mean,
+        "obs_std": normalization.std,
+        "obs_clip": np.float32(normalization.clip),
         "metadata": np.str_(json.dumps(_metadata(trainer, component))),
         **_action_fields(policy),
     }
@@ -139,8 +140,8 @@ class ExportedPolicy(MeanPolicy):
         params = policy.imported(arrays)
         if params.shape != (policy.num_params,):
             raise ValueError(f"{path} holds {params.size} parameters for a {spec['name']!r} policy of {policy.num_params}")
-        super().__init__(policy, params, arrays["obs_mean"], arrays["obs_std"], arrays["obs_clip"],
-                         self.metadata.get("env_id"), source=f"the policy in {path}")
+        normalization = ObservationNormalization(arrays["obs_mean"], arrays["obs_std"], arrays["obs_clip"])
+        super().__init__(policy, params, normalization, self.metadata.get("env_id"), source=f"the policy in {path}")
 
     def _observation_space(self, arrays: dict) -> gym.spaces.Box:
         if "observation_low" not in arrays:

@@ -9,6 +9,7 @@ env is refused in words rather than by numpy's reshape.
 import numpy as np
 
 from evoes import validation
+from evoes.evaluation import ObservationNormalization
 
 
 def component_index(population, component: int | None) -> int:
@@ -27,22 +28,31 @@ def component_index(population, component: int | None) -> int:
 
 
 class MeanPolicy:
-    """observation → action of ``params`` for ``policy``: the observation normalised with
-    ``obs_mean``/``obs_std`` and clipped to ``±obs_clip``, then ``policy.actor``'s forward, as in
-    training. Takes one observation (``observation_shape``) or a batch (N, *observation_shape)."""
+    """observation → action of ``params`` for ``policy``: the observation through
+    ``normalization`` (its clip as float32, as an exported file keeps it), then ``policy.actor``'s
+    forward, as in training. Takes one observation (``observation_shape``) or a batch
+    (N, *observation_shape).
 
-    def __init__(self, policy, params: np.ndarray, obs_mean, obs_std, obs_clip: float, env_id: str | None,
+    Args:
+        policy: the ``Policy`` the parameters are for.
+        params: one parameter vector, (num_params,).
+        normalization: the observation normalisation of the generation the parameters come from.
+        env_id: the env the policy was trained on, named when an observation does not fit.
+        source: what the policy is, for error messages.
+    """
+
+    def __init__(self, policy, params: np.ndarray, normalization: ObservationNormalization, env_id: str | None,
                  source: str = "this policy"):
         self.policy = policy
         self.params = np.asarray(params, dtype=np.float32)
-        self.obs_mean, self.obs_std, self.obs_clip = obs_mean, obs_std, np.float32(obs_clip)
+        self.normalization = ObservationNormalization(normalization.mean, normalization.std, np.float32(normalization.clip))
         self.env_id = env_id
         self.source = source
         self.observation_shape = tuple(int(d) for d in policy.observation_space.shape)
         self.obs_dim = int(np.prod(self.observation_shape))
         self.discrete = policy.discrete
         self.uses_observations = policy.uses_observations
-        self._act = policy.actor(self.params[None, :], obs_mean, obs_std, self.obs_clip)
+        self._act = policy.actor(self.params[None, :], self.normalization)
 
     def _batch(self, observation) -> tuple[np.ndarray, bool]:
         """``observation`` as a (N, obs_dim) batch, and whether it was a single observation;
@@ -81,6 +91,5 @@ class MeanPolicy:
 def of_trainer(trainer, component: int | None = None) -> MeanPolicy:
     """``trainer``'s mean policy now (mixture ``component``'s centre), with its observation statistics."""
     k = component_index(trainer.population, component)
-    obs_mean, obs_std = trainer.obs_stats.snapshot()
-    return MeanPolicy(trainer.policy, np.asarray(trainer.population.centers()[k]), obs_mean, obs_std,
-                      trainer.obs_stats.clip, trainer.env_id, source="the trainer's mean policy")
+    return MeanPolicy(trainer.policy, np.asarray(trainer.population.centers()[k]), trainer.obs_stats.normalization(),
+                      trainer.env_id, source="the trainer's mean policy")

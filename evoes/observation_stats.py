@@ -4,6 +4,7 @@ import numpy as np
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from evoes import validation
+from evoes.evaluation import ObservationNormalization
 
 
 class ObservationStatistics:
@@ -25,9 +26,14 @@ class ObservationStatistics:
         self.rms = RunningMeanStd(shape=self.shape)
 
     def snapshot(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mean and std policies see now, float32."""
         mean = self.rms.mean.astype(np.float32)
         std = np.sqrt(np.maximum(self.rms.var, self.min_var)).astype(np.float32)
         return mean, std
+
+    def normalization(self) -> ObservationNormalization:
+        """The normalisation policies see now: ``snapshot``'s mean and std, and ``clip``."""
+        return ObservationNormalization(*self.snapshot(), self.clip)
 
     def merge(self, moments) -> None:
         """Fold in per-rollout (count, mean, var) triples, in the order given."""

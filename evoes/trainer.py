@@ -266,10 +266,9 @@ class Trainer:
     def _evaluate(self, g: int, samples, env_seeds, record_mask):
         if self.config.deterministic_resets:
             env_seeds = np.full_like(env_seeds, self.seed)
-        obs_mean, obs_std = self.obs_stats.snapshot()
         request = EvaluationRequest(
             g, self.population.centers(), self.population.sigma, samples, env_seeds, record_mask,
-            obs_mean, obs_std, self.obs_stats.clip,
+            self.obs_stats.normalization(),
         )
         return self.backend.evaluate(request)
 

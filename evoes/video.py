@@ -79,7 +79,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     if horizon is None and getattr(env.spec, "max_episode_steps", None) is None:
         env.close()
         raise ValueError(f"{trainer.env_id} has no time limit and the run no horizon: pass one (--horizon)")
-    obs_mean, obs_std = trainer.obs_stats.snapshot()
+    normalization = trainer.obs_stats.normalization()
     summary, frame = [], 0
     scratch = tempfile.mkdtemp(prefix="evoes-video-")
     recorder = None
@@ -89,7 +89,7 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
         recorder = gym.wrappers.RecordVideo(captioned, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
                                             video_length=2**62, name_prefix="evoes", fps=fps, disable_logger=True)
         for index, (label, params) in enumerate(episodes):
-            act = policy.actor(params[None, :], obs_mean, obs_std, trainer.obs_stats.clip)
+            act = policy.actor(params[None, :], normalization)
             captioned.caption = f"{label} ({index + 1}/{len(episodes)})"
             observation, _ = recorder.reset(seed=seed + index)
             total, length, first = 0.0, 0, frame

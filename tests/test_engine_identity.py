@@ -10,7 +10,7 @@ from evoes.behaviors import get_behavior
 from evoes.engines import GymnasiumEngine, MujocoBatchEnv, MujocoEngine, choose_engine
 from evoes.envs import ForwardProgressReward
 from evoes.policies import make_policy
-from evoes.rollout import Block, WorkerSpec
+from evoes.evaluation import Block, ObservationNormalization, WorkerSpec
 
 #: Enough noise for the 2x256 MLP's ~75K parameters, quick to build.
 SMALL_TABLE = 400_000
@@ -87,9 +87,7 @@ def _block(policy, sigmas, seeds, record, obs_scale=1.0):
         params=params.astype(np.float32),
         env_seeds=np.asarray(seeds),
         record=np.asarray(record, dtype=bool),
-        obs_mean=np.full(dim, 0.05, dtype=np.float32),
-        obs_std=np.full(dim, obs_scale, dtype=np.float32),
-        obs_clip=5.0,
+        normalization=ObservationNormalization(np.full(dim, 0.05, dtype=np.float32), np.full(dim, obs_scale, dtype=np.float32), 5.0),
     )
 
 

@@ -14,7 +14,7 @@ from evoes.behaviors import get_behavior
 from evoes.cli import main
 from evoes.engines import GymnasiumEngine
 from evoes.envs import make_env
-from evoes.rollout import Block, WorkerSpec
+from evoes.evaluation import Block, ObservationNormalization, WorkerSpec
 
 
 def trainer_action(trainer, observations):
@@ -141,10 +141,9 @@ def test_a_registered_custom_policy_exports_and_acts_as_in_the_engine(tmp_path):
                       policy=trainer.policy, behavior=get_behavior("final_x"), behavior_name="final_x",
                       fitness=get_behavior("episode_return"), fitness_name="episode_return", noise_size=1, noise_seed=0,
                       horizon=12)
-    mean, std = trainer.obs_stats.snapshot()
     GymnasiumEngine(spec).run(Block(generation=0, index=np.arange(1), params=trainer.population.centers(),
-                                    env_seeds=np.array([3]), record=np.zeros(1, bool), obs_mean=mean, obs_std=std,
-                                    obs_clip=trainer.obs_stats.clip))
+                                    env_seeds=np.array([3]), record=np.zeros(1, bool),
+                                    normalization=trainer.obs_stats.normalization()))
     seen = np.array([value for what, value in log[:-1] if what == "obs"])
     taken = np.array([value for what, value in log if what == "action"])
     assert len(taken) == 12 and not np.allclose(taken, taken[0])

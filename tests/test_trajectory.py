@@ -10,7 +10,7 @@ from evoes import EvaluationError, MaxVar, Trainer, register_behavior, trajector
 from evoes.behaviors import get_behavior
 from evoes.engines import GymnasiumEngine, MujocoEngine
 from evoes.policies import make_policy
-from evoes.rollout import Block, WorkerSpec
+from evoes.evaluation import Block, ObservationNormalization, WorkerSpec
 
 SEEN = {}
 
@@ -33,7 +33,7 @@ def _run(engine_cls, env_id, behavior, sigmas=(0.02, 0.5, 1.0), horizon=60, fitn
     dim = policy.obs_dim
     block = Block(generation=0, index=np.arange(len(sigmas)), params=params.astype(np.float32),
                   env_seeds=np.arange(3, 3 + len(sigmas)), record=np.zeros(len(sigmas), bool),
-                  obs_mean=np.zeros(dim, np.float32), obs_std=np.ones(dim, np.float32), obs_clip=5.0)
+                  normalization=ObservationNormalization(np.zeros(dim, np.float32), np.ones(dim, np.float32), 5.0))
     return engine_cls(spec).run(block)
 
 

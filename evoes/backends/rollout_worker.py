@@ -39,7 +39,5 @@ class RolloutWorker:
             params=request.centers[samples.component] + np.float32(request.sigma) * noise,
             env_seeds=request.env_seeds[index],
             record=request.record[index],
-            obs_mean=request.obs_mean,
-            obs_std=request.obs_std,
-            obs_clip=request.obs_clip,
+            normalization=request.normalization,
         )

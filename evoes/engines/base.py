@@ -101,7 +101,7 @@ class Engine:
         envs = self.envs_for(block)
         physics_before = envs.physics_seconds
         try:
-            act = policy.actor(block.params, block.obs_mean, block.obs_std, block.obs_clip)
+            act = policy.actor(block.params, block.normalization)
         except Exception as error:
             self.policy_failed(error, block, None)
         everyone = np.arange(b)

@@ -1,13 +1,16 @@
 """The policy interface: a flat parameter vector, a batched forward over many of them, and the
 one observation → action path (``actor``) that engines, videos and exported policies all take."""
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import gymnasium as gym
 import numpy as np
 
 from evoes.signatures import constructor_arguments
 from evoes.validation import keyword_hints
+
+if TYPE_CHECKING:
+    from evoes.evaluation import ObservationNormalization
 
 
 class ActionError(ValueError):
@@ -97,13 +100,22 @@ class Policy:
                               f"{self.action_space} needs ({rows}, {self.action_dim}): {what} per observation")
         return array
 
-    def actor(self, params: np.ndarray, obs_mean, obs_std, obs_clip: float) -> Callable[[np.ndarray], np.ndarray]:
+    def actor(self, params: np.ndarray, normalization: "ObservationNormalization") -> Callable[[np.ndarray], np.ndarray]:
         """What a rollout does each step: observations (B, obs_dim) → actions of ``bind(params)``,
-        its inputs ``clip((obs - obs_mean) / obs_std, ±obs_clip)`` unless the policy ignores them."""
+        its inputs ``normalization.normalize(obs)`` unless the policy ignores them.
+
+        Args:
+            params: the block's parameter vectors, (B, num_params) float32.
+            normalization: the observation normalisation fixed for the generation.
+
+        Returns:
+            A function from observations (B, obs_dim) to B actions.
+        """
         act = self.bind(params)
         if not self.uses_observations:
             return act
-        return lambda obs: act(np.clip((obs - obs_mean) / obs_std, -obs_clip, obs_clip))
+        normalize = normalization.normalize
+        return lambda obs: act(normalize(obs))
 
     def export(self, params: np.ndarray) -> dict[str, np.ndarray]:
         """One parameter vector as the named arrays of an exported policy, which ``imported`` reads
