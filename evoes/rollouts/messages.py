@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from evoes.util.errors import EvaluationError
 
 if TYPE_CHECKING:
     from evoes.policies import Policy
@@ -105,10 +104,8 @@ class EvaluationResult:
 
     @staticmethod
     def concat(parts: list[EvaluationResult]) -> EvaluationResult:
-        """Results of consecutive pieces of work, joined in order."""
-        dims = {part.bc.shape[1] for part in parts}
-        if len(dims) > 1:
-            raise EvaluationError(f"the behaviour returned {sorted(dims)} values for different samples; it must be of fixed length")
+        """Results of consecutive pieces of work, joined in order (their behaviours' widths are
+        checked equal by whoever joins them, ``result_checks.same_length``, naming samples and env)."""
         moments, timings = {}, {}
         for part in parts:
             moments.update(part.moments)
