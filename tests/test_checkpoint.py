@@ -683,3 +683,53 @@ def test_a_run_too_large_for_the_machine_names_the_file_and_field(tmp_path, monk
     with pytest.raises(InsufficientMemoryError) as error:
         Trainer.load(path, workers=0)
     assert str(error.value).startswith(f"{path}: the run it describes does not fit") and field in str(error.value)
+
+
+# -- one serialisation per save ----------------------------------------------------------------------
+def same_file(a, b) -> bool:
+    """Whether two containers are byte for byte equal once their metadata keys are in one order:
+    the same length, header (as JSON) and data region."""
+    import struct
+
+    x, y = pathlib.Path(a).read_bytes(), pathlib.Path(b).read_bytes()
+    (n,), (m,) = struct.unpack("<Q", x[:8]), struct.unpack("<Q", y[:8])
+    return len(x) == len(y) and n == m and json.loads(x[8 : 8 + n]) == json.loads(y[8 : 8 + m]) and x[8 + n :] == y[8 + m :]
+
+
+def test_a_save_serialises_once_and_writes_the_bytes_of_the_two_pass_container(tmp_path, monkeypatch):
+    """``_pack`` checksums the tensors' own bytes in the file's order, so safetensors serialises a
+    save once; the file is the one that serialising twice (``helpers.forge``, which reads the
+    table and data back from a first serialisation) gives, for every dtype the container places
+    itself and for one it leaves to safetensors: the same header and data, byte for byte but for
+    the order of the metadata's three keys, which safetensors draws per call (a Rust ``HashMap``)."""
+    from evoes.checkpoint import container
+
+    trainer = MAKERS["gmm"](tmp_path)()
+    trainer.fit(1, progress=False)
+    description, tensors = checkpoint.encode(trainer.state_dict())
+    tensors = {**tensors, **{f"extra/{d}": torch.arange(3).to(d) for d in (torch.bool, torch.int8, torch.float16,
+                                                                              torch.bfloat16, torch.int32, torch.uint8)},
+               "extra/empty": torch.zeros(0), "extra/scalar": torch.tensor(2.5, dtype=torch.float64)}
+    calls = []
+    real = container.save_tensors
+    monkeypatch.setattr(container, "save_tensors", lambda *a, **k: calls.append(1) or real(*a, **k))
+    checkpoint.write(tmp_path / "a.ckpt", description, tensors)
+    checkpoint.write(tmp_path / "b.ckpt", description, tensors)
+    assert len(calls) == 2  # one per save
+    reference = forge(tmp_path / "two-pass.ckpt", json.dumps(description), tensors)
+    assert same_file(tmp_path / "a.ckpt", tmp_path / "b.ckpt") and same_file(tmp_path / "a.ckpt", reference)
+    read_description, read_tensors = checkpoint.read_container(tmp_path / "a.ckpt")
+    assert read_description == description and read_tensors.keys() == tensors.keys()
+    assert all(torch.equal(read_tensors[k], t) and read_tensors[k].dtype == t.dtype for k, t in tensors.items())
+    calls.clear()
+    odd = {**tensors, "extra/complex": torch.ones(2, dtype=torch.complex64)}  # placed by safetensors itself: serialised twice
+    checkpoint.write(tmp_path / "c.ckpt", description, odd)
+    assert len(calls) == 2 and same_file(tmp_path / "c.ckpt", forge(tmp_path / "d.ckpt", json.dumps(description), odd))
+
+
+def test_saving_a_trainer_twice_writes_equal_bytes_that_load_back_as_its_state(tmp_path):
+    trainer, path = trained(tmp_path)
+    again = tmp_path / "again.ckpt"
+    trainer.save(again)
+    assert same_file(path, again)
+    assert_same_state(trainer, Trainer.load(again, workers=0))

@@ -15,6 +15,7 @@ import stat
 import struct
 
 import numpy as np
+import torch
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
@@ -47,11 +48,14 @@ class PickleRefused(CheckpointError):
 
 
 # -- the container ---------------------------------------------------------------------------------
-def _digest(description: str, table: dict, data: bytes) -> str:
+def _digest(description: str, table: dict, *data) -> str:
+    """The checksum of a file: its description, its tensor table and its data region (``data``:
+    the region, or its parts in order)."""
     h = hashlib.sha256()
     h.update(description.encode())
     h.update(json.dumps(table, sort_keys=True).encode())
-    h.update(data)
+    for part in data:
+        h.update(part)
     return h.hexdigest()
 
 
@@ -94,16 +98,58 @@ def _split(blob: bytes) -> tuple[dict, dict, bytes]:
     return metadata if isinstance(metadata, dict) else {}, header, blob[8 + size :]
 
 
+#: safetensors' order of the data region: by dtype, in this order, then by name (its ``Dtype`` ordering, reversed).
+_DTYPE_ORDER = ("U64", "I64", "F64", "F32", "U32", "I32", "BF16", "F16", "U16", "I16", "I8", "U8", "BOOL")
+_DTYPES = {torch.uint64: "U64", torch.int64: "I64", torch.float64: "F64", torch.float32: "F32", torch.uint32: "U32",
+           torch.int32: "I32", torch.bfloat16: "BF16", torch.float16: "F16", torch.uint16: "U16", torch.int16: "I16",
+           torch.int8: "I8", torch.uint8: "U8", torch.bool: "BOOL"}
+
+
+def _table(tensors: dict) -> tuple[dict, list] | None:
+    """The tensor table safetensors writes for ``tensors`` and their bytes in its data order, or
+    ``None`` for a dtype this does not place (the container then asks safetensors itself)."""
+    if any(t.dtype not in _DTYPES for t in tensors.values()):
+        return None
+    order = sorted(tensors, key=lambda name: (_DTYPE_ORDER.index(_DTYPES[tensors[name].dtype]), name))
+    table, parts, offset = {}, [], 0
+    for name in order:
+        tensor = tensors[name]
+        raw = tensor.reshape(-1).view(torch.uint8).numpy()
+        table[name] = {"dtype": _DTYPES[tensor.dtype], "shape": list(tensor.shape), "data_offsets": [offset, offset + raw.nbytes]}
+        parts.append(raw)
+        offset += raw.nbytes
+    return table, parts
+
+
 def _pack(description: dict, tensors: dict) -> bytes:
+    """The safetensors bytes of ``description`` and ``tensors``, with the checksum in its metadata:
+    serialised once, the checksum computed from the tensors' own bytes in the file's order (checked
+    against the header written; where it differs, the file is serialised again from the header)."""
     text = json.dumps(description)
     if nesting(text) > DEPTH_LIMIT:
         raise ValueError(f"cannot save it: its description nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint "
                          "may hold (a history record, env_kwargs or strategy state nested too deeply?)")
     tensors = {name: t.detach().cpu().contiguous().clone() for name, t in tensors.items()}
     metadata = {"format": FORMAT, "description": text}
+    placed = _table(tensors)
+    if placed is not None:
+        table, parts = placed
+        metadata["sha256"] = _digest(text, table, *parts)
+        blob = save_tensors(tensors, metadata=metadata)
+        if _header(blob) == table:
+            return blob
+        del metadata["sha256"]
     _, table, data = _split(save_tensors(tensors, metadata=metadata))
     metadata["sha256"] = _digest(text, table, data)
     return save_tensors(tensors, metadata=metadata)
+
+
+def _header(blob: bytes) -> dict:
+    """The tensor table of a safetensors byte string (without its metadata)."""
+    (size,) = struct.unpack("<Q", blob[:8])
+    header = json.loads(blob[8 : 8 + size].decode("utf-8"))
+    header.pop("__metadata__", None)
+    return header
 
 
 def _looks_pickled(head: bytes, size: int) -> bool:
