@@ -1,10 +1,11 @@
 """Callbacks for ``Trainer.fit``, as stable-baselines3 users know them.
 
 ``fit(callback=...)`` takes a ``Callback``, a list of them, or a plain function
-``callback(trainer, record)`` (called after the record is logged and the checkpoint saved, as
-before). A ``Callback``'s ``on_generation_end`` runs earlier, right after the generation, so what
-it adds to the record (``eval/...`` keys) is in the history, the logs and the checkpoint, and it
-can stop the run by returning ``False``. Built-ins: ``EvalCallback``, ``CheckpointCallback`` and
+``callback(trainer, record)``, which becomes a ``FunctionCallback`` (stable-baselines3's
+``ConvertCallback``). Every ``on_generation_end`` runs at one point: right after the generation,
+before its record is logged and the checkpoint saved, so what a callback adds to the record
+(``eval/...`` keys) is in the history, the logs and the checkpoint, and a ``Callback`` can stop
+the run by returning ``False``. Built-ins: ``EvalCallback``, ``CheckpointCallback`` and
 ``StopOnThreshold``.
 """
 
@@ -110,32 +111,45 @@ def _answer(callback: Callback, answer, when: str) -> bool:
 
 
 def function_answer(function, answer, when: str) -> None:
-    """Refuse what a plain function callback returns unless it is ``None`` (or ``True``): it runs
-    once the record is logged and saved, so it cannot stop the run, and a ``False`` is not lost silently."""
+    """Refuse what a plain function callback returns unless it is ``None`` (or ``True``): it
+    cannot stop the run, and a ``False`` is not lost silently."""
     name = result_checks.describe_callable(function)
     if answer is None or (isinstance(answer, (bool, np.bool_)) and answer):
         return
     if isinstance(answer, (bool, np.bool_)):
-        raise ValueError(f"callback {name} returned False{when}, but a plain function runs once the record is logged and "
-                         f"cannot stop the run: return None, or subclass evoes.callbacks.Callback and return False "
-                         f"from its on_generation_end")
+        raise ValueError(f"callback {name} returned False{when}, but a plain function cannot stop the run: return None, "
+                         f"or subclass evoes.callbacks.Callback and return False from its on_generation_end")
     raise TypeError(f"callback {name} must return None, got {result_checks.short(answer)} ({type(answer).__name__}){when}")
 
 
-def as_callbacks(callback):
-    """``fit``'s ``callback`` argument as (a ``CallbackList``, a plain function or ``None``)."""
+class FunctionCallback(Callback):
+    """A plain function ``callback(trainer, record)`` as a ``Callback``: called from
+    ``on_generation_end`` with the record, where it may read and add keys; it returns ``None`` (or
+    ``True``), anything else being refused by ``function_answer``. An exception it raises is a
+    ``UserCodeError`` naming the function."""
+
+    def __init__(self, function):
+        self.function = function
+
+    def on_generation_end(self, trainer, record: dict) -> None:
+        when = f" after generation {record['generation']}"
+        function_answer(self.function, result_checks.call("callback", self.function, trainer, record, when=when), when)
+
+
+def as_callbacks(callback) -> CallbackList:
+    """``fit``'s ``callback`` argument as a ``CallbackList`` (a plain function wrapped in a ``FunctionCallback``)."""
     if callback is None:
-        return CallbackList([]), None
+        return CallbackList([])
     if isinstance(callback, Callback):
-        return CallbackList([callback]), None
+        return CallbackList([callback])
     if isinstance(callback, (list, tuple)):
         for i, item in enumerate(callback):
             if not isinstance(item, Callback):
                 raise TypeError(f"callback[{i}] must be an evoes.callbacks.Callback, got {item!r} ({type(item).__name__}); "
                                 "pass a plain function as callback= on its own, or subclass Callback")
-        return CallbackList(callback), None
+        return CallbackList(callback)
     if callable(callback):
-        return CallbackList([]), callback
+        return CallbackList([FunctionCallback(callback)])
     raise TypeError(f"callback must be a callable of (trainer, record), an evoes.callbacks.Callback or a list of them, "
                     f"got {callback!r} ({type(callback).__name__})")
 

@@ -3,20 +3,24 @@
 The budget, logging, checkpointing and callbacks of a ``fit`` call are each checked so that a bad
 one fails before anything is trained (``Trainer.check_fit`` lets the CLI check a config so before
 it writes a run folder). The loop runs ``Trainer.step`` and, after each generation, charges the
-budget, asks the callbacks and the user's ``stop`` (a real ``bool``), logs, saves and reports.
+budget, asks the callbacks (a plain function among them, as a ``FunctionCallback``) and the user's
+``stop`` (a real ``bool``), logs, saves and reports. Checkpoints fall on the run's generations that
+are multiples of ``checkpoint_every`` (a resumed run saves where an uninterrupted one does) and on
+the last generation of the call.
 """
 
+import inspect
 import os
 import sys
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from evoes import checkpoint, result_checks, run_description, run_folder, validation
 from evoes.budget import Budget
-from evoes.callbacks import CallbackList, as_callbacks, function_answer
+from evoes.callbacks import CallbackList, as_callbacks
 from evoes.loggers import ConsoleTable, as_loggers
 from evoes.metrics import MetricsWriter
 from evoes.progress import Progress
@@ -32,9 +36,9 @@ class FitArguments:
     checkpoint_every: int
     allow_pickle: bool
     callbacks: CallbackList
-    function: Callable | None
     stop: Callable | None
     loggers: list
+    config: dict[str, Any]
 
 
 def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
@@ -51,7 +55,7 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if log_dir is not None:
         run_folder.check_layout(log_dir)
     checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-    callbacks, function = as_callbacks(callback)
+    callbacks = as_callbacks(callback)
     callbacks.check_keys(trainer)
     loggers = as_loggers(logger)
     if isinstance(verbose, bool) or not isinstance(verbose, int) or verbose not in (0, 1):
@@ -61,8 +65,18 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
-    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function, stop,
-                        loggers)
+    config = {"checkpoint_every": checkpoint_every, "allow_pickle": allow_pickle, "logger": logger, "verbose": verbose}
+    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, stop, loggers,
+                        config)
+
+
+def prepare(trainer, **arguments) -> FitArguments:
+    """``checked`` for ``Trainer.fit``'s keyword ``arguments`` (its defaults for the rest): what
+    ``Trainer.check_fit`` checks, kept so that ``run`` goes on with it (the CLI checks a config
+    before it writes a run folder, then runs what it checked, encoding the trainer once)."""
+    bound = inspect.signature(trainer.fit).bind(**arguments)
+    bound.apply_defaults()
+    return checked(trainer, **bound.arguments)
 
 
 def run(trainer, args: FitArguments) -> list[dict]:
@@ -74,7 +88,7 @@ def run(trainer, args: FitArguments) -> list[dict]:
                    f"engine {trainer.engine} ({trainer.engine_reason})")
         trainer._announced = True
     trainer.budget = budget = args.budget
-    run_config = run_description.fit_config(trainer, budget, args.checkpoint_every) if args.log_dir or args.loggers else {}
+    run_config = run_description.fit_config(trainer, budget, args.config) if args.log_dir or args.loggers else {}
     logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):
@@ -98,11 +112,8 @@ def run(trainer, args: FitArguments) -> list[dict]:
             for extra in args.loggers:
                 extra.write(record)
             bar.advance(record)
-            if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
+            if args.checkpoint_path is not None and (trainer.generation % args.checkpoint_every == 0 or reason is not None):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
-            if args.function is not None:
-                when = f" after generation {record['generation']}"
-                function_answer(args.function, result_checks.call("callback", args.function, trainer, record, when=when), when)
             if reason is not None:
                 break
     except KeyboardInterrupt:

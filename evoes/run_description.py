@@ -2,9 +2,10 @@
 
 Every key is filled in as the run resolved it: the strategy with all its hyperparameters, the env
 and its kwargs, the policy with its constructor arguments, each ``evoes.run_config`` setting
-(presets applied) and how it was executed. ``evoes train`` writes it (with the ``fit`` keys of
-its config); ``Trainer.fit(log_dir=)`` writes it too, so a run started from Python plots, resumes
-and reads like one started from the command line.
+(presets applied) and how it was executed. ``fit_config`` is the one writer of ``config.yaml``:
+``evoes train`` writes it with the ``fit`` keys of its config, ``Trainer.fit(log_dir=)`` with those
+of the call, so a run started from Python plots, resumes and reads like one started from the
+command line.
 """
 
 import dataclasses
@@ -15,8 +16,10 @@ from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES
 from evoes.strategies import STRATEGIES
 
-#: Settings that a config spells as sections of their own, or that start a run and are not part of it.
+#: Settings that a config spells as sections of their own (the first two), or that start a run and are not part of it.
 SECTIONS = ("policy", "env_kwargs", "init_params", "init_from")
+#: ``Trainer.fit``'s arguments that say where a run logs and checkpoints, or are code: a config holds the others.
+COMMAND_ARGUMENTS = ("progress", "log_dir", "checkpoint_path", "callback", "stop")
 
 
 def describe(trainer) -> dict:
@@ -40,11 +43,25 @@ def describe(trainer) -> dict:
     return out
 
 
-def fit_config(trainer, budget, checkpoint_every: int) -> dict:
-    """``describe(trainer)`` with the ``fit`` keys of a run with ``budget``: its generations as the
-    total the run goes to, as ``evoes resume`` reads them."""
-    return {**describe(trainer), "generations": None if budget.generations is None else trainer.generation + budget.generations,
-            "env_steps": budget.env_steps, "seconds": budget.seconds, "checkpoint_every": checkpoint_every}
+def fit_config(trainer, budget, fit: dict, given: dict | None = None) -> dict:
+    """The run's config, as ``config.yaml`` holds it (``evoes train`` and ``fit(log_dir=)`` both
+    write this): ``describe(trainer)``, the settings that start a run (``init_params``,
+    ``init_from``), then the ``fit`` keys of a run with ``budget``, its generations as the total the
+    run goes to (as ``evoes resume`` reads them), and ``fit``'s others (``checkpoint_every``,
+    ``allow_pickle``, ``logger``, ``verbose``; one that is not YAML data as ``None``). A top-level
+    key that ``given`` (the user's config) gives keeps its value there."""
+    out = describe(trainer)
+    for name in run_config.parameters():
+        if name not in out and name not in SECTIONS[:2]:
+            out[name] = None
+    out["generations"] = None if budget.generations is None else trainer.generation + budget.generations
+    out["env_steps"], out["seconds"] = budget.env_steps, budget.seconds
+    for key, value in fit.items():
+        out[key] = plain(value) if is_plain(value) else None
+    for key, value in (given or {}).items():
+        if key in out and key not in ("strategy", "env", "policy"):
+            out[key] = plain(value)
+    return out
 
 
 def _policy(policy):

@@ -2,6 +2,7 @@
 the run alone, checkpoints kept by count and by best, the env-step axis, progress.csv and the bar."""
 
 import csv
+import os
 import json
 import re
 
@@ -60,7 +61,7 @@ def test_callback_objects_lists_and_plain_functions_each_get_their_hooks(tmp_pat
     trainer = make()
     trainer.fit(2, progress=False, log_dir=tmp_path, callback=lambda t, r: logged_when_called.append(
         [line["generation"] for line in load_history(tmp_path)]))
-    assert logged_when_called == [[0], [0, 1]]  # a plain function runs after the record is logged, as before
+    assert logged_when_called == [[], [0]]  # a plain function runs where Callback objects do: before the record is logged
 
     seen = []
 
@@ -160,7 +161,7 @@ def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
         pass
 
     def crash(trainer, record):
-        if record["generation"] == 2:
+        if record["generation"] == 3:  # before generation 3 is logged: the log holds 2, the checkpoint does not
             raise Interrupt
 
     log, path = tmp_path / "log", tmp_path / "run.ckpt"
@@ -421,3 +422,31 @@ def test_the_keys_checked_before_the_first_generation_are_those_a_record_has():
     assert set(record) == set(RECORD_KEYS) | {"stopped_by"}
     mixture = Trainer(GMM(population_size=8, sigma=0.5, components=2), ENV, workers=0).fit(1, progress=False)[0]
     assert set(mixture) == set(RECORD_KEYS) | {"stopped_by", "components"}
+
+
+def test_checkpoint_every_and_checkpoint_callback_count_the_runs_generations_after_a_resume(tmp_path):
+    """Both checkpoint intervals fall on the run's generations that are multiples of the interval:
+    resumed at generation 3 with an interval of 2, a run saves at 4 and 6 (and at its end, 7) as
+    the uninterrupted run does, not 2 generations after the resume."""
+
+    def saving(trainer):
+        saves = []
+        save = trainer.save
+        trainer.save = lambda path, **kw: saves.append((os.path.basename(path), trainer.generation)) or save(path, **kw)
+        return saves
+
+    def fit(trainer, generations, directory):
+        saves = saving(trainer)
+        trainer.fit(generations, progress=False, checkpoint_path=directory / "run.ckpt", checkpoint_every=2,
+                    callback=CheckpointCallback(directory, every=2, keep_last=None, best_key=None))
+        return [g for name, g in saves if name == "run.ckpt"], [g for name, g in saves if name.startswith("checkpoint_gen_")]
+
+    straight = fit(make(), 7, tmp_path / "straight")
+    assert straight == ([2, 4, 6, 7], [2, 4, 6])
+    first = make()
+    first.fit(3, progress=False)
+    first.save(tmp_path / "at3.ckpt")
+    resumed = Trainer.load(tmp_path / "at3.ckpt", workers=0)
+    assert resumed.generation == 3
+    assert fit(resumed, 4, tmp_path / "resumed") == ([4, 6, 7], [4, 6])
+    assert sorted(os.listdir(tmp_path / "resumed"))[:2] == ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000006.ckpt"]

@@ -60,7 +60,7 @@ def test_log_after_a_resume_holds_each_generation_once_and_steps_never_go_back(t
     trainer = Trainer(MaxEnt(population_size=8, sigma=0.5), ENV, init_params=[1.0], workers=0)
 
     def crash(t, record):
-        if record["generation"] == 2:
+        if record["generation"] == 3:  # before generation 3 is logged: the log holds 2, the checkpoint does not
             raise Interrupt
 
     with pytest.raises(Interrupt):

@@ -13,10 +13,10 @@ import inspect
 import os
 
 
-from evoes import CheckpointError, Trainer, policies, run_config
+from evoes import CheckpointError, Trainer, fit_loop, policies, run_config
 from evoes.validation import quoted
 from evoes.behaviors import BEHAVIORS
-from evoes.run_description import describe, plain
+from evoes.run_description import COMMAND_ARGUMENTS, describe, fit_config, plain
 from evoes import run_folder
 from evoes.run_folder import checkpoint_path
 from evoes.signatures import keyword_parameters
@@ -24,10 +24,10 @@ from evoes.strategies import STRATEGIES, get_strategy
 from evoes.cli import config_types
 from evoes.cli.safe_yaml import YAML_DEPTH, YAML_NODES, ConfigError, load_yaml, read_yaml  # noqa: F401 (part of this module's API)
 
-# Settings that the config spells as sections of their own (env_kwargs is env.kwargs), or that
-# belong to the command, not to the run (where it logs and checkpoints).
+# Settings that the config spells as sections of their own (env_kwargs is env.kwargs), and the
+# fit arguments that belong to the command, not to the run (where it logs and checkpoints).
 TRAINER_SECTIONS = ("env_kwargs", "policy")
-FIT_OWNED_BY_COMMAND = ("progress", "log_dir", "checkpoint_path", "callback", "stop")
+FIT_OWNED_BY_COMMAND = COMMAND_ARGUMENTS
 
 
 # -- the allowed keys, from the signatures -----------------------------------------------------
@@ -348,15 +348,13 @@ def build_trainer(config: dict, source: str) -> Trainer:
         raise ConfigError(f"{source}: {error}") from None
 
 
-def resolved(config: dict, trainer: Trainer) -> dict:
-    """``config`` with every omitted key filled in as the run used it (``evoes.run_description``:
-    the strategy's hyperparameters, the env's preset choices, the API's defaults), and the ``fit``
-    keys; a key the config gives keeps its value."""
-    out = describe(trainer)
-    for key, (_, default) in top_level_keys().items():
-        value = config[key] if key in config else out.get(key, None if default is inspect.Parameter.empty else default)
-        out[key] = plain(value)
-    return out
+def resolved(config: dict, trainer: Trainer, fit=None) -> dict:
+    """``config`` with every omitted key filled in as the run uses it (``run_description.fit_config``,
+    the writer ``Trainer.fit(log_dir=)`` uses too: the strategy's hyperparameters, the env's preset
+    choices, the budget's generations), a key the config gives keeping its value; ``fit``: the
+    ``fit_loop.prepare``d arguments of the run (by default those of the config's ``fit`` keys)."""
+    fit = fit if fit is not None else fit_loop.prepare(trainer, **fit_arguments(config))
+    return fit_config(trainer, fit.budget, fit.config, given=config)
 
 
 def write(config: dict, path: str | os.PathLike, comment: str = "") -> None:

@@ -3,7 +3,7 @@
 import os
 import sys
 
-from evoes import Trainer, __version__
+from evoes import Trainer, __version__, fit_loop
 from evoes.cli import config as configs
 from evoes.cli.help import command
 from evoes.run_folder import CONFIG, checkpoint_path
@@ -55,15 +55,14 @@ def run_train(args) -> int:
     if os.path.exists(os.path.join(run_dir, CONFIG)) or os.path.exists(checkpoint_path(run_dir)):
         raise configs.ConfigError(f"{run_dir} already holds a run: `evoes resume {run_dir}` goes on with it, or pass another --out")
     trainer = configs.build_trainer(config, args.config)
-    checkpoint = checkpoint_path(run_dir)
-    try:  # everything fit would refuse, refused before the run directory is made
-        trainer.check_fit(**configs.fit_arguments(config), log_dir=run_dir, checkpoint_path=checkpoint)
+    try:  # everything fit would refuse, refused before the run directory is made, and kept for the run
+        fit = _prepared(trainer, configs.fit_arguments(config), run_dir, args.quiet)
     except (TypeError, ValueError) as error:
         raise configs.ConfigError(f"{args.config}: {error}") from None
     os.makedirs(run_dir, exist_ok=True)
     note = f"resolved by evoes {__version__} from {args.config}" + (f" with --set {' '.join(args.overrides)}" if args.overrides else "")
-    configs.write(configs.resolved(config, trainer), os.path.join(run_dir, CONFIG), note)
-    return _fit(trainer, configs.fit_arguments(config), run_dir, args.quiet)
+    configs.write(configs.resolved(config, trainer, fit), os.path.join(run_dir, CONFIG), note)
+    return _fit(trainer, fit, run_dir)
 
 
 def run_resume(args) -> int:
@@ -98,13 +97,25 @@ def run_resume(args) -> int:
             print(f"{args.run_dir} is at generation {trainer.generation} of {config['generations']}: "
                   f"pass --generations N to go on", file=sys.stderr)
             return 0
-    return _fit(trainer, fit, args.run_dir, args.quiet)
+    try:
+        prepared = _prepared(trainer, fit, args.run_dir, args.quiet)
+    except BaseException:
+        trainer.close()
+        raise
+    return _fit(trainer, prepared, args.run_dir)
 
 
-def _fit(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> int:
+def _prepared(trainer: Trainer, fit: dict, run_dir: str, quiet: bool) -> fit_loop.FitArguments:
+    """``fit``'s arguments for a run in ``run_dir``, checked as ``Trainer.fit`` checks them (the
+    trainer encoded once, to prove it can be saved): what ``_fit`` then runs."""
+    return fit_loop.prepare(trainer, **fit, log_dir=run_dir, checkpoint_path=checkpoint_path(run_dir), progress=not quiet)
+
+
+def _fit(trainer: Trainer, fit: fit_loop.FitArguments, run_dir: str) -> int:
+    """Run ``fit``, as ``Trainer.fit`` does, and say where the run is."""
     checkpoint = checkpoint_path(run_dir)
     with trainer:
-        trainer.fit(**fit, log_dir=run_dir, checkpoint_path=checkpoint, progress=not quiet)
+        fit_loop.run(trainer, fit)
     if trainer.budget.stopped_by is None and trainer.budget.exhausted() is None:
         return 130  # Ctrl-C: fit saved the checkpoint and said how to resume
     last = trainer.history[-1] if trainer.history else {}
