@@ -406,3 +406,40 @@ def test_resume_says_a_folder_does_not_exist_or_was_trained_on_a_factory(tmp_pat
     assert "was trained on an env instance or factory" in err and f"Trainer.load({str(run_dir)!r}, env=YOUR_ENV).fit()" in err
     assert "must be a Gymnasium id" not in err
     assert Trainer.load(run_dir, env=lambda: gym.make("Pendulum-v1"), workers=0).generation == 1
+
+
+def test_train_encodes_the_checkpoint_once_before_the_first_generation_and_once_per_save(tmp_path, monkeypatch):
+    """`evoes train` checks that the trainer can be saved once (the check before the run directory
+    is made is the one the run goes on with), and each save encodes the state once and
+    serialises the container once."""
+    from evoes import checkpoint
+    from evoes.checkpoint import container
+
+    calls = {"encode": [], "serialise": []}
+    encode, serialise = checkpoint.encode, container.save_tensors
+
+    def counted_encode(state, **kwargs):
+        calls["encode"].append(state["generation"])
+        return encode(state, **kwargs)
+
+    monkeypatch.setattr(checkpoint, "encode", counted_encode)
+    monkeypatch.setattr(container, "save_tensors", lambda *a, **k: calls["serialise"].append(1) or serialise(*a, **k))
+    assert main(["train", config_file(tmp_path, INTERFERENCE), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert calls == {"encode": [0, 1, 2], "serialise": [1, 1]}  # the check at generation 0, then a save after each generation
+
+
+def test_train_and_fit_with_a_log_dir_write_one_config_the_same_way(tmp_path):
+    """config.yaml has one writer (``run_description.fit_config``): the same run started by
+    `evoes train` and by ``fit(log_dir=)`` writes the same keys, in the same order, with the same
+    values but where the config names what the trainer does not keep (its starting ``init_params``)."""
+    from evoes.cli import config as configs
+
+    path = config_file(tmp_path, {**INTERFERENCE, "checkpoint_every": 2})
+    assert main(["train", path, "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    config = configs.read(path)
+    trainer = configs.build_trainer(config, path)
+    trainer.fit(**configs.fit_arguments(config), progress=False, log_dir=tmp_path / "python")
+    cli, python = (yaml.safe_load((tmp_path / name / "config.yaml").read_text()) for name in ("cli", "python"))
+    assert list(cli) == list(python)
+    assert {key for key in cli if cli[key] != python[key]} == {"init_params"}
+    assert (cli["init_params"], python["init_params"], cli["generations"], cli["checkpoint_every"]) == ([1.0], None, 2, 2)
