@@ -21,7 +21,7 @@ import numpy as np
 from evoes import checkpoint, generation, result_checks, validation
 from evoes.backends.rollout_worker import RolloutWorker
 from evoes.behaviors import get_behavior
-from evoes.engines import execution_plan
+from evoes.engines import planned
 from evoes.envs.resolve import resolve_env
 from evoes.evaluation import EvaluationRequest, blocks
 from evoes.metrics import BC_KEYS, RECORD_KEYS
@@ -230,22 +230,12 @@ class EvalCallback(Callback):
         self.last = None
 
     def on_run_start(self, trainer) -> None:
-        resolved = self.resolved
-        probe = resolved.probe()
-        try:
-            make_policy(trainer.policy, probe.observation_space, probe.action_space)
-            name = resolved.name(probe)
-            plan = execution_plan(resolved, probe, "auto", trainer.block_size)
-        finally:
-            if resolved.instance is None:
-                probe.close()
-        factory = resolved.factory
-        if factory is None:
-            instance = resolved.instance
-            factory = lambda: instance  # noqa: E731 - the only env an instance gives
+        evaluated = planned(self.resolved, "auto", trainer.block_size,
+                            check=lambda probe, name: make_policy(trainer.policy, probe.observation_space, probe.action_space))
+        plan = evaluated.plan
         spec = dataclasses.replace(
-            trainer._spec(), env_factory=factory, env_name=f"{name} (evaluation)", fitness=get_behavior("episode_return"),
-            fitness_name="episode_return", horizon=self.horizon or trainer.horizon,
+            trainer._spec(), env_factory=evaluated.factory, env_name=f"{evaluated.name} (evaluation)",
+            fitness=get_behavior("episode_return"), fitness_name="episode_return", horizon=self.horizon or trainer.horizon,
             block_size=plan.block_size, engine=plan.engine,
         )
         self.worker = RolloutWorker(spec, plan.envs, noise=trainer.noise)

@@ -12,7 +12,7 @@ import numpy as np
 
 from evoes import validation
 from evoes.behaviors import get_behavior
-from evoes.engines import execution_plan, make_engine
+from evoes.engines import make_engine, planned
 from evoes.envs.resolve import resolve_env
 from evoes.evaluation import Block, EvaluationResult, WorkerSpec, blocks
 from evoes.mean_policy import MeanPolicy, of_trainer
@@ -55,19 +55,9 @@ def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int 
         horizon = resolved.preset.horizon
     if behavior is None:
         behavior = resolved.preset.behavior if resolved.preset is not None else "final_obs"
-    probe = resolved.probe()
-    try:
-        name = resolved.name(probe)
-        _check_spaces(acting, probe, name)
-        plan = execution_plan(resolved, probe, engine, None, n_episodes)
-    finally:
-        if resolved.instance is None:
-            probe.close()
-    factory = resolved.factory
-    if factory is None:
-        instance = resolved.instance
-        factory = lambda: instance  # noqa: E731 - the only env an instance gives
-    spec = WorkerSpec(env_factory=factory, env_name=f"{name} (evaluate_policy)", policy=acting.policy,
+    setup = planned(resolved, engine, None, n_episodes, check=lambda probe, name: _check_spaces(acting, probe, name))
+    plan = setup.plan
+    spec = WorkerSpec(env_factory=setup.factory, env_name=f"{setup.name} (evaluate_policy)", policy=acting.policy,
                       behavior=get_behavior(behavior), behavior_name=behavior if isinstance(behavior, str) else getattr(behavior, "__name__", "behavior"),
                       fitness=get_behavior("episode_return"), fitness_name="episode_return", noise_size=0, noise_seed=0,
                       horizon=horizon, block_size=plan.block_size, engine=plan.engine)

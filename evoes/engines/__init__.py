@@ -15,7 +15,8 @@ with the tasks' observations and rewards in ``locomotion``).
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
 
 import gymnasium as gym
 
@@ -64,6 +65,36 @@ def execution_plan(resolved: ResolvedEnv, probe: gym.Env, engine: str = "auto", 
     if instance:
         return ExecutionPlan(chosen, 1, [resolved.instance], reason + hint, bool(hint))
     return ExecutionPlan(chosen, block_size or default_block_size(population_size), None, reason + hint, bool(hint))
+
+
+@dataclass(frozen=True)
+class PlannedEnv:
+    """What evaluating ``resolved``'s env on its own needs: its ``name``, its ``plan`` and a
+    ``factory`` of its envs (an instance's: the one env it is)."""
+
+    name: str
+    plan: ExecutionPlan
+    factory: Callable[[], gym.Env]
+
+
+def planned(resolved: ResolvedEnv, engine: str = "auto", block_size: int | None = None, population_size: int | None = None,
+            check: Callable[[gym.Env, str], None] | None = None) -> PlannedEnv:
+    """``resolved``'s env probed once (``check(probe, name)`` first refuses one the caller cannot
+    use) and planned as ``execution_plan`` plans it; the probe is closed unless it is the instance."""
+    probe = resolved.probe()
+    try:
+        name = resolved.name(probe)
+        if check is not None:
+            check(probe, name)
+        plan = execution_plan(resolved, probe, engine, block_size, population_size)
+    finally:
+        if resolved.instance is None:
+            probe.close()
+    factory = resolved.factory
+    if factory is None:
+        instance = resolved.instance
+        factory = lambda: instance  # noqa: E731 - the only env an instance gives
+    return PlannedEnv(name, plan, factory)
 
 
 def choose_engine(engine: str, probe: gym.Env, env_id: str | None, instance: bool = False, why: bool = False):
@@ -161,6 +192,8 @@ __all__ = [
     "check_engine",
     "choose_engine",
     "execution_plan",
+    "PlannedEnv",
+    "planned",
     "task_for",
     "unsupported_reason",
 ]
