@@ -1,8 +1,8 @@
 """``Trainer.fit``: its arguments checked before the first generation, then generations until a budget ends.
 
 The budget, logging, checkpointing and callbacks of a ``fit`` call are each checked so that a bad
-one fails before anything is trained (``Trainer.check_fit`` lets the CLI check a config so before
-it writes a run folder). The loop runs ``Trainer.step`` and, after each generation, charges the
+one fails before anything is trained (``prepare`` lets the CLI check a config so before it writes
+a run folder, then ``run`` what it checked). The loop runs ``Trainer.step`` and, after each generation, charges the
 budget, asks the callbacks (a plain function among them, as a ``FunctionCallback``) and the user's
 ``stop`` (a real ``bool``), logs, saves and reports. Checkpoints fall on the run's generations that
 are multiples of ``checkpoint_every`` (a resumed run saves where an uninterrupted one does) and on
@@ -29,6 +29,8 @@ from evoes.version import __version__
 
 @dataclass
 class FitArguments:
+    """A ``fit`` call's arguments, checked; ``fit_keys``: those its config keeps beside the budget."""
+
     budget: Budget
     progress: bool
     log_dir: object
@@ -38,7 +40,7 @@ class FitArguments:
     callbacks: CallbackList
     stop: Callable | None
     loggers: list
-    config: dict[str, Any]
+    fit_keys: dict[str, Any]
 
 
 def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
@@ -65,9 +67,9 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
-    config = {"checkpoint_every": checkpoint_every, "allow_pickle": allow_pickle, "logger": logger, "verbose": verbose}
+    fit_keys = {"checkpoint_every": checkpoint_every, "allow_pickle": allow_pickle, "logger": logger, "verbose": verbose}
     return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, stop, loggers,
-                        config)
+                        fit_keys)
 
 
 def prepare(trainer, **arguments) -> FitArguments:
@@ -88,7 +90,7 @@ def run(trainer, args: FitArguments) -> list[dict]:
                    f"engine {trainer.engine} ({trainer.engine_reason})")
         trainer._announced = True
     trainer.budget = budget = args.budget
-    run_config = run_description.fit_config(trainer, budget, args.config) if args.log_dir or args.loggers else {}
+    run_config = run_description.fit_config(trainer, budget, args.fit_keys) if args.log_dir or args.loggers else {}
     logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):

@@ -354,7 +354,7 @@ def resolved(config: dict, trainer: Trainer, fit=None) -> dict:
     choices, the budget's generations), a key the config gives keeping its value; ``fit``: the
     ``fit_loop.prepare``d arguments of the run (by default those of the config's ``fit`` keys)."""
     fit = fit if fit is not None else fit_loop.prepare(trainer, **fit_arguments(config))
-    return fit_config(trainer, fit.budget, fit.config, given=config)
+    return fit_config(trainer, fit.budget, fit.fit_keys, given=config)
 
 
 def write(config: dict, path: str | os.PathLike, comment: str = "") -> None:
