@@ -450,3 +450,17 @@ def test_checkpoint_every_and_checkpoint_callback_count_the_runs_generations_aft
     assert resumed.generation == 3
     assert fit(resumed, 4, tmp_path / "resumed") == ([4, 6, 7], [4, 6])
     assert sorted(os.listdir(tmp_path / "resumed"))[:2] == ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000006.ckpt"]
+
+
+def test_a_plain_function_is_a_function_callback_whose_keys_reach_the_log(tmp_path):
+    """A plain function runs as a ``FunctionCallback``'s ``on_generation_end``: where ``Callback``
+    objects run, so what it adds to the record is logged with it."""
+    from evoes.callbacks import FunctionCallback, as_callbacks
+
+    def note(trainer, record):
+        record["eval/noted"] = float(record["generation"])
+
+    wrapped = as_callbacks(note).callbacks
+    assert len(wrapped) == 1 and isinstance(wrapped[0], FunctionCallback) and wrapped[0].function is note
+    make().fit(2, progress=False, log_dir=tmp_path, callback=note)
+    assert [line["eval/noted"] for line in load_history(tmp_path)] == [0.0, 1.0]
