@@ -63,7 +63,7 @@ def test_callback_objects_lists_and_plain_functions_each_get_their_hooks(tmp_pat
     trainer = make()
     trainer.fit(2, progress=False, log_dir=tmp_path, callback=lambda t, r: logged_when_called.append(
         [line["generation"] for line in load_history(tmp_path)]))
-    assert logged_when_called == [[0], [0, 1]]  # a plain function runs after the record is logged
+    assert logged_when_called == [[], [0]]  # a plain function runs where Callback objects do: before the record is logged
 
     seen = []
 
@@ -163,7 +163,7 @@ def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
         pass
 
     def crash(trainer, record):
-        if record["generation"] == 2:
+        if record["generation"] == 3:  # before generation 3 is logged: the log holds 2, the checkpoint does not
             raise Interrupt
 
     log, path = tmp_path / "log", tmp_path / "run.ckpt"
@@ -464,3 +464,45 @@ def test_fit_refuses_bad_callbacks(callback, error, words):
     trainer = Trainer(tiny(), ENV, workers=0)
     raises(error, lambda: trainer.fit(2, progress=False, callback=callback), *words)
     assert trainer.generation <= 1 and not trainer.history[1:]
+
+
+def test_checkpoint_every_and_checkpoint_callback_count_the_runs_generations_after_a_resume(tmp_path):
+    """Both checkpoint intervals fall on the run's generations that are multiples of the interval:
+    resumed at generation 3 with an interval of 2, a run saves at 4 and 6 (and at its end, 7) as
+    the uninterrupted run does, not 2 generations after the resume."""
+
+    def saving(trainer):
+        saves = []
+        save = trainer.save
+        trainer.save = lambda path, **kw: saves.append((os.path.basename(path), trainer.generation)) or save(path, **kw)
+        return saves
+
+    def fit(trainer, generations, directory):
+        saves = saving(trainer)
+        trainer.fit(generations, progress=False, checkpoint_path=directory / "run.ckpt", checkpoint_every=2,
+                    callback=CheckpointCallback(directory, every=2, keep_last=None, best_key=None))
+        return [g for name, g in saves if name == "run.ckpt"], [g for name, g in saves if name.startswith("checkpoint_gen_")]
+
+    straight = fit(make(), 7, tmp_path / "straight")
+    assert straight == ([2, 4, 6, 7], [2, 4, 6])
+    first = make()
+    first.fit(3, progress=False)
+    first.save(tmp_path / "at3.ckpt")
+    resumed = Trainer.load(tmp_path / "at3.ckpt", workers=0)
+    assert resumed.generation == 3
+    assert fit(resumed, 4, tmp_path / "resumed") == ([4, 6, 7], [4, 6])
+    assert sorted(os.listdir(tmp_path / "resumed"))[:2] == ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000006.ckpt"]
+
+
+def test_a_plain_function_is_a_function_callback_whose_keys_reach_the_log(tmp_path):
+    """A plain function runs as a ``FunctionCallback``'s ``on_generation_end``: where ``Callback``
+    objects run, so what it adds to the record is logged with it."""
+    from evoes.run.callbacks import FunctionCallback, as_callbacks
+
+    def note(trainer, record):
+        record["eval/noted"] = float(record["generation"])
+
+    wrapped = as_callbacks(note).callbacks
+    assert len(wrapped) == 1 and isinstance(wrapped[0], FunctionCallback) and wrapped[0].function is note
+    make().fit(2, progress=False, log_dir=tmp_path, callback=note)
+    assert [line["eval/noted"] for line in load_history(tmp_path)] == [0.0, 1.0]

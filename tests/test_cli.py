@@ -533,3 +533,40 @@ def test_no_traceback_reaches_the_terminal_from_the_command(tmp_path):
         done = subprocess.run([sys.executable, "-m", "evoes", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120)
         assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
         assert argv[1] in done.stderr or argv[1] == "." and "is a directory" in done.stderr
+
+
+def test_train_encodes_the_checkpoint_once_before_the_first_generation_and_once_per_save(tmp_path, monkeypatch):
+    """`evoes train` checks that the trainer can be saved once (the check before the run directory
+    is made is the one the run goes on with), and each save encodes the state once and
+    serialises the container once."""
+    from evoes import checkpoint
+    from evoes.checkpoint import container
+
+    calls = {"encode": [], "serialise": []}
+    encode, serialise = checkpoint.encode, container.save_tensors
+
+    def counted_encode(state, **kwargs):
+        calls["encode"].append(state["generation"])
+        return encode(state, **kwargs)
+
+    monkeypatch.setattr(checkpoint, "encode", counted_encode)
+    monkeypatch.setattr(container, "save_tensors", lambda *a, **k: calls["serialise"].append(1) or serialise(*a, **k))
+    assert main(["train", config_file(tmp_path, INTERFERENCE), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert calls == {"encode": [0, 1, 2], "serialise": [1, 1]}  # the check at generation 0, then a save after each generation
+
+
+def test_train_and_fit_with_a_log_dir_write_one_config_the_same_way(tmp_path):
+    """config.yaml has one writer (``run_description.fit_config``): the same run started by
+    `evoes train` and by ``fit(log_dir=)`` writes the same keys, in the same order, with the same
+    values but where the config names what the trainer does not keep (its starting ``init_params``)."""
+    from evoes.cli import config as configs
+
+    path = config_file(tmp_path, {**INTERFERENCE, "checkpoint_every": 2})
+    assert main(["train", path, "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    config = configs.read(path)
+    trainer = configs.build_trainer(config, path)
+    trainer.fit(**configs.fit_arguments(config), progress=False, log_dir=tmp_path / "python")
+    cli, python = (yaml.safe_load((tmp_path / name / "config.yaml").read_text()) for name in ("cli", "python"))
+    assert list(cli) == list(python)
+    assert {key for key in cli if cli[key] != python[key]} == {"init_params"}
+    assert (cli["init_params"], python["init_params"], cli["generations"], cli["checkpoint_every"]) == ([1.0], None, 2, 2)

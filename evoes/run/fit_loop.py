@@ -1,25 +1,28 @@
 """``Trainer.fit``: its arguments checked before the first generation, then generations until a budget ends.
 
 The budget, logging, checkpointing and callbacks of a ``fit`` call are each checked so that a bad
-one fails before anything is trained (``Trainer.check_fit`` lets the CLI check a config so before
-it writes a run folder). The loop runs ``Trainer.step`` and, after each generation, charges the
-budget, asks the callbacks and the user's ``stop`` (a real ``bool``), logs, saves and reports.
+one fails before anything is trained (``prepare`` lets the CLI check a config so before it writes
+a run folder, then ``run`` what it checked). The loop runs ``Trainer.step`` and, after each generation, charges the
+budget, asks the callbacks (a plain function among them, as a ``FunctionCallback``) and the user's
+``stop`` (a real ``bool``), logs, saves and reports. Checkpoints fall on the run's generations that
+are multiples of ``checkpoint_every`` (a resumed run saves where an uninterrupted one does) and on
+the last generation of the call.
 """
 
+import inspect
 import os
 import sys
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from evoes import checkpoint
 from evoes.rollouts import result_checks
 from evoes.run import run_description, run_folder
 from evoes.util import validation
 from evoes.run.budget import Budget
-from evoes.run.callbacks import CallbackList, as_callbacks, function_answer
+from evoes.run.callbacks import CallbackList, as_callbacks
 from evoes.outputs.loggers import ConsoleTable, as_loggers
 from evoes.outputs.metrics import MetricsWriter
 from evoes.run.progress import Progress
@@ -28,6 +31,8 @@ from evoes.version import __version__
 
 @dataclass
 class FitArguments:
+    """A ``fit`` call's arguments, checked; ``fit_keys``: those its config keeps beside the budget."""
+
     budget: Budget
     progress: bool
     log_dir: object
@@ -35,9 +40,9 @@ class FitArguments:
     checkpoint_every: int
     allow_pickle: bool
     callbacks: CallbackList
-    function: Callable | None
     stop: Callable | None
     loggers: list
+    fit_keys: dict[str, Any]
 
 
 def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
@@ -54,7 +59,7 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if log_dir is not None:
         run_folder.check_layout(log_dir)
     checkpoint_path = validation.optional(validation.path, "checkpoint_path", checkpoint_path)
-    callbacks, function = as_callbacks(callback)
+    callbacks = as_callbacks(callback)
     callbacks.check_keys(trainer)
     loggers = as_loggers(logger)
     if isinstance(verbose, bool) or not isinstance(verbose, int) or verbose not in (0, 1):
@@ -64,20 +69,27 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
-    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, function, stop,
-                        loggers)
+    fit_keys = {"checkpoint_every": checkpoint_every, "allow_pickle": allow_pickle, "logger": logger, "verbose": verbose}
+    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, stop, loggers,
+                        fit_keys)
+
+
+def prepare(trainer, **arguments) -> FitArguments:
+    """``checked`` for ``Trainer.fit``'s keyword ``arguments`` (its defaults for the rest): what
+    ``Trainer.check_fit`` checks, kept so that ``run`` goes on with it (the CLI checks a config
+    before it writes a run folder, then runs what it checked, encoding the trainer once)."""
+    bound = inspect.signature(trainer.fit).bind(**arguments)
+    bound.apply_defaults()
+    return checked(trainer, **bound.arguments)
 
 
 def run(trainer, args: FitArguments) -> list[dict]:
     """Generations of ``trainer`` until ``args.budget`` runs out; the whole history."""
     args.callbacks.on_run_start(trainer)
-    if args.progress and not trainer._announced:
-        tqdm.write(f"evoes: {type(trainer.strategy).__name__} on {trainer.env_name}, {trainer.policy.describe()}, "
-                   f"population {trainer.strategy.population_size}, {trainer.backend.name} backend, workers {trainer.backend.workers}, "
-                   f"engine {trainer.engine} ({trainer.engine_reason})")
-        trainer._announced = True
+    if args.progress:
+        trainer.announce()
     trainer.budget = budget = args.budget
-    run_config = run_description.fit_config(trainer, budget, args.checkpoint_every) if args.log_dir or args.loggers else {}
+    run_config = run_description.fit_config(trainer, budget, args.fit_keys) if args.log_dir or args.loggers else {}
     logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):
@@ -101,11 +113,8 @@ def run(trainer, args: FitArguments) -> list[dict]:
             for extra in args.loggers:
                 extra.write(record)
             bar.advance(record)
-            if args.checkpoint_path is not None and (budget.spent_generations % args.checkpoint_every == 0 or reason is not None):
+            if args.checkpoint_path is not None and (trainer.generation % args.checkpoint_every == 0 or reason is not None):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
-            if args.function is not None:
-                when = f" after generation {record['generation']}"
-                function_answer(args.function, result_checks.call("callback", args.function, trainer, record, when=when), when)
             if reason is not None:
                 break
     except KeyboardInterrupt:

@@ -12,6 +12,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
 from evoes import checkpoint
 from evoes.run import fit_loop, initialization, resources, run_config, run_folder
@@ -238,11 +239,13 @@ class Trainer:
 
         With ``log_dir``, records go to ``log_dir/history.jsonl``, ``progress.csv`` and
         TensorBoard (by generation, and by env steps in the ``by_env_steps`` run). With
-        ``checkpoint_path``, the trainer is saved every ``checkpoint_every`` generations and at
-        the end (``allow_pickle`` as in ``save``); a path that cannot be written, or a trainer that
-        cannot be saved, fails before the first generation. ``callback`` is a function
-        ``callback(trainer, record)``, run after each generation once the record is logged and
-        saved, or an ``evoes.run.callbacks.Callback`` or a list of them (see ``evoes.run.callbacks``).
+        ``checkpoint_path``, the trainer is saved at each generation of the run that is a multiple
+        of ``checkpoint_every`` (so a resumed run saves where an uninterrupted one does) and at the
+        end of the call (``allow_pickle`` as in ``save``); a path that cannot be written, or a
+        trainer that cannot be saved, fails before the first generation. ``callback`` is an
+        ``evoes.run.callbacks.Callback``, a list of them, or a function ``callback(trainer,
+        record)`` (run as a ``FunctionCallback``: where a ``Callback``'s ``on_generation_end``
+        runs, right after the generation and before its record is logged and saved).
 
         Ctrl-C undoes the generation it cuts short, saves to ``checkpoint_path`` (if given), prints
         one line saying how to go on and returns; the budget is left unfinished, so ``fit()`` with
@@ -258,9 +261,16 @@ class Trainer:
     def check_fit(self, **arguments) -> None:
         """Raise now what ``fit(**arguments)`` would refuse before its first generation, and train
         nothing (the CLI checks a config so before it writes a run directory)."""
-        bound = inspect.signature(self.fit).bind(**arguments)
-        bound.apply_defaults()
-        fit_loop.checked(self, **bound.arguments)
+        fit_loop.prepare(self, **arguments)
+
+    def announce(self) -> None:
+        """Say once, before the first generation this trainer runs, what runs where and why."""
+        if self._announced:
+            return
+        tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
+                   f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
+                   f"engine {self.engine} ({self.engine_reason})")
+        self._announced = True
 
     def step(self) -> dict:
         """One generation: ask, evaluate, tell; returns its history record. A generation that
