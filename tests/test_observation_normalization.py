@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from evoes.rollouts.messages import Block, EvaluationRequest, ObservationNormalization
+from evoes.rollouts.messages import ObservationNormalization
 from evoes.search.observation_stats import ObservationStatistics
 from evoes.policies import make_policy
 
@@ -59,20 +59,3 @@ def test_the_actor_acts_on_the_normalised_observation_unless_the_policy_ignores_
     params = np.full((1, constant.num_params), 0.5, dtype=np.float32)
     assert np.array_equal(constant.actor(params, normalization)(obs[:1]), constant.bind(params)(obs[:1]))
 
-
-def test_requests_and_blocks_refuse_what_is_not_a_normalization():
-    for build in (lambda n: Block(0, np.arange(1), np.zeros((1, 2), np.float32), np.arange(1), np.zeros(1, bool), n),
-                  lambda n: EvaluationRequest(0, np.zeros((1, 2), np.float32), 0.1, None, np.arange(1), np.zeros(1, bool), n)):
-        assert build(_normalization()).normalization.clip == 2.0
-        with pytest.raises(TypeError, match="must be an ObservationNormalization, got ndarray"):
-            build(np.zeros(4, np.float32))
-
-
-def test_the_mean_std_and_clip_passed_apart_make_the_same_normalization():
-    normalization = _normalization()
-    block = Block(0, np.arange(1), np.zeros((1, 2), np.float32), np.arange(1), np.zeros(1, bool),
-                  normalization.mean, normalization.std, normalization.clip)
-    assert isinstance(block.normalization, ObservationNormalization) and block.normalization.clip == 2.0
-    assert np.array_equal(block.normalization.mean, normalization.mean) and np.array_equal(block.normalization.std, normalization.std)
-    with pytest.raises(TypeError, match="mean, std and clip together"):
-        Block(0, np.arange(1), np.zeros((1, 2), np.float32), np.arange(1), np.zeros(1, bool), normalization.mean, normalization.std)

@@ -54,18 +54,6 @@ class MeanPolicy:
         self.uses_observations = policy.uses_observations
         self._act = policy.actor(self.params[None, :], self.normalization)
 
-    @property
-    def obs_mean(self) -> np.ndarray:
-        return self.normalization.mean
-
-    @property
-    def obs_std(self) -> np.ndarray:
-        return self.normalization.std
-
-    @property
-    def obs_clip(self) -> np.float32:
-        return self.normalization.clip
-
     def _batch(self, observation) -> tuple[np.ndarray, bool]:
         """``observation`` as a (N, obs_dim) batch, and whether it was a single observation;
         ``ValueError`` naming both shapes and the env when it is neither."""

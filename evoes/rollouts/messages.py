@@ -8,7 +8,7 @@ errors, so engines, backends and the trainer all build on it without a circle.
 
 from __future__ import annotations
 
-from dataclasses import InitVar, dataclass, field
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -36,18 +36,6 @@ class ObservationNormalization:
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """``obs`` (N, obs_dim) as the policy sees it."""
         return np.clip((obs - self.mean) / self.std, -self.clip, self.clip)
-
-
-def _normalization(value, obs_std, obs_clip, owner: str) -> ObservationNormalization:
-    """``value`` itself, or the ``ObservationNormalization`` of a mean passed with its std and clip:
-    ``owner``'s call with the three values as separate trailing arguments."""
-    if obs_std is None and obs_clip is None:
-        if not isinstance(value, ObservationNormalization):
-            raise TypeError(f"{owner}'s normalization must be an ObservationNormalization, got {type(value).__name__}")
-        return value
-    if obs_std is None or obs_clip is None:
-        raise TypeError(f"{owner} takes an ObservationNormalization, or the observation mean, std and clip together")
-    return ObservationNormalization(value, obs_std, obs_clip)
 
 
 @dataclass
@@ -83,11 +71,6 @@ class EvaluationRequest:
     env_seeds: np.ndarray
     record: np.ndarray
     normalization: ObservationNormalization
-    obs_std: InitVar[np.ndarray | None] = None
-    obs_clip: InitVar[float | None] = None
-
-    def __post_init__(self, obs_std, obs_clip):
-        self.normalization = _normalization(self.normalization, obs_std, obs_clip, "EvaluationRequest")
 
 
 @dataclass
@@ -135,11 +118,6 @@ class Block:
     env_seeds: np.ndarray
     record: np.ndarray
     normalization: ObservationNormalization
-    obs_std: InitVar[np.ndarray | None] = None
-    obs_clip: InitVar[float | None] = None
-
-    def __post_init__(self, obs_std, obs_clip):
-        self.normalization = _normalization(self.normalization, obs_std, obs_clip, "Block")
 
     def __len__(self) -> int:
         return len(self.index)
