@@ -116,7 +116,7 @@ def _roll_out(spec: WorkerSpec, envs, acting: MeanPolicy, env_seeds: np.ndarray,
         for index in blocks(len(env_seeds), spec.block_size):
             params = np.repeat(acting.params[None, :], len(index), axis=0)
             parts.append(engine.run(Block(0, index, params, env_seeds[index], np.zeros(len(index), dtype=bool),
-                                          acting.obs_mean, acting.obs_std, acting.obs_clip)))
+                                          acting.normalization)))
         return EvaluationResult.concat(parts)
     finally:
         if close:

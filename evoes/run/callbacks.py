@@ -279,9 +279,8 @@ class EvalCallback(Callback):
         """Each of ``samples`` for every seed in ``seeds``; their mean and spread under ``prefix/``."""
         repeated = samples.subset(np.repeat(np.arange(len(samples)), len(seeds)))
         env_seeds = np.tile(seeds, len(samples))
-        obs_mean, obs_std = trainer.obs_stats.snapshot()
         request = EvaluationRequest(at, centers, sigma, repeated, env_seeds, np.zeros(len(env_seeds), dtype=bool),
-                                    obs_mean, obs_std, trainer.obs_stats.clip)
+                                    trainer.obs_stats.normalization())
         result = self.worker.evaluate(request, blocks(len(env_seeds), self.worker.spec.block_size))
         self.last = result
         return {
