@@ -6,7 +6,7 @@ from typing import Callable
 
 import gymnasium as gym
 
-from evoes.rollouts import result_checks
+from evoes.util import user_code
 from evoes.util import validation
 from evoes.envs import make_env
 from evoes.envs.presets import Preset, preset_for
@@ -26,7 +26,7 @@ class ResolvedEnv:
 
     def probe(self) -> gym.Env:
         """An env to read the spaces from; close it unless it is ``instance``."""
-        return self.instance if self.instance is not None else result_checks.env_from_factory(self.factory)
+        return self.instance if self.instance is not None else user_code.env_from_factory(self.factory)
 
     def name(self, probe: gym.Env) -> str:
         return self.env_id or type(probe.unwrapped).__name__

@@ -90,6 +90,6 @@ class BlockLedger:
 
     def result(self) -> EvaluationResult:
         """The blocks' results joined in block order, refused if the behaviour's length differs between them."""
-        result_checks.same_length([r.bc.shape[1] for r in self.results], self.blocks, self.env_name, self.behavior_name,
+        result_checks.same_length([r.bc.shape[1] for r in self.results], self.blocks, self.behavior_name, self.env_name,
                            self.request.generation)
         return EvaluationResult.concat(self.results)

@@ -212,10 +212,10 @@ class Engine:
             recorded = moments.of(k)
             if recorded is not None:
                 result_moments[sample] = recorded
-        result_checks.same_length([len(v) for v in bcs], block.index, spec.env_name, spec.behavior_name, block.generation)
+        result_checks.same_length([len(v) for v in bcs], block.index, spec.behavior_name, spec.env_name, block.generation)
         return EvaluationResult(np.stack(bcs), fitness, lengths, result_moments)
 
-    def _extract(self, fn, name, episode, generation, sample, check=result_checks.behaviour):
+    def _extract(self, fn, name, episode, generation, sample, check=result_checks.behavior):
         kind = "fitness" if check is result_checks.fitness else "behaviour"
         where = f"env {self.spec.env_name}: {kind} {name!r} at generation {generation}, sample {sample}"
         try:

@@ -1,6 +1,6 @@
 """Any Gymnasium env, stepped through its own ``env.step``: one env per sample of a block."""
 
-from evoes.rollouts import result_checks
+from evoes.util import user_code
 from evoes.engines.base import Engine
 from evoes.engines.batch import GymnasiumBatch
 from evoes.rollouts.messages import Block, WorkerSpec
@@ -19,7 +19,7 @@ class GymnasiumEngine(Engine):
 
     def _env(self, k: int):
         while len(self.envs) <= k:
-            self.envs.append(result_checks.env_from_factory(self.spec.env_factory))
+            self.envs.append(user_code.env_from_factory(self.spec.env_factory))
         return self.envs[k]
 
     def close(self) -> None:

@@ -4,7 +4,8 @@ Names resolve through a registry filled by ``register_policy`` and the ``evoes.p
 entry-point group; checkpoints name a policy by it, with its constructor arguments.
 """
 
-from evoes.rollouts import result_checks
+from evoes.util.validation import quoted
+from evoes.util import user_code
 from evoes.util import validation
 from evoes.policies.base import Policy
 from evoes.policies.constant import ConstantPolicy
@@ -43,9 +44,9 @@ def make_policy(policy, observation_space, action_space) -> Policy:
     if isinstance(policy, type) and issubclass(policy, Policy):
         return policy(observation_space, action_space)
     if callable(policy):
-        made = result_checks.call("policy factory", policy, observation_space, action_space)
+        made = user_code.call("policy factory", policy, observation_space, action_space)
         if not isinstance(made, Policy):
-            raise TypeError(f"policy factory {result_checks.describe_callable(policy)} returned {result_checks.short(made)} "
+            raise TypeError(f"policy factory {user_code.describe_callable(policy)} returned {quoted(made)} "
                             f"({type(made).__name__}), not a Policy")
         return made
     raise TypeError(f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}")

@@ -5,59 +5,16 @@ A rollout fails with an ``EvaluationError`` that names the env, the generation a
 otherwise cause later. Each check is one call at its site and costs a type test on the good path.
 """
 
-import functools
 import math
 import numbers
 
-import gymnasium as gym
 import numpy as np
 
-from evoes.util.errors import EvaluationError, UserCodeError, user_code_error
+from evoes.util.errors import EvaluationError
 from evoes.util.validation import quoted
 
 REAL_KINDS = "biuf"  # numpy dtype kinds of real numbers: bool, int, uint, float
 FAST_REALS = {float, int, np.float64, np.float32}  # skip the slower ABC test on the common rewards
-
-
-def describe_factory(factory) -> str:
-    if isinstance(factory, functools.partial):
-        args = [quoted(a) for a in factory.args] + [f"{k}={quoted(v)}" for k, v in factory.keywords.items()]
-        return f"{describe_factory(factory.func)}({', '.join(args)})"
-    name = getattr(factory, "__qualname__", None) or type(factory).__qualname__
-    module = getattr(factory, "__module__", None)
-    return f"{module}.{name}" if module and module != "builtins" else name
-
-
-def describe_callable(fn) -> str:
-    """A user's function by its name, in quotes: ``'mybc'``, ``'functools.partial(f, 1)'``."""
-    return repr(getattr(fn, "__name__", None) or describe_factory(fn))
-
-
-def call(what: str, fn, *args, when: str = "", name: str | None = None):
-    """``fn(*args)`` for a function the user passed; an exception it raises comes back as a
-    ``UserCodeError`` naming it (``"stop 'crit' raised ValueError: ..."``, ``name`` where the
-    function's own name would not say it, such as a method's), chained to it. One of
-    evoes's own errors (raised by evoes code the function called, already naming its problem,
-    or by a factory of evoes's such as a checkpoint's policy) passes unchanged."""
-    try:
-        return fn(*args)
-    except Exception as error:
-        if isinstance(error, UserCodeError) or type(error).__module__.split(".")[0] == "evoes":
-            raise
-        message = f"{what} {name or describe_callable(fn)} raised {type(error).__name__}{when}: {error}"
-        raise user_code_error(message, error) from error
-
-
-def env_from_factory(factory) -> gym.Env:
-    """``factory()``, refused unless it is a ``gymnasium.Env`` (a wrapper counts); a factory that
-    raises is named (see ``call``)."""
-    env = call("env factory", factory)
-    if not isinstance(env, gym.Env):
-        raise TypeError(
-            f"env factory {describe_factory(factory)} returned {short(env)} ({type(env).__name__}), not a gymnasium.Env; "
-            f"a factory must return a new env each call"
-        )
-    return env
 
 
 def _where(env: str, generation: int, sample: int, step: int | None) -> str:
@@ -74,11 +31,11 @@ def observation(value, shape: tuple, env: str, generation: int, sample: int, ste
         except (TypeError, ValueError) as error:
             raise EvaluationError(
                 _where(env, generation, sample, step).format(f"returned an observation that is not an array ({error}):"
-                                                            f" {short(value)}"),
+                                                            f" {quoted(value)}"),
                 generation=generation, sample=sample,
             ) from None
     if array.dtype.kind not in REAL_KINDS:
-        what = f"returned an observation of {array.dtype} values ({short(value)}), not real numbers"
+        what = f"returned an observation of {array.dtype} values ({quoted(value)}), not real numbers"
         raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
     if array.shape != shape:
         what = f"returned an observation of shape {array.shape}, but its observation space declares {shape}"
@@ -104,10 +61,10 @@ def step_result(value, env: str, generation: int, sample: int, step: int) -> tup
 
 def _api(value, n: int, names: str) -> str:
     if not isinstance(value, tuple):
-        return f"returned {short(value)} ({type(value).__name__}), not the tuple {names} of Gymnasium's API"
+        return f"returned {quoted(value)} ({type(value).__name__}), not the tuple {names} of Gymnasium's API"
     if len(value) != n:
         return f"returned {len(value)} values, not the {n} of Gymnasium's API {names}"
-    return f"returned an info that is {short(value[-1])} ({type(value[-1]).__name__}), not a dict"
+    return f"returned an info that is {quoted(value[-1])} ({type(value[-1]).__name__}), not a dict"
 
 
 def flag(value, name: str, env: str, generation: int, sample: int, step: int) -> bool:
@@ -118,7 +75,7 @@ def flag(value, name: str, env: str, generation: int, sample: int, step: int) ->
         return bool(value)
     if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind == "b":
         return bool(value)
-    what = f"returned {name}={short(value)} ({type(value).__name__}), not True or False"
+    what = f"returned {name}={quoted(value)} ({type(value).__name__}), not True or False"
     raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
 
 
@@ -129,7 +86,7 @@ def reward(value, env: str, generation: int, sample: int, step: int) -> float:
     elif isinstance(value, np.ndarray) and value.size == 1 and value.dtype.kind in REAL_KINDS:
         number = float(value.reshape(()))
     else:
-        what = f"returned a reward {short(value)} ({type(value).__name__}), not a real number"
+        what = f"returned a reward {quoted(value)} ({type(value).__name__}), not a real number"
         raise EvaluationError(_where(env, generation, sample, step).format(what), generation=generation, sample=sample)
     if not math.isfinite(number):
         what = f"returned a non-finite reward ({number})"
@@ -137,7 +94,7 @@ def reward(value, env: str, generation: int, sample: int, step: int) -> float:
     return number
 
 
-def behaviour(value, where: str, generation: int, sample: int) -> np.ndarray:
+def behavior(value, where: str, generation: int, sample: int) -> np.ndarray:
     """A behaviour's (or fitness's) value as a flat float64 array: a scalar or a non-empty 1-D
     array of real numbers. ``None``, strings and complex numbers are refused, not coerced.
     Finiteness is checked for the whole generation at once, by ``finite``."""
@@ -146,14 +103,14 @@ def behaviour(value, where: str, generation: int, sample: int) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if value is None or isinstance(value, (str, bytes)):
-        raise EvaluationError(f"{where} returned {short(value)}, not an array of numbers", generation=generation, sample=sample)
+        raise EvaluationError(f"{where} returned {quoted(value)}, not an array of numbers", generation=generation, sample=sample)
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
-        raise EvaluationError(f"{where} returned {short(value)}, not an array of numbers ({error})",
+        raise EvaluationError(f"{where} returned {quoted(value)}, not an array of numbers ({error})",
                               generation=generation, sample=sample) from None
     if array.dtype.kind not in REAL_KINDS:
-        raise EvaluationError(f"{where} returned {array.dtype} values ({short(value)}), not real numbers",
+        raise EvaluationError(f"{where} returned {array.dtype} values ({quoted(value)}), not real numbers",
                               generation=generation, sample=sample)
     if array.ndim > 1:
         raise EvaluationError(f"{where} must return a 1-D array, got shape {array.shape}", generation=generation, sample=sample)
@@ -165,7 +122,7 @@ def behaviour(value, where: str, generation: int, sample: int) -> np.ndarray:
 
 def fitness(value, where: str, generation: int, sample: int) -> float:
     """One finite real number, checked as ``behaviour`` is."""
-    vector = behaviour(value, where, generation, sample)
+    vector = behavior(value, where, generation, sample)
     if vector.shape != (1,):
         raise EvaluationError(f"{where} must return a scalar, got shape {vector.shape}", generation=generation, sample=sample)
     return float(vector[0])
@@ -184,14 +141,14 @@ def finite(values: np.ndarray, kind: str, name: str, env: str, generation: int) 
         )
 
 
-def same_length(lengths: list[int], samples: list, env: str, behaviour_name: str, generation: int) -> None:
+def same_length(lengths: list[int], samples: list, behavior_name: str, env: str, generation: int) -> None:
     """Refuse a behaviour whose number of values differs between pieces of work (samples, blocks
     or workers' shares): ``lengths[i]`` values were returned for the sample(s) ``samples[i]``."""
     for length, where in zip(lengths, samples):
         if length != lengths[0]:
             first = int(np.ravel(where)[0]) if np.size(where) else None
             raise EvaluationError(
-                f"env {env}: behaviour {behaviour_name!r} returned {length} values for {sample_names(where)} but "
+                f"env {env}: behaviour {behavior_name!r} returned {length} values for {sample_names(where)} but "
                 f"{lengths[0]} for {sample_names(samples[0])} at generation {generation}; a behaviour must return "
                 f"the same number of values for every sample",
                 generation=generation, sample=first,
@@ -208,16 +165,11 @@ def sample_names(index) -> str:
     return f"samples {', '.join(map(str, index[:6]))}{', ...' if len(index) > 6 else ''}"
 
 
-def short(value, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def same_width(bc: np.ndarray, width: int | None, behaviour_name: str, env: str, generation: int) -> int:
+def same_width(bc: np.ndarray, width: int | None, behavior_name: str, env: str, generation: int) -> int:
     """The number of values per sample of ``bc``, refused unless it is the earlier generations' ``width``."""
     if width is not None and bc.shape[1] != width:
         raise EvaluationError(
-            f"env {env}: behaviour {behaviour_name!r} returned {bc.shape[1]} values at generation {generation}, {width} in "
+            f"env {env}: behaviour {behavior_name!r} returned {bc.shape[1]} values at generation {generation}, {width} in "
             f"earlier generations; a behaviour must return the same number of values for every sample",
             generation=generation,
         )

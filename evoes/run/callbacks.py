@@ -18,8 +18,9 @@ import re
 
 import numpy as np
 
+from evoes.util.validation import quoted
+from evoes.util import user_code
 from evoes import checkpoint
-from evoes.rollouts import result_checks
 from evoes.util import validation
 from evoes.search.seeds import evaluation_rng
 from evoes.backends.rollout_worker import RolloutWorker
@@ -100,7 +101,7 @@ def _hook(callback: Callback, hook: str, trainer, *args, when: str = ""):
     method = getattr(callback, hook)
     if type(callback).__module__.split(".")[0] == "evoes":
         return method(trainer, *args)
-    return result_checks.call("callback", method, trainer, *args, when=when, name=f"'{type(callback).__qualname__}.{hook}'")
+    return user_code.call("callback", method, trainer, *args, when=when, name=f"'{type(callback).__qualname__}.{hook}'")
 
 
 def _answer(callback: Callback, answer, when: str) -> bool:
@@ -110,19 +111,19 @@ def _answer(callback: Callback, answer, when: str) -> bool:
     if isinstance(answer, (bool, np.bool_)):
         return bool(answer)
     raise TypeError(f"callback '{type(callback).__qualname__}.on_generation_end' must return True, False or None, got "
-                    f"{result_checks.short(answer)} ({type(answer).__name__}){when}")
+                    f"{quoted(answer)} ({type(answer).__name__}){when}")
 
 
 def function_answer(function, answer, when: str) -> None:
     """Refuse what a plain function callback returns unless it is ``None`` (or ``True``): it
     cannot stop the run, and a ``False`` is not lost silently."""
-    name = result_checks.describe_callable(function)
+    name = user_code.describe_callable(function)
     if answer is None or (isinstance(answer, (bool, np.bool_)) and answer):
         return
     if isinstance(answer, (bool, np.bool_)):
         raise ValueError(f"callback {name} returned False{when}, but a plain function cannot stop the run: return None, "
                          f"or subclass evoes.run.callbacks.Callback and return False from its on_generation_end")
-    raise TypeError(f"callback {name} must return None, got {result_checks.short(answer)} ({type(answer).__name__}){when}")
+    raise TypeError(f"callback {name} must return None, got {quoted(answer)} ({type(answer).__name__}){when}")
 
 
 class FunctionCallback(Callback):
@@ -136,7 +137,7 @@ class FunctionCallback(Callback):
 
     def on_generation_end(self, trainer, record: dict) -> None:
         when = f" after generation {record['generation']}"
-        function_answer(self.function, result_checks.call("callback", self.function, trainer, record, when=when), when)
+        function_answer(self.function, user_code.call("callback", self.function, trainer, record, when=when), when)
 
 
 def as_callbacks(callback) -> CallbackList:
@@ -169,7 +170,7 @@ def check_key(trainer, key: str, added: set, who: str) -> None:
         return
     name, _, index = key.rpartition("/")
     if name in lists and index.isdigit():
-        n = trainer.behaviour_width() if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
+        n = trainer.behavior_width() if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
         if n is not None and int(index) >= n:
             raise ValueError(f"{who}: record key {key!r} names entry {index} of {name}, but the run's behaviour returns {n} "
                              f"value{'s' if n != 1 else ''} ({name}/0 to {name}/{n - 1})")
@@ -195,7 +196,7 @@ def record_value(record: dict, key: str) -> float | None:
         else:
             return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"record key {key!r} holds {result_checks.short(value)}, not a number; name one of its values, such as '{key}/0'")
+        raise TypeError(f"record key {key!r} holds {quoted(value)}, not a number; name one of its values, such as '{key}/0'")
     return float(value)
 
 

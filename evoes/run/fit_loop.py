@@ -17,8 +17,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from evoes.util import user_code
 from evoes import checkpoint
-from evoes.rollouts import result_checks
 from evoes.run import run_description, run_folder
 from evoes.util import validation
 from evoes.run.budget import Budget
@@ -160,8 +160,8 @@ def _budget(trainer, generations, env_steps, seconds) -> Budget:
 def stopped(stop, record: dict) -> bool:
     """``stop(record)``, refused unless it is a real ``bool`` (a numpy one included)."""
     when = f" after generation {record['generation']}"
-    answer = result_checks.call("stop", stop, record, when=when)
+    answer = user_code.call("stop", stop, record, when=when)
     if not isinstance(answer, (bool, np.bool_)):
-        raise TypeError(f"stop {result_checks.describe_callable(stop)} must return True or False, got {answer!r} "
+        raise TypeError(f"stop {user_code.describe_callable(stop)} must return True or False, got {answer!r} "
                         f"({type(answer).__name__}){when}")
     return bool(answer)

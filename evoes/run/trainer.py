@@ -20,7 +20,7 @@ from evoes.outputs import mean_policy
 from evoes.rollouts import result_checks
 from evoes.util import validation
 from evoes.backends import Backend, make_backend
-from evoes.behaviors import get_behavior, width as behaviour_width
+from evoes.behaviors import get_behavior, width as declared_width
 from evoes.run.budget import Budget
 from evoes.engines import execution_plan, rebuilt
 from evoes.envs.resolve import resolve_env
@@ -170,21 +170,21 @@ class Trainer:
         """What the first generation allocates (see ``evoes.run.resources.estimate``): checked before
         anything is allocated, so that a run that cannot fit is refused at once."""
         n = self.strategy.population_size
-        bc_dim = self.behaviour_width() or 1
+        bc_dim = self.behavior_width() or 1
         return resources.estimate(
             population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
             components=self.strategy.components, noise_size=self.config.noise_table_size, workers=self.workers,
             block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
 
-    def behaviour_width(self) -> int | None:
+    def behavior_width(self) -> int | None:
         """How many values the run's behaviour returns, where that is known before a generation:
         from a generation run or restored, else from the behaviour itself (``evoes.behaviors.width``)."""
         if self.search is not None and self.search.bc_dim is not None:
             return self.search.bc_dim
         if self.search is not None and self.history and isinstance(self.history[-1].get("bc_mean"), list):
             return len(self.history[-1]["bc_mean"])
-        return behaviour_width(self._behavior_fn, self.policy.obs_dim)
+        return declared_width(self._behavior_fn, self.policy.obs_dim)
 
     def worker_spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""
@@ -328,7 +328,7 @@ class Trainer:
         n = validation.positive_int("n", n)
         seed = validation.optional(validation.non_negative_int, "seed", seed)
         components = validation.boolean("components", components)
-        bc_dim = self.behaviour_width() or 1
+        bc_dim = self.behavior_width() or 1
         size = n * (resources.DRIVER_PER_SAMPLE + 3 * 8 * bc_dim)
         resources.check_fits(resources.MemoryEstimate({f"{n:,} samples": size}, {"n": size}))
         rng = seeds.sample_behaviors_rng(self.seed, self.generation) if seed is None else np.random.default_rng(seed)
