@@ -16,7 +16,7 @@ import torch
 from evoes import EvaluationError, StandardES, Trainer
 from evoes.util import validation
 from evoes.util.errors import UserCodeError
-from evoes.rollouts.result_checks import env_from_factory
+from evoes.util.user_code import env_from_factory
 from helpers import BadEnv
 from refusals import bad_env, on_bad_env, raises, tiny
 
