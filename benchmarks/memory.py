@@ -78,7 +78,7 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
     import torch
 
     from evoes import Trainer
-    from evoes.backends.worker import memory_status
+    from evoes.backends.worker_process import memory_status
     from evoes.strategies import Outcome
 
     trainer = Trainer(make_strategy(name, population), ENV, workers=0, seed=0, **_source(name))
@@ -122,7 +122,7 @@ def measure_generation(name: str, population: int, horizon: int) -> dict:
     """In this process: build the trainer, run its first generation, and compare the peak RSS
     increase with ``Trainer.memory_estimate``."""
     from evoes import Trainer
-    from evoes.backends.worker import memory_status
+    from evoes.backends.worker_process import memory_status
 
     source = _source(name)
     reset_peak()

@@ -122,7 +122,7 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
     """Time ``generations`` full generations (after a warm-up one where it is cheap); the rate,
     and the engine's µs per policy-step split into physics, policy, loop and the rest."""
     from evoes import MaxVar, Trainer
-    from evoes.backends.worker import peak_rss
+    from evoes.backends.worker_process import peak_rss
 
     strategy = MaxVar(population_size=population, sigma=0.02, lr=0.01)
     with Trainer(strategy, env_id, workers=workers, block_size=block_size, seed=0, horizon=horizon,

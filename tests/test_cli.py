@@ -556,7 +556,7 @@ def test_train_encodes_the_checkpoint_once_before_the_first_generation_and_once_
 
 
 def test_train_and_fit_with_a_log_dir_write_one_config_the_same_way(tmp_path):
-    """config.yaml has one writer (``run_description.fit_config``): the same run started by
+    """config.yaml has one writer (``config_file.fit_config``): the same run started by
     `evoes train` and by ``fit(log_dir=)`` writes the same keys, in the same order, with the same
     values but where the config names what the trainer does not keep (its starting ``init_params``)."""
     from evoes.cli import config as configs

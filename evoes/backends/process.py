@@ -1,6 +1,6 @@
 """Evaluation on the cores of one machine: worker processes, each with its own envs, that may die.
 
-Workers are fresh interpreters (``evoes.backends.worker``), so they never import the user's
+Workers are fresh interpreters (``evoes.backends.worker_process``), so they never import the user's
 ``__main__``. Blocks are dealt out as workers become free and joined in block order; a worker that
 dies (killed, crashed, or silent for ``worker_timeout`` seconds), while it starts too, is replaced
 and its unfinished blocks are run again, so a lost worker costs time, not results: the scheduling
@@ -23,7 +23,7 @@ from evoes.util import validation
 from evoes.backends.exits import describe_exit
 from evoes.backends.ledger import logger
 from evoes.backends.pool import DEFAULT_WORKER_TIMEOUT, PoolBackend
-from evoes.backends.worker import BOOT, BOOTSTRAP_VARIABLE
+from evoes.backends.worker_process import BOOT, BOOTSTRAP_VARIABLE
 from evoes.util.errors import EvaluationError
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

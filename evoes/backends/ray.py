@@ -25,7 +25,7 @@ from evoes.backends import exits
 from evoes.backends.pool import DEFAULT_WORKER_TIMEOUT, PoolBackend
 from evoes.backends.ray_session import CLUSTER_DASHBOARD, DEFAULT_CONNECT_TIMEOUT, Session, check_address, import_ray
 from evoes.backends.rollout_worker import RolloutWorker
-from evoes.backends.worker import describe, memory_status, peak_rss
+from evoes.backends.worker_process import describe, memory_status, peak_rss
 from evoes.util.errors import EvaluationError
 from evoes.search.noise_table import NoiseTable
 
@@ -176,7 +176,7 @@ class RayBackend(PoolBackend):
         return places
 
     def memory(self) -> list[dict]:
-        """Each actor's resident memory by kind (see ``evoes.backends.worker.memory_status``) and how it holds the table."""
+        """Each actor's resident memory by kind (see ``evoes.backends.worker_process.memory_status``) and how it holds the table."""
         ray = import_ray()
         return ray.get([slot.actor.memory.remote() for slot in self.pool], timeout=self.worker_timeout)
 

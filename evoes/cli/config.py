@@ -17,7 +17,7 @@ from evoes import CheckpointError, Trainer, policies
 from evoes.run import fit_loop, run_config
 from evoes.util.validation import quoted
 from evoes.behaviors import BEHAVIORS
-from evoes.run.run_description import COMMAND_ARGUMENTS, describe, fit_config, plain
+from evoes.run.config_file import COMMAND_ARGUMENTS, describe, fit_config, plain
 from evoes.run import run_folder
 from evoes.run.run_folder import checkpoint_path
 from evoes.util.signatures import keyword_parameters
@@ -350,7 +350,7 @@ def build_trainer(config: dict, source: str) -> Trainer:
 
 
 def resolved(config: dict, trainer: Trainer, fit=None) -> dict:
-    """``config`` with every omitted key filled in as the run uses it (``run_description.fit_config``,
+    """``config`` with every omitted key filled in as the run uses it (``config_file.fit_config``,
     the writer ``Trainer.fit(log_dir=)`` uses too: the strategy's hyperparameters, the env's preset
     choices, the budget's generations), a key the config gives keeping its value; ``fit``: the
     ``fit_loop.prepare``d arguments of the run (by default those of the config's ``fit`` keys)."""

@@ -8,7 +8,7 @@ decides, once per resolved env, its engine, its block size and whether it runs i
 process (an env instance).
 
 Both run the one loop of ``Engine.run`` (``base``) over a batch of envs (``batch``): a
-``GymnasiumBatch`` of env instances, or a ``MujocoBatchEnv`` of simulations (``mujoco_batch_env``,
+``GymnasiumBatchEnv`` of env instances, or a ``MujocoBatchEnv`` of simulations (``mujoco_batch_env``,
 with the tasks' observations and rewards in ``locomotion``).
 """
 
@@ -22,7 +22,7 @@ import gymnasium as gym
 
 from evoes.util import validation
 from evoes.engines.base import Engine, StateMoments
-from evoes.engines.batch import GymnasiumBatch, RowError
+from evoes.engines.batch import GymnasiumBatchEnv, RowError
 from evoes.engines.gymnasium_engine import GymnasiumEngine
 from evoes.engines.locomotion import LocomotionTask, same_model, supported_class, task_for, unsupported_reason
 from evoes.engines.mujoco_batch_env import MujocoBatchEnv, SimulationView
@@ -178,7 +178,7 @@ def rebuilt(resolved: ResolvedEnv, engine: str) -> ResolvedEnv:
 
 __all__ = [
     "Engine",
-    "GymnasiumBatch",
+    "GymnasiumBatchEnv",
     "GymnasiumEngine",
     "MujocoEngine",
     "MujocoBatchEnv",

@@ -1,6 +1,6 @@
 """The batch of envs an engine steps: the rows of one block, reset and stepped by row number.
 
-``MujocoBatchEnv`` is one; ``GymnasiumBatch`` puts a list of Gymnasium envs behind the same
+``MujocoBatchEnv`` is one; ``GymnasiumBatchEnv`` puts a list of Gymnasium envs behind the same
 interface, so that one loop (``Engine.run``) steps either. Unlike a Gymnasium ``VectorEnv`` there
 is no autoreset: ``reset`` and ``step`` take the rows to act on, and a finished row waits.
 
@@ -28,7 +28,7 @@ class RowError(Exception):
         self.row, self.cause = row, cause
 
 
-class GymnasiumBatch:
+class GymnasiumBatchEnv:
     """Row k is ``envs[k]``, reset and stepped in turn through its own ``reset`` and ``step``.
 
     Every observation and reward is checked as it comes, naming the env ``env_name`` and row

@@ -2,13 +2,13 @@
 
 from evoes.util import user_code
 from evoes.engines.base import Engine
-from evoes.engines.batch import GymnasiumBatch
+from evoes.engines.batch import GymnasiumBatchEnv
 from evoes.rollouts.messages import Block, WorkerSpec
 
 
 class GymnasiumEngine(Engine):
     """Owns up to ``block_size`` envs (built on demand, or the instances given) and runs a block
-    on the first ``len(block)`` of them as a ``GymnasiumBatch``: one batched policy forward per
+    on the first ``len(block)`` of them as a ``GymnasiumBatchEnv``: one batched policy forward per
     step, then each live env's ``step`` in turn."""
 
     name = "gymnasium"
@@ -27,7 +27,7 @@ class GymnasiumEngine(Engine):
             env.close()
         self.envs = []
 
-    def envs_for(self, block: Block) -> GymnasiumBatch:
+    def envs_for(self, block: Block) -> GymnasiumBatchEnv:
         envs = [self._env(k) for k in range(len(block))]
         shape = self.spec.policy.observation_space.shape
-        return GymnasiumBatch(envs, shape, self.spec.env_name, block.generation, block.index)
+        return GymnasiumBatchEnv(envs, shape, self.spec.env_name, block.generation, block.index)

@@ -19,7 +19,7 @@ import numpy as np
 
 from evoes.util import user_code
 from evoes import checkpoint
-from evoes.run import run_description, run_folder
+from evoes.run import config_file, run_folder
 from evoes.util import validation
 from evoes.run.budget import Budget
 from evoes.run.callbacks import CallbackList, as_callbacks
@@ -89,7 +89,7 @@ def run(trainer, args: FitArguments) -> list[dict]:
     if args.progress:
         trainer.announce()
     trainer.budget = budget = args.budget
-    run_config = run_description.fit_config(trainer, budget, args.fit_keys) if args.log_dir or args.loggers else {}
+    run_config = config_file.fit_config(trainer, budget, args.fit_keys) if args.log_dir or args.loggers else {}
     logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):

@@ -21,7 +21,7 @@ import traceback
 BOOTSTRAP_VARIABLE = "EVOES_WORKER_BOOTSTRAP"
 BOOT = (
     "import json, os, sys; boot = json.loads(os.environ.pop({var!r})); sys.path[:] = boot['sys_path']; "
-    "from evoes.backends.worker import main; main(boot)"
+    "from evoes.backends.worker_process import main; main(boot)"
 ).format(var=BOOTSTRAP_VARIABLE)
 PARENT_POLL_SECONDS = 0.25
 PR_SET_PDEATHSIG = 1
