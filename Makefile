@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: install demo test docs benchmark figures clean
+.PHONY: install demo test lint format docs benchmark figures clean
 
 $(STAMP): setup.cfg pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,14 @@ demo: install
 
 test: install
 	$(BIN)/python -m pytest -q
+
+# The formatter (120 columns, ruff.toml) and pyflakes' checks; `make format` rewrites in place.
+lint: install
+	$(BIN)/ruff format --check --diff .
+	$(BIN)/ruff check .
+
+format: install
+	$(BIN)/ruff format .
 
 $(DOCS_STAMP): $(STAMP)
 	$(BIN)/pip install --quiet -e '.[docs]'
