@@ -14,7 +14,9 @@ from evoes.util.registry import Registry
 BEHAVIORS = Registry("evoes.behaviors", "behaviour")
 
 
-def register_behavior(name: str, fn: Callable[[Episode], np.ndarray], *, overwrite: bool = False) -> Callable[[Episode], np.ndarray]:
+def register_behavior(
+    name: str, fn: Callable[[Episode], np.ndarray], *, overwrite: bool = False
+) -> Callable[[Episode], np.ndarray]:
     """Register a behaviour by name, for ``Trainer(behavior=name)``, ``fitness=name`` and checkpoints.
 
     Args:

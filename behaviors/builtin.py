@@ -11,6 +11,7 @@ from evoes.rollouts.trajectory import trajectory
 def _width(n: int):
     """Declare that a behaviour returns ``n`` values, so that a record key such as ``bc_max/2`` can
     be checked before the first rollout (``evoes.behaviors.width``)."""
+
     def declare(fn):
         fn.width = n
         return fn
@@ -102,7 +103,14 @@ def dimension_names(behavior: str | Callable, width: int) -> list[str]:
 
         function = BEHAVIORS.get(behavior) if behavior in BEHAVIORS else None
         declared = getattr(function, "dimensions", None)
-    names = declared or DIMENSIONS.get(name) or (
-        tuple(f"obs[{j}]" for j in range(width)) if name == "final_obs" else tuple(f"{name}[{j}]" for j in range(width)))
+    names = (
+        declared
+        or DIMENSIONS.get(name)
+        or (
+            tuple(f"obs[{j}]" for j in range(width))
+            if name == "final_obs"
+            else tuple(f"{name}[{j}]" for j in range(width))
+        )
+    )
     names = list(names)[:width]
     return names + [f"{name}[{j}]" for j in range(len(names), width)]

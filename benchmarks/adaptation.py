@@ -49,13 +49,42 @@ class Domain:
     ppo_seeds: int | None
 
 
-TINY = suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1,
-                   distance=0.05, adapt_generations=2, workers=0, final_samples=16)
+TINY = suite.Scale(
+    population=8,
+    sigma=0.02,
+    lr=0.01,
+    l2=0.05,
+    horizon=10,
+    generations=2,
+    seeds=1,
+    distance=0.05,
+    adapt_generations=2,
+    workers=0,
+    final_samples=16,
+)
 DOMAINS = {
-    "cheetah": Domain(cheetah.ENV, {**cheetah.SCALES, "tiny": TINY}, ("+x", "-x"), "results/cheetah", "results/adaptation-cheetah",
-                      two_d=False, target_from_random=True, ppo_steps=1_000_000, ppo_seeds=1),
-    "ant": Domain(ant.ENV, {**ant.SCALES, "default": replace(ant.SCALES["default"], distance=10.0), "tiny": TINY}, ("+x",),
-                  "results/ant", "results/adaptation", two_d=True, target_from_random=False, ppo_steps=None, ppo_seeds=None),
+    "cheetah": Domain(
+        cheetah.ENV,
+        {**cheetah.SCALES, "tiny": TINY},
+        ("+x", "-x"),
+        "results/cheetah",
+        "results/adaptation-cheetah",
+        two_d=False,
+        target_from_random=True,
+        ppo_steps=1_000_000,
+        ppo_seeds=1,
+    ),
+    "ant": Domain(
+        ant.ENV,
+        {**ant.SCALES, "default": replace(ant.SCALES["default"], distance=10.0), "tiny": TINY},
+        ("+x",),
+        "results/ant",
+        "results/adaptation",
+        two_d=True,
+        target_from_random=False,
+        ppo_steps=None,
+        ppo_seeds=None,
+    ),
 }
 TINY_PPO_STEPS = 256
 
@@ -66,23 +95,40 @@ def pretrained(env: str, name: str, seed: int, scale: suite.Scale, source: str, 
     if os.path.exists(candidate) and Trainer.load(candidate, workers=0).generation >= scale.generations:
         return candidate
     directory = suite.run_dir(out, "pretrain", name, f"seed{seed}")
-    suite.train(lambda: Trainer(make_strategy(name, scale), env, horizon=scale.horizon, seed=seed, workers=scale.workers),
-                scale.generations, directory)
+    suite.train(
+        lambda: Trainer(make_strategy(name, scale), env, horizon=scale.horizon, seed=seed, workers=scale.workers),
+        scale.generations,
+        directory,
+    )
     return run_folder.checkpoint_path(directory)
 
 
-def adapt(domain: Domain, direction: str, start: str, seed: int, scale: suite.Scale, source: str, out: str,
-          figures_only: bool = False) -> str:
+def adapt(
+    domain: Domain,
+    direction: str,
+    start: str,
+    seed: int,
+    scale: suite.Scale,
+    source: str,
+    out: str,
+    figures_only: bool = False,
+) -> str:
     parts = (start,) if len(domain.directions) == 1 else (direction, start)
     if figures_only:
         return suite.existing_run(out, *parts, f"seed{seed}", samples=False)
     fitness = DIRECTIONS[direction][0]
-    strategy = StandardES(fitness=fitness, population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
+    strategy = StandardES(
+        fitness=fitness, population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2
+    )
     init_from = None if start == "random" else pretrained(domain.env, start, seed, scale, source, out)
     directory = suite.run_dir(out, *parts, f"seed{seed}")
-    suite.train(lambda: Trainer(strategy, domain.env, horizon=scale.horizon, seed=100 + seed, init_from=init_from,
-                                workers=scale.workers),
-                scale.adapt_generations, directory)
+    suite.train(
+        lambda: Trainer(
+            strategy, domain.env, horizon=scale.horizon, seed=100 + seed, init_from=init_from, workers=scale.workers
+        ),
+        scale.adapt_generations,
+        directory,
+    )
     return directory
 
 
@@ -99,7 +145,9 @@ def ppo(args) -> list[tuple[int, float]]:
     torch.set_num_threads(1)
 
     def make():
-        return evoes.envs.ForwardProgressReward(evoes.envs.make_env(env_id, max_episode_steps=horizon), direction=direction)
+        return evoes.envs.ForwardProgressReward(
+            evoes.envs.make_env(env_id, max_episode_steps=horizon), direction=direction
+        )
 
     evaluation_env = make()
 
@@ -120,7 +168,9 @@ def ppo(args) -> list[tuple[int, float]]:
                 curve.append((self.num_timesteps, reach(self.model)))
             return True
 
-    model = PPO("MlpPolicy", make(), seed=seed, device="cpu", verbose=0, n_steps=min(2048, max(steps // 2, 64)), batch_size=64)
+    model = PPO(
+        "MlpPolicy", make(), seed=seed, device="cpu", verbose=0, n_steps=min(2048, max(steps // 2, 64)), batch_size=64
+    )
     curve.append((0, reach(model)))
     model.learn(total_timesteps=steps, callback=Evaluate())
     if curve[-1][0] != model.num_timesteps:
@@ -165,7 +215,9 @@ def reach_curve(history: list[dict], sign: int) -> list[float]:
     return [r["bc_max"][0] if sign > 0 else -r["bc_min"][0] for r in history]
 
 
-def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_starts=PRETRAINED, figures_only: bool = False) -> dict:
+def run(
+    domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_starts=PRETRAINED, figures_only: bool = False
+) -> dict:
     """Adapt each of ``pretrained_starts`` and the random start (always: it sets the target);
     ``figures_only`` reads the runs under ``out`` and returns only the figures' paths."""
     starts = (*pretrained_starts, "random")
@@ -173,11 +225,15 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
     jobs = []
     for direction in domain.directions:
         sign = DIRECTIONS[direction][1]
-        runs[direction] = {s: [adapt(domain, direction, s, seed, scale, source, out, figures_only) for seed in range(scale.seeds)]
-                           for s in starts}
+        runs[direction] = {
+            s: [adapt(domain, direction, s, seed, scale, source, out, figures_only) for seed in range(scale.seeds)]
+            for s in starts
+        }
         histories = {s: [suite.load_history(d) for d in dirs] for s, dirs in runs[direction].items()}
         reach[direction] = {s: [reach_curve(h, sign) for h in hs] for s, hs in histories.items()}
-        steps[direction] = {s: [np.cumsum([r["env_steps"] for r in h]).tolist() for h in hs] for s, hs in histories.items()}
+        steps[direction] = {
+            s: [np.cumsum([r["env_steps"] for r in h]).tolist() for h in hs] for s, hs in histories.items()
+        }
         random_final = float(np.median([c[-1] for c in reach[direction]["random"]]))
         targets[direction] = random_final if domain.target_from_random else scale.distance
         budget = domain.ppo_steps or int(np.mean([s[-1] for s in steps[direction]["random"]]))
@@ -201,17 +257,27 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, pretrained_st
         entry["ppo"] = {
             "env_steps": int(ppo_curves[direction][0][-1][0]),
             "final_reach": {"median": float(np.median(finals)), "min": min(finals), "max": max(finals)},
-            "first_steps_reaching_target": [next((s for s, x in c if x >= target), None) for c in ppo_curves[direction]],
+            "first_steps_reaching_target": [
+                next((s for s, x in c if x >= target), None) for c in ppo_curves[direction]
+            ],
             "evaluation": "signed final x of one deterministic episode of the PPO policy",
         }
         summary[direction] = {"target_reach": target, "starts": entry}
     plots = figures(domain, starts, runs, reach, steps, ppo_curves, targets, out, scale.population)
     if figures_only:
         return {"plots": plots}
-    return {"experiment": "adaptation", "env": domain.env, "scale": suite.describe(scale),
-            "measure": "reach: the farthest final x over the samples in the direction of the task",
-            "directions": summary, "caption": CAPTION, "plots": plots, "out": os.path.abspath(out),
-            "command": suite.command_line(), "machine": suite.machine()}
+    return {
+        "experiment": "adaptation",
+        "env": domain.env,
+        "scale": suite.describe(scale),
+        "measure": "reach: the farthest final x over the samples in the direction of the task",
+        "directions": summary,
+        "caption": CAPTION,
+        "plots": plots,
+        "out": os.path.abspath(out),
+        "command": suite.command_line(),
+        "machine": suite.machine(),
+    }
 
 
 def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out, population: int) -> list[str]:
@@ -230,47 +296,86 @@ def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out
             band = suite.band(reach[direction][start])
             x = np.median([s[: len(band["median"])] for s in steps[direction][start]], axis=0)
             suite.band_line(ax, x, band, seeds, f"Standard ES from {start}")
-        suite.seed_bands(by_generation, {f"from {s}": suite.band(reach[direction][s]) for s in starts}, seeds,
-                         ylabel=f"reach towards {direction}", title=f"{name}: Standard ES towards {direction}")
+        suite.seed_bands(
+            by_generation,
+            {f"from {s}": suite.band(reach[direction][s]) for s in starts},
+            seeds,
+            ylabel=f"reach towards {direction}",
+            title=f"{name}: Standard ES towards {direction}",
+        )
         curves = ppo_curves[direction]
         length = min(len(c) for c in curves)
         px = [curves[0][i][0] for i in range(length)]
         py = np.array([[c[i][1] for i in range(length)] for c in curves])
         ppo_seeds = list(range(len(curves)))
-        suite.band_line(ax, px, {"median": np.median(py, 0), "min": py.min(0), "max": py.max(0)}, ppo_seeds,
-                        f"PPO from scratch ({suite.seed_text(ppo_seeds)})", color="k", linestyle="--")
+        suite.band_line(
+            ax,
+            px,
+            {"median": np.median(py, 0), "min": py.min(0), "max": py.max(0)},
+            ppo_seeds,
+            f"PPO from scratch ({suite.seed_text(ppo_seeds)})",
+            color="k",
+            linestyle="--",
+        )
         for a in (by_generation, ax):
             a.axhline(target, color="grey", lw=0.8, ls=":")
         said = f"median and range over {suite.seed_text(seeds)}" if len(seeds) > 1 else suite.seed_text(seeds)
-        ax.set(xlabel="environment steps during adaptation", ylabel=f"reach towards {direction}",
-               title=f"by environment steps, with PPO from scratch\n(ES: {said})")
+        ax.set(
+            xlabel="environment steps during adaptation",
+            ylabel=f"reach towards {direction}",
+            title=f"by environment steps, with PPO from scratch\n(ES: {said})",
+        )
         ax.legend(fontsize=8)
-    fig.text(0.01, 0.005, f"{CAPTION} Reach: the farthest of each generation's {population} samples in the task's direction.", fontsize=7)
+    fig.text(
+        0.01,
+        0.005,
+        f"{CAPTION} Reach: the farthest of each generation's {population} samples in the task's direction.",
+        fontsize=7,
+    )
     paths = [suite.save(fig, out, "adaptation_curves.png")]
 
     pretrained = [s for s in starts if s != "random"]
     direction = domain.directions[0]
     kept = all(run_folder.load_bcs(runs[d][s][0])[1] for d in domain.directions for s in pretrained)
     if not kept:
-        print(f"{out}: the adaptation runs kept no per-sample BCs (bcs/), so there are no heat-maps to draw", file=sys.stderr)
+        print(
+            f"{out}: the adaptation runs kept no per-sample BCs (bcs/), so there are no heat-maps to draw",
+            file=sys.stderr,
+        )
         return paths
     if domain.two_d:
         first = {s: run_folder.load_bcs(runs[direction][s][0]) for s in pretrained}
         length = min(len(bcs) for _, bcs, _ in first.values())
         chosen = sorted({0, length // 4, length // 2, length - 1})
-        panels = [suite.Samples(first[s][1][g], f"from {s}, adapting", suite.seed_of(runs[direction][s][0]),
-                                f"adaptation generation {first[s][0][g]}") for s in pretrained for g in chosen]
-        fig, axes = plt.subplots(len(pretrained), len(chosen), figsize=(3.5 * len(chosen) + 1, 3.4 * len(pretrained)),
-                                 squeeze=False, layout="constrained")
+        panels = [
+            suite.Samples(
+                first[s][1][g],
+                f"from {s}, adapting",
+                suite.seed_of(runs[direction][s][0]),
+                f"adaptation generation {first[s][0][g]}",
+            )
+            for s in pretrained
+            for g in chosen
+        ]
+        fig, axes = plt.subplots(
+            len(pretrained),
+            len(chosen),
+            figsize=(3.5 * len(chosen) + 1, 3.4 * len(pretrained)),
+            squeeze=False,
+            layout="constrained",
+        )
         suite.heatmaps_2d(axes.ravel(), panels)
     else:
-        fig, axes = plt.subplots(rows, len(pretrained), figsize=(4.6 * len(pretrained) + 1, 3.6 * rows), squeeze=False,
-                                 layout="constrained")
+        fig, axes = plt.subplots(
+            rows, len(pretrained), figsize=(4.6 * len(pretrained) + 1, 3.6 * rows), squeeze=False, layout="constrained"
+        )
         panels = []
         for d in domain.directions:
             for start in pretrained:
                 generations, bcs, _ = run_folder.load_bcs(runs[d][start][0])
-                panels.append(suite.Generations(bcs, generations, f"from {start}, towards {d}", suite.seed_of(runs[d][start][0])))
+                panels.append(
+                    suite.Generations(bcs, generations, f"from {start}, towards {d}", suite.seed_of(runs[d][start][0]))
+                )
         suite.heatmaps_1d(axes.ravel(), panels)
     fig.suptitle(f"{name}: Standard ES adapting the pre-trained populations (adaptation generations)")
     paths.append(suite.save(fig, out, "adaptation_heatmaps.png"))
@@ -280,11 +385,24 @@ def figures(domain: Domain, starts, runs, reach, steps, ppo_curves, targets, out
 def main(argv=None) -> int:
     domain_name, argv = suite.domain(argv, DOMAINS)
     domain = DOMAINS[domain_name]
-    scale, args = suite.parse("adaptation", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
-                              domains=tuple(DOMAINS), strategies=PRETRAINED)
+    scale, args = suite.parse(
+        "adaptation",
+        domain.scales,
+        argv,
+        __doc__,
+        pretrained=domain.pretrained,
+        out=domain.out,
+        domains=tuple(DOMAINS),
+        strategies=PRETRAINED,
+    )
     if args.figures_only:
-        starts = tuple(s for s in args.strategies if any(os.path.isdir(os.path.join(args.out, *parts, s))
-                                                         for parts in ((), *((d,) for d in domain.directions))))
+        starts = tuple(
+            s
+            for s in args.strategies
+            if any(
+                os.path.isdir(os.path.join(args.out, *parts, s)) for parts in ((), *((d,) for d in domain.directions))
+            )
+        )
         plots = run(domain, scale, args.out, args.pretrained, starts, figures_only=True)["plots"]
         return suite.figures_finished("adaptation", args.out, plots)
     return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))

@@ -12,11 +12,30 @@ ENV = "evoes/Ant-v5"
 #: The same Ant with MuJoCo's implicitfast integrator in place of RK4 (``--env evoes/Ant-fast-v0``).
 FAST = "evoes/Ant-fast-v0"
 SCALES = {
-    "default": suite.Scale(population=80, sigma=0.02, lr=0.01, l2=0.05, horizon=400, generations=20, seeds=3, distance=4.0,
-                           adapt_generations=12),
+    "default": suite.Scale(
+        population=80,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.05,
+        horizon=400,
+        generations=20,
+        seeds=3,
+        distance=4.0,
+        adapt_generations=12,
+    ),
     "paper": suite.Scale(**suite.PAPER, distance=10.0),
-    "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1, distance=0.05, workers=0,
-                       final_samples=16),
+    "tiny": suite.Scale(
+        population=8,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.05,
+        horizon=10,
+        generations=2,
+        seeds=1,
+        distance=0.05,
+        workers=0,
+        final_samples=16,
+    ),
 }
 
 

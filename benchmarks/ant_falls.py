@@ -26,8 +26,15 @@ def xy_length_and_height(episode: Episode) -> np.ndarray:
     """Final (x, y), episode length, 1 if it ended early, and the torso's final height (the
     observation's third value where the preset keeps the position in it)."""
     x, y, z = episode.observation[:3]
-    return np.array([episode.info.get("x_position", x), episode.info.get("y_position", y), episode.length,
-                     float(episode.terminated), z])
+    return np.array(
+        [
+            episode.info.get("x_position", x),
+            episode.info.get("y_position", y),
+            episode.length,
+            float(episode.terminated),
+            z,
+        ]
+    )
 
 
 def ending(rows: np.ndarray, horizon: int, r: float) -> dict:
@@ -54,9 +61,14 @@ def radial_profile(bc: np.ndarray, ring: float) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run ant-falls", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default="results/ant-fig2-60", help="an ant experiment's output (STRATEGY/seed0 folders)")
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run ant-falls",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--runs", default="results/ant-fig2-60", help="an ant experiment's output (STRATEGY/seed0 folders)"
+    )
     parser.add_argument("--strategies", nargs="+", default=["standard", "maxvar", "maxent"])
     parser.add_argument("--samples", type=int, default=400)
     parser.add_argument("--r", type=float, default=4.0, help="the experiment's r (slow walkers end within r/2)")
@@ -67,15 +79,21 @@ def main(argv=None) -> int:
     summary = {"experiment": "ant-falls", "runs": suite.repository_path(args.runs), "strategies": {}}
     for name in args.strategies:
         directory = os.path.join(args.runs, name, "seed0")
-        trainer = Trainer.load(run_folder.checkpoint_path(directory), behavior=xy_length_and_height,
-                               **({} if args.workers is None else {"workers": args.workers}))
+        trainer = Trainer.load(
+            run_folder.checkpoint_path(directory),
+            behavior=xy_length_and_height,
+            **({} if args.workers is None else {"workers": args.workers}),
+        )
         try:
             rows = trainer.sample_behaviors(args.samples)
         finally:
             trainer.close()
         kept, _ = suite.load_final_samples(directory)
-        summary["strategies"][name] = {"generation": trainer.generation, **ending(rows, trainer.horizon, args.r),
-                                       "radial_profile": radial_profile(kept, args.ring)}
+        summary["strategies"][name] = {
+            "generation": trainer.generation,
+            **ending(rows, trainer.horizon, args.r),
+            "radial_profile": radial_profile(kept, args.ring),
+        }
     os.makedirs(args.out, exist_ok=True)
     summary.update(out=os.path.abspath(args.out), command=suite.command_line(), machine=suite.machine())
     return suite.finish(summary)

@@ -24,8 +24,12 @@ import numpy as np
 
 from benchmarks.common import command_line, emit, machine
 
-ENVS = {"HalfCheetahBullet": "evoes/HalfCheetahBullet-v0", "AntBullet": "evoes/AntBullet-v0",
-        "HalfCheetah": "evoes/HalfCheetah-v5", "Ant": "evoes/Ant-v5"}
+ENVS = {
+    "HalfCheetahBullet": "evoes/HalfCheetahBullet-v0",
+    "AntBullet": "evoes/AntBullet-v0",
+    "HalfCheetah": "evoes/HalfCheetah-v5",
+    "Ant": "evoes/Ant-v5",
+}
 SIGMA = 0.02
 
 
@@ -55,8 +59,12 @@ class Stepper:
         self.cpu += time.process_time() - cpu
 
     def result(self) -> dict:
-        return {"steps": self.steps, "steps_per_s": self.steps / self.wall, "cpu_us_per_step": self.cpu / self.steps * 1e6,
-                "time_step_s": self.time_step}
+        return {
+            "steps": self.steps,
+            "steps_per_s": self.steps / self.wall,
+            "cpu_us_per_step": self.cpu / self.steps * 1e6,
+            "time_step_s": self.time_step,
+        }
 
 
 def env_steps(env_ids: list[str], seconds: float, burst: float = 0.5) -> dict:
@@ -72,23 +80,39 @@ def env_steps(env_ids: list[str], seconds: float, burst: float = 0.5) -> dict:
 
 
 def spread(values: np.ndarray) -> dict:
-    return {"min": float(values.min()), "max": float(values.max()), "std": float(values.std()),
-            "p5": float(np.percentile(values, 5)), "p95": float(np.percentile(values, 95))}
+    return {
+        "min": float(values.min()),
+        "max": float(values.max()),
+        "std": float(values.std()),
+        "p5": float(np.percentile(values, 5)),
+        "p95": float(np.percentile(values, 95)),
+    }
 
 
 def initial_population(env_id: str, population: int, horizon: int, workers: int, seed: int, engine: str) -> dict:
     """One generation from the random init: its time and its samples' final positions."""
     from evoes import MaxEnt, Trainer
 
-    with Trainer(MaxEnt(population_size=population, sigma=SIGMA), env_id, horizon=horizon, workers=workers,
-                 seed=seed, engine=engine) as trainer:
+    with Trainer(
+        MaxEnt(population_size=population, sigma=SIGMA),
+        env_id,
+        horizon=horizon,
+        workers=workers,
+        seed=seed,
+        engine=engine,
+    ) as trainer:
         trainer.backend  # workers started before the clock
         start = time.perf_counter()
         record = trainer.fit(1, progress=False)[-1]
         seconds = time.perf_counter() - start
         bc, used = trainer.last_result.bc, trainer.engine
-    result = {"seconds": seconds, "steps_per_s": record["env_steps"] / seconds, "engine": used,
-              "episode_length_mean": record["episode_length_mean"], "final_x": spread(bc[:, 0])}
+    result = {
+        "seconds": seconds,
+        "steps_per_s": record["env_steps"] / seconds,
+        "engine": used,
+        "episode_length_mean": record["episode_length_mean"],
+        "final_x": spread(bc[:, 0]),
+    }
     if bc.shape[1] > 1:
         result["final_y"] = spread(bc[:, 1])
         result["final_radius"] = spread(np.linalg.norm(bc, axis=1))
@@ -102,28 +126,62 @@ def _rounded(value):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run bullet", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="+", default=["HalfCheetahBullet", "AntBullet", "HalfCheetah"], choices=list(ENVS))
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run bullet",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--envs", nargs="+", default=["HalfCheetahBullet", "AntBullet", "HalfCheetah"], choices=list(ENVS)
+    )
     parser.add_argument("--seconds", type=float, default=10.0, help="seconds of env.step per env (0: skip)")
     parser.add_argument("--population", type=int, default=200)
     parser.add_argument("--horizon", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2], help="seeds of the initial populations (none: skip)")
-    parser.add_argument("--engine", choices=["gymnasium", "auto"], default="gymnasium",
-                        help="the trainer's engine (auto: mujoco for the MuJoCo presets)")
+    parser.add_argument(
+        "--seeds", type=int, nargs="*", default=[0, 1, 2], help="seeds of the initial populations (none: skip)"
+    )
+    parser.add_argument(
+        "--engine",
+        choices=["gymnasium", "auto"],
+        default="gymnasium",
+        help="the trainer's engine (auto: mujoco for the MuJoCo presets)",
+    )
     args = parser.parse_args(argv)
     common = {"benchmark": "bullet", "command": command_line(), "machine": machine()}
     if args.seconds > 0:
         for env_id, result in env_steps([ENVS[name] for name in args.envs], args.seconds).items():
-            emit(_rounded({"kind": "env_steps", "env": env_id, "seconds": args.seconds, **result,
-                           "load_average": os.getloadavg(), **common}))
+            emit(
+                _rounded(
+                    {
+                        "kind": "env_steps",
+                        "env": env_id,
+                        "seconds": args.seconds,
+                        **result,
+                        "load_average": os.getloadavg(),
+                        **common,
+                    }
+                )
+            )
     for name in args.envs:
         for seed in args.seeds:
             result = initial_population(ENVS[name], args.population, args.horizon, args.workers, seed, args.engine)
-            emit(_rounded({"kind": "initial_population", "env": ENVS[name], "seed": seed, "population": args.population,
-                           "sigma": SIGMA, "horizon": args.horizon, "workers": args.workers, **result,
-                           "load_average": os.getloadavg(), **common}))
+            emit(
+                _rounded(
+                    {
+                        "kind": "initial_population",
+                        "env": ENVS[name],
+                        "seed": seed,
+                        "population": args.population,
+                        "sigma": SIGMA,
+                        "horizon": args.horizon,
+                        "workers": args.workers,
+                        **result,
+                        "load_average": os.getloadavg(),
+                        **common,
+                    }
+                )
+            )
     return 0
 
 

@@ -21,10 +21,22 @@ from benchmarks.locomotion import main_for
 
 ENV = "evoes/HalfCheetah-v5"
 SCALES = {
-    "default": suite.Scale(population=200, sigma=0.02, lr=0.01, l2=0.005, horizon=1000, generations=60, seeds=3, distance=20.0),
+    "default": suite.Scale(
+        population=200, sigma=0.02, lr=0.01, l2=0.005, horizon=1000, generations=60, seeds=3, distance=20.0
+    ),
     "paper": suite.Scale(**suite.PAPER, distance=10.0),
-    "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.05, horizon=10, generations=2, seeds=1, distance=0.1, workers=0,
-                       final_samples=16),
+    "tiny": suite.Scale(
+        population=8,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.05,
+        horizon=10,
+        generations=2,
+        seeds=1,
+        distance=0.1,
+        workers=0,
+        final_samples=16,
+    ),
 }
 
 

@@ -12,7 +12,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def command_line() -> str:
-    return " ".join(shlex.quote(a) for a in [os.path.basename(sys.executable), "-m", *sys.orig_argv[2:]]) if hasattr(sys, "orig_argv") else " ".join(sys.argv)
+    return (
+        " ".join(shlex.quote(a) for a in [os.path.basename(sys.executable), "-m", *sys.orig_argv[2:]])
+        if hasattr(sys, "orig_argv")
+        else " ".join(sys.argv)
+    )
 
 
 def machine() -> dict:

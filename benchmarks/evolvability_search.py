@@ -66,15 +66,24 @@ class OffspringEvaluator:
         probe.close()
         self.noise = NoiseTable(noise_size, noise_seed)
         spec = WorkerSpec(
-            env_factory=functools.partial(make_env, env), env_name=env, policy=self.policy,
-            behavior=get_behavior("final_obs"), behavior_name="final_obs",
-            fitness=get_behavior("episode_return"), fitness_name="episode_return",
-            noise_size=noise_size, noise_seed=noise_seed, horizon=1, block_size=256,
+            env_factory=functools.partial(make_env, env),
+            env_name=env,
+            policy=self.policy,
+            behavior=get_behavior("final_obs"),
+            behavior_name="final_obs",
+            fitness=get_behavior("episode_return"),
+            fitness_name="episode_return",
+            noise_size=noise_size,
+            noise_seed=noise_seed,
+            horizon=1,
+            block_size=256,
         )
         self.worker = RolloutWorker(spec)
         self.evaluations = 0
 
-    def offspring_bcs(self, candidates: np.ndarray, count: int, sigma: float, rng: np.random.Generator, generation: int) -> np.ndarray:
+    def offspring_bcs(
+        self, candidates: np.ndarray, count: int, sigma: float, rng: np.random.Generator, generation: int
+    ) -> np.ndarray:
         """BCs of ``count`` offspring of each candidate: shape (candidates, count, BC dim)."""
         k, n = len(candidates), len(candidates) * count
         samples = Samples(
@@ -83,9 +92,15 @@ class OffspringEvaluator:
             np.repeat(np.arange(k), count),
         )
         request = EvaluationRequest(
-            generation, candidates.astype(np.float32), sigma, samples, rng.integers(0, 2**31 - 1, n),
+            generation,
+            candidates.astype(np.float32),
+            sigma,
+            samples,
+            rng.integers(0, 2**31 - 1, n),
             np.zeros(n, dtype=bool),
-            ObservationNormalization(np.zeros(self.policy.obs_dim, np.float32), np.ones(self.policy.obs_dim, np.float32), 5.0),
+            ObservationNormalization(
+                np.zeros(self.policy.obs_dim, np.float32), np.ones(self.policy.obs_dim, np.float32), 5.0
+            ),
         )
         rows = [np.arange(start, min(start + 256, n)) for start in range(0, n, 256)]
         result = self.worker.evaluate(request, rows)
@@ -102,7 +117,9 @@ def evolvability(bcs: np.ndarray, measure: str) -> np.ndarray:
     if measure == "maxvar":
         return bcs.var(axis=1).sum(axis=1)
     kernel = MaxEnt(kernel_std=1.0)
-    return np.array([-float(torch.log(kernel.kernel_matrix(torch.from_numpy(b.astype(np.float64))).mean(1)).mean()) for b in bcs])
+    return np.array(
+        [-float(torch.log(kernel.kernel_matrix(torch.from_numpy(b.astype(np.float64))).mean(1)).mean()) for b in bcs]
+    )
 
 
 def evolvability_search(measure: str, seed: int, settings: Search = Search(), target: float = MOST_SENSITIVE_X) -> dict:
@@ -113,7 +130,9 @@ def evolvability_search(measure: str, seed: int, settings: Search = Search(), ta
     began, generation, reached, best = time.perf_counter(), 0, None, START
     try:
         while evaluator.evaluations + settings.candidates * settings.offspring <= settings.max_evaluations:
-            scores = evolvability(evaluator.offspring_bcs(population, settings.offspring, settings.sigma, rng, generation), measure)
+            scores = evolvability(
+                evaluator.offspring_bcs(population, settings.offspring, settings.sigma, rng, generation), measure
+            )
             best = population[np.argmax(scores), 0]
             if abs(best - target) <= TOLERANCE:
                 reached = evaluator.evaluations
@@ -127,12 +146,24 @@ def evolvability_search(measure: str, seed: int, settings: Search = Search(), ta
             generation += 1
     finally:
         evaluator.close()
-    return {"method": f"evolvability-search-{measure}", "seed": seed, "evaluations": reached, "reached": reached is not None,
-            "generations": evaluator.evaluations // (settings.candidates * settings.offspring), "final_x": float(best), "seconds": round(time.perf_counter() - began, 2)}
+    return {
+        "method": f"evolvability-search-{measure}",
+        "seed": seed,
+        "evaluations": reached,
+        "reached": reached is not None,
+        "generations": evaluator.evaluations // (settings.candidates * settings.offspring),
+        "final_x": float(best),
+        "seconds": round(time.perf_counter() - began, 2),
+    }
 
 
-def evolvability_es(name: str, seed: int, max_generations: int | None = None, population: int | None = None,
-                    target: float = MOST_SENSITIVE_X) -> dict:
+def evolvability_es(
+    name: str,
+    seed: int,
+    max_generations: int | None = None,
+    population: int | None = None,
+    target: float = MOST_SENSITIVE_X,
+) -> dict:
     """MaxVar or MaxEnt (Tables S1, S2; ``population`` replaces their 500) from x = START until the
     population mean is within TOLERANCE."""
     strategy, generations = variants()[name]
@@ -151,8 +182,15 @@ def evolvability_es(name: str, seed: int, max_generations: int | None = None, po
                 break
     finally:
         trainer.close()
-    return {"method": name, "seed": seed, "evaluations": reached, "reached": reached is not None,
-            "generations": trainer.generation, "final_x": mean, "seconds": round(time.perf_counter() - began, 2)}
+    return {
+        "method": name,
+        "seed": seed,
+        "evaluations": reached,
+        "reached": reached is not None,
+        "generations": trainer.generation,
+        "final_x": mean,
+        "seconds": round(time.perf_counter() - began, 2),
+    }
 
 
 def median(runs: list[dict]) -> dict:
@@ -167,7 +205,9 @@ def median(runs: list[dict]) -> dict:
     }
 
 
-def run(out: str, seeds: int, settings: Search, max_generations: int | None = None, populations: tuple = (None,)) -> dict:
+def run(
+    out: str, seeds: int, settings: Search, max_generations: int | None = None, populations: tuple = (None,)
+) -> dict:
     os.makedirs(out, exist_ok=True)
     runs: dict[str, list[dict]] = {}
     for seed in range(seeds):
@@ -181,28 +221,49 @@ def run(out: str, seeds: int, settings: Search, max_generations: int | None = No
             runs.setdefault(record["method"], []).append(record)
             emit(record)
     summary = {method: median(records) for method, records in runs.items()}
-    finite = lambda methods: [summary[m]["median_evaluations"] for m in methods if summary[m]["median_evaluations"] is not None]
+    finite = lambda methods: [
+        summary[m]["median_evaluations"] for m in methods if summary[m]["median_evaluations"] is not None
+    ]
     es_best = min(finite(m for m in summary if not m.startswith("evolvability-search")), default=None)
     search_best = min(finite(m for m in summary if m.startswith("evolvability-search")), default=None)
     return {
-        "experiment": "evolvability-search", "target": MOST_SENSITIVE_X, "tolerance": TOLERANCE, "start": START,
-        "seeds": seeds, "search": asdict(settings), "methods": summary,
+        "experiment": "evolvability-search",
+        "target": MOST_SENSITIVE_X,
+        "tolerance": TOLERANCE,
+        "start": START,
+        "seeds": seeds,
+        "search": asdict(settings),
+        "methods": summary,
         "search_over_es_evaluations": search_best / es_best if es_best and search_best else None,
-        "out": os.path.abspath(out), "command": command_line(), "machine": machine(),
+        "out": os.path.abspath(out),
+        "command": command_line(),
+        "machine": machine(),
     }
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run evolvability-search", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run evolvability-search",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--out", default="results/evolvability-search")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--candidates", type=int, default=Search.candidates)
     parser.add_argument("--offspring", type=int, default=Search.offspring, help="offspring evaluated per candidate")
-    parser.add_argument("--max-evaluations", type=int, default=Search.max_evaluations, help="the search's budget per run")
-    parser.add_argument("--max-generations", type=int, help="cap on MaxVar's and MaxEnt's generations (default: 1,000 and 3,000)")
-    parser.add_argument("--es-populations", type=int, nargs="*", default=[],
-                        help="also run MaxVar and MaxEnt with these population sizes beside the paper's 500")
+    parser.add_argument(
+        "--max-evaluations", type=int, default=Search.max_evaluations, help="the search's budget per run"
+    )
+    parser.add_argument(
+        "--max-generations", type=int, help="cap on MaxVar's and MaxEnt's generations (default: 1,000 and 3,000)"
+    )
+    parser.add_argument(
+        "--es-populations",
+        type=int,
+        nargs="*",
+        default=[],
+        help="also run MaxVar and MaxEnt with these population sizes beside the paper's 500",
+    )
     args = parser.parse_args(argv)
     settings = Search(candidates=args.candidates, offspring=args.offspring, max_evaluations=args.max_evaluations)
     return suite.finish(run(args.out, args.seeds, settings, args.max_generations, (None, *args.es_populations)))

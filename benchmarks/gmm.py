@@ -36,22 +36,32 @@ class Domain:
 
 
 DOMAINS = {
-    "cheetah": Domain(cheetah.ENV, {**cheetah.SCALES, "tiny": adaptation.TINY}, "results/cheetah", "results/gmm-cheetah", False),
+    "cheetah": Domain(
+        cheetah.ENV, {**cheetah.SCALES, "tiny": adaptation.TINY}, "results/cheetah", "results/gmm-cheetah", False
+    ),
     "ant": Domain(ant.ENV, {**ant.SCALES, "tiny": adaptation.TINY}, "results/ant", "results/gmm", True),
 }
 
 
 def hyperparameters(base: str, scale: suite.Scale) -> dict:
-    values = dict(base=base, components=COMPONENTS, population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
+    values = dict(
+        base=base, components=COMPONENTS, population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2
+    )
     if base == "maxent":
         values["kernel_std"] = scale.kernel_std
     return values
 
 
 def component_statistics(bc: np.ndarray, component: np.ndarray, two_d: bool, distance: float) -> list[dict]:
-    return [{"component": int(k), "samples": int((component == k).sum()),
-             "mean_final_position": bc[component == k].mean(0).tolist(), **spread(bc[component == k], two_d, distance)}
-            for k in np.unique(component)]
+    return [
+        {
+            "component": int(k),
+            "samples": int((component == k).sum()),
+            "mean_final_position": bc[component == k].mean(0).tolist(),
+            **spread(bc[component == k], two_d, distance),
+        }
+        for k in np.unique(component)
+    ]
 
 
 def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) -> dict:
@@ -61,13 +71,32 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
         for seed in range(scale.seeds):
             one = pretrained(domain.env, base, seed, scale, source, out)
             vanilla = suite.run_dir(out, "vanilla", base, f"seed{seed}")
-            suite.train(lambda: Trainer(GMM(**hyperparameters(base, scale)), domain.env, horizon=scale.horizon, seed=seed,
-                                        workers=scale.workers),
-                        scale.generations + scale.adapt_generations, vanilla, final_samples=scale.final_samples)
+            suite.train(
+                lambda: Trainer(
+                    GMM(**hyperparameters(base, scale)),
+                    domain.env,
+                    horizon=scale.horizon,
+                    seed=seed,
+                    workers=scale.workers,
+                ),
+                scale.generations + scale.adapt_generations,
+                vanilla,
+                final_samples=scale.final_samples,
+            )
             split = suite.run_dir(out, "split", base, f"seed{seed}")
-            suite.train(lambda: Trainer(GMMSplit(**hyperparameters(base, scale)), domain.env, horizon=scale.horizon, seed=seed,
-                                        init_from=one, workers=scale.workers),
-                        scale.adapt_generations, split, final_samples=scale.final_samples)
+            suite.train(
+                lambda: Trainer(
+                    GMMSplit(**hyperparameters(base, scale)),
+                    domain.env,
+                    horizon=scale.horizon,
+                    seed=seed,
+                    init_from=one,
+                    workers=scale.workers,
+                ),
+                scale.adapt_generations,
+                split,
+                final_samples=scale.final_samples,
+            )
             for variant, directory in (("one", os.path.dirname(one)), ("vanilla", vanilla), ("split", split)):
                 finals[base].setdefault(variant, []).append(suite.final_population(directory))
                 seed0[base].setdefault(variant, directory)
@@ -81,11 +110,22 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                 "distance": scale.distance,
             }
     plots = [figure(seed0, domain.two_d, out)]
-    return {"experiment": "gmm", "env": domain.env, "scale": suite.describe(scale), "components": COMPONENTS,
-            "generations": {"one": scale.generations, "split": f"{scale.generations} + {scale.adapt_generations}",
-                            "vanilla": scale.generations + scale.adapt_generations},
-            "variants": summary, "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(),
-            "machine": suite.machine()}
+    return {
+        "experiment": "gmm",
+        "env": domain.env,
+        "scale": suite.describe(scale),
+        "components": COMPONENTS,
+        "generations": {
+            "one": scale.generations,
+            "split": f"{scale.generations} + {scale.adapt_generations}",
+            "vanilla": scale.generations + scale.adapt_generations,
+        },
+        "variants": summary,
+        "plots": plots,
+        "out": os.path.abspath(out),
+        "command": suite.command_line(),
+        "machine": suite.machine(),
+    }
 
 
 def figure(directories: dict, two_d: bool, out: str) -> str:
@@ -106,8 +146,13 @@ def figure(directories: dict, two_d: bool, out: str) -> str:
             styles = [{"linestyle": "--" if variant == "vanilla" else "-"} for variant, _ in panels]
             suite.histograms_1d(ax, chosen, title=f"{base}: the final populations' samples", styles=styles)
         return suite.save(fig, out, "gmm_histograms.png")
-    fig, axes = plt.subplots(len(directories), len(panels), figsize=(3.3 * len(panels) + 1, 3.4 * len(directories)),
-                             squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        len(directories),
+        len(panels),
+        figsize=(3.3 * len(panels) + 1, 3.4 * len(directories)),
+        squeeze=False,
+        layout="constrained",
+    )
     suite.heatmaps_2d(axes.ravel(), [panel(base, variant, k) for base in directories for variant, k in panels])
     return suite.save(fig, out, "gmm_heatmaps.png")
 
@@ -120,16 +165,27 @@ def redraw(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASE
         one = os.path.join(source, base, "seed0")
         if not os.path.isdir(one):
             one = suite.existing_run(out, "pretrain", base, "seed0")
-        directories[base] = {"one": one, "vanilla": suite.existing_run(out, "vanilla", base, "seed0"),
-                             "split": suite.existing_run(out, "split", base, "seed0")}
+        directories[base] = {
+            "one": one,
+            "vanilla": suite.existing_run(out, "vanilla", base, "seed0"),
+            "split": suite.existing_run(out, "split", base, "seed0"),
+        }
     return suite.figures_finished("gmm", out, [figure(directories, domain.two_d, out)])
 
 
 def main(argv=None) -> int:
     domain_name, argv = suite.domain(argv, DOMAINS)
     domain = DOMAINS[domain_name]
-    scale, args = suite.parse("gmm", domain.scales, argv, __doc__, pretrained=domain.pretrained, out=domain.out,
-                              strategies=BASES, domains=tuple(DOMAINS))
+    scale, args = suite.parse(
+        "gmm",
+        domain.scales,
+        argv,
+        __doc__,
+        pretrained=domain.pretrained,
+        out=domain.out,
+        strategies=BASES,
+        domains=tuple(DOMAINS),
+    )
     if args.figures_only:
         return redraw(domain, scale, args.out, args.pretrained, tuple(args.strategies))
     return suite.finish(run(domain, scale, args.out, args.pretrained, tuple(args.strategies)))

@@ -59,9 +59,21 @@ def count(kind: str, env_id: str, steps: int, block: int) -> int:
     with tempfile.TemporaryDirectory() as directory:
         out = f"{directory}/callgrind.out"
         result = subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", CASE, kind, env_id,
-             str(steps), str(block)],
-            capture_output=True, text=True, check=True,
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                sys.executable,
+                "-c",
+                CASE,
+                kind,
+                env_id,
+                str(steps),
+                str(block),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
         )
     for line in result.stderr.splitlines():
         if "Collected :" in line:
@@ -76,8 +88,11 @@ def per_step(kind: str, env_id: str, block: int, short: int, long: int) -> float
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run instructions", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run instructions",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--env", choices=list(ENVS), default="HalfCheetah")
     parser.add_argument("--block-sizes", type=int, nargs="+", default=[8, 32])
     parser.add_argument("--steps", type=int, nargs=2, default=[50, 150], help="the two horizons of each engine case")
@@ -85,15 +100,22 @@ def main(argv=None) -> int:
     if shutil.which("valgrind") is None:
         raise SystemExit("valgrind is not installed (Debian: apt-get install valgrind)")
     env_id, (short, long) = ENVS[args.env], args.steps
-    cases = {"physics": per_step("physics", env_id, 1, 4 * short, 4 * long),
-             "ceiling": per_step("ceiling", env_id, 1, 4 * short, 4 * long)}
+    cases = {
+        "physics": per_step("physics", env_id, 1, 4 * short, 4 * long),
+        "ceiling": per_step("ceiling", env_id, 1, 4 * short, 4 * long),
+    }
     cases[f"gymnasium_block{args.block_sizes[0]}"] = per_step("gymnasium", env_id, args.block_sizes[0], short, long)
     for block in args.block_sizes:
         cases[f"mujoco_block{block}"] = per_step("mujoco", env_id, block, short, long)
-    result = {"benchmark": "instructions", "env": env_id, "policy": "mlp 2x256 tanh",
-              "instructions_per_policy_step": {k: round(v) for k, v in cases.items()},
-              "vs_ceiling": {k: round(cases["ceiling"] / v, 3) for k, v in cases.items()},
-              "command": command_line(), "machine": machine()}
+    result = {
+        "benchmark": "instructions",
+        "env": env_id,
+        "policy": "mlp 2x256 tanh",
+        "instructions_per_policy_step": {k: round(v) for k, v in cases.items()},
+        "vs_ceiling": {k: round(cases["ceiling"] / v, 3) for k, v in cases.items()},
+        "command": command_line(),
+        "machine": machine(),
+    }
     emit(result)
     return 0
 

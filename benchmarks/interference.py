@@ -28,16 +28,23 @@ def variants(scale: float = 1.0) -> dict:
     preset = PRESETS[ENV]
     return {
         "maxvar": (MaxVar(population_size=500, sigma=0.5, lr=0.05), int(preset.default_generations("maxvar") * scale)),
-        "maxent": (MaxEnt(population_size=500, sigma=0.5, lr=0.01, kernel_std=1.0), int(preset.default_generations("maxent") * scale)),
+        "maxent": (
+            MaxEnt(population_size=500, sigma=0.5, lr=0.01, kernel_std=1.0),
+            int(preset.default_generations("maxent") * scale),
+        ),
     }
 
 
-def train(strategy, generations: int, seed: int = 0, start: float = 1.0, progress: bool = False) -> tuple[list[float], float]:
+def train(
+    strategy, generations: int, seed: int = 0, start: float = 1.0, progress: bool = False
+) -> tuple[list[float], float]:
     """Train from x = ``start``; return the mean after each generation and the seconds taken."""
     trainer = Trainer(strategy, ENV, init_params=[start], seed=seed, workers=0, block_size=strategy.population_size)
     means = []
     began = time.perf_counter()
-    trainer.fit(generations, progress=progress, callback=lambda t, _: means.append(float(t.population.mean.detach()[0])))
+    trainer.fit(
+        generations, progress=progress, callback=lambda t, _: means.append(float(t.population.mean.detach()[0]))
+    )
     return means, time.perf_counter() - began
 
 
@@ -52,8 +59,11 @@ def plot(curves: dict, path: str, seed: int = 0) -> None:
     for ax, (name, means) in zip(axes[1:], curves.items()):
         ax.plot(np.arange(1, len(means) + 1), means)
         ax.axhline(MOST_SENSITIVE_X, ls="--", c="k", label="5π/2 ≈ 7.854")
-        ax.set(title=f"({chr(ord('b') + list(curves).index(name))}) {name}: the population's mean, seed {seed}", xlabel="generation",
-               ylabel="population mean x")
+        ax.set(
+            title=f"({chr(ord('b') + list(curves).index(name))}) {name}: the population's mean, seed {seed}",
+            xlabel="generation",
+            ylabel="population mean x",
+        )
         ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -62,19 +72,28 @@ def plot(curves: dict, path: str, seed: int = 0) -> None:
 
 def run(out: str = "runs/interference", seed: int = 0, scale: float = 1.0, progress: bool = False) -> dict:
     os.makedirs(out, exist_ok=True)
-    curves, summary = {}, {"experiment": "interference", "target": MOST_SENSITIVE_X, "tolerance": TOLERANCE, "seed": seed}
+    curves, summary = (
+        {},
+        {"experiment": "interference", "target": MOST_SENSITIVE_X, "tolerance": TOLERANCE, "seed": seed},
+    )
     chosen = variants(scale)
     if progress:
         plan = ", then ".join(f"{type(s).__name__} for {g:,} generations" for s, g in chosen.values())
-        print(f"S1, the interference pattern: {plan}, population 500, from x = 1 towards 5π/2 ≈ 7.854. "
-              f"About {1.5 * scale:.2g} minutes on a quiet 2-core machine.", flush=True)
+        print(
+            f"S1, the interference pattern: {plan}, population 500, from x = 1 towards 5π/2 ≈ 7.854. "
+            f"About {1.5 * scale:.2g} minutes on a quiet 2-core machine.",
+            flush=True,
+        )
     for phase, (name, (strategy, generations)) in enumerate(chosen.items(), 1):
         if progress:
             print(f"[{phase}/{len(chosen)}] {type(strategy).__name__}", flush=True)
         means, seconds = train(strategy, generations, seed, progress=progress)
         if progress:
-            print(f"[{phase}/{len(chosen)}] {type(strategy).__name__}: x = {means[-1]:.5f} after {generations:,} generations "
-                  f"({seconds:.0f} s)", flush=True)
+            print(
+                f"[{phase}/{len(chosen)}] {type(strategy).__name__}: x = {means[-1]:.5f} after {generations:,} generations "
+                f"({seconds:.0f} s)",
+                flush=True,
+            )
         curves[name] = means
         summary[name] = {
             "final_mean": means[-1],
@@ -91,11 +110,20 @@ def run(out: str = "runs/interference", seed: int = 0, scale: float = 1.0, progr
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run interference", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="runs/interference", help="where the summary and plot go (results/interference is the committed one)")
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run interference",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--out",
+        default="runs/interference",
+        help="where the summary and plot go (results/interference is the committed one)",
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)")
+    parser.add_argument(
+        "--scale", type=float, default=1.0, help="multiply the generations (1.0: 1,000 MaxVar, 3,000 MaxEnt)"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress, only the summary line")
     args = parser.parse_args(argv)
     summary = run(args.out, args.seed, args.scale, progress=not args.quiet)

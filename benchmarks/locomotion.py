@@ -43,7 +43,9 @@ def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> 
         for seed in range(scale.seeds):
             directory = suite.run_dir(out, name, f"seed{seed}")
             suite.train(
-                lambda: Trainer(make_strategy(name, scale), env, seed=seed, workers=scale.workers, **run_settings(scale)),
+                lambda: Trainer(
+                    make_strategy(name, scale), env, seed=seed, workers=scale.workers, **run_settings(scale)
+                ),
                 scale.generations,
                 directory,
                 final_samples=scale.final_samples,
@@ -76,8 +78,10 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
         finals = [suite.final_population(d)[0] for d in directories]
         curves = [[spread(b, two_d, distance) for b in bcs] for bcs in per_seed]
         keys = [k for k, v in curves[0][0].items() if k not in ("d", "r")]
-        bands[name] = {"max_distance": suite.band([[suite.max_distance(b) for b in bcs] for bcs in per_seed]),
-                       **{key: suite.band([[c[key] for c in seed] for seed in curves]) for key in keys}}
+        bands[name] = {
+            "max_distance": suite.band([[suite.max_distance(b) for b in bcs] for bcs in per_seed]),
+            **{key: suite.band([[c[key] for c in seed] for seed in curves]) for key in keys},
+        }
         stats = [spread(b, two_d, distance) for b in finals]
         settled = [settled_at([c[key] for c in seed]) for seed in curves for key in keys]
         summary[name] = {
@@ -97,7 +101,9 @@ def summarise(runs: dict, two_d: bool, distance: float) -> tuple[dict, dict]:
     if BACKWARD in summary:
         backward = -summary[BACKWARD]["final_min_x_median"]
         for entry in summary.values():
-            entry["backward_reach_vs_standard_backward"] = -entry["final_min_x_median"] / backward if backward > 0 else None
+            entry["backward_reach_vs_standard_backward"] = (
+                -entry["final_min_x_median"] / backward if backward > 0 else None
+            )
     return bands, summary
 
 
@@ -114,21 +120,35 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, dista
     if two_d:
         length = min(len(bcs) for _, bcs, _ in first.values())
         chosen = sorted({0, length // 2, length - 1})
-        panels = [suite.Samples(bcs[g], name, seed[name], generations[g])
-                  for name, (generations, bcs, _) in first.items() for g in chosen]
-        fig, axes = plt.subplots(len(first), len(chosen), figsize=(3.6 * len(chosen) + 1, 3.5 * len(first)),
-                                 squeeze=False, layout="constrained")
+        panels = [
+            suite.Samples(bcs[g], name, seed[name], generations[g])
+            for name, (generations, bcs, _) in first.items()
+            for g in chosen
+        ]
+        fig, axes = plt.subplots(
+            len(first),
+            len(chosen),
+            figsize=(3.6 * len(chosen) + 1, 3.5 * len(first)),
+            squeeze=False,
+            layout="constrained",
+        )
         suite.heatmaps_2d(axes.ravel(), panels)
         fig.suptitle(f"{env_name}: final (x, y) of the training samples")
         paths.append(suite.save(fig, out, "heatmaps.png"))
-        fig, axes = plt.subplots(1, len(finals), figsize=(4.0 * len(finals) + 1, 3.9), squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            1, len(finals), figsize=(4.0 * len(finals) + 1, 3.9), squeeze=False, layout="constrained"
+        )
         suite.heatmaps_2d(axes[0], finals)
         fig.suptitle(f"{env_name}: the final populations")
         paths.append(suite.save(fig, out, "final_population.png"))
     else:
-        fig, axes = plt.subplots(1, len(first), figsize=(4.4 * len(first) + 1, 3.8), squeeze=False, layout="constrained")
-        suite.heatmaps_1d(axes[0], [suite.Generations(bcs, generations, name, seed[name])
-                                    for name, (generations, bcs, _) in first.items()])
+        fig, axes = plt.subplots(
+            1, len(first), figsize=(4.4 * len(first) + 1, 3.8), squeeze=False, layout="constrained"
+        )
+        suite.heatmaps_1d(
+            axes[0],
+            [suite.Generations(bcs, generations, name, seed[name]) for name, (generations, bcs, _) in first.items()],
+        )
         fig.suptitle(f"{env_name}: final x of the population's samples")
         paths.append(suite.save(fig, out, "heatmaps.png"))
         fig, ax = plt.subplots(figsize=(6.4, 3.9))
@@ -139,14 +159,23 @@ def figures(runs: dict, bands: dict, two_d: bool, out: str, env_name: str, dista
     together = sorted({s for ss in seeds.values() for s in ss})
     each = len(next(iter(first.values()))[1][0])
     fig, ax = plt.subplots(figsize=(5.5, 3.9))
-    suite.seed_bands(ax, {name: b["max_distance"] for name, b in bands.items()}, together,
-                     title=f"{env_name}: max final distance of the {each} training samples a generation")
+    suite.seed_bands(
+        ax,
+        {name: b["max_distance"] for name, b in bands.items()},
+        together,
+        title=f"{env_name}: max final distance of the {each} training samples a generation",
+    )
     paths.append(suite.save(fig, out, "max_distance.png"))
     keys = [k for k in next(iter(bands.values())) if k != "max_distance"]
     fig, axes = plt.subplots(1, len(keys), figsize=(5.2 * len(keys), 3.8), squeeze=False)
     for ax, key in zip(axes[0], keys):
-        suite.seed_bands(ax, {name: b[key] for name, b in bands.items()}, together, ylabel=key.replace("_", " "),
-                         title=f"{key.replace('_', ' ')} ({'r' if two_d else 'd'} = {distance:g}), {each} training samples a generation")
+        suite.seed_bands(
+            ax,
+            {name: b[key] for name, b in bands.items()},
+            together,
+            ylabel=key.replace("_", " "),
+            title=f"{key.replace('_', ' ')} ({'r' if two_d else 'd'} = {distance:g}), {each} training samples a generation",
+        )
     paths.append(suite.save(fig, out, "coverage.png" if two_d else "shares.png"))
     return paths
 
@@ -170,15 +199,31 @@ def run(experiment: str, env: str, two_d: bool, scale: suite.Scale, out: str, st
     runs = train_all(env, scale, out, strategies)
     bands, summary = summarise(runs, two_d, scale.distance)
     plots = figures(runs, bands, two_d, out, env.split("/")[-1], scale.distance)
-    return {"experiment": experiment, "env": env, "scale": suite.describe(scale), "strategies": summary,
-            "plots": plots, "out": os.path.abspath(out), "command": suite.command_line(), "machine": suite.machine()}
+    return {
+        "experiment": experiment,
+        "env": env,
+        "scale": suite.describe(scale),
+        "strategies": summary,
+        "plots": plots,
+        "out": os.path.abspath(out),
+        "command": suite.command_line(),
+        "machine": suite.machine(),
+    }
 
 
 def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, doc=None, variants: tuple = ()) -> int:
     """An experiment's command line; ``variants`` are other env ids it may run instead of ``env``
     (``--env``)."""
-    scale, args = suite.parse(experiment, scales, argv, doc, strategies=STRATEGIES, envs=(env, *variants),
-                              more_strategies=(BACKWARD,), settings=True)
+    scale, args = suite.parse(
+        experiment,
+        scales,
+        argv,
+        doc,
+        strategies=STRATEGIES,
+        envs=(env, *variants),
+        more_strategies=(BACKWARD,),
+        settings=True,
+    )
     if args.figures_only:
         return redraw(experiment, two_d, scale, args.out, tuple(args.strategies))
     return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

@@ -29,7 +29,17 @@ import time
 
 ENV = "evoes/HalfCheetah-v5"
 TARGET_MB = 1500.0
-STRATEGIES = ("standard", "maxvar", "maxent", "gmm-maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability")
+STRATEGIES = (
+    "standard",
+    "maxvar",
+    "maxent",
+    "gmm-maxent",
+    "gmm",
+    "gmm-split",
+    "novelty",
+    "nsr",
+    "quality-evolvability",
+)
 BASELINE = "maxent-dense"
 
 
@@ -83,8 +93,13 @@ def measure_update(name: str, population: int, bc_dim: int, updates: int) -> dic
 
     trainer = Trainer(make_strategy(name, population), ENV, workers=0, seed=0, **_source(name))
     rng = np.random.default_rng(0)
-    outcomes = [Outcome(torch.from_numpy(rng.standard_normal((population, bc_dim))), torch.from_numpy(rng.standard_normal(population)))
-                for _ in range(updates + 1)]
+    outcomes = [
+        Outcome(
+            torch.from_numpy(rng.standard_normal((population, bc_dim))),
+            torch.from_numpy(rng.standard_normal(population)),
+        )
+        for _ in range(updates + 1)
+    ]
     before = memory_status()
     update(trainer, outcomes[0])
     start = time.perf_counter()
@@ -146,8 +161,21 @@ def measure_generation(name: str, population: int, horizon: int) -> dict:
 
 def in_fresh_process(name: str, args) -> dict:
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    command = [sys.executable, "-m", "benchmarks.memory", "--child", name, "--population", str(args.population),
-               "--bc-dim", str(args.bc_dim), "--updates", str(args.updates), "--horizon", str(args.horizon)]
+    command = [
+        sys.executable,
+        "-m",
+        "benchmarks.memory",
+        "--child",
+        name,
+        "--population",
+        str(args.population),
+        "--bc-dim",
+        str(args.bc_dim),
+        "--updates",
+        str(args.updates),
+        "--horizon",
+        str(args.horizon),
+    ]
     if args.generation:
         command.append("--generation")
     done = subprocess.run(command, cwd=root, capture_output=True, text=True)
@@ -157,14 +185,20 @@ def in_fresh_process(name: str, args) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run memory", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run memory",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--population", type=int, default=10_000)
     parser.add_argument("--bc-dim", type=int, default=1, help="BC dimensions (HalfCheetah's final x: 1)")
     parser.add_argument("--updates", type=int, default=2, help="updates timed in each process, after one warm-up")
     parser.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=STRATEGIES)
-    parser.add_argument("--generation", action="store_true",
-                        help="measure a whole first generation against Trainer.memory_estimate, not the update alone")
+    parser.add_argument(
+        "--generation",
+        action="store_true",
+        help="measure a whole first generation against Trainer.memory_estimate, not the update alone",
+    )
     parser.add_argument("--horizon", type=int, default=1, help="steps per episode with --generation")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -184,20 +218,39 @@ def main(argv=None) -> int:
 
     if args.generation:
         for name in args.strategies:
-            emit(_rounded({"benchmark": "memory-generation", "env": ENV, "population": args.population, "horizon": args.horizon,
-                           **in_fresh_process(name, args), "command": command_line(), "machine": machine()}))
+            emit(
+                _rounded(
+                    {
+                        "benchmark": "memory-generation",
+                        "env": ENV,
+                        "population": args.population,
+                        "horizon": args.horizon,
+                        **in_fresh_process(name, args),
+                        "command": command_line(),
+                        "machine": machine(),
+                    }
+                )
+            )
         return 0
 
     baseline = in_fresh_process(BASELINE, args)
     for name in args.strategies:
         result = in_fresh_process(name, args)
-        record = {"benchmark": "memory", "env": ENV, "population": args.population, "bc_dim": args.bc_dim,
-                  "updates": args.updates, **result,
-                  "update_mb": result["peak_rss_mb"] - result["rss_before_mb"],
-                  "baseline_dense_maxent": {k: baseline[k] for k in ("peak_rss_mb", "rss_before_mb", "seconds_per_update")},
-                  "ratio_vs_dense_maxent": result["peak_rss_mb"] / baseline["peak_rss_mb"],
-                  "target_mb": TARGET_MB, "meets_target": result["peak_rss_mb"] < TARGET_MB,
-                  "command": command_line(), "machine": machine()}
+        record = {
+            "benchmark": "memory",
+            "env": ENV,
+            "population": args.population,
+            "bc_dim": args.bc_dim,
+            "updates": args.updates,
+            **result,
+            "update_mb": result["peak_rss_mb"] - result["rss_before_mb"],
+            "baseline_dense_maxent": {k: baseline[k] for k in ("peak_rss_mb", "rss_before_mb", "seconds_per_update")},
+            "ratio_vs_dense_maxent": result["peak_rss_mb"] / baseline["peak_rss_mb"],
+            "target_mb": TARGET_MB,
+            "meets_target": result["peak_rss_mb"] < TARGET_MB,
+            "command": command_line(),
+            "machine": machine(),
+        }
         emit(_rounded(record))
     return 0
 

@@ -30,8 +30,12 @@ GOAL = np.array([-1.0, -1.0])
 CELL = 0.25
 STRATEGIES = ("standard", "novelty")
 SCALES = {
-    "default": suite.Scale(population=40, sigma=0.05, lr=0.03, l2=0.0, horizon=150, generations=30, seeds=2, distance=0.45),
-    "tiny": suite.Scale(population=8, sigma=0.05, lr=0.03, l2=0.0, horizon=10, generations=2, seeds=1, distance=0.45, workers=0),
+    "default": suite.Scale(
+        population=40, sigma=0.05, lr=0.03, l2=0.0, horizon=150, generations=30, seeds=2, distance=0.45
+    ),
+    "tiny": suite.Scale(
+        population=8, sigma=0.05, lr=0.03, l2=0.0, horizon=10, generations=2, seeds=1, distance=0.45, workers=0
+    ),
 }
 
 
@@ -42,8 +46,13 @@ def make_strategy(name: str, scale: suite.Scale):
 
 def make_trainer(name: str, scale: suite.Scale, seed: int) -> Trainer:
     return Trainer(
-        make_strategy(name, scale), ENV, policy=functools.partial(MLPPolicy, hidden=(32, 32)), seed=seed,
-        horizon=scale.horizon, workers=scale.workers, env_kwargs={"maze_map": MAZE, "reward_type": "dense"},
+        make_strategy(name, scale),
+        ENV,
+        policy=functools.partial(MLPPolicy, hidden=(32, 32)),
+        seed=seed,
+        horizon=scale.horizon,
+        workers=scale.workers,
+        env_kwargs={"maze_map": MAZE, "reward_type": "dense"},
     )
 
 
@@ -81,7 +90,9 @@ def summarise(runs: dict, scale: suite.Scale) -> dict:
         closest = [min(float(np.linalg.norm(b[:, :2] - GOAL, axis=1).min()) for b in bcs) for bcs in per_seed]
         summary[name] = {
             "coverage": float(np.median([coverage_curve(bcs)[-1] for bcs in per_seed])),
-            "final_generation_coverage": float(np.median([len(cells_of(bcs[-1]) & free_cells()) / len(free_cells()) for bcs in per_seed])),
+            "final_generation_coverage": float(
+                np.median([len(cells_of(bcs[-1]) & free_cells()) / len(free_cells()) for bcs in per_seed])
+            ),
             "closest_to_goal": float(np.median(closest)),
             "reached_goal": f"{sum(c <= scale.distance for c in closest)}/{len(closest)}",
             "env_steps": int(np.median([sum(r["env_steps"] for r in h) for h in histories])),
@@ -108,9 +119,13 @@ def figure(runs: dict, out: str) -> str:
         suite.note_outside(ax, points[:, :2], cols / 2)  # the maze is square: the axes are ±cols/2 both ways
         ax.plot(*GOAL, marker="*", ms=14, c="red", ls="none", label="goal")
         ax.plot(-1.0, 1.0, marker="o", ms=8, c="white", mec="k", ls="none", label="start")
-        ax.set(xlim=(-cols / 2, cols / 2), ylim=(-rows / 2, rows / 2), aspect="equal",
-               title=f"{name}: final positions, {suite.seed_text(suite.seed_of(directories[0]))}, {len(points):,} samples\n"
-                     f"(generations 0–{len(bcs) - 1}; colour: generation)")
+        ax.set(
+            xlim=(-cols / 2, cols / 2),
+            ylim=(-rows / 2, rows / 2),
+            aspect="equal",
+            title=f"{name}: final positions, {suite.seed_text(suite.seed_of(directories[0]))}, {len(points):,} samples\n"
+            f"(generations 0–{len(bcs) - 1}; colour: generation)",
+        )
         ax.legend(loc="upper right", fontsize=7)
     for name, directories in runs.items():
         curves = [coverage_curve(suite.load_bcs(d)[0]) for d in directories]
@@ -138,8 +153,17 @@ def run(scale: suite.Scale, out: str) -> dict:
             directory = suite.run_dir(out, name, f"seed{seed}")
             suite.train(lambda: make_trainer(name, scale, seed), scale.generations, directory, scale.workers)
             runs[name].append(directory)
-    return {"experiment": "novelty", "env": ENV, "maze": MAZE, "scale": suite.describe(scale), "strategies": summarise(runs, scale),
-            "plots": [figure(runs, out)], "out": os.path.abspath(out), "command": suite.command_line(), "machine": suite.machine()}
+    return {
+        "experiment": "novelty",
+        "env": ENV,
+        "maze": MAZE,
+        "scale": suite.describe(scale),
+        "strategies": summarise(runs, scale),
+        "plots": [figure(runs, out)],
+        "out": os.path.abspath(out),
+        "command": suite.command_line(),
+        "machine": suite.machine(),
+    }
 
 
 def main(argv=None) -> int:

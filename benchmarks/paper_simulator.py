@@ -28,10 +28,32 @@ from evoes import MaxEnt, MaxVar, StandardES, Trainer
 ENV = "evoes/HalfCheetahBullet-v0"
 STRATEGIES = ("standard", "maxvar", "maxent")
 SCALES = {
-    "default": suite.Scale(population=200, sigma=0.02, lr=0.01, l2=0.005, horizon=1000, generations=60, seeds=1,
-                           distance=5.0, workers=2, final_samples=0, deterministic_resets=True),
-    "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.005, horizon=10, generations=2, seeds=1, distance=0.01,
-                        workers=0, final_samples=0, deterministic_resets=True),
+    "default": suite.Scale(
+        population=200,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.005,
+        horizon=1000,
+        generations=60,
+        seeds=1,
+        distance=5.0,
+        workers=2,
+        final_samples=0,
+        deterministic_resets=True,
+    ),
+    "tiny": suite.Scale(
+        population=8,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.005,
+        horizon=10,
+        generations=2,
+        seeds=1,
+        distance=0.01,
+        workers=0,
+        final_samples=0,
+        deterministic_resets=True,
+    ),
 }
 
 
@@ -51,8 +73,11 @@ def curves(directory: str) -> dict:
 
 
 def summarise(out: str, seeds: int) -> dict:
-    found = {name: [os.path.join(out, name, f"seed{s}") for s in range(seeds)] for name in STRATEGIES
-             if all(os.path.isdir(os.path.join(out, name, f"seed{s}", "bcs")) for s in range(seeds))}
+    found = {
+        name: [os.path.join(out, name, f"seed{s}") for s in range(seeds)]
+        for name in STRATEGIES
+        if all(os.path.isdir(os.path.join(out, name, f"seed{s}", "bcs")) for s in range(seeds))
+    }
     summary = {}
     for name, directories in found.items():
         per_seed = [curves(d) for d in directories]
@@ -63,33 +88,63 @@ def summarise(out: str, seeds: int) -> dict:
             ratios = []
             for own, standard in zip(entry["per_seed"], reference):
                 both = min(len(own["max_x"]), len(standard["max_x"]))
-                ratios.append([own["max_x"][g] / standard["max_x"][g] if standard["max_x"][g] > 0 else None
-                               for g in range(both)])
+                ratios.append(
+                    [own["max_x"][g] / standard["max_x"][g] if standard["max_x"][g] > 0 else None for g in range(both)]
+                )
             entry["forward_ratio_vs_standard"] = ratios
             entry["backward_ratio_vs_standard_forward"] = [
                 [-own["min_x"][g] / standard["max_x"][g] if standard["max_x"][g] > 0 else None for g in range(len(r))]
-                for own, standard, r in zip(entry["per_seed"], reference, ratios)]
+                for own, standard, r in zip(entry["per_seed"], reference, ratios)
+            ]
     return summary
 
 
 def random_resets(parser) -> None:
-    parser.add_argument("--random-resets", action="store_true",
-                        help="a fresh reset per mirrored pair (evoes' default) instead of the authors' run-seed reset")
+    parser.add_argument(
+        "--random-resets",
+        action="store_true",
+        help="a fresh reset per mirrored pair (evoes' default) instead of the authors' run-seed reset",
+    )
 
 
 def main(argv=None) -> int:
-    scale, args = suite.parse("paper-simulator", SCALES, argv, __doc__, strategies=STRATEGIES,
-                              out="results/why-forward/bullet-cheetah", extra=random_resets)
+    scale, args = suite.parse(
+        "paper-simulator",
+        SCALES,
+        argv,
+        __doc__,
+        strategies=STRATEGIES,
+        out="results/why-forward/bullet-cheetah",
+        extra=random_resets,
+    )
     if args.random_resets:
         scale = replace(scale, deterministic_resets=False)
     for name in args.strategies:
         for seed in range(scale.seeds):
-            suite.train(lambda: Trainer(make_strategy(name, scale), ENV, horizon=scale.horizon, seed=seed,
-                                        workers=scale.workers, deterministic_resets=scale.deterministic_resets),
-                        scale.generations, suite.run_dir(args.out, name, f"seed{seed}"), final_samples=scale.final_samples)
-    return suite.finish({"experiment": "paper-simulator", "env": ENV, "scale": suite.describe(scale),
-                         "strategies": summarise(args.out, scale.seeds), "out": os.path.abspath(args.out),
-                         "command": suite.command_line(), "machine": suite.machine()})
+            suite.train(
+                lambda: Trainer(
+                    make_strategy(name, scale),
+                    ENV,
+                    horizon=scale.horizon,
+                    seed=seed,
+                    workers=scale.workers,
+                    deterministic_resets=scale.deterministic_resets,
+                ),
+                scale.generations,
+                suite.run_dir(args.out, name, f"seed{seed}"),
+                final_samples=scale.final_samples,
+            )
+    return suite.finish(
+        {
+            "experiment": "paper-simulator",
+            "env": ENV,
+            "scale": suite.describe(scale),
+            "strategies": summarise(args.out, scale.seeds),
+            "out": os.path.abspath(args.out),
+            "command": suite.command_line(),
+            "machine": suite.machine(),
+        }
+    )
 
 
 if __name__ == "__main__":

@@ -36,14 +36,21 @@ def generation_of(folder: str, strategy: str, seed: int) -> int:
 def cheetah_reach() -> None:
     """Forward and backward reach of the final samples, and the ratios to Standard ES's forward
     reach, each naming both runs' generations."""
-    runs = {("standard", 60): "cheetah", ("maxvar", 60): "cheetah", ("maxent", 60): "cheetah", ("maxvar", 100): "cheetah-maxvar-100"}
+    runs = {
+        ("standard", 60): "cheetah",
+        ("maxvar", 60): "cheetah",
+        ("maxent", 60): "cheetah",
+        ("maxvar", 100): "cheetah-maxvar-100",
+    }
     reach = {}
     for (strategy, generations), folder in runs.items():
         assert all(generation_of(folder, strategy, s) == generations for s in SEEDS), (folder, strategy)
         xs = [final(folder, strategy, s) for s in SEEDS]
         reach[strategy, generations] = {
-            "forward_median": float(np.median([x.max() for x in xs])), "backward_median": float(np.median([-x.min() for x in xs])),
-            "share_plus_d": [share(np.mean(x > 20)) for x in xs], "share_minus_d": [share(np.mean(x < -20)) for x in xs],
+            "forward_median": float(np.median([x.max() for x in xs])),
+            "backward_median": float(np.median([-x.min() for x in xs])),
+            "share_plus_d": [share(np.mean(x > 20)) for x in xs],
+            "share_minus_d": [share(np.mean(x < -20)) for x in xs],
             "share_plus_d_median": share(np.median([np.mean(x > 20) for x in xs])),
             "share_plus_d_range": [share(min(np.mean(x > 20) for x in xs)), share(max(np.mean(x > 20) for x in xs))],
             "share_minus_d_range": [share(min(np.mean(x < -20) for x in xs)), share(max(np.mean(x < -20) for x in xs))],
@@ -51,9 +58,17 @@ def cheetah_reach() -> None:
         }
     standard = reach["standard", 60]["forward_median"]
     for (strategy, generations), r in reach.items():
-        emit({"what": "cheetah reach of the final samples", "strategy": strategy, "generations": generations, **r,
-              "ratio_to": "Standard ES's forward reach at 60 generations",
-              "forward_ratio": round(r["forward_median"] / standard, 2), "backward_ratio": round(r["backward_median"] / standard, 2)})
+        emit(
+            {
+                "what": "cheetah reach of the final samples",
+                "strategy": strategy,
+                "generations": generations,
+                **r,
+                "ratio_to": "Standard ES's forward reach at 60 generations",
+                "forward_ratio": round(r["forward_median"] / standard, 2),
+                "backward_ratio": round(r["backward_median"] / standard, 2),
+            }
+        )
 
 
 def training_reach_at(folder: str, strategy: str, seed: int, generation: int) -> tuple[float, float]:
@@ -67,18 +82,29 @@ def s2a_pairs() -> None:
     pair of seeds, at the same generation: the final populations' 2,000 samples (after 60
     generations) and generation 59's 200 training samples; the gap in per cent of Standard ES's."""
     for source in ("final samples after 60 generations", "training samples of generation 59"):
+
         def farthest(strategy, seed):
             if source.startswith("final"):
                 return float(np.abs(final("cheetah", strategy, seed)).max())
             return max(training_reach_at("cheetah", strategy, seed, 59))
+
         standard = {s: farthest("standard", s) for s in SEEDS}
         for strategy in ("maxvar", "maxent"):
             other = {s: farthest(strategy, s) for s in SEEDS}
             gaps = [100 * (standard[a] - other[b]) / standard[a] for a in SEEDS for b in SEEDS]
-            emit({"what": "S2a pairs", "samples": source, "strategy": strategy, "pairs": len(gaps),
-                  "standard_farther_in": sum(g > 0 for g in gaps), "gap_percent_min": round(min(gaps), 1),
-                  "gap_percent_max": round(max(gaps), 1), "standard_m": [round(v, 1) for v in standard.values()],
-                  "other_m": [round(v, 1) for v in other.values()]})
+            emit(
+                {
+                    "what": "S2a pairs",
+                    "samples": source,
+                    "strategy": strategy,
+                    "pairs": len(gaps),
+                    "standard_farther_in": sum(g > 0 for g in gaps),
+                    "gap_percent_min": round(min(gaps), 1),
+                    "gap_percent_max": round(max(gaps), 1),
+                    "standard_m": [round(v, 1) for v in standard.values()],
+                    "other_m": [round(v, 1) for v in other.values()],
+                }
+            )
 
 
 def l2() -> None:
@@ -91,11 +117,22 @@ def l2() -> None:
         last = np.concatenate([b[:, 0] for b in bcs[-10:]])
         with open(os.path.join(RESULTS, folder, "summary.json")) as handle:
             settled = json.load(handle)["strategies"]["maxent"]["settled_by_generation"]
-        emit({"what": "L2", "l2": value, "generations": generation_of(folder, "maxent", 0), "final_share_plus_d": share(np.mean(x > 20)),
-              "final_share_minus_d": share(np.mean(x < -20)), "final_max_x": round(float(x.max()), 1), "final_min_x": round(float(x.min()), 1),
-              "last_10_generations_share_plus_d": share(np.mean(last > 20)), "last_10_generations_share_minus_d": share(np.mean(last < -20)),
-              "last_10_generations_max_x": round(float(last.max()), 1), "last_10_generations_min_x": round(float(last.min()), 1),
-              "settled_by_generation": settled})
+        emit(
+            {
+                "what": "L2",
+                "l2": value,
+                "generations": generation_of(folder, "maxent", 0),
+                "final_share_plus_d": share(np.mean(x > 20)),
+                "final_share_minus_d": share(np.mean(x < -20)),
+                "final_max_x": round(float(x.max()), 1),
+                "final_min_x": round(float(x.min()), 1),
+                "last_10_generations_share_plus_d": share(np.mean(last > 20)),
+                "last_10_generations_share_minus_d": share(np.mean(last < -20)),
+                "last_10_generations_max_x": round(float(last.max()), 1),
+                "last_10_generations_min_x": round(float(last.min()), 1),
+                "settled_by_generation": settled,
+            }
+        )
 
 
 def ant_tables() -> None:
@@ -104,33 +141,88 @@ def ant_tables() -> None:
     for folder in ("ant", "ant-probe", "ant-fast", "ant-fig2", "ant-fig2-60"):
         with open(os.path.join(RESULTS, folder, "summary.json")) as handle:
             strategies = json.load(handle)["strategies"]
-        emit({"what": "Ant table", "folder": folder,
-              **{name: {"angular_coverage": share(v["angular_coverage"]), "interior_share": share(v["interior_share"])}
-                 for name, v in strategies.items()}})
+        emit(
+            {
+                "what": "Ant table",
+                "folder": folder,
+                **{
+                    name: {
+                        "angular_coverage": share(v["angular_coverage"]),
+                        "interior_share": share(v["interior_share"]),
+                    }
+                    for name, v in strategies.items()
+                },
+            }
+        )
     with open(os.path.join(RESULTS, "gmm", "summary.json")) as handle:
         variants = json.load(handle)["variants"]
-    emit({"what": "GMM Ant table", **{base: {variant: {"angular_coverage": share(v["angular_coverage"]), "interior_share": share(v["interior_share"]),
-                                                       "per_component_seed0": [share(c) for c in v.get("angular_coverage_per_component_seed0", [])]}
-                                             for variant, v in by.items()} for base, by in variants.items()}})
+    emit(
+        {
+            "what": "GMM Ant table",
+            **{
+                base: {
+                    variant: {
+                        "angular_coverage": share(v["angular_coverage"]),
+                        "interior_share": share(v["interior_share"]),
+                        "per_component_seed0": [share(c) for c in v.get("angular_coverage_per_component_seed0", [])],
+                    }
+                    for variant, v in by.items()
+                }
+                for base, by in variants.items()
+            },
+        }
+    )
 
 
 def gmm_cheetah() -> None:
     """The cheetah GMM table's shares, median over seeds, from the summary, under the one rule."""
     with open(os.path.join(RESULTS, "gmm-cheetah", "summary.json")) as handle:
         variants = json.load(handle)["variants"]
-    emit({"what": "GMM cheetah shares", **{base: {variant: [share(v["share_beyond_plus_d"]), share(v["share_beyond_minus_d"])]
-                                                  for variant, v in by.items()} for base, by in variants.items()},
-          "per_component": {base: {variant: [[share(c["share_beyond_plus_d"] if c["mean_final_position"][0] > 0 else c["share_beyond_minus_d"])
-                                              for c in seed] for seed in v["per_component"]] for variant, v in by.items() if variant != "one"}
-                            for base, by in variants.items()}})
+    emit(
+        {
+            "what": "GMM cheetah shares",
+            **{
+                base: {
+                    variant: [share(v["share_beyond_plus_d"]), share(v["share_beyond_minus_d"])]
+                    for variant, v in by.items()
+                }
+                for base, by in variants.items()
+            },
+            "per_component": {
+                base: {
+                    variant: [
+                        [
+                            share(
+                                c["share_beyond_plus_d"]
+                                if c["mean_final_position"][0] > 0
+                                else c["share_beyond_minus_d"]
+                            )
+                            for c in seed
+                        ]
+                        for seed in v["per_component"]
+                    ]
+                    for variant, v in by.items()
+                    if variant != "one"
+                }
+                for base, by in variants.items()
+            },
+        }
+    )
 
 
 def novelty() -> None:
     """The maze coverage of the novelty table, under the one rounding rule."""
     with open(os.path.join(RESULTS, "novelty", "summary.json")) as handle:
         strategies = json.load(handle)["strategies"]
-    emit({"what": "novelty coverage", **{name: {"median": share(v["coverage"]), "per_seed": [share(c) for c in v["per_seed_coverage"]]}
-                                         for name, v in strategies.items()}})
+    emit(
+        {
+            "what": "novelty coverage",
+            **{
+                name: {"median": share(v["coverage"]), "per_seed": [share(c) for c in v["per_seed_coverage"]]}
+                for name, v in strategies.items()
+            },
+        }
+    )
 
 
 def main() -> int:

@@ -47,8 +47,17 @@ class Scale:
     bc_normalizer: str = "whiten"
 
 
-PAPER = dict(population=10_000, sigma=0.02, lr=0.01, l2=0.05, horizon=1000, generations=100, seeds=6, adapt_generations=20,
-             final_samples=10_000)
+PAPER = dict(
+    population=10_000,
+    sigma=0.02,
+    lr=0.01,
+    l2=0.05,
+    horizon=1000,
+    generations=100,
+    seeds=6,
+    adapt_generations=20,
+    final_samples=10_000,
+)
 FINAL_SAMPLES = "final_samples.npz"
 
 
@@ -69,9 +78,20 @@ def domain(argv, domains: dict) -> tuple[str, list[str]]:
     return parser.parse_known_args(argv)[0].domain, argv
 
 
-def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pretrained: str | None = None,
-          strategies: tuple[str, ...] = (), out: str | None = None, domains: tuple[str, ...] = (),
-          envs: tuple[str, ...] = (), more_strategies: tuple[str, ...] = (), settings: bool = False, extra=None):
+def parse(
+    experiment: str,
+    scales: dict,
+    argv=None,
+    doc: str | None = None,
+    pretrained: str | None = None,
+    strategies: tuple[str, ...] = (),
+    out: str | None = None,
+    domains: tuple[str, ...] = (),
+    envs: tuple[str, ...] = (),
+    more_strategies: tuple[str, ...] = (),
+    settings: bool = False,
+    extra=None,
+):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
     ``--strategies`` option picks which of them (or of ``more_strategies``) to run (all of
     ``strategies`` by default); with ``settings``, the options of the authors' code that the
@@ -81,8 +101,11 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     with ``envs``, ``--env`` (the first by default); ``extra(parser)`` adds an experiment's own options."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog=f"python -m benchmarks run {experiment}", description=doc,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=f"python -m benchmarks run {experiment}",
+        description=doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--scale", default="default", choices=sorted(scales))
     parser.add_argument("--seeds", type=int)
     parser.add_argument("--generations", type=int)
@@ -90,35 +113,64 @@ def parse(experiment: str, scales: dict, argv=None, doc: str | None = None, pret
     parser.add_argument("--horizon", type=int)
     parser.add_argument("--workers", type=int)
     parser.add_argument("--l2", type=float, help="Adam's coupled weight decay")
-    parser.add_argument("--final-samples", type=int, help="samples of each final population to evaluate for the figures")
+    parser.add_argument(
+        "--final-samples", type=int, help="samples of each final population to evaluate for the figures"
+    )
     parser.add_argument("--out", default=out or f"results/{experiment}")
-    parser.add_argument("--figures-only", action="store_true",
-                        help="redraw the figures from the run folders under --out, at the scale of its summary.json; "
-                             "nothing is trained or evaluated and summary.json is left as it is")
+    parser.add_argument(
+        "--figures-only",
+        action="store_true",
+        help="redraw the figures from the run folders under --out, at the scale of its summary.json; "
+        "nothing is trained or evaluated and summary.json is left as it is",
+    )
     if strategies:
-        parser.add_argument("--strategies", nargs="+", choices=(*strategies, *more_strategies), default=list(strategies))
+        parser.add_argument(
+            "--strategies", nargs="+", choices=(*strategies, *more_strategies), default=list(strategies)
+        )
     if settings:
-        parser.add_argument("--deterministic-resets", action="store_true", default=None,
-                            help="reset every episode with the run's seed (the authors' code's --env-deterministic)")
-        parser.add_argument("--no-position", dest="position_in_inputs", action="store_false", default=None,
-                            help="leave the absolute position out of the policy's inputs (PyBullet's observation has none)")
-        parser.add_argument("--bc-normalizer", choices=("whiten", "rank"),
-                            help="MaxVar/MaxEnt's BC normaliser (default whiten; the authors' code ranks)")
+        parser.add_argument(
+            "--deterministic-resets",
+            action="store_true",
+            default=None,
+            help="reset every episode with the run's seed (the authors' code's --env-deterministic)",
+        )
+        parser.add_argument(
+            "--no-position",
+            dest="position_in_inputs",
+            action="store_false",
+            default=None,
+            help="leave the absolute position out of the policy's inputs (PyBullet's observation has none)",
+        )
+        parser.add_argument(
+            "--bc-normalizer",
+            choices=("whiten", "rank"),
+            help="MaxVar/MaxEnt's BC normaliser (default whiten; the authors' code ranks)",
+        )
     if pretrained:
         parser.add_argument("--pretrained", default=pretrained, help="where the pre-trained populations' runs are")
     if envs:
         parser.add_argument("--env", default=envs[0], choices=envs, help="the env id (default: %(default)s)")
     if domains:
-        parser.add_argument("--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)")
+        parser.add_argument(
+            "--domain", default=domains[0], choices=domains, help="the task family (default: %(default)s)"
+        )
     if extra:
         extra(parser)
     args = parser.parse_args(argv)
     if args.figures_only:
         return saved_scale(args.out), args
-    scale = choose_scale(scales, args.scale, seeds=args.seeds, generations=args.generations, workers=args.workers,
-                         population=args.population, horizon=args.horizon, l2=args.l2,
-                         final_samples=args.final_samples,
-                         **{key: getattr(args, key, None) for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer")})
+    scale = choose_scale(
+        scales,
+        args.scale,
+        seeds=args.seeds,
+        generations=args.generations,
+        workers=args.workers,
+        population=args.population,
+        horizon=args.horizon,
+        l2=args.l2,
+        final_samples=args.final_samples,
+        **{key: getattr(args, key, None) for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer")},
+    )
     return scale, args
 
 
@@ -148,7 +200,9 @@ def existing_run(*parts, samples: bool = True) -> str:
     if not os.path.isdir(path):
         raise SystemExit(f"--figures-only: no run folder {path}")
     if samples and not os.path.isdir(os.path.join(path, run_folder.BCS)):
-        raise SystemExit(f"--figures-only: {path} kept no per-sample BCs ({run_folder.BCS}/), so its figures cannot be redrawn")
+        raise SystemExit(
+            f"--figures-only: {path} kept no per-sample BCs ({run_folder.BCS}/), so its figures cannot be redrawn"
+        )
     return path
 
 
@@ -164,8 +218,15 @@ def figures_finished(experiment: str, out: str, plots: list[str]) -> int:
     """The JSON line of a ``--figures-only`` redraw: which figures were drawn."""
     from benchmarks.common import emit
 
-    emit({"experiment": experiment, "figures_only": True, "out": repository_path(out), "plots": [repository_path(p) for p in plots],
-          "command": command_line()})
+    emit(
+        {
+            "experiment": experiment,
+            "figures_only": True,
+            "out": repository_path(out),
+            "plots": [repository_path(p) for p in plots],
+            "command": command_line(),
+        }
+    )
     return 0
 
 
@@ -175,7 +236,9 @@ def run_dir(out: str, *parts) -> str:
     return path
 
 
-def train(make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0) -> Trainer:
+def train(
+    make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0
+) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
 
     Writes ``checkpoint.evoes`` (or goes on with an earlier run's ``checkpoint.pt``) after every generation and the trainer's log (``history.jsonl``,
@@ -204,7 +267,9 @@ def keep_final_samples(trainer: Trainer, directory: str, n: int) -> None:
             if int(kept["generation"]) == trainer.generation and len(kept["bc"]) == n:
                 return
     bc, component = trainer.sample_behaviors(n, components=True)
-    np.savez_compressed(path, bc=bc.astype(np.float32), component=component.astype(np.int8), generation=trainer.generation)
+    np.savez_compressed(
+        path, bc=bc.astype(np.float32), component=component.astype(np.int8), generation=trainer.generation
+    )
 
 
 def load_final_samples(directory: str) -> tuple[np.ndarray, np.ndarray]:

@@ -12,10 +12,29 @@ from benchmarks.locomotion import main_for
 
 ENV = "evoes/SymmetricLine-v0"
 SCALES = {
-    "default": suite.Scale(population=100, sigma=0.02, lr=0.01, l2=0.005, horizon=100, generations=30, seeds=3, distance=2.0,
-                             final_samples=500),
-    "tiny": suite.Scale(population=8, sigma=0.02, lr=0.01, l2=0.005, horizon=10, generations=2, seeds=1, distance=0.01,
-                       workers=0, final_samples=16),
+    "default": suite.Scale(
+        population=100,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.005,
+        horizon=100,
+        generations=30,
+        seeds=3,
+        distance=2.0,
+        final_samples=500,
+    ),
+    "tiny": suite.Scale(
+        population=8,
+        sigma=0.02,
+        lr=0.01,
+        l2=0.005,
+        horizon=10,
+        generations=2,
+        seeds=1,
+        distance=0.01,
+        workers=0,
+        final_samples=16,
+    ),
 }
 
 

@@ -31,8 +31,11 @@ def update_ms(cls, population: int, params: int, threads: int, repeats: int) -> 
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        es = AskTell(cls(population_size=population, sigma=0.02, lr=0.01), init_params=np.zeros(params, np.float32),
-                     noise_table_size=max(1 << 20, 2 * params))
+        es = AskTell(
+            cls(population_size=population, sigma=0.02, lr=0.01),
+            init_params=np.zeros(params, np.float32),
+            noise_table_size=max(1 << 20, 2 * params),
+        )
         rng = np.random.default_rng(0)
         times = []
         for _ in range(repeats + 2):
@@ -47,10 +50,14 @@ def update_ms(cls, population: int, params: int, threads: int, repeats: int) -> 
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run threads", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sizes", nargs="+", default=["500x1", "200x75000", "1000x75000", "10000x75000"],
-                        help="POPULATIONxPARAMETERS")
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run threads",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--sizes", nargs="+", default=["500x1", "200x75000", "1000x75000", "10000x75000"], help="POPULATIONxPARAMETERS"
+    )
     parser.add_argument("--strategies", nargs="+", default=["maxent", "maxvar", "standard"], choices=sorted(STRATEGIES))
     parser.add_argument("--threads", nargs="+", type=int, default=[1, 2])
     parser.add_argument("--repeats", type=int, default=20)
@@ -67,9 +74,20 @@ def main(argv=None) -> int:
                 for threads in args.threads:
                     ms = update_ms(STRATEGIES[name], population, params, threads, args.repeats)
                     baseline = ms if baseline is None else baseline
-                    emit({"benchmark": "threads", "strategy": name, "population": population, "parameters": params,
-                          "threads": threads, "update_ms": round(ms, 2), "ratio_to_first": round(ms / baseline, 3),
-                          "load_processes": args.load, "command": command_line(), "machine": machine()})
+                    emit(
+                        {
+                            "benchmark": "threads",
+                            "strategy": name,
+                            "population": population,
+                            "parameters": params,
+                            "threads": threads,
+                            "update_ms": round(ms, 2),
+                            "ratio_to_first": round(ms / baseline, 3),
+                            "load_processes": args.load,
+                            "command": command_line(),
+                            "machine": machine(),
+                        }
+                    )
     finally:
         for spinner in spinners:
             spinner.terminate()

@@ -84,7 +84,11 @@ def naive_worker(args) -> float:
     env = evoes.envs.make_env(env_id)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     net = torch.nn.Sequential(
-        torch.nn.Linear(obs_dim, 256), torch.nn.Tanh(), torch.nn.Linear(256, 256), torch.nn.Tanh(), torch.nn.Linear(256, act_dim)
+        torch.nn.Linear(obs_dim, 256),
+        torch.nn.Tanh(),
+        torch.nn.Linear(256, 256),
+        torch.nn.Tanh(),
+        torch.nn.Linear(256, act_dim),
     )
     mean = torch.nn.utils.parameters_to_vector(net.parameters()).detach()
     rng = torch.Generator().manual_seed(seed)
@@ -117,16 +121,34 @@ def spread(worker, env_id: str, horizon: int, episodes: int, workers: int, extra
 
 
 # -- evoes ---------------------------------------------------------------------------------------
-def evoes_generations(env_id: str, population: int, horizon: int, generations: int, workers: int, block_size: int,
-                      engine: str, threads: int = 1, backend: str = "process") -> dict:
+def evoes_generations(
+    env_id: str,
+    population: int,
+    horizon: int,
+    generations: int,
+    workers: int,
+    block_size: int,
+    engine: str,
+    threads: int = 1,
+    backend: str = "process",
+) -> dict:
     """Time ``generations`` full generations (after a warm-up one where it is cheap); the rate,
     and the engine's µs per policy-step split into physics, policy, loop and the rest."""
     from evoes import MaxVar, Trainer
     from evoes.backends.worker_process import peak_rss
 
     strategy = MaxVar(population_size=population, sigma=0.02, lr=0.01)
-    with Trainer(strategy, env_id, workers=workers, block_size=block_size, seed=0, horizon=horizon,
-                 engine=engine, engine_threads=threads, backend=backend) as trainer:
+    with Trainer(
+        strategy,
+        env_id,
+        workers=workers,
+        block_size=block_size,
+        seed=0,
+        horizon=horizon,
+        engine=engine,
+        engine_threads=threads,
+        backend=backend,
+    ) as trainer:
         trainer.backend  # workers started and ready before the clock
         if population * horizon <= 16_000:
             trainer.fit(1, progress=False)
@@ -162,29 +184,53 @@ def evoes_generations(env_id: str, population: int, horizon: int, generations: i
     }
 
 
-def measure(name: str, population: int, workers: int, block_size: int, engines, threads: int, generations=None,
-            horizon=None, backends=("process",)) -> dict:
+def measure(
+    name: str,
+    population: int,
+    workers: int,
+    block_size: int,
+    engines,
+    threads: int,
+    generations=None,
+    horizon=None,
+    backends=("process",),
+) -> dict:
     env_id = ENVS[name]
     block_size = block_size or default_block_size(population)
     horizon = horizon or horizon_for(population)
     generations = generations or max(1, 256 // population)
-    result = {"benchmark": "throughput", "env": env_id, "policy": "mlp 2x256 tanh", "horizon": horizon,
-              "population": population, "generations_timed": generations, "workers": workers, "block_size": block_size}
+    result = {
+        "benchmark": "throughput",
+        "env": env_id,
+        "policy": "mlp 2x256 tanh",
+        "horizon": horizon,
+        "population": population,
+        "generations_timed": generations,
+        "workers": workers,
+        "block_size": block_size,
+    }
     for engine in engines:
         result[engine] = evoes_generations(env_id, population, horizon, generations, workers, block_size, engine)
     for backend in backends:
         if backend != "process":
             label = f"{engines[-1]}_{backend}"
-            result[label] = evoes_generations(env_id, population, horizon, generations, workers, block_size, engines[-1],
-                                              backend=backend)
+            result[label] = evoes_generations(
+                env_id, population, horizon, generations, workers, block_size, engines[-1], backend=backend
+            )
             result[f"{backend}_vs_process"] = result[label]["steps_per_s"] / result[engines[-1]]["steps_per_s"]
     if threads and "mujoco" in engines:
         label = f"mujoco_1x{threads}_threads"
         result[label] = evoes_generations(env_id, population, horizon, generations, 1, block_size, "mujoco", threads)
-        result["faster_layout"] = label if result[label]["steps_per_s"] > result["mujoco"]["steps_per_s"] else f"mujoco_{workers}x1"
+        result["faster_layout"] = (
+            label if result[label]["steps_per_s"] > result["mujoco"]["steps_per_s"] else f"mujoco_{workers}x1"
+        )
     episodes = population * generations
-    result["ceiling_steps_per_s"], result["ceiling_cpu_us_per_step"] = spread(ceiling_worker, env_id, horizon, episodes, workers)
-    result["naive_steps_per_s"], result["naive_cpu_us_per_step"] = spread(naive_worker, env_id, horizon, episodes, workers, (0.02,))
+    result["ceiling_steps_per_s"], result["ceiling_cpu_us_per_step"] = spread(
+        ceiling_worker, env_id, horizon, episodes, workers
+    )
+    result["naive_steps_per_s"], result["naive_cpu_us_per_step"] = spread(
+        naive_worker, env_id, horizon, episodes, workers, (0.02,)
+    )
     for engine in engines:
         result[f"{engine}_vs_ceiling"] = result[engine]["steps_per_s"] / result["ceiling_steps_per_s"]
         result[f"{engine}_vs_naive"] = result[engine]["steps_per_s"] / result["naive_steps_per_s"]
@@ -206,24 +252,49 @@ def _rounded(value):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run throughput", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run throughput",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
     parser.add_argument("--populations", type=int, nargs="+", default=[64, 1024, 10_000])
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--block-size", type=int, help="samples per block (default: the trainer's, by population)")
     parser.add_argument("--engines", nargs="+", default=["gymnasium", "mujoco"], choices=["gymnasium", "mujoco"])
-    parser.add_argument("--threads", type=int, default=os.cpu_count(),
-                        help="Batch threads of the one-process mujoco layout measured beside one process per core (0: skip)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=os.cpu_count(),
+        help="Batch threads of the one-process mujoco layout measured beside one process per core (0: skip)",
+    )
     parser.add_argument("--generations", type=int, help="generations to time (default: at least 256 episodes' worth)")
-    parser.add_argument("--horizon", type=int, help="episode length for every population (default: 1,000, 100 from 10,000)")
-    parser.add_argument("--backend", nargs="+", choices=["process", "ray"], default=["process"],
-                        help="backends to measure the last engine on, beside the process backend in the same run")
+    parser.add_argument(
+        "--horizon", type=int, help="episode length for every population (default: 1,000, 100 from 10,000)"
+    )
+    parser.add_argument(
+        "--backend",
+        nargs="+",
+        choices=["process", "ray"],
+        default=["process"],
+        help="backends to measure the last engine on, beside the process backend in the same run",
+    )
     args = parser.parse_args(argv)
     for name in args.envs:
         for population in args.populations:
-            emit(measure(name, population, args.workers, args.block_size, args.engines, args.threads, args.generations,
-                         args.horizon, args.backend))
+            emit(
+                measure(
+                    name,
+                    population,
+                    args.workers,
+                    args.block_size,
+                    args.engines,
+                    args.threads,
+                    args.generations,
+                    args.horizon,
+                    args.backend,
+                )
+            )
     return 0
 
 

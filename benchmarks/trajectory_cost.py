@@ -39,9 +39,20 @@ def engine_for(engine: str, behavior, block: int, horizon: int):
 
     probe = evoes.envs.make_env(ENV)
     policy = make_policy("mlp", probe.observation_space, probe.action_space)
-    spec = WorkerSpec(env_factory=lambda: evoes.envs.make_env(ENV), env_name=ENV, policy=policy, behavior=behavior,
-                      behavior_name="bc", fitness=get_behavior("episode_return"), fitness_name="episode_return",
-                      noise_size=1, noise_seed=0, horizon=horizon, block_size=block, engine=engine)
+    spec = WorkerSpec(
+        env_factory=lambda: evoes.envs.make_env(ENV),
+        env_name=ENV,
+        policy=policy,
+        behavior=behavior,
+        behavior_name="bc",
+        fitness=get_behavior("episode_return"),
+        fitness_name="episode_return",
+        noise_size=1,
+        noise_seed=0,
+        horizon=horizon,
+        block_size=block,
+        engine=engine,
+    )
     return make_engine(spec), policy
 
 
@@ -52,14 +63,22 @@ def a_block(policy, block: int):
     center = policy.initial_params(rng)
     params = center + np.float32(0.02) * rng.standard_normal((block, center.size), dtype=np.float32)
     dim = policy.obs_dim
-    return Block(generation=0, index=np.arange(block), params=params.astype(np.float32), env_seeds=np.arange(block),
-                 record=np.zeros(block, bool),
-                 normalization=ObservationNormalization(np.zeros(dim, np.float32), np.ones(dim, np.float32), 5.0))
+    return Block(
+        generation=0,
+        index=np.arange(block),
+        params=params.astype(np.float32),
+        env_seeds=np.arange(block),
+        record=np.zeros(block, bool),
+        normalization=ObservationNormalization(np.zeros(dim, np.float32), np.ones(dim, np.float32), 5.0),
+    )
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run trajectory-cost", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run trajectory-cost",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--block", type=int, default=32)
     parser.add_argument("--horizon", type=int, default=1000)
     parser.add_argument("--repeats", type=int, default=3)
@@ -83,11 +102,21 @@ def main(argv=None) -> int:
                 engine.run(block)
                 best[name] = min(best[name], time.perf_counter() - start)
         for name in engines:
-            emit({"benchmark": "trajectory-cost", "engine": engine_name, "behavior": name, "block": args.block,
-                  "horizon": args.horizon, "us_per_policy_step": round(1e6 * best[name] / steps[name], 2),
-                  "vs_final_x": round(best[name] / best["final_x"], 3), "python_peak_bytes": peaks[name],
-                  "python_peak_vs_final_x": round(peaks[name] / peaks["final_x"], 2),
-                  "command": command_line(), "machine": machine()})
+            emit(
+                {
+                    "benchmark": "trajectory-cost",
+                    "engine": engine_name,
+                    "behavior": name,
+                    "block": args.block,
+                    "horizon": args.horizon,
+                    "us_per_policy_step": round(1e6 * best[name] / steps[name], 2),
+                    "vs_final_x": round(best[name] / best["final_x"], 3),
+                    "python_peak_bytes": peaks[name],
+                    "python_peak_vs_final_x": round(peaks[name] / peaks["final_x"], 2),
+                    "command": command_line(),
+                    "machine": machine(),
+                }
+            )
     return 0
 
 

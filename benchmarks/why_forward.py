@@ -39,7 +39,11 @@ def seeds(root: str, folder: str, strategy: str) -> list[str]:
     path = os.path.join(root, folder, strategy)
     if not os.path.isdir(path):
         return []
-    return [os.path.join(path, s) for s in sorted(os.listdir(path)) if s.startswith("seed") and os.path.exists(os.path.join(path, s, "bcs"))]
+    return [
+        os.path.join(path, s)
+        for s in sorted(os.listdir(path))
+        if s.startswith("seed") and os.path.exists(os.path.join(path, s, "bcs"))
+    ]
 
 
 def reach_curves(run: str) -> tuple[np.ndarray, np.ndarray]:
@@ -75,12 +79,21 @@ def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
     backward_std = [reach_curves(r)[1] for r in backward]
     g = min(len(c[0]) for c in curves + [(f, f) for f in forward_std]) - 1
     ratio_curve = np.median([c[0][: g + 1] for c in curves], 0) / np.median([f[: g + 1] for f in forward_std], 0)
-    out = {"seeds": len(runs), "generations": g + 1, "standard_generations": g + 1, "standard_seeds": len(standard),
-           "forward_ratio_training_range_from_generation_20": [float(ratio_curve[20:].min()), float(ratio_curve[20:].max())]
-           if g > 20 else None,
-           "forward_training": float(np.median([c[0][g] for c in curves])),
-           "backward_training": float(np.median([c[1][g] for c in curves])),
-           "standard_forward_training": float(np.median([f[g] for f in forward_std]))}
+    out = {
+        "seeds": len(runs),
+        "generations": g + 1,
+        "standard_generations": g + 1,
+        "standard_seeds": len(standard),
+        "forward_ratio_training_range_from_generation_20": [
+            float(ratio_curve[20:].min()),
+            float(ratio_curve[20:].max()),
+        ]
+        if g > 20
+        else None,
+        "forward_training": float(np.median([c[0][g] for c in curves])),
+        "backward_training": float(np.median([c[1][g] for c in curves])),
+        "standard_forward_training": float(np.median([f[g] for f in forward_std])),
+    }
     out["forward_ratio_training"] = out["forward_training"] / out["standard_forward_training"]
     if backward_std and all(len(b) > g for b in backward_std):
         out["standard_backward_training"] = float(np.median([b[g] for b in backward_std]))
@@ -88,19 +101,26 @@ def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
     elif backward_std:  # the -x run is shorter: both ratios at its last generation
         h = min(len(b) for b in backward_std) - 1
         out["at_standard_backward_generations"] = {
-            "generations": h + 1, "backward_training": float(np.median([c[1][h] for c in curves])),
+            "generations": h + 1,
+            "backward_training": float(np.median([c[1][h] for c in curves])),
             "standard_backward_training": float(np.median([b[h] for b in backward_std])),
-            "backward_ratio_training": float(np.median([c[1][h] for c in curves]) / np.median([b[h] for b in backward_std])),
-            "forward_ratio_training": float(ratio_curve[h])}
+            "backward_ratio_training": float(
+                np.median([c[1][h] for c in curves]) / np.median([b[h] for b in backward_std])
+            ),
+            "forward_ratio_training": float(ratio_curve[h]),
+        }
     finals = [final_reach(r, g + 1) for r in runs]
     standard_finals = [final_reach(r, g + 1) for r in standard]
     if None not in finals and None not in standard_finals:
         k = min(n for *_, n in finals + standard_finals)
         finals = [final_reach(r, g + 1, k) for r in runs]
         standard_finals = [final_reach(r, g + 1, k) for r in standard]
-        out.update(final_samples_each=k, forward_final=float(np.median([f[0] for f in finals])),
-                   backward_final=float(np.median([f[1] for f in finals])),
-                   standard_forward_final=float(np.median([f[0] for f in standard_finals])))
+        out.update(
+            final_samples_each=k,
+            forward_final=float(np.median([f[0] for f in finals])),
+            backward_final=float(np.median([f[1] for f in finals])),
+            standard_forward_final=float(np.median([f[0] for f in standard_finals])),
+        )
         out["forward_ratio_final"] = out["forward_final"] / out["standard_forward_final"]
         backward_finals = [final_reach(r, g + 1, k) for r in backward]
         if backward_finals and None not in backward_finals:
@@ -117,15 +137,31 @@ def figure(root: str, out: str) -> str:
     for side, ax in enumerate(axes):
         for strategy in EVOLVABILITY:
             for i, run in enumerate(seeds(root, "cheetah", strategy)):
-                ax.plot(reach_curves(run)[side], color=colours[strategy], alpha=0.7, lw=1,
-                        label=f"{strategy} (3 seeds)" if i == 0 else None)
+                ax.plot(
+                    reach_curves(run)[side],
+                    color=colours[strategy],
+                    alpha=0.7,
+                    lw=1,
+                    label=f"{strategy} (3 seeds)" if i == 0 else None,
+                )
         reference = seeds(root, "cheetah", "standard") if side == 0 else seeds(root, BACKWARD, "standard-backward")
         for i, run in enumerate(reference):
-            ax.plot(reach_curves(run)[side], color="tab:blue", lw=2, alpha=0.8,
-                    label=(f"Standard ES towards {'+' if side == 0 else '-'}x ({len(reference)} seed{'s' * (len(reference) > 1)})"
-                           if i == 0 else None))
-        ax.set(xlabel="generation", ylabel="reach (m)" if side == 0 else None,
-               title="forward: max x" if side == 0 else "backward: -min x")
+            ax.plot(
+                reach_curves(run)[side],
+                color="tab:blue",
+                lw=2,
+                alpha=0.8,
+                label=(
+                    f"Standard ES towards {'+' if side == 0 else '-'}x ({len(reference)} seed{'s' * (len(reference) > 1)})"
+                    if i == 0
+                    else None
+                ),
+            )
+        ax.set(
+            xlabel="generation",
+            ylabel="reach (m)" if side == 0 else None,
+            title="forward: max x" if side == 0 else "backward: -min x",
+        )
         ax.legend(fontsize="small")
     samples = len(suite.load_bcs(seeds(root, "cheetah", "standard")[0])[0][0])
     fig.suptitle(f"HalfCheetah-v5: the reach of each generation's {samples} training samples, every run drawn")
@@ -133,8 +169,11 @@ def figure(root: str, out: str) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks run why-forward", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks run why-forward",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--out", default="results/why-forward")
     parser.add_argument("--results", default=RESULTS, help="the folder holding the experiments' outputs")
     args = parser.parse_args(argv)
@@ -149,12 +188,23 @@ def main(argv=None) -> int:
                 entry = compare(runs, standard, backward)
                 baseline = seeds(root, "cheetah", strategy), seeds(root, "cheetah", "standard")
                 if folder != "cheetah" and all(baseline):
-                    entry["baseline_forward_ratio_training_at_these_generations"] = training_ratio(*baseline, entry["generations"])
-                table[f"{condition}: {strategy}"] = {"runs": os.path.join(root, folder, strategy),
-                                                     "standard": os.path.join(root, standard_folder, "standard"), **entry}
+                    entry["baseline_forward_ratio_training_at_these_generations"] = training_ratio(
+                        *baseline, entry["generations"]
+                    )
+                table[f"{condition}: {strategy}"] = {
+                    "runs": os.path.join(root, folder, strategy),
+                    "standard": os.path.join(root, standard_folder, "standard"),
+                    **entry,
+                }
     os.makedirs(args.out, exist_ok=True)
-    summary = {"experiment": "why-forward", "conditions": table, "plots": [figure(root, args.out)] if backward else [],
-               "out": os.path.abspath(args.out), "command": suite.command_line(), "machine": suite.machine()}
+    summary = {
+        "experiment": "why-forward",
+        "conditions": table,
+        "plots": [figure(root, args.out)] if backward else [],
+        "out": os.path.abspath(args.out),
+        "command": suite.command_line(),
+        "machine": suite.machine(),
+    }
     return suite.finish(summary)
 
 

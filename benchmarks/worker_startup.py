@@ -21,8 +21,10 @@ import sys
 
 from benchmarks.common import command_line, machine
 
-IMPORTS = ("import sys, time; s = time.perf_counter(); {prelude}from evoes.backends.rollout_worker import RolloutWorker; "
-           "print(time.perf_counter() - s, 'torch' in sys.modules)")
+IMPORTS = (
+    "import sys, time; s = time.perf_counter(); {prelude}from evoes.backends.rollout_worker import RolloutWorker; "
+    "print(time.perf_counter() - s, 'torch' in sys.modules)"
+)
 TORCH = "import time; s = time.perf_counter(); import torch; print(time.perf_counter() - s, True)"
 RUN = """
 import time, json, sys
@@ -48,7 +50,9 @@ def _seconds(python: str, code: str, *args, cwd=None) -> list[str]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks run worker-startup", description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--baseline-tree", default=None, help="another checkout with its own .venv, measured alternately")
+    parser.add_argument(
+        "--baseline-tree", default=None, help="another checkout with its own .venv, measured alternately"
+    )
     args = parser.parse_args(argv)
     tree = args.baseline_tree
     baseline = {"python": _python(tree), "cwd": tree, "label": tree or "this tree, torch imported first"}
@@ -60,21 +64,43 @@ def main(argv=None) -> int:
         imports["baseline"].append(_seconds(baseline["python"], IMPORTS.format(prelude=prelude), cwd=baseline["cwd"]))
         imports["torch"].append(_seconds(sys.executable, TORCH))
     median = {k: statistics.median(float(r[0]) for r in v) for k, v in imports.items()}
-    print(json.dumps({"benchmark": "worker-startup", "measure": "imports", "new_s": round(median["new"], 3),
-                      "new_imports_torch": imports["new"][0][1] == "True", "baseline_s": round(median["baseline"], 3),
-                      "baseline": baseline["label"], "import_torch_s": round(median["torch"], 3),
-                      "new_vs_baseline": round(median["new"] / median["baseline"], 3), **common}))
+    print(
+        json.dumps(
+            {
+                "benchmark": "worker-startup",
+                "measure": "imports",
+                "new_s": round(median["new"], 3),
+                "new_imports_torch": imports["new"][0][1] == "True",
+                "baseline_s": round(median["baseline"], 3),
+                "baseline": baseline["label"],
+                "import_torch_s": round(median["torch"], 3),
+                "new_vs_baseline": round(median["new"] / median["baseline"], 3),
+                **common,
+            }
+        )
+    )
     for env_id in ENVS:
         new, old = [], []
         for _ in range(args.repeats):
             new.append(float(_seconds(sys.executable, RUN, env_id)[0]))
             if tree:
                 old.append(float(_seconds(baseline["python"], RUN, env_id, cwd=baseline["cwd"])[0]))
-        line = {"benchmark": "worker-startup", "measure": "run", "env": env_id, "population": 8, "horizon": 20, "workers": 2,
-                "new_s": round(statistics.median(new), 3), **common}
+        line = {
+            "benchmark": "worker-startup",
+            "measure": "run",
+            "env": env_id,
+            "population": 8,
+            "horizon": 20,
+            "workers": 2,
+            "new_s": round(statistics.median(new), 3),
+            **common,
+        }
         if tree:
-            line.update(baseline_s=round(statistics.median(old), 3), baseline=baseline["label"],
-                        new_vs_baseline=round(statistics.median(new) / statistics.median(old), 3))
+            line.update(
+                baseline_s=round(statistics.median(old), 3),
+                baseline=baseline["label"],
+                new_vs_baseline=round(statistics.median(new) / statistics.median(old), 3),
+            )
         print(json.dumps(line))
     return 0
 

@@ -62,8 +62,11 @@ class BulletLocomotionEnv(gym.Env):
         self.axes = POSITION_AXES[bullet_id] if self.position_in_observation else 0
         space = self.bullet_env.observation_space
         if self.axes:
-            space = gym.spaces.Box(np.append(space.low, [-np.inf] * self.axes).astype(np.float32),
-                                   np.append(space.high, [np.inf] * self.axes).astype(np.float32), dtype=np.float32)
+            space = gym.spaces.Box(
+                np.append(space.low, [-np.inf] * self.axes).astype(np.float32),
+                np.append(space.high, [np.inf] * self.axes).astype(np.float32),
+                dtype=np.float32,
+            )
         self.observation_space = space
         self.action_space = self.bullet_env.action_space
         self.metadata = self.bullet_env.metadata

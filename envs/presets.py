@@ -103,8 +103,11 @@ PRESETS: dict[str, Preset] = {
     ),
     "evoes/Ant-fast-v0": Preset(
         entry_point="evoes.envs.variants:ant_with_integrator",
-        kwargs={"integrator": "implicitfast", "exclude_current_positions_from_observation": False,
-                "include_cfrc_ext_in_observation": False},
+        kwargs={
+            "integrator": "implicitfast",
+            "exclude_current_positions_from_observation": False,
+            "include_cfrc_ext_in_observation": False,
+        },
         max_episode_steps=1000,
         behavior="final_xy",
         description="evoes/Ant-v5 with the implicitfast integrator in place of RK4: about 4x fewer model evaluations.",

@@ -39,12 +39,16 @@ def resolve_env(env, env_kwargs: dict | None = None) -> ResolvedEnv:
         return one_env_of(env)
     if isinstance(env, str):
         if env not in gym.registry:
-            raise ValueError(f"unknown env id {env!r}{validation.suggestion(env, gym.registry)}; "
-                             f"an id must be registered with gymnasium (gymnasium.register) first")
+            raise ValueError(
+                f"unknown env id {env!r}{validation.suggestion(env, gym.registry)}; "
+                f"an id must be registered with gymnasium (gymnasium.register) first"
+            )
         if gym.registry[env].entry_point is None:
-            raise ValueError(f"{env} is registered only as a vector env (vector_entry_point, for gymnasium.make_vec); "
-                             f"evoes steps one env per episode, its workers being the vectorisation: register an "
-                             f"entry_point of one env for {env}, or pass a factory of one env")
+            raise ValueError(
+                f"{env} is registered only as a vector env (vector_entry_point, for gymnasium.make_vec); "
+                f"evoes steps one env per episode, its workers being the vectorisation: register an "
+                f"entry_point of one env for {env}, or pass a factory of one env"
+            )
         kwargs = dict(env_kwargs or {})
         return ResolvedEnv(None, functools.partial(make_env, env, **kwargs), env, preset_for(env), kwargs)
     if isinstance(env, gym.Env):
@@ -67,18 +71,26 @@ def one_env_of(vector: gym.vector.VectorEnv) -> ResolvedEnv:
     which evoes never steps) and a vector env with neither."""
     name = type(vector).__name__
     if isinstance(vector, gym.vector.VectorWrapper):
-        raise ValueError(f"{name} is a vector wrapper: it acts on batches of envs, and evoes steps one env per episode "
-                         f"(its workers are the vectorisation), so it would not apply; pass the env id, or a factory "
-                         f"of one env with the single-env wrapper (gymnasium.wrappers)")
+        raise ValueError(
+            f"{name} is a vector wrapper: it acts on batches of envs, and evoes steps one env per episode "
+            f"(its workers are the vectorisation), so it would not apply; pass the env id, or a factory "
+            f"of one env with the single-env wrapper (gymnasium.wrappers)"
+        )
     spec = vector.spec
     registered = gym.registry.get(spec.id) if spec is not None else None
-    if registered is not None and registered.entry_point is not None and not {"wrappers", "vector_kwargs"} & spec.kwargs.keys():
+    if (
+        registered is not None
+        and registered.entry_point is not None
+        and not {"wrappers", "vector_kwargs"} & spec.kwargs.keys()
+    ):
         own = {**registered.kwargs, "max_episode_steps": registered.max_episode_steps}
         kwargs = {k: v for k, v in spec.kwargs.items() if k not in VECTOR_KWARGS and (k not in own or own[k] != v)}
         return resolve_env(spec.id, kwargs)
     factories = getattr(vector, "env_fns", None)
     if factories:
         return ResolvedEnv(None, factories[0], None, None)
-    raise ValueError(f"{name} is a vector env that evoes cannot take one env from (it has no registered id and no env_fns): "
-                     f"evoes steps one env per episode, its workers being the vectorisation; pass the env id, an env "
-                     f"instance or a factory of one env")
+    raise ValueError(
+        f"{name} is a vector env that evoes cannot take one env from (it has no registered id and no env_fns): "
+        f"evoes steps one env per episode, its workers being the vectorisation; pass the env id, an env "
+        f"instance or a factory of one env"
+    )

@@ -15,5 +15,20 @@ from evoes.strategies.quality_evolvability import QualityEvolvability
 from evoes.strategies.registry import STRATEGIES, as_strategy, get_strategy, register_strategy
 from evoes.strategies.standard_es import StandardES
 
-__all__ = ["Strategy", "Outcome", "Hyperparameter", "GMM", "GMMSplit", "StandardES", "MaxVar", "MaxEnt", "NoveltyES", "NSRES",
-           "QualityEvolvability", "as_strategy", "get_strategy", "register_strategy", "STRATEGIES"]
+__all__ = [
+    "Strategy",
+    "Outcome",
+    "Hyperparameter",
+    "GMM",
+    "GMMSplit",
+    "StandardES",
+    "MaxVar",
+    "MaxEnt",
+    "NoveltyES",
+    "NSRES",
+    "QualityEvolvability",
+    "as_strategy",
+    "get_strategy",
+    "register_strategy",
+    "STRATEGIES",
+]

@@ -47,17 +47,31 @@ class Strategy:
     #: What the loss reads of a generation's results: ``AskTell.tell`` requires these (a strategy of
     #: your own reads both unless it says otherwise).
     reads: tuple[str, ...] = ("bcs", "fitness")
-    population_size = Hyperparameter(1000, int, partial(validation.integer, minimum=2),
-                                     doc="samples drawn each generation (even when mirrored)")
-    sigma = Hyperparameter(0.02, float, validation.finite_positive, doc="the fixed standard deviation of the perturbations")
+    population_size = Hyperparameter(
+        1000, int, partial(validation.integer, minimum=2), doc="samples drawn each generation (even when mirrored)"
+    )
+    sigma = Hyperparameter(
+        0.02, float, validation.finite_positive, doc="the fixed standard deviation of the perturbations"
+    )
     lr = Hyperparameter(0.01, float, validation.finite_positive, doc="the optimizer's learning rate")
-    l2 = Hyperparameter(0.0, float, validation.non_negative, doc="weight decay of the mean (Adam's coupled weight_decay)")
-    mirrored = Hyperparameter(True, bool, validation.boolean, doc="draw perturbations in pairs ε, -ε (antithetic sampling)")
-    optimizer = Hyperparameter("adam", str, partial(validation.one_of, choices=OPTIMIZERS),
-                               doc="\"adam\" (the paper) or \"sgd\" (plain gradient ascent, as the authors' interference code)")
-    fitness = Hyperparameter(None, str | Callable | None,
-                             partial(validation.optional, partial(validation.callable_or_name, what="a behaviour name")),
-                             doc="the behaviour reported (and, for Standard ES, maximised) as fitness; the episode return if None")
+    l2 = Hyperparameter(
+        0.0, float, validation.non_negative, doc="weight decay of the mean (Adam's coupled weight_decay)"
+    )
+    mirrored = Hyperparameter(
+        True, bool, validation.boolean, doc="draw perturbations in pairs ε, -ε (antithetic sampling)"
+    )
+    optimizer = Hyperparameter(
+        "adam",
+        str,
+        partial(validation.one_of, choices=OPTIMIZERS),
+        doc='"adam" (the paper) or "sgd" (plain gradient ascent, as the authors\' interference code)',
+    )
+    fitness = Hyperparameter(
+        None,
+        str | Callable | None,
+        partial(validation.optional, partial(validation.callable_or_name, what="a behaviour name")),
+        doc="the behaviour reported (and, for Standard ES, maximised) as fitness; the episode return if None",
+    )
 
     #: The number of components of the population the strategy trains (a mixture's K).
     components = 1
@@ -73,8 +87,10 @@ class Strategy:
         rest = {key: value for key, value in hyperparameters.items() if key not in rows}
         if rest and not any(row.takes_rest for row in rows.values()):
             name = next(iter(rest))
-            raise TypeError(f"{type(self).__name__}() got an unexpected keyword argument {name!r}"
-                            f"{validation.suggestion(name, type(self)._rows)}")
+            raise TypeError(
+                f"{type(self).__name__}() got an unexpected keyword argument {name!r}"
+                f"{validation.suggestion(name, type(self)._rows)}"
+            )
         for key, row in rows.items():
             value = hyperparameters.get(key, row.default)
             setattr(self, key, row.build(self, value, rest) if row.takes_rest else row.validate(value))
@@ -117,9 +133,15 @@ class Strategy:
         mirroring, fitness), as this one holds them: what a mixture's base hands its owner."""
         return {key: getattr(self, key) for key in Strategy._rows}
 
-    def make_population(self, init_mean: torch.Tensor, noise: NoiseTable, *,
-                        initializer: Callable[[int], torch.Tensor] | None = None, rng: np.random.Generator | None = None,
-                        source_sigma: float | None = None) -> Population:
+    def make_population(
+        self,
+        init_mean: torch.Tensor,
+        noise: NoiseTable,
+        *,
+        initializer: Callable[[int], torch.Tensor] | None = None,
+        rng: np.random.Generator | None = None,
+        source_sigma: float | None = None,
+    ) -> Population:
         """The search distribution this strategy trains, centred on ``init_mean``.
 
         Mixture strategies also get ``initializer(k)`` (a fresh random initialisation), a seeded
@@ -218,4 +240,5 @@ class Strategy:
 
 Strategy._rows, Strategy._assigned = declare(Strategy, {}, {})
 Strategy.__init__.__signature__ = inspect.Signature(
-    [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *Strategy.__signature__.parameters.values()])
+    [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD), *Strategy.__signature__.parameters.values()]
+)

@@ -26,8 +26,10 @@ class BaseStrategy(Hyperparameter):
                 raise validation.unknown(f"{self.name} strategy", value, STRATEGIES.names())
             value = self.validate(get_strategy(value, **rest))
         elif rest:
-            raise ValueError(f"pass hyperparameters to the {self.name} strategy, not to {type(owner).__name__}, "
-                             f"when {self.name} is a Strategy")
+            raise ValueError(
+                f"pass hyperparameters to the {self.name} strategy, not to {type(owner).__name__}, "
+                f"when {self.name} is a Strategy"
+            )
         for key, shared in value.shared().items():
             setattr(owner, key, Strategy.keywords()[key].validate(shared))
         return value
@@ -58,8 +60,12 @@ class GMM(Strategy):
     """
 
     name = "gmm"
-    base = BaseStrategy("maxvar", str | Strategy, non_mixture,
-                        doc="the strategy each mode trains with (a name, whose hyperparameters are passed here, or a Strategy)")
+    base = BaseStrategy(
+        "maxvar",
+        str | Strategy,
+        non_mixture,
+        doc="the strategy each mode trains with (a name, whose hyperparameters are passed here, or a Strategy)",
+    )
     components = Hyperparameter(2, int, validation.positive_int, doc="K, the number of equally likely modes")
     parts = ("base",)
 
@@ -68,8 +74,10 @@ class GMM(Strategy):
         per_component = group_size(self.mirrored)
         if self.population_size < per_component * self.components:
             pairs = " (a mirrored pair each)" if self.mirrored else ""
-            raise ValueError(f"components must be at most population_size // {per_component} = {self.population_size // per_component} so that "
-                             f"each component can get samples{pairs}, got {self.components} components for population_size {self.population_size}")
+            raise ValueError(
+                f"components must be at most population_size // {per_component} = {self.population_size // per_component} so that "
+                f"each component can get samples{pairs}, got {self.components} components for population_size {self.population_size}"
+            )
 
     @property
     def reads(self) -> tuple[str, ...]:
@@ -86,8 +94,13 @@ class GMM(Strategy):
         """The base's, plus the responsibilities of each sample for each component."""
         return super().loss_memory(population_size, bc_dim) + 3 * 8 * population_size * self.components
 
-    def initial_means(self, init_mean: torch.Tensor, initializer: Callable[[int], torch.Tensor], rng: np.random.Generator,
-                      source_sigma: float | None) -> torch.Tensor:
+    def initial_means(
+        self,
+        init_mean: torch.Tensor,
+        initializer: Callable[[int], torch.Tensor],
+        rng: np.random.Generator,
+        source_sigma: float | None,
+    ) -> torch.Tensor:
         """Component 0 starts at ``init_mean``; the others at fresh random initialisations.
 
         Args:

@@ -34,8 +34,15 @@ class Hyperparameter:
     #: Whether the keywords that no row of the strategy declares are this row's (GMM's ``base``).
     takes_rest = False
 
-    def __init__(self, default: Any = EMPTY, annotation: Any = EMPTY, check: Callable[[str, Any], Any] | None = None, *,
-                 name: str | None = None, doc: str = ""):
+    def __init__(
+        self,
+        default: Any = EMPTY,
+        annotation: Any = EMPTY,
+        check: Callable[[str, Any], Any] | None = None,
+        *,
+        name: str | None = None,
+        doc: str = "",
+    ):
         self.default, self.annotation, self.check, self.name = default, annotation, check, name
         self.__doc__ = doc
 
@@ -66,7 +73,9 @@ class Hyperparameter:
         return {self.name: self}
 
     def parameter(self) -> inspect.Parameter:
-        return inspect.Parameter(self.name, inspect.Parameter.KEYWORD_ONLY, default=self.default, annotation=self.annotation)
+        return inspect.Parameter(
+            self.name, inspect.Parameter.KEYWORD_ONLY, default=self.default, annotation=self.annotation
+        )
 
 
 def declare(cls, inherited_rows: dict, inherited_assigned: dict) -> tuple[dict, dict]:
@@ -99,8 +108,13 @@ def described(doc: str | None, rows: dict) -> str:
     doc = (doc or "").split("\n\n    Hyperparameters:\n", 1)[0].rstrip()
     lines = []
     for row in rows.values():
-        kind = "" if row.annotation is EMPTY else row.annotation.__name__ if isinstance(row.annotation, type) else (
-            str(row.annotation).replace("collections.abc.", "").replace("typing.", ""))
+        kind = (
+            ""
+            if row.annotation is EMPTY
+            else row.annotation.__name__
+            if isinstance(row.annotation, type)
+            else (str(row.annotation).replace("collections.abc.", "").replace("typing.", ""))
+        )
         default = "" if row.default is EMPTY else f", default {row.default!r}"
         sentence = f": {row.__doc__}" if getattr(row, "__doc__", "") and row.__doc__ != type(row).__doc__ else ""
         lines.append(f"        {row.name} ({kind}{default}){sentence}")

@@ -32,8 +32,12 @@ class MaxEnt(Strategy):
     name = "maxent"
     reads = ("bcs",)
     kernel_std = Hyperparameter(1.0, float, validation.finite_positive, doc="the kernel's width on the normalised BCs")
-    kernel = Hyperparameter("gaussian", str, partial(validation.one_of, choices=KERNELS),
-                            doc="\"gaussian\" (the paper: exp(-d²/2h²)) or \"authors\" (their code: exp(-d²/h²))")
+    kernel = Hyperparameter(
+        "gaussian",
+        str,
+        partial(validation.one_of, choices=KERNELS),
+        doc='"gaussian" (the paper: exp(-d²/2h²)) or "authors" (their code: exp(-d²/h²))',
+    )
     bc_normalizer = MaxVar.bc_normalizer
     block_entries: int | None = 5 * 2**20
 
@@ -64,10 +68,19 @@ class MaxEnt(Strategy):
         rows = self.block_rows(n)
         if rows >= n:
             return self._density_at(b, b, log_prob)
-        return torch.cat([
-            checkpoint(self._density_at, b[start : start + rows], b, log_prob, use_reentrant=False, preserve_rng_state=False)
-            for start in range(0, n, rows)
-        ])
+        return torch.cat(
+            [
+                checkpoint(
+                    self._density_at,
+                    b[start : start + rows],
+                    b,
+                    log_prob,
+                    use_reentrant=False,
+                    preserve_rng_state=False,
+                )
+                for start in range(0, n, rows)
+            ]
+        )
 
     def block_rows(self, n: int) -> int:
         """Rows z of the kernel per block: ``block_entries // n`` (at least 1, at most ``n``; ``n`` when dense)."""

@@ -20,8 +20,12 @@ class MaxVar(Strategy):
 
     name = "maxvar"
     reads = ("bcs",)
-    bc_normalizer = Hyperparameter("whiten", str, partial(validation.one_of, choices=NORMALIZERS),
-                                   doc="\"whiten\" (the paper: zero mean, unit std per dimension) or \"rank\" (centred ranks, the authors' code)")
+    bc_normalizer = Hyperparameter(
+        "whiten",
+        str,
+        partial(validation.one_of, choices=NORMALIZERS),
+        doc='"whiten" (the paper: zero mean, unit std per dimension) or "rank" (centred ranks, the authors\' code)',
+    )
 
     def loss(self, outcome: Outcome, log_prob: torch.Tensor) -> torch.Tensor:
         b = get_normalizer(self.bc_normalizer)(outcome.bc)

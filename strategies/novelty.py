@@ -24,9 +24,12 @@ class NoveltyES(Strategy):
 
     name = "novelty"
     reads = ("bcs",)
-    k = Hyperparameter(10, int, validation.positive_int, doc="nearest neighbours in the archive that novelty averages over")
-    archive_samples = Hyperparameter(0, int, validation.non_negative_int,
-                                      doc="sampled BCs archived each generation besides the mean policy's")
+    k = Hyperparameter(
+        10, int, validation.positive_int, doc="nearest neighbours in the archive that novelty averages over"
+    )
+    archive_samples = Hyperparameter(
+        0, int, validation.non_negative_int, doc="sampled BCs archived each generation besides the mean policy's"
+    )
     seed = Hyperparameter(0, int, validation.non_negative_int, doc="seed of the draws of archived samples")
 
     def __post_init__(self) -> None:
@@ -88,7 +91,9 @@ class NoveltyES(Strategy):
 
     def _check_dim(self, bc: torch.Tensor) -> None:
         if self._archive.numel() and self._archive.shape[1] != bc.shape[1]:
-            raise ValueError(f"the BCs have {bc.shape[1]} values but the novelty archive holds {self._archive.shape[1]}-value BCs")
+            raise ValueError(
+                f"the BCs have {bc.shape[1]} values but the novelty archive holds {self._archive.shape[1]}-value BCs"
+            )
 
 
 class NSRES(NoveltyES):
@@ -102,10 +107,14 @@ class NSRES(NoveltyES):
 
     name = "nsr"
     reads = ("bcs", "fitness")
-    fitness_weight = Hyperparameter(0.5, float, validation.probability, doc="w: the loss is w·fitness + (1 - w)·novelty")
+    fitness_weight = Hyperparameter(
+        0.5, float, validation.probability, doc="w: the loss is w·fitness + (1 - w)·novelty"
+    )
     adaptive = Hyperparameter(False, bool, validation.boolean, doc="adapt w as NSRA-ES does")
     weight_step = Hyperparameter(0.05, float, validation.probability, doc="how much an adaptive w moves at a time")
-    patience = Hyperparameter(10, int, validation.positive_int, doc="generations without improvement before an adaptive w falls")
+    patience = Hyperparameter(
+        10, int, validation.positive_int, doc="generations without improvement before an adaptive w falls"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

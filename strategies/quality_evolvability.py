@@ -25,9 +25,15 @@ class QualityEvolvability(Strategy):
     """
 
     name = "quality-evolvability"
-    evolvability = Hyperparameter("maxvar", str, partial(validation.one_of, choices=EVOLVABILITY),
-                                  doc="the evolvability term: \"maxvar\" or \"maxent\"")
-    weight = Hyperparameter(1.0, float, validation.non_negative, doc="λ, the evolvability term's weight beside Standard ES's")
+    evolvability = Hyperparameter(
+        "maxvar",
+        str,
+        partial(validation.one_of, choices=EVOLVABILITY),
+        doc='the evolvability term: "maxvar" or "maxent"',
+    )
+    weight = Hyperparameter(
+        1.0, float, validation.non_negative, doc="λ, the evolvability term's weight beside Standard ES's"
+    )
     kernel_std = MaxEnt.kernel_std
     kernel = MaxEnt.kernel
     bc_normalizer = MaxEnt.bc_normalizer
@@ -39,7 +45,9 @@ class QualityEvolvability(Strategy):
         shared = self.shared()
         self._quality = StandardES(**shared)
         if self.evolvability == "maxent":
-            self._evolvability = MaxEnt(kernel_std=self.kernel_std, kernel=self.kernel, bc_normalizer=self.bc_normalizer, **shared)
+            self._evolvability = MaxEnt(
+                kernel_std=self.kernel_std, kernel=self.kernel, bc_normalizer=self.bc_normalizer, **shared
+            )
         else:
             self._evolvability = MaxVar(bc_normalizer=self.bc_normalizer, **shared)
 

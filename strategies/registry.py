@@ -54,7 +54,9 @@ def register_strategy(name: str, cls: type, *, overwrite: bool = False) -> type:
 def as_strategy(strategy) -> Strategy:
     """A ``Strategy`` instance, or the registered strategy named ``strategy`` with its defaults."""
     if isinstance(strategy, type) and issubclass(strategy, Strategy):
-        raise TypeError(f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)")
+        raise TypeError(
+            f"strategy must be a Strategy instance, got the class {strategy.__name__}: pass {strategy.__name__}(...)"
+        )
     built = get_strategy(strategy) if isinstance(strategy, str) else strategy
     if not isinstance(built, Strategy):
         raise TypeError(f"strategy must be a Strategy or a registered name, got {strategy!r}")

@@ -61,7 +61,9 @@ class TriggeredFaultEnv(FaultyEnv):
         deadline = time.perf_counter() + self.spin
         while time.perf_counter() < deadline:
             pass
-        obs = self.np_random.normal(size=3).astype(np.float32) + np.float32(0.1) * np.append(action, 0.0).astype(np.float32)
+        obs = self.np_random.normal(size=3).astype(np.float32) + np.float32(0.1) * np.append(action, 0.0).astype(
+            np.float32
+        )
         return obs, float(np.sum(action) - obs[0]), False, self.t >= self.length, {}
 
 

@@ -146,5 +146,8 @@ if __name__ == "__main__":
         record(path, {"generation": resumed.generation, "mean": mean_of(resumed)})
         print("recorded", reference_path(path))
     actions = evoes.load_policy(POLICY_FIXTURE)(POLICY_OBSERVATIONS)
-    record(POLICY_FIXTURE, {"observations": POLICY_OBSERVATIONS.tolist(), "actions": np.asarray(actions, np.float64).tolist()})
+    record(
+        POLICY_FIXTURE,
+        {"observations": POLICY_OBSERVATIONS.tolist(), "actions": np.asarray(actions, np.float64).tolist()},
+    )
     print("recorded", reference_path(POLICY_FIXTURE))

@@ -8,7 +8,18 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, AskTell, CheckpointError, EvaluationError, InsufficientMemoryError, MaxEnt, MaxVar, QualityEvolvability, StandardES, Trainer
+from evoes import (
+    GMM,
+    AskTell,
+    CheckpointError,
+    EvaluationError,
+    InsufficientMemoryError,
+    MaxEnt,
+    MaxVar,
+    QualityEvolvability,
+    StandardES,
+    Trainer,
+)
 from evoes import checkpoint
 from evoes.run import resources
 from evoes.populations import Samples
@@ -24,17 +35,28 @@ def replayed(strategy, env, generations=3, **trainer_kwargs):
     trainer = Trainer(strategy(), env, workers=0, seed=5, **trainer_kwargs)
     initial = {k: v.clone() for k, v in trainer.population.state_dict().items()}
     seen = []
-    trainer.fit(generations, progress=False, callback=lambda t, r: seen.append(
-        (t.last_samples, t.last_result.bc.copy(), t.last_result.fitness.copy(), t.last_result.length.copy())))
+    trainer.fit(
+        generations,
+        progress=False,
+        callback=lambda t, r: seen.append(
+            (t.last_samples, t.last_result.bc.copy(), t.last_result.fitness.copy(), t.last_result.length.copy())
+        ),
+    )
     return trainer, next(iter(initial.values())), seen
 
 
 CASES = {
     "maxent-interference-preset": (lambda: MaxEnt(population_size=8, sigma=0.5), ENV, {}),
-    "maxvar-cartpole-linear-unmirrored": (lambda: MaxVar(population_size=7, sigma=0.1, mirrored=False), "CartPole-v1",
-                                          {"policy": "linear", "horizon": 15, "obs_probability": 0.5}),
-    "standard-es-cartpole": (lambda: StandardES(population_size=6, sigma=0.1), "CartPole-v1",
-                             {"policy": "linear", "horizon": 15, "obs_probability": 1.0}),
+    "maxvar-cartpole-linear-unmirrored": (
+        lambda: MaxVar(population_size=7, sigma=0.1, mirrored=False),
+        "CartPole-v1",
+        {"policy": "linear", "horizon": 15, "obs_probability": 0.5},
+    ),
+    "standard-es-cartpole": (
+        lambda: StandardES(population_size=6, sigma=0.1),
+        "CartPole-v1",
+        {"policy": "linear", "horizon": 15, "obs_probability": 1.0},
+    ),
     "gmm-two-components": (lambda: GMM(base="maxvar", components=2, population_size=8, sigma=0.5), ENV, {}),
 }
 
@@ -46,7 +68,9 @@ def test_ask_tell_with_the_trainers_bcs_is_the_trainers_run(case):
     es = AskTell(strategy(), init_params=initial, seed=5)
     for samples, bcs, fitness, lengths in seen:
         params = es.ask()
-        assert np.array_equal(es.samples.noise_index, samples.noise_index) and np.array_equal(es.samples.sign, samples.sign)
+        assert np.array_equal(es.samples.noise_index, samples.noise_index) and np.array_equal(
+            es.samples.sign, samples.sign
+        )
         assert np.array_equal(es.samples.component, samples.component)
         assert params.shape == (len(samples), trainer.policy.num_params)
         es.tell(bcs=bcs, fitness=fitness, lengths=lengths)
@@ -55,8 +79,9 @@ def test_ask_tell_with_the_trainers_bcs_is_the_trainers_run(case):
     assert not torch.equal(trainer.population.mean.detach(), initial.reshape(-1, trainer.population.dim).mean(0))
     assert es.rng.bit_generator.state == trainer.rng.bit_generator.state
     skip = ("seconds", "stopped_by", "workers_lost")
-    assert [{k: v for k, v in r.items() if k not in skip} for r in trainer.history] == \
-           [{k: v for k, v in r.items() if k not in skip} for r in es.history]
+    assert [{k: v for k, v in r.items() if k not in skip} for r in trainer.history] == [
+        {k: v for k, v in r.items() if k not in skip} for r in es.history
+    ]
 
 
 def test_ask_gives_dense_parameters_or_descriptors_that_rebuild_them():
@@ -67,7 +92,9 @@ def test_ask_gives_dense_parameters_or_descriptors_that_rebuild_them():
     samples = flat.ask(dense=False)
     assert params.shape == (10, 12) and params.dtype == np.float32 and isinstance(samples, Samples)
     assert np.array_equal(flat.parameters_of(), params)
-    assert np.array_equal(flat.parameters_of(3), params[3]) and np.array_equal(flat.parameters_of([0, 9]), params[[0, 9]])
+    assert np.array_equal(flat.parameters_of(3), params[3]) and np.array_equal(
+        flat.parameters_of([0, 9]), params[[0, 9]]
+    )
     expected = theta.astype(np.float32) + np.float32(0.1) * flat.noise.get(samples.noise_index[3], 12) * samples.sign[3]
     assert np.array_equal(params[3], expected)
     assert np.allclose(params[0] + params[1], 2 * theta) and not np.allclose(params[0], theta)  # a mirrored pair
@@ -92,15 +119,25 @@ def test_an_update_that_is_not_finite_changes_nothing_and_the_samples_stay_asked
     fitness = params[:, 0].astype(np.float64)  # the fitness follows the noise: a steep gradient
     with pytest.raises(EvaluationError, match="generation 0: the update made the population mean non-finite"):
         es.tell(bcs=params, fitness=fitness)
-    assert es.generation == 0 and es.history == [] and es.mean.tolist() == [1.0] and np.array_equal(es.parameters_of(), params)
+    assert (
+        es.generation == 0
+        and es.history == []
+        and es.mean.tolist() == [1.0]
+        and np.array_equal(es.parameters_of(), params)
+    )
     es.optimizer.param_groups[0]["lr"] = 0.01
     es.tell(bcs=params, fitness=fitness)
     twin.tell(bcs=params, fitness=fitness)
     assert torch.equal(es.mean, twin.mean) and es.mean.tolist() != [1.0] and es.generation == 1
 
 
-@pytest.mark.parametrize("strategy", [lambda: MaxEnt(population_size=8, sigma=0.3),
-                                      lambda: GMM(base="maxent", components=2, population_size=8, sigma=0.3)])
+@pytest.mark.parametrize(
+    "strategy",
+    [
+        lambda: MaxEnt(population_size=8, sigma=0.3),
+        lambda: GMM(base="maxent", components=2, population_size=8, sigma=0.3),
+    ],
+)
 def test_save_and_load_between_an_ask_and_its_tell_goes_on_bit_for_bit(tmp_path, strategy):
     init = np.zeros((2, 3)) + [[0.0], [1.0]] if isinstance(strategy(), GMM) else np.zeros(3)
     straight, interrupted = AskTell(strategy(), init_params=init, seed=4), AskTell(strategy(), init_params=init, seed=4)
@@ -169,12 +206,14 @@ def at(*keys, value):
         for key in keys[:-1]:
             state = state[key]
         state[keys[-1]] = value
+
     return edit
 
 
 def tensor(name, make):
     def edit(state, tensors):
         tensors[name] = make(tensors[name])
+
     return edit
 
 
@@ -183,7 +222,10 @@ ASK_TELL_TAMPERED = {
     "step 1000": (tensor(STEP, lambda x: torch.tensor(1000.0)), "state.optimizer[0].step"),
     "step -5": (tensor(STEP, lambda x: torch.tensor(-5.0)), "state.optimizer[0].step"),
     "exp_avg_sq negative": (tensor("state.optimizer[0].exp_avg_sq", lambda x: -1 - x), "state.optimizer[0].exp_avg_sq"),
-    "exp_avg NaN": (tensor("state.optimizer[0].exp_avg", lambda x: torch.full_like(x, float("nan"))), "state.optimizer[0].exp_avg"),
+    "exp_avg NaN": (
+        tensor("state.optimizer[0].exp_avg", lambda x: torch.full_like(x, float("nan"))),
+        "state.optimizer[0].exp_avg",
+    ),
     "exp_avg shape": (tensor("state.optimizer[0].exp_avg", lambda x: torch.zeros(3)), "state.optimizer[0].exp_avg"),
     "generation 7": (at("generation", value=7), "state.history"),
     "generation -3": (at("generation", value=-3), "state.generation"),
@@ -193,12 +235,27 @@ ASK_TELL_TAMPERED = {
     "history record renumbered": (lambda s, t: s["history"][1].update(generation=0), "state.history[1].generation"),
     "sign 1000": (tensor(f"{PENDING}.sign", lambda x: x * 1000), "state.pending.sign"),
     "sign unmirrored": (tensor(f"{PENDING}.sign", lambda x: x.abs()), "state.pending.sign"),
-    "noise_index at the table's end": (tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, 2**20 - 1)), "state.pending.noise_index"),
-    "noise_index negative": (tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, -4)), "state.pending.noise_index"),
-    "noise_index split pair": (tensor(f"{PENDING}.noise_index", lambda x: x + torch.arange(len(x)) % 2), "state.pending.noise_index"),
-    "noise_index fractional": (tensor(f"{PENDING}.noise_index", lambda x: x.double() + 0.5), "state.pending.noise_index"),
+    "noise_index at the table's end": (
+        tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, 2**20 - 1)),
+        "state.pending.noise_index",
+    ),
+    "noise_index negative": (
+        tensor(f"{PENDING}.noise_index", lambda x: torch.full_like(x, -4)),
+        "state.pending.noise_index",
+    ),
+    "noise_index split pair": (
+        tensor(f"{PENDING}.noise_index", lambda x: x + torch.arange(len(x)) % 2),
+        "state.pending.noise_index",
+    ),
+    "noise_index fractional": (
+        tensor(f"{PENDING}.noise_index", lambda x: x.double() + 0.5),
+        "state.pending.noise_index",
+    ),
     "env_seeds cut to 3": (tensor(f"{PENDING}.env_seeds", lambda x: x[:3].clone()), "state.pending.env_seeds"),
-    "env_seeds beyond the draws": (tensor(f"{PENDING}.env_seeds", lambda x: torch.full_like(x, 2**40)), "state.pending.env_seeds"),
+    "env_seeds beyond the draws": (
+        tensor(f"{PENDING}.env_seeds", lambda x: torch.full_like(x, 2**40)),
+        "state.pending.env_seeds",
+    ),
     "component 3": (tensor(f"{PENDING}.component", lambda x: torch.full_like(x, 3)), "state.pending.component"),
     "pending keys": (lambda s, t: s["pending"].pop("sign"), "state.pending"),
     "bc_dim 5": (at("bc_dim", value=5), "state.bc_dim"),
@@ -226,8 +283,14 @@ def test_a_tampered_ask_tell_file_is_refused_naming_the_file_and_the_field(tmp_p
     assert f"the field {field!r}" in message, message
 
 
-@pytest.mark.parametrize("strategy", [lambda: MaxEnt(population_size=8, sigma=0.1), lambda: MaxVar(population_size=7, mirrored=False),
-                                      lambda: GMM(base="maxvar", components=2, population_size=8)])
+@pytest.mark.parametrize(
+    "strategy",
+    [
+        lambda: MaxEnt(population_size=8, sigma=0.1),
+        lambda: MaxVar(population_size=7, mirrored=False),
+        lambda: GMM(base="maxvar", components=2, population_size=8),
+    ],
+)
 def test_an_untampered_ask_tell_file_passes_every_check(tmp_path, strategy):
     fresh = AskTell(strategy(), init_params=np.zeros((2, 10)) if isinstance(strategy(), GMM) else np.zeros(10))
     fresh.save(tmp_path / "fresh.ckpt")
@@ -235,7 +298,11 @@ def test_an_untampered_ask_tell_file_passes_every_check(tmp_path, strategy):
     if not isinstance(strategy(), GMM):
         path = saved_mid_generation(tmp_path, strategy())
         resumed = AskTell.load(rewritten(path, lambda s, t: None))
-        assert resumed.generation == 2 and len(resumed.history) == 2 and len(resumed.samples) == 7 + isinstance(strategy(), MaxEnt)
+        assert (
+            resumed.generation == 2
+            and len(resumed.history) == 2
+            and len(resumed.samples) == 7 + isinstance(strategy(), MaxEnt)
+        )
 
 
 def test_a_file_describing_more_memory_than_the_machine_names_the_file_and_field(tmp_path, monkeypatch):
@@ -263,8 +330,10 @@ def test_what_scales_with_a_users_number_is_estimated_before_it_is_allocated(mon
     assert es.generation == 0 and es.history == []
 
 
-@pytest.mark.parametrize("lengths", [np.full(8, 1e20), np.full(8, 2**62, dtype=np.int64), np.full(8, 2**60 // 4),
-                                     np.full(8, -1), np.full(8, 2.5)])
+@pytest.mark.parametrize(
+    "lengths",
+    [np.full(8, 1e20), np.full(8, 2**62, dtype=np.int64), np.full(8, 2**60 // 4), np.full(8, -1), np.full(8, 2.5)],
+)
 def test_episode_lengths_are_bounded_before_they_are_cast(lengths):
     es = AskTell(MaxEnt(population_size=8), init_params=np.zeros(3))
     params = es.ask()
@@ -293,7 +362,7 @@ TELLS = {
 def told(es, g):
     """This generation's results of ``es.ask()``'s parameters, from a fixed function of them."""
     params = es.ask()
-    return {"bcs": params[:, :2] * (g + 1.0), "fitness": -(params ** 2).sum(axis=1)}
+    return {"bcs": params[:, :2] * (g + 1.0), "fitness": -(params**2).sum(axis=1)}
 
 
 @pytest.mark.parametrize("case", TELLS)
@@ -317,11 +386,14 @@ def test_tell_takes_only_what_the_strategy_reads_and_the_run_is_the_same(case, t
     assert again.generation == 3 and again.bc_dim == (2 if reads == "bcs" else None)
 
 
-@pytest.mark.parametrize("strategy, given, missing", [
-    (lambda: StandardES(population_size=6), "bcs", "fitness"),
-    (lambda: MaxEnt(population_size=6), "fitness", "bcs"),
-    (lambda: QualityEvolvability(population_size=6), "bcs", "fitness"),
-])
+@pytest.mark.parametrize(
+    "strategy, given, missing",
+    [
+        (lambda: StandardES(population_size=6), "bcs", "fitness"),
+        (lambda: MaxEnt(population_size=6), "fitness", "bcs"),
+        (lambda: QualityEvolvability(population_size=6), "bcs", "fitness"),
+    ],
+)
 def test_a_missing_result_the_strategy_reads_is_a_type_error_naming_it_and_the_strategy(strategy, given, missing):
     es = AskTell(strategy(), init_params=np.zeros(4, dtype=np.float32), seed=0)
     params = es.ask()
@@ -332,7 +404,9 @@ def test_a_missing_result_the_strategy_reads_is_a_type_error_naming_it_and_the_s
 
 def test_maximize_false_minimises_the_fitness_told():
     theta = np.full(4, 0.5, dtype=np.float32)
-    minimising, negated = (AskTell(StandardES(population_size=6, sigma=0.1), init_params=theta, seed=1) for _ in range(2))
+    minimising, negated = (
+        AskTell(StandardES(population_size=6, sigma=0.1), init_params=theta, seed=1) for _ in range(2)
+    )
     for _ in range(3):
         cost = (minimising.ask() ** 2).sum(axis=1)
         assert np.array_equal((negated.ask() ** 2).sum(axis=1), cost)
@@ -356,15 +430,31 @@ TELL_CASES = [
     ({"bcs": np.zeros((4, 1)), "fitness": np.zeros((4, 1))}, ValueError, ["fitness must have shape (4,)", "(4, 1)"]),
     ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(5)}, ValueError, ["fitness must have shape (4,)", "(5,)"]),
     ({"bcs": np.zeros((4, 1)), "fitness": 1.0}, ValueError, ["fitness must have shape (4,)", "got shape ()"]),
-    ({"bcs": [[0.0], [NAN], [0.0], [INF]], "fitness": np.zeros(4)}, ValueError, ["bcs must be finite", "sample 1", "2 of 4"]),
+    (
+        {"bcs": [[0.0], [NAN], [0.0], [INF]], "fitness": np.zeros(4)},
+        ValueError,
+        ["bcs must be finite", "sample 1", "2 of 4"],
+    ),
     ({"bcs": np.zeros((4, 1)), "fitness": [0.0, 0.0, 0.0, -INF]}, ValueError, ["fitness must be finite", "sample 3"]),
     ({"bcs": np.zeros((4, 1)), "fitness": torch.tensor([0.0, NAN, 0.0, 0.0])}, ValueError, ["fitness must be finite"]),
     ({"bcs": "0101", "fitness": np.zeros(4)}, TypeError, ["bcs must be an array of real numbers"]),
     ({"bcs": np.zeros((4, 1), dtype=bool), "fitness": np.zeros(4)}, TypeError, ["bcs", "bool values"]),
     ({"bcs": np.zeros((4, 1)), "fitness": [None] * 4}, TypeError, ["fitness must be an array of real numbers"]),
-    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, -1, 3]}, ValueError, ["lengths", "non-negative"]),
-    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, 1.5, 3]}, ValueError, ["lengths", "whole numbers"]),
-    ({"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2]}, ValueError, ["lengths must have shape (4,)"]),
+    (
+        {"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, -1, 3]},
+        ValueError,
+        ["lengths", "non-negative"],
+    ),
+    (
+        {"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2, 1.5, 3]},
+        ValueError,
+        ["lengths", "whole numbers"],
+    ),
+    (
+        {"bcs": np.zeros((4, 1)), "fitness": np.zeros(4), "lengths": [1, 2]},
+        ValueError,
+        ["lengths must have shape (4,)"],
+    ),
 ]
 
 
@@ -380,28 +470,50 @@ def test_tell_refuses_bad_results_and_changes_nothing(kwargs, error, words):
 
 def test_ask_and_tell_out_of_order():
     es = AskTell(MaxVar(population_size=4), init_params=[0.0])
-    raises(RuntimeError, lambda: es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4)), "no samples asked for", "call ask() first")
+    raises(
+        RuntimeError,
+        lambda: es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4)),
+        "no samples asked for",
+        "call ask() first",
+    )
     raises(RuntimeError, lambda: es.parameters_of(), "no samples asked for")
     es.ask()
     raises(RuntimeError, es.ask, "ask() was called twice without tell()", "generation 0")
     es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4))
     raises(RuntimeError, lambda: es.tell(bcs=np.zeros((4, 1)), fitness=np.zeros(4)), "no samples asked for")
     es.ask()
-    raises(ValueError, lambda: es.tell(bcs=np.zeros((4, 2)), fitness=np.zeros(4)), "bcs must have 1 values per sample", "got 2")
+    raises(
+        ValueError,
+        lambda: es.tell(bcs=np.zeros((4, 2)), fitness=np.zeros(4)),
+        "bcs must have 1 values per sample",
+        "got 2",
+    )
 
 
 @pytest.mark.parametrize(
     "make,error,words",
     [
-        (lambda: AskTell(MaxVar(population_size=4), init_params=[[0.0, 1.0]] * 2), ValueError, ["init_params must have shape (P,)"]),
-        (lambda: AskTell(GMM(components=3, population_size=6), init_params=[0.0]), ValueError, ["(3, P), one mean per component"]),
+        (
+            lambda: AskTell(MaxVar(population_size=4), init_params=[[0.0, 1.0]] * 2),
+            ValueError,
+            ["init_params must have shape (P,)"],
+        ),
+        (
+            lambda: AskTell(GMM(components=3, population_size=6), init_params=[0.0]),
+            ValueError,
+            ["(3, P), one mean per component"],
+        ),
         (lambda: AskTell(MaxVar(population_size=4), init_params=[]), ValueError, ["init_params must have shape (P,)"]),
         (lambda: AskTell(MaxVar(population_size=4), init_params=[NAN]), ValueError, ["init_params must be finite"]),
         (lambda: AskTell(MaxVar(population_size=4), init_params="theta"), TypeError, ["init_params"]),
         (lambda: AskTell(MaxVar, init_params=[0.0]), TypeError, ["strategy must be a Strategy instance"]),
         (lambda: AskTell("maxvr", init_params=[0.0]), ValueError, ["maxvar"]),
         (lambda: AskTell(MaxVar(population_size=4), init_params=[0.0], seed=-1), ValueError, ["seed"]),
-        (lambda: AskTell(MaxVar(population_size=4), init_params=[0.0], noise_table_size=0), ValueError, ["noise_table_size"]),
+        (
+            lambda: AskTell(MaxVar(population_size=4), init_params=[0.0], noise_table_size=0),
+            ValueError,
+            ["noise_table_size"],
+        ),
         (lambda: asked().ask(dense="no"), TypeError, ["dense must be True or False"]),
         (lambda: asked().parameters_of(4), ValueError, ["index must be within the 4 samples"]),
         (lambda: asked().parameters_of(1.5), TypeError, ["index must be an integer"]),

@@ -24,7 +24,9 @@ def test_cli_lists_every_experiment(capsys):
 
 
 def test_interrupted_run_resumes_to_the_same_result(tmp_path):
-    make = lambda: Trainer(MaxVar(population_size=8, sigma=0.5, lr=0.05), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    make = lambda: Trainer(
+        MaxVar(population_size=8, sigma=0.5, lr=0.05), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
+    )
     straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"))
     suite.train(make, 2, suite.run_dir(tmp_path, "resumed"))
     resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"))
@@ -69,8 +71,24 @@ def test_cheetah_takes_the_authors_settings_and_standard_es_towards_minus_x(tmp_
     assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "default"), "--strategies", "maxent"]) == 0
     default = Trainer.load(run_folder.checkpoint_path(tmp_path / "default" / "maxent" / "seed0"), workers=0)
     out = tmp_path / "authors"
-    assert cheetah.main(["--scale", "tiny", "--out", str(out), "--strategies", "standard-backward", "maxent",
-                         "--deterministic-resets", "--no-position", "--bc-normalizer", "rank"]) == 0
+    assert (
+        cheetah.main(
+            [
+                "--scale",
+                "tiny",
+                "--out",
+                str(out),
+                "--strategies",
+                "standard-backward",
+                "maxent",
+                "--deterministic-resets",
+                "--no-position",
+                "--bc-normalizer",
+                "rank",
+            ]
+        )
+        == 0
+    )
     summary = _check_summary(capsys, out, ["strategies"])
     maxent = Trainer.load(run_folder.checkpoint_path(out / "maxent" / "seed0"), workers=0)
     backward = Trainer.load(run_folder.checkpoint_path(out / "standard-backward" / "seed0"), workers=0)
@@ -96,10 +114,27 @@ def test_engine_agreement_rolls_the_same_samples_on_both_engines(tmp_path, capsy
 
     assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "run"), "--strategies", "maxent"]) == 0
     capsys.readouterr()
-    assert engine_agreement.main(["--run", str(tmp_path / "run" / "maxent" / "seed0"), "--samples", "6", "--workers", "0",
-                                  "--distance", "0.01", "--out", str(tmp_path / "check")]) == 0
+    assert (
+        engine_agreement.main(
+            [
+                "--run",
+                str(tmp_path / "run" / "maxent" / "seed0"),
+                "--samples",
+                "6",
+                "--workers",
+                "0",
+                "--distance",
+                "0.01",
+                "--out",
+                str(tmp_path / "check"),
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert summary["max_abs_difference"] < 1e-6 and summary["mujoco"]["max_x"] == pytest.approx(summary["gymnasium"]["max_x"])
+    assert summary["max_abs_difference"] < 1e-6 and summary["mujoco"]["max_x"] == pytest.approx(
+        summary["gymnasium"]["max_x"]
+    )
     assert summary["mujoco"]["max_x"] != summary["mujoco"]["min_x"]
 
 
@@ -112,7 +147,10 @@ def test_reset_sensitivity_changes_only_the_start_state(tmp_path, capsys):
     assert np.array_equal(same, reset_sensitivity.evaluate(run, 1, 4, 0))
     assert not np.array_equal(same, reset_sensitivity.evaluate(run, 2, 4, 0))
     capsys.readouterr()
-    assert reset_sensitivity.main(["--run", run, "--samples", "4", "--workers", "0", "--out", str(tmp_path / "check")]) == 0
+    assert (
+        reset_sensitivity.main(["--run", run, "--samples", "4", "--workers", "0", "--out", str(tmp_path / "check")])
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["max_abs_difference"] > 0 and summary["reset_seeds"] == [1, 2]
 
@@ -121,10 +159,14 @@ def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
     from benchmarks import ant_falls
 
     # x, y, length, ended early, final torso height
-    rows = np.array([[0.1, 0.0, 30, 1, 0.15], [0.5, 0.5, 80, 1, 1.05], [1.0, 0.0, 500, 0, 0.5], [12.0, 0.0, 500, 0, 0.6]])
+    rows = np.array(
+        [[0.1, 0.0, 30, 1, 0.15], [0.5, 0.5, 80, 1, 1.05], [1.0, 0.0, 500, 0, 0.5], [12.0, 0.0, 500, 0, 0.6]]
+    )
     stats = ant_falls.ending(rows, 500, r=4.0)
     assert stats["ended_early"] == 0.5 and stats["fell_below_0.2"] == 0.25 and stats["rose_above_1.0"] == 0.25
-    assert stats["slow_walkers_within_r_half"] == 0.25 and stats["inside_r_half_that_ended_early"] == pytest.approx(2 / 3)
+    assert stats["slow_walkers_within_r_half"] == 0.25 and stats["inside_r_half_that_ended_early"] == pytest.approx(
+        2 / 3
+    )
     profile = ant_falls.radial_profile(rows[:, :2], ring=5.0)
     assert profile["share"] == [0.75, 0.0, 0.25] and profile["edges"][:2] == [0.0, 5.0]
 
@@ -132,14 +174,33 @@ def test_ant_falls_tells_falls_from_rises_and_slow_walkers():
 def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_generations(tmp_path, capsys):
     from benchmarks import why_forward
 
-    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "cheetah"), "--strategies", "standard", "maxent"]) == 0
-    assert cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "why-forward" / "backward-ceiling"),
-                         "--strategies", "standard-backward"]) == 0
+    assert (
+        cheetah.main(["--scale", "tiny", "--out", str(tmp_path / "cheetah"), "--strategies", "standard", "maxent"]) == 0
+    )
+    assert (
+        cheetah.main(
+            [
+                "--scale",
+                "tiny",
+                "--out",
+                str(tmp_path / "why-forward" / "backward-ceiling"),
+                "--strategies",
+                "standard-backward",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert why_forward.main(["--results", str(tmp_path), "--out", str(tmp_path / "why-forward")]) == 0
-    entry = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"]["baseline (60 generations): maxent"]
+    entry = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"][
+        "baseline (60 generations): maxent"
+    ]
     last = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][-1][:, 0]
-    maxent, standard, backward = last("cheetah/maxent"), last("cheetah/standard"), last("why-forward/backward-ceiling/standard-backward")
+    maxent, standard, backward = (
+        last("cheetah/maxent"),
+        last("cheetah/standard"),
+        last("why-forward/backward-ceiling/standard-backward"),
+    )
     assert entry["generations"] == entry["standard_generations"] == 2
     assert entry["forward_ratio_training"] == pytest.approx(maxent.max() / standard.max())
     assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
@@ -193,17 +254,38 @@ def test_cheetah_adaptation_runs_both_directions_against_the_random_start(tmp_pa
 
 
 def test_adaptation_strategies_pick_the_pretrained_starts_and_the_random_start_always_runs(ant_runs, tmp_path, capsys):
-    argv = ["--domain", "ant", "--scale", "tiny", "--out", str(tmp_path), "--pretrained", str(ant_runs), "--strategies", "maxvar"]
+    argv = [
+        "--domain",
+        "ant",
+        "--scale",
+        "tiny",
+        "--out",
+        str(tmp_path),
+        "--pretrained",
+        str(ant_runs),
+        "--strategies",
+        "maxvar",
+    ]
     assert adaptation.main(argv) == 0
     summary = _check_summary(capsys, tmp_path, ["directions"])
     assert set(summary["directions"]["+x"]["starts"]) == {"maxvar", "random", "ppo"}
     assert (tmp_path / "maxvar" / "seed0").is_dir() and not (tmp_path / "maxent").exists()
 
 
-@pytest.mark.parametrize("name, option", [("adaptation", "--domain"), ("gmm", "--domain"), ("cheetah", "--strategies"),
-                                          ("ant", "--env"), ("interference", "--scale"),
-                                          ("throughput", "--envs"), ("scaling", "--workers"), ("bullet", "--seeds"),
-                                          ("paper-simulator", "--strategies")])
+@pytest.mark.parametrize(
+    "name, option",
+    [
+        ("adaptation", "--domain"),
+        ("gmm", "--domain"),
+        ("cheetah", "--strategies"),
+        ("ant", "--env"),
+        ("interference", "--scale"),
+        ("throughput", "--envs"),
+        ("scaling", "--workers"),
+        ("bullet", "--seeds"),
+        ("paper-simulator", "--strategies"),
+    ],
+)
 def test_each_experiment_lists_its_own_options(name, option, capsys):
     from benchmarks.__main__ import main
 
@@ -224,7 +306,21 @@ def test_gmm_smoke(ant_runs, tmp_path, capsys):
 
 
 def test_cheetah_gmm_reports_each_component_of_the_final_populations(tmp_path, capsys):
-    assert gmm.main(["--scale", "tiny", "--out", str(tmp_path), "--strategies", "maxent", "--pretrained", str(tmp_path / "none")]) == 0
+    assert (
+        gmm.main(
+            [
+                "--scale",
+                "tiny",
+                "--out",
+                str(tmp_path),
+                "--strategies",
+                "maxent",
+                "--pretrained",
+                str(tmp_path / "none"),
+            ]
+        )
+        == 0
+    )
     summary = _check_summary(capsys, tmp_path, ["variants"])
     assert set(summary["variants"]) == {"maxent"}
     split = summary["variants"]["maxent"]["split"]["per_component"][0]
@@ -267,7 +363,9 @@ def test_figures_only_redraws_from_the_run_folders_under_the_figure_rule(ant_run
 
 def test_figures_only_says_which_run_folder_kept_no_samples(tmp_path):
     (tmp_path / "standard" / "seed0").mkdir(parents=True)
-    (tmp_path / "summary.json").write_text(json.dumps({"env": "evoes/Ant-v5", "scale": suite.describe(ant.SCALES["tiny"])}))
+    (tmp_path / "summary.json").write_text(
+        json.dumps({"env": "evoes/Ant-v5", "scale": suite.describe(ant.SCALES["tiny"])})
+    )
     with pytest.raises(SystemExit, match="standard/seed0 kept no per-sample BCs"):
         ant.main(["--figures-only", "--out", str(tmp_path), "--strategies", "standard"])
 
@@ -275,17 +373,39 @@ def test_figures_only_says_which_run_folder_kept_no_samples(tmp_path):
 def test_results_round_every_share_one_way_half_up_on_the_exact_value():
     from benchmarks.results_numbers import share
 
-    assert [share(v) for v in (0.125, 0.975, 0.1495, 0.7625, 0.355, 1.0, 0.0)] == \
-        ["0.13", "0.98", "0.15", "0.76", "0.36", "1.00", "0.00"]
+    assert [share(v) for v in (0.125, 0.975, 0.1495, 0.7625, 0.355, 1.0, 0.0)] == [
+        "0.13",
+        "0.98",
+        "0.15",
+        "0.76",
+        "0.36",
+        "1.00",
+        "0.00",
+    ]
     assert round(0.975, 2) == 0.97  # what float rounding would have written
 
 
 def test_bullet_smoke(capsys):
-    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
+    pytest.importorskip(
+        "pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"'
+    )
     from benchmarks import bullet
 
-    argv = ["--envs", "HalfCheetahBullet", "AntBullet", "--seconds", "0.2", "--population", "4", "--horizon", "5",
-            "--workers", "0", "--seeds", "0"]
+    argv = [
+        "--envs",
+        "HalfCheetahBullet",
+        "AntBullet",
+        "--seconds",
+        "0.2",
+        "--population",
+        "4",
+        "--horizon",
+        "5",
+        "--workers",
+        "0",
+        "--seeds",
+        "0",
+    ]
     assert bullet.main(argv) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
     steps = [r for r in lines if r["kind"] == "env_steps"]
@@ -299,11 +419,18 @@ def test_bullet_smoke(capsys):
 
 
 def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
-    pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
+    pytest.importorskip(
+        "pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"'
+    )
     from benchmarks import paper_simulator
 
     assert paper_simulator.main(["--scale", "tiny", "--strategies", "standard", "--out", str(tmp_path)]) == 0
-    assert paper_simulator.main(["--scale", "tiny", "--strategies", "maxent", "--generations", "3", "--out", str(tmp_path)]) == 0
+    assert (
+        paper_simulator.main(
+            ["--scale", "tiny", "--strategies", "maxent", "--generations", "3", "--out", str(tmp_path)]
+        )
+        == 0
+    )
     summary = json.loads([line for line in capsys.readouterr().out.splitlines() if line.startswith("{")][-1])
     standard, maxent = summary["strategies"]["standard"], summary["strategies"]["maxent"]
     assert (standard["generations"], maxent["generations"]) == (2, 3)

@@ -147,8 +147,12 @@ def test_stop_must_return_a_real_bool(answer):
         return answer
 
     trainer = on_bad_env(tiny())
-    error = raises(TypeError, lambda: trainer.fit(3, progress=False, stop=criterion), "stop 'criterion' must return True or False",
-                   type(answer).__name__)
+    error = raises(
+        TypeError,
+        lambda: trainer.fit(3, progress=False, stop=criterion),
+        "stop 'criterion' must return True or False",
+        type(answer).__name__,
+    )
     assert trainer.generation == 1 and "after generation 0" in str(error)
 
 

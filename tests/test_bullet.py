@@ -19,8 +19,9 @@ try:
 except ImportError:
     pybullet_envs_gymnasium = None
 
-needs_bullet = pytest.mark.skipif(pybullet_envs_gymnasium is None,
-                                  reason='pybullet is not installed: pip install "evoes[bullet]"')
+needs_bullet = pytest.mark.skipif(
+    pybullet_envs_gymnasium is None, reason='pybullet is not installed: pip install "evoes[bullet]"'
+)
 CHEETAH, ANT = "evoes/HalfCheetahBullet-v0", "evoes/AntBullet-v0"
 #: Enough noise for the default MLP's parameters, quick to build (the default table is 2**25 values).
 SMALL_TABLE = 400_000
@@ -76,8 +77,15 @@ def test_a_seed_gives_the_same_episode_whatever_the_env_ran_before():
 def test_same_run_serial_and_on_2_worker_processes(env_id):
     runs = []
     for workers in (0, 2):
-        with Trainer(MaxEnt(population_size=8, sigma=0.05), env_id, horizon=15, seed=11, block_size=2,
-                     workers=workers, noise_table_size=SMALL_TABLE) as trainer:
+        with Trainer(
+            MaxEnt(population_size=8, sigma=0.05),
+            env_id,
+            horizon=15,
+            seed=11,
+            block_size=2,
+            workers=workers,
+            noise_table_size=SMALL_TABLE,
+        ) as trainer:
             assert trainer.engine == "gymnasium"
             history = trainer.fit(2, progress=False)
             runs.append((strip(history), trainer.population.mean.detach().clone(), trainer.last_result.bc.copy()))
@@ -94,13 +102,27 @@ def final_and_farthest_x(episode):
 
 @needs_bullet
 def test_behaviours_read_the_body_position_at_every_step():
-    with Trainer(MaxEnt(population_size=6, sigma=0.1), CHEETAH, horizon=20, seed=0, workers=0,
-                 noise_table_size=SMALL_TABLE, behavior=final_and_farthest_x) as trainer:
+    with Trainer(
+        MaxEnt(population_size=6, sigma=0.1),
+        CHEETAH,
+        horizon=20,
+        seed=0,
+        workers=0,
+        noise_table_size=SMALL_TABLE,
+        behavior=final_and_farthest_x,
+    ) as trainer:
         trainer.fit(1, progress=False)
         final, farthest = trainer.last_result.bc.T
     assert np.all(farthest >= final) and np.any(farthest > final)
-    with Trainer(MaxEnt(population_size=6, sigma=0.1), ANT, horizon=20, seed=0, workers=0, behavior="mean_xy",
-                 noise_table_size=SMALL_TABLE) as trainer:
+    with Trainer(
+        MaxEnt(population_size=6, sigma=0.1),
+        ANT,
+        horizon=20,
+        seed=0,
+        workers=0,
+        behavior="mean_xy",
+        noise_table_size=SMALL_TABLE,
+    ) as trainer:
         trainer.fit(1, progress=False)
         assert trainer.last_result.bc.shape == (6, 2) and np.all(np.abs(trainer.last_result.bc) < 1.0)
 
@@ -111,10 +133,13 @@ def test_a_missing_extra_names_the_install(monkeypatch):
         evoes.envs.make_env(CHEETAH)
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"bullet_id": "HopperBulletEnv-v0"}, "bullet_id must be one of"),
-    ({"position_in_observation": "yes"}, "position_in_observation must be"),
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"bullet_id": "HopperBulletEnv-v0"}, "bullet_id must be one of"),
+        ({"position_in_observation": "yes"}, "position_in_observation must be"),
+    ],
+)
 def test_bad_arguments_are_named(kwargs, message):
     from evoes.envs.bullet import BulletLocomotionEnv
 

@@ -29,8 +29,16 @@ def make(**kwargs):
 
 def cartpole(**kwargs):
     """Episodes of several steps with observation statistics that move (every rollout recorded)."""
-    return Trainer(MaxEnt(population_size=8, sigma=0.1), "CartPole-v1", policy="linear", horizon=12, workers=0,
-                   obs_probability=1.0, seed=3, **kwargs)
+    return Trainer(
+        MaxEnt(population_size=8, sigma=0.1),
+        "CartPole-v1",
+        policy="linear",
+        horizon=12,
+        workers=0,
+        obs_probability=1.0,
+        seed=3,
+        **kwargs,
+    )
 
 
 def training(record):
@@ -57,13 +65,21 @@ def test_callback_objects_lists_and_plain_functions_each_get_their_hooks(tmp_pat
     trainer = make()
     trainer.fit(3, progress=False, callback=[Recorder(log, "a"), Recorder(log, "b")])
     assert log == [("a", "start", 0), ("b", "start", 0)] + [
-        (name, "generation", g) for g in range(3) for name in "ab"] + [("a", "end", 3), ("b", "end", 3)]
+        (name, "generation", g) for g in range(3) for name in "ab"
+    ] + [("a", "end", 3), ("b", "end", 3)]
 
     logged_when_called = []
     trainer = make()
-    trainer.fit(2, progress=False, log_dir=tmp_path, callback=lambda t, r: logged_when_called.append(
-        [line["generation"] for line in load_history(tmp_path)]))
-    assert logged_when_called == [[], [0]]  # a plain function runs where Callback objects do: before the record is logged
+    trainer.fit(
+        2,
+        progress=False,
+        log_dir=tmp_path,
+        callback=lambda t, r: logged_when_called.append([line["generation"] for line in load_history(tmp_path)]),
+    )
+    assert logged_when_called == [
+        [],
+        [0],
+    ]  # a plain function runs where Callback objects do: before the record is logged
 
     seen = []
 
@@ -92,7 +108,7 @@ def test_stop_on_threshold_stops_at_the_first_record_that_reaches_it():
     first = next(r["generation"] for r in free if r["bc_max"][0] >= threshold)
     stopped = make().fit(8, progress=False, callback=StopOnThreshold("bc_max/0", threshold))
     assert len(stopped) == first + 1 and stopped[-1]["stopped_by"] == "callback"
-    assert [training(r) for r in stopped[:-1]] == [training(r) for r in free[: first]]
+    assert [training(r) for r in stopped[:-1]] == [training(r) for r in free[:first]]
     below = make().fit(8, progress=False, callback=StopOnThreshold("loss", -0.5, below=True))
     assert len(below) == 1  # MaxVar's surrogate loss is -D = -1 from the first generation
 
@@ -107,16 +123,27 @@ def test_eval_callback_leaves_the_run_bit_for_bit_as_it_was(tmp_path):
     assert plain.rng.bit_generator.state == evaluated.rng.bit_generator.state
     assert np.array_equal(plain.obs_stats.state_dict()["mean"], evaluated.obs_stats.state_dict()["mean"])
     assert [training(r) for r in plain.history] == [training(r) for r in evaluated.history]
-    assert [sorted(k for k in r if k.startswith("eval/")) != [] for r in evaluated.history] == [False, True, False, True]
+    assert [sorted(k for k in r if k.startswith("eval/")) != [] for r in evaluated.history] == [
+        False,
+        True,
+        False,
+        True,
+    ]
     record = evaluated.history[1]
     assert record["eval/return_mean"] == record["eval/length_mean"]  # CartPole pays 1 a step: the return is the length
-    assert 1 <= record["eval/length_mean"] <= 12 and len(record["eval/bc_mean"]) == 4 and "eval/samples/return_std" in record
+    assert (
+        1 <= record["eval/length_mean"] <= 12
+        and len(record["eval/bc_mean"]) == 4
+        and "eval/samples/return_std" in record
+    )
     assert callback.last is not None and len(callback.last.fitness) == 2 * 3
     assert [json.loads(line) for line in (tmp_path / "history.jsonl").read_text().splitlines()] == evaluated.history
 
     again = cartpole()
     again.fit(4, progress=False, callback=EvalCallback("CartPole-v1", every=2, episodes=3, samples=2, seed=1))
-    assert [r.get("eval/samples/bc_mean") for r in again.history] == [r.get("eval/samples/bc_mean") for r in evaluated.history]
+    assert [r.get("eval/samples/bc_mean") for r in again.history] == [
+        r.get("eval/samples/bc_mean") for r in evaluated.history
+    ]
 
 
 def test_eval_callback_evaluates_the_mean_policy_itself():
@@ -146,16 +173,28 @@ def test_checkpoint_callback_keeps_the_last_files_and_the_best(tmp_path):
     callback = CheckpointCallback(tmp_path / "ck", every=1, keep_last=2, best_key="fitness_max")
     trainer.fit(5, progress=False, callback=callback)
     assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == [
-        "checkpoint_best.ckpt", "checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt", "checkpoint_runs.json"]
+        "checkpoint_best.ckpt",
+        "checkpoint_gen_000004.ckpt",
+        "checkpoint_gen_000005.ckpt",
+        "checkpoint_runs.json",
+    ]
     best = max(range(5), key=lambda g: trainer.history[g]["fitness_max"])
     kept = Trainer.load(tmp_path / "ck" / "checkpoint_best.ckpt", workers=0)
-    assert kept.generation == best + 1 and kept.history[-1]["fitness_max"] == max(r["fitness_max"] for r in trainer.history)
+    assert kept.generation == best + 1 and kept.history[-1]["fitness_max"] == max(
+        r["fitness_max"] for r in trainer.history
+    )
     last = Trainer.load(tmp_path / "ck" / "checkpoint_gen_000005.ckpt", workers=0)
     assert torch.equal(last.population.mean, trainer.population.mean)
 
-    trainer.fit(4, progress=False, callback=CheckpointCallback(tmp_path / "ck", every=2, keep_last=2, best_key="loss",
-                                                                best_mode="min"))
-    assert sorted(p.name for p in (tmp_path / "ck").iterdir())[1:3] == ["checkpoint_gen_000006.ckpt", "checkpoint_gen_000008.ckpt"]  # G % every == 0
+    trainer.fit(
+        4,
+        progress=False,
+        callback=CheckpointCallback(tmp_path / "ck", every=2, keep_last=2, best_key="loss", best_mode="min"),
+    )
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir())[1:3] == [
+        "checkpoint_gen_000006.ckpt",
+        "checkpoint_gen_000008.ckpt",
+    ]  # G % every == 0
 
 
 def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
@@ -169,7 +208,9 @@ def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
     log, path = tmp_path / "log", tmp_path / "run.ckpt"
     straight = cartpole()
     straight.fit(5, progress=False)
-    assert [r["total_env_steps"] for r in straight.history] == list(np.cumsum([r["env_steps"] for r in straight.history]))
+    assert [r["total_env_steps"] for r in straight.history] == list(
+        np.cumsum([r["env_steps"] for r in straight.history])
+    )
     interrupted = cartpole()
     with pytest.raises(Interrupt):
         interrupted.fit(5, progress=False, log_dir=log, checkpoint_path=path, checkpoint_every=2, callback=crash)
@@ -185,7 +226,9 @@ def test_total_env_steps_is_cumulative_and_consistent_across_a_resume(tmp_path):
     totals = [r["total_env_steps"] for r in resumed.history]
     for tag in ("objective", "fitness_max", "bc_std/0", "time/total_seconds"):
         assert [e.step for e in events.Scalars(f"{BY_ENV_STEPS}/{tag}")] == totals, tag  # each generation once
-    assert [e.value for e in events.Scalars(f"{BY_ENV_STEPS}/objective")] == pytest.approx([r["objective"] for r in resumed.history])
+    assert [e.value for e in events.Scalars(f"{BY_ENV_STEPS}/objective")] == pytest.approx(
+        [r["objective"] for r in resumed.history]
+    )
     main = EventAccumulator(str(log))
     main.Reload()
     assert [e.value for e in main.Scalars("total_env_steps")] == totals
@@ -259,7 +302,9 @@ def test_an_answer_that_is_not_a_bool_or_none_is_refused_naming_the_callback(ans
     assert type(answer).__name__ in message and "after generation 0" in message
 
 
-@pytest.mark.parametrize("answer,error", [(False, ValueError), (np.False_, ValueError), (0, TypeError), ("stop", TypeError)])
+@pytest.mark.parametrize(
+    "answer,error", [(False, ValueError), (np.False_, ValueError), (0, TypeError), ("stop", TypeError)]
+)
 def test_a_plain_function_that_answers_is_told_it_cannot_stop_the_run(answer, error):
     def stopper(trainer, record):
         return answer
@@ -280,29 +325,69 @@ def _refused_before_training(callback, error, *words, trainer=None):
         trainer.check_fit(generations=3, callback=callback)  # what the CLI checks before it writes a run folder
 
 
-@pytest.mark.parametrize("callback,error,words", [
-    (lambda d: StopOnThreshold("bc_max/7", 1.0), ValueError, ["'bc_max/7'", "returns 1 value", "bc_max/0 to bc_max/0"]),
-    (lambda d: StopOnThreshold("fitnes_max", 1.0), ValueError, ["no key 'fitnes_max'", "did you mean 'fitness_max'"]),
-    (lambda d: CheckpointCallback(d, best_key="nope"), ValueError, ["CheckpointCallback", "no key 'nope'"]),
-    (lambda d: StopOnThreshold("bc_std/1", 1.0), ValueError, ["'bc_std/1'", "returns 1 value"]),
-    (lambda d: StopOnThreshold("eval/return_mean", 1.0), ValueError, ["no key 'eval/return_mean'"]),  # no EvalCallback adds it
-    (lambda d: StopOnThreshold("fitness_max/0", 1.0), ValueError, ["no key 'fitness_max/0'"]),
-    (lambda d: StopOnThreshold("stopped_by", 1.0), ValueError, ["no key 'stopped_by'"]),
-    (lambda d: [EvalCallback(ENV), StopOnThreshold("eval/bc_mean/1", 1.0)], ValueError, ["'eval/bc_mean/1'", "returns 1 value"]),
-    (lambda d: CheckpointCallback(d, best_key="bc_min"), TypeError, ["'bc_min' holds a list", "'bc_min/0'"]),
-], ids=["bc_max/7", "fitnes_max", "best_key=nope", "bc_std/1", "eval-without-eval", "fitness_max/0", "stopped_by", "eval/bc_mean/1",
-     "bc_min"])
+@pytest.mark.parametrize(
+    "callback,error,words",
+    [
+        (
+            lambda d: StopOnThreshold("bc_max/7", 1.0),
+            ValueError,
+            ["'bc_max/7'", "returns 1 value", "bc_max/0 to bc_max/0"],
+        ),
+        (
+            lambda d: StopOnThreshold("fitnes_max", 1.0),
+            ValueError,
+            ["no key 'fitnes_max'", "did you mean 'fitness_max'"],
+        ),
+        (lambda d: CheckpointCallback(d, best_key="nope"), ValueError, ["CheckpointCallback", "no key 'nope'"]),
+        (lambda d: StopOnThreshold("bc_std/1", 1.0), ValueError, ["'bc_std/1'", "returns 1 value"]),
+        (
+            lambda d: StopOnThreshold("eval/return_mean", 1.0),
+            ValueError,
+            ["no key 'eval/return_mean'"],
+        ),  # no EvalCallback adds it
+        (lambda d: StopOnThreshold("fitness_max/0", 1.0), ValueError, ["no key 'fitness_max/0'"]),
+        (lambda d: StopOnThreshold("stopped_by", 1.0), ValueError, ["no key 'stopped_by'"]),
+        (
+            lambda d: [EvalCallback(ENV), StopOnThreshold("eval/bc_mean/1", 1.0)],
+            ValueError,
+            ["'eval/bc_mean/1'", "returns 1 value"],
+        ),
+        (lambda d: CheckpointCallback(d, best_key="bc_min"), TypeError, ["'bc_min' holds a list", "'bc_min/0'"]),
+    ],
+    ids=[
+        "bc_max/7",
+        "fitnes_max",
+        "best_key=nope",
+        "bc_std/1",
+        "eval-without-eval",
+        "fitness_max/0",
+        "stopped_by",
+        "eval/bc_mean/1",
+        "bc_min",
+    ],
+)
 def test_keys_a_callback_reads_are_checked_before_the_first_generation(tmp_path, callback, error, words):
     _refused_before_training(callback(tmp_path / "ck"), error, *words)
     assert not (tmp_path / "ck").exists() or not list((tmp_path / "ck").iterdir())
 
 
 def test_keys_an_eval_callback_adds_and_a_resumed_runs_width_are_known_before_the_first_generation(tmp_path):
-    evaluated = make().fit(2, progress=False, callback=[EvalCallback(ENV, every=2, episodes=1),
-                                                         StopOnThreshold("eval/return_mean", 1e9), StopOnThreshold("eval/bc_mean/0", 1e9)])
+    evaluated = make().fit(
+        2,
+        progress=False,
+        callback=[
+            EvalCallback(ENV, every=2, episodes=1),
+            StopOnThreshold("eval/return_mean", 1e9),
+            StopOnThreshold("eval/bc_mean/0", 1e9),
+        ],
+    )
     assert len(evaluated) == 2 and "eval/return_mean" in evaluated[1]
-    _refused_before_training([EvalCallback(ENV, episodes=1), StopOnThreshold("eval/samples/return_mean", 1.0)], ValueError,
-                             "no key 'eval/samples/return_mean'", "did you mean 'eval/return_mean'")  # samples=0: none added
+    _refused_before_training(
+        [EvalCallback(ENV, episodes=1), StopOnThreshold("eval/samples/return_mean", 1.0)],
+        ValueError,
+        "no key 'eval/samples/return_mean'",
+        "did you mean 'eval/return_mean'",
+    )  # samples=0: none added
     trained = make()
     trained.fit(1, progress=False)
     trained.save(tmp_path / "run.ckpt")
@@ -316,11 +401,17 @@ def test_a_per_dimension_key_past_a_behaviour_of_unknown_width_is_refused_at_the
     def two_values(episode):  # a behaviour of the user's declares no width: known once it has run
         return np.array([episode.total_return, 0.0])
 
-    trainer = Trainer(MaxVar(population_size=8, sigma=0.5, lr=0.05), ENV, init_params=[1.0], workers=0, behavior=two_values)
-    with pytest.raises(ValueError, match=r"record key 'bc_max/2' names entry 2 of bc_max, which has 2 \(entries bc_max/0 to bc_max/1\)"):
+    trainer = Trainer(
+        MaxVar(population_size=8, sigma=0.5, lr=0.05), ENV, init_params=[1.0], workers=0, behavior=two_values
+    )
+    with pytest.raises(
+        ValueError, match=r"record key 'bc_max/2' names entry 2 of bc_max, which has 2 \(entries bc_max/0 to bc_max/1\)"
+    ):
         trainer.fit(5, progress=False, callback=StopOnThreshold("bc_max/2", -1e9))
     assert trainer.generation == 1
-    assert len(trainer.fit(1, progress=False, callback=StopOnThreshold("bc_max/1", -1e9))) == 2  # reached at once: stops
+    assert (
+        len(trainer.fit(1, progress=False, callback=StopOnThreshold("bc_max/1", -1e9))) == 2
+    )  # reached at once: stops
 
 
 class Boom(Callback):
@@ -358,7 +449,9 @@ def test_a_subclass_of_a_built_in_callback_that_raises_is_named_as_user_code(tmp
             super().on_generation_end(trainer, record)
             return 1 / 0
 
-    with pytest.raises(UserCodeError, match=r"callback '.*MyCheckpoints.on_generation_end' raised ZeroDivisionError after generation 0"):
+    with pytest.raises(
+        UserCodeError, match=r"callback '.*MyCheckpoints.on_generation_end' raised ZeroDivisionError after generation 0"
+    ):
         make().fit(2, progress=False, callback=MyCheckpoints(tmp_path / "ck"))
 
 
@@ -376,13 +469,19 @@ def test_checkpoints_of_another_run_in_the_directory_are_never_deleted_nor_overw
     directory = tmp_path / "ck"
     before = _foreign_checkpoints(directory, ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt"])
     trainer = make()
-    with pytest.raises(ValueError, match=r"holds checkpoint_gen_000004.ckpt, checkpoint_gen_000005.ckpt, which this run did not write"):
+    with pytest.raises(
+        ValueError, match=r"holds checkpoint_gen_000004.ckpt, checkpoint_gen_000005.ckpt, which this run did not write"
+    ):
         trainer.fit(5, progress=False, callback=CheckpointCallback(directory, keep_last=2))
     assert trainer.generation == 0 and {p.name: p.read_bytes() for p in directory.iterdir()} == before
     history = trainer.fit(5, progress=False, callback=CheckpointCallback(directory, keep_last=2, prefix="mine"))
     assert len(history) == 5 and {name: (directory / name).read_bytes() for name in before} == before
     assert sorted(p.name for p in directory.glob("mine_*")) == [
-        "mine_best.ckpt", "mine_gen_000004.ckpt", "mine_gen_000005.ckpt", "mine_runs.json"]
+        "mine_best.ckpt",
+        "mine_gen_000004.ckpt",
+        "mine_gen_000005.ckpt",
+        "mine_runs.json",
+    ]
 
     best = _foreign_checkpoints(tmp_path / "best", ["checkpoint_best.ckpt"])
     with pytest.raises(ValueError, match="holds checkpoint_best.ckpt"):
@@ -397,14 +496,19 @@ def test_a_file_another_run_writes_into_the_directory_meanwhile_is_kept(tmp_path
     class Intruder(Callback):  # another run saving into the same directory while this one runs
         def on_generation_end(self, trainer, record):
             if record["generation"] == 0:
-                written.update(_foreign_checkpoints(directory, ["checkpoint_gen_000000.ckpt", "checkpoint_gen_000003.ckpt"]))
+                written.update(
+                    _foreign_checkpoints(directory, ["checkpoint_gen_000000.ckpt", "checkpoint_gen_000003.ckpt"])
+                )
 
     trainer = make()
     with pytest.raises(ValueError, match=r"checkpoint_gen_000003.ckpt was written by another run while this one ran"):
         trainer.fit(5, progress=False, callback=[CheckpointCallback(directory, keep_last=1, best_key=None), Intruder()])
     assert {name: (directory / name).read_bytes() for name in written} == written  # the oldest, 0, not pruned
     assert sorted(p.name for p in directory.glob("*.ckpt")) == [
-        "checkpoint_gen_000000.ckpt", "checkpoint_gen_000002.ckpt", "checkpoint_gen_000003.ckpt"]
+        "checkpoint_gen_000000.ckpt",
+        "checkpoint_gen_000002.ckpt",
+        "checkpoint_gen_000003.ckpt",
+    ]
 
 
 def test_a_resumed_run_prunes_its_own_checkpoints_in_the_same_directory(tmp_path):
@@ -413,7 +517,10 @@ def test_a_resumed_run_prunes_its_own_checkpoints_in_the_same_directory(tmp_path
     first.fit(3, progress=False, callback=CheckpointCallback(directory, keep_last=2))
     resumed = Trainer.load(directory / "checkpoint_gen_000003.ckpt", workers=0)
     resumed.fit(2, progress=False, callback=CheckpointCallback(directory, keep_last=2))
-    assert sorted(p.name for p in directory.glob("*_gen_*")) == ["checkpoint_gen_000004.ckpt", "checkpoint_gen_000005.ckpt"]
+    assert sorted(p.name for p in directory.glob("*_gen_*")) == [
+        "checkpoint_gen_000004.ckpt",
+        "checkpoint_gen_000005.ckpt",
+    ]
     (directory / "checkpoint_runs.json").write_text("[1, 2]")
     with pytest.raises(ValueError, match=r"checkpoint_runs.json: not a manifest of CheckpointCallback"):
         resumed.fit(1, progress=False, callback=CheckpointCallback(directory))
@@ -452,8 +559,12 @@ def test_callback_arguments_refused(make, error, words):
 @pytest.mark.parametrize(
     "callback,error,words",
     [
-        ([StopOnThreshold("fitness_max", 1.0), print], TypeError, ["callback[1] must be an evoes.run.callbacks.Callback"]),
-        ((StopOnThreshold, ), TypeError, ["callback[0]"]),
+        (
+            [StopOnThreshold("fitness_max", 1.0), print],
+            TypeError,
+            ["callback[1] must be an evoes.run.callbacks.Callback"],
+        ),
+        ((StopOnThreshold,), TypeError, ["callback[0]"]),
         (StopOnThreshold("fitness_maxx", 1.0), ValueError, ["no key 'fitness_maxx'", "did you mean 'fitness_max'"]),
         (StopOnThreshold("bc_mean", 1.0), TypeError, ["'bc_mean' holds", "not a number", "'bc_mean/0'"]),
         (EvalCallback("CartPole-v1"), ValueError, ["policy expects observations of shape"]),
@@ -479,9 +590,16 @@ def test_checkpoint_every_and_checkpoint_callback_count_the_runs_generations_aft
 
     def fit(trainer, generations, directory):
         saves = saving(trainer)
-        trainer.fit(generations, progress=False, checkpoint_path=directory / "run.ckpt", checkpoint_every=2,
-                    callback=CheckpointCallback(directory, every=2, keep_last=None, best_key=None))
-        return [g for name, g in saves if name == "run.ckpt"], [g for name, g in saves if name.startswith("checkpoint_gen_")]
+        trainer.fit(
+            generations,
+            progress=False,
+            checkpoint_path=directory / "run.ckpt",
+            checkpoint_every=2,
+            callback=CheckpointCallback(directory, every=2, keep_last=None, best_key=None),
+        )
+        return [g for name, g in saves if name == "run.ckpt"], [
+            g for name, g in saves if name.startswith("checkpoint_gen_")
+        ]
 
     straight = fit(make(), 7, tmp_path / "straight")
     assert straight == ([2, 4, 6, 7], [2, 4, 6])

@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, CheckpointError, EvaluationError, GMMSplit, InsufficientMemoryError, MaxEnt, MaxVar, StandardES, Trainer
+from evoes import (
+    GMM,
+    CheckpointError,
+    EvaluationError,
+    GMMSplit,
+    InsufficientMemoryError,
+    MaxEnt,
+    MaxVar,
+    StandardES,
+    Trainer,
+)
 from evoes import checkpoint, register_behavior, register_policy, register_strategy
 from evoes.behaviors import BEHAVIORS
 from evoes.policies import POLICIES, ConstantPolicy
@@ -53,16 +63,30 @@ def assert_same_state(a: Trainer, b: Trainer):
 def make_gmm_split(tmp_path):
     source = Trainer(small(MaxVar, sigma=0.3), ENV, init_params=[7.0], workers=0)
     source.fit(1, progress=False)
-    return lambda: Trainer(small(GMMSplit, base="maxent", components=2, sigma=0.1), ENV, init_from=source, workers=0,
-                           obs_probability=1.0)
+    return lambda: Trainer(
+        small(GMMSplit, base="maxent", components=2, sigma=0.1), ENV, init_from=source, workers=0, obs_probability=1.0
+    )
 
 
 MAKERS = {
-    "standard": lambda tmp: (lambda: Trainer(small(StandardES), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
-    "maxvar": lambda tmp: (lambda: Trainer(small(MaxVar), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
-    "maxent": lambda tmp: (lambda: Trainer(small(MaxEnt), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)),
-    "gmm": lambda tmp: (lambda: Trainer(GMM(base="maxvar", components=3, population_size=12, sigma=0.05), QuadraticEnv(),
-                                        policy="linear", workers=0, obs_probability=1.0)),
+    "standard": lambda tmp: (
+        lambda: Trainer(small(StandardES), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)
+    ),
+    "maxvar": lambda tmp: (
+        lambda: Trainer(small(MaxVar), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)
+    ),
+    "maxent": lambda tmp: (
+        lambda: Trainer(small(MaxEnt), ENV, init_params=[1.0], seed=1, workers=0, obs_probability=1.0)
+    ),
+    "gmm": lambda tmp: (
+        lambda: Trainer(
+            GMM(base="maxvar", components=3, population_size=12, sigma=0.05),
+            QuadraticEnv(),
+            policy="linear",
+            workers=0,
+            obs_probability=1.0,
+        )
+    ),
     "gmm-split": make_gmm_split,
 }
 
@@ -106,7 +130,9 @@ def test_crafted_pickles_are_refused_before_anything_runs(tmp_path):
     raw = tmp_path / "raw.pkl"
     raw.write_bytes(pickle.dumps({"strategy": WritesAFile(target)}, protocol=4))
     for path in (legacy, raw):
-        with pytest.raises(CheckpointError, match=f"{path}: a checkpoint of evoes' earlier pickled format.*allow_pickle=True"):
+        with pytest.raises(
+            CheckpointError, match=f"{path}: a checkpoint of evoes' earlier pickled format.*allow_pickle=True"
+        ):
             Trainer.load(path)
         with pytest.raises(CheckpointError, match="pickled format"):
             Trainer(small(StandardES), ENV, init_from=path, workers=0)
@@ -130,11 +156,26 @@ def test_old_format_converts_when_trusted(tmp_path):
 
     trainer, _ = trained(tmp_path)
     state = trainer.state_dict()
-    old = {"format": 1, "strategy": cloudpickle.dumps(trainer.strategy), "policy": cloudpickle.dumps(trainer.policy),
-           "behavior": trainer.behavior, "env_id": ENV, "env_kwargs": {}, "seed": 0, "horizon": 1, "block_size": 8,
-           "noise": state["noise"], "obs_settings": state["observation"], "population": state["population"],
-           "optimizer": state["optimizer"], "rng": state["rng"], "obs_stats": state["obs_stats"], "history": state["history"],
-           "generation": 2, "bc_dim": 1}
+    old = {
+        "format": 1,
+        "strategy": cloudpickle.dumps(trainer.strategy),
+        "policy": cloudpickle.dumps(trainer.policy),
+        "behavior": trainer.behavior,
+        "env_id": ENV,
+        "env_kwargs": {},
+        "seed": 0,
+        "horizon": 1,
+        "block_size": 8,
+        "noise": state["noise"],
+        "obs_settings": state["observation"],
+        "population": state["population"],
+        "optimizer": state["optimizer"],
+        "rng": state["rng"],
+        "obs_stats": state["obs_stats"],
+        "history": state["history"],
+        "generation": 2,
+        "bc_dim": 1,
+    }
     torch.save(old, tmp_path / "old.pt")
     converted = Trainer.load(tmp_path / "old.pt", allow_pickle=True, workers=0)
     converted.save(tmp_path / "new.ckpt")
@@ -204,7 +245,9 @@ def test_missing_fields_and_wrong_sizes_are_named(tmp_path):
     state = trainer.state_dict()
     state["population"] = {"mean": torch.zeros(3)}
     checkpoint.save(state, tmp_path / "wide.ckpt")
-    with pytest.raises(CheckpointError, match=r"wide.ckpt: .*population mean has shape \(3,\), the policy's 1 parameters need \(1,\)"):
+    with pytest.raises(
+        CheckpointError, match=r"wide.ckpt: .*population mean has shape \(3,\), the policy's 1 parameters need \(1,\)"
+    ):
         Trainer.load(tmp_path / "wide.ckpt")
     with pytest.raises(ValueError, match=r"init_from \S+wide.ckpt has 3 parameters but the policy has 1"):
         Trainer(small(StandardES), ENV, init_from=tmp_path / "wide.ckpt", workers=0)
@@ -241,16 +284,27 @@ def test_custom_strategy_policy_and_behaviour_are_saved_by_name(tmp_path):
     def doubled(episode):
         return 2 * np.asarray(episode.observation, dtype=float)
 
-    make = lambda: Trainer(Archive(keep=3, population_size=8, sigma=0.5, fitness=doubled), ENV, init_params=[1.0],  # noqa: E731
-                           policy=Doubling, behavior=doubled, workers=0)
+    make = lambda: Trainer(
+        Archive(keep=3, population_size=8, sigma=0.5, fitness=doubled),
+        ENV,
+        init_params=[1.0],  # noqa: E731
+        policy=Doubling,
+        behavior=doubled,
+        workers=0,
+    )
     trainer = make()
     trainer.fit(2, progress=False)
-    with pytest.raises(ValueError, match=r"strategy Archive is not registered: call evoes.register_strategy\('my-name', Archive\)"):
+    with pytest.raises(
+        ValueError, match=r"strategy Archive is not registered: call evoes.register_strategy\('my-name', Archive\)"
+    ):
         trainer.save(tmp_path / "a.ckpt")
     with pytest.raises(ValueError, match="strategy Archive is not registered"):
         make().fit(1, progress=False, checkpoint_path=tmp_path / "a.ckpt")  # refused before the first generation
     register_strategy("test-archive", Archive)
-    with pytest.raises(ValueError, match=r"strategy.hyperparameters.fitness: the callable 'doubled' is not registered: call evoes.register_behavior"):
+    with pytest.raises(
+        ValueError,
+        match=r"strategy.hyperparameters.fitness: the callable 'doubled' is not registered: call evoes.register_behavior",
+    ):
         trainer.save(tmp_path / "a.ckpt")
     register_behavior("test-doubled", doubled)
     with pytest.raises(ValueError, match=r"policy Doubling is not registered: call evoes.register_policy"):
@@ -276,8 +330,13 @@ def test_custom_strategy_policy_and_behaviour_are_saved_by_name(tmp_path):
 
 
 def test_allow_pickle_round_trip_must_be_repeated_at_load(tmp_path):
-    trainer = Trainer(small(), ENV, behavior=lambda episode: np.asarray(episode.observation, dtype=float) + 1,
-                      init_params=[1.0], workers=0)
+    trainer = Trainer(
+        small(),
+        ENV,
+        behavior=lambda episode: np.asarray(episode.observation, dtype=float) + 1,
+        init_params=[1.0],
+        workers=0,
+    )
     trainer.fit(1, progress=False)
     path = tmp_path / "pickled.ckpt"
     with pytest.raises(ValueError, match="behaviour '<lambda>' is not registered.*or save with allow_pickle=True"):
@@ -329,7 +388,9 @@ def test_a_non_finite_update_raises_and_is_never_saved(tmp_path):
     trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     before = path.read_bytes()
     trainer.optimizer.param_groups[0]["lr"] = 3e38
-    with pytest.raises(EvaluationError, match="generation 2: the update made the population mean non-finite under standard") as info:
+    with pytest.raises(
+        EvaluationError, match="generation 2: the update made the population mean non-finite under standard"
+    ) as info:
         trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     assert info.value.generation == 2
     assert torch.isfinite(trainer.population.mean).all()  # the failed generation was undone
@@ -364,8 +425,16 @@ def fixture_run() -> Trainer:
 
     from evoes.policies import MLPPolicy
 
-    return Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.05), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
-                   workers=0, horizon=20, seed=3, obs_probability=0.5, noise_table_size=4096)
+    return Trainer(
+        MaxVar(population_size=8, sigma=0.1, lr=0.05),
+        "CartPole-v1",
+        policy=partial(MLPPolicy, hidden=(8,)),
+        workers=0,
+        horizon=20,
+        seed=3,
+        obs_probability=0.5,
+        noise_table_size=4096,
+    )
 
 
 # -- tampered files: a recomputed checksum does not make a description trusted -----------------------
@@ -389,12 +458,14 @@ def setter(*keys, value):
         for key in keys[:-1]:
             node = node[key]
         node[keys[-1]] = value
+
     return edit
 
 
 def tensor(name, make):
     def edit(description, tensors):
         tensors[name] = make(tensors[name])
+
     return edit
 
 
@@ -406,16 +477,24 @@ TAMPERED = {
     "weight decay": (setter(*GROUP, "weight_decay", value=1e6), "state.optimizer.param_groups[0].weight_decay"),
     "betas": (setter(*GROUP, "betas", value={"__tuple__": [0.0, 0.5]}), "state.optimizer.param_groups[0].betas"),
     "param indices": (setter(*GROUP, "params", value=[1]), "state.optimizer.param_groups[0].params"),
-    "extra group": (lambda d, t: d["state"]["optimizer"]["param_groups"].append({"params": [1]}), "state.optimizer.param_groups"),
+    "extra group": (
+        lambda d, t: d["state"]["optimizer"]["param_groups"].append({"params": [1]}),
+        "state.optimizer.param_groups",
+    ),
     "exp_avg shape": (tensor(f"{ADAM}.exp_avg", lambda x: torch.zeros(3)), "state.optimizer.state[0].exp_avg"),
-    "exp_avg NaN": (tensor(f"{ADAM}.exp_avg", lambda x: torch.full_like(x, float("nan"))), "state.optimizer.state[0].exp_avg"),
+    "exp_avg NaN": (
+        tensor(f"{ADAM}.exp_avg", lambda x: torch.full_like(x, float("nan"))),
+        "state.optimizer.state[0].exp_avg",
+    ),
     "exp_avg dtype": (tensor(f"{ADAM}.exp_avg", lambda x: x.double()), "state.optimizer.state[0].exp_avg"),
     "exp_avg_sq negative": (tensor(f"{ADAM}.exp_avg_sq", lambda x: -1 - x), "state.optimizer.state[0].exp_avg_sq"),
     "step negative": (tensor(f"{ADAM}.step", lambda x: torch.tensor(-1.0)), "state.optimizer.state[0].step"),
     "step not the generation": (tensor(f"{ADAM}.step", lambda x: x + 5), "state.optimizer.state[0].step"),
     "step infinite": (tensor(f"{ADAM}.step", lambda x: torch.tensor(float("inf"))), "state.optimizer.state[0].step"),
-    "optimizer entry missing": (lambda d, t: d["state"]["optimizer"]["state"]["__items__"][0][1].pop("exp_avg_sq"),
-                                "state.optimizer.state[0]"),
+    "optimizer entry missing": (
+        lambda d, t: d["state"]["optimizer"]["state"]["__items__"][0][1].pop("exp_avg_sq"),
+        "state.optimizer.state[0]",
+    ),
     "optimizer state emptied": (setter("state", "optimizer", "state", value={}), "state.optimizer.state"),
     "generation negative": (setter("generation", value=-1), "generation"),
     "generation beyond history": (setter("generation", value=7), "history"),
@@ -528,9 +607,16 @@ def fixture_mixture_run() -> Trainer:
 
     from evoes.policies import MLPPolicy
 
-    return Trainer(GMM(base="maxent", components=2, population_size=8, sigma=0.1, lr=0.05), "Pendulum-v1",
-                   policy=partial(MLPPolicy, hidden=(8,)), workers=0, horizon=15, seed=5, obs_probability=0.5,
-                   noise_table_size=4096)
+    return Trainer(
+        GMM(base="maxent", components=2, population_size=8, sigma=0.1, lr=0.05),
+        "Pendulum-v1",
+        policy=partial(MLPPolicy, hidden=(8,)),
+        workers=0,
+        horizon=15,
+        seed=5,
+        obs_probability=0.5,
+        noise_table_size=4096,
+    )
 
 
 def fixture_locomotion_run() -> Trainer:
@@ -540,9 +626,17 @@ def fixture_locomotion_run() -> Trainer:
 
     from evoes.policies import MLPPolicy
 
-    return Trainer(MaxEnt(population_size=8, sigma=0.05, lr=0.02), "evoes/HalfCheetah-v5",
-                   policy=partial(MLPPolicy, hidden=(16,)), workers=0, horizon=12, seed=2, engine="mujoco",
-                   obs_probability=0.5, noise_table_size=1 << 14)
+    return Trainer(
+        MaxEnt(population_size=8, sigma=0.05, lr=0.02),
+        "evoes/HalfCheetah-v5",
+        policy=partial(MLPPolicy, hidden=(16,)),
+        workers=0,
+        horizon=12,
+        seed=2,
+        engine="mujoco",
+        obs_probability=0.5,
+        noise_table_size=1 << 14,
+    )
 
 
 FIXTURES = {
@@ -571,8 +665,9 @@ def test_a_fixture_resumed_takes_its_recorded_next_step(name):
     resumed.fit(1, progress=False)
     reference = portable.recorded(path)
     assert resumed.generation == reference["generation"] == 3
-    torch.testing.assert_close(torch.tensor(portable.mean_of(resumed)), torch.tensor(reference["mean"]),
-                               rtol=portable.RTOL, atol=portable.ATOL)
+    torch.testing.assert_close(
+        torch.tensor(portable.mean_of(resumed)), torch.tensor(reference["mean"]), rtol=portable.RTOL, atol=portable.ATOL
+    )
     if portable.same_platform(reference):
         assert portable.mean_of(resumed) == reference["mean"]
     straight = make()
@@ -603,15 +698,26 @@ def test_the_tolerance_still_catches_a_changed_update():
     path, _ = FIXTURES["v2"]
     resumed = Trainer.load(path, workers=0)
     resumed.fit(1, progress=False)
-    changed = Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.0501), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
-                      workers=0, horizon=20, seed=3, obs_probability=0.5, noise_table_size=4096)
+    changed = Trainer(
+        MaxVar(population_size=8, sigma=0.1, lr=0.0501),
+        "CartPole-v1",
+        policy=partial(MLPPolicy, hidden=(8,)),
+        workers=0,
+        horizon=20,
+        seed=3,
+        obs_probability=0.5,
+        noise_table_size=4096,
+    )
     changed.fit(3, progress=False)
     with pytest.raises(AssertionError, match="population"):
         portable.assert_states_close(resumed, changed)
 
 
-@pytest.mark.parametrize("change", [{"horizon": 21}, {"obs_probability": 0.25}, {"noise_table_size": 8192}, {"seed": 4}],
-                         ids=lambda change: next(iter(change)))
+@pytest.mark.parametrize(
+    "change",
+    [{"horizon": 21}, {"obs_probability": 0.25}, {"noise_table_size": 8192}, {"seed": 4}],
+    ids=lambda change: next(iter(change)),
+)
 def test_the_settings_check_still_catches_a_changed_field(change):
     from functools import partial
 
@@ -619,13 +725,12 @@ def test_the_settings_check_still_catches_a_changed_field(change):
 
     loaded = Trainer.load(FIXTURES["v2"][0], workers=0)
     settings = {"workers": 0, "horizon": 20, "seed": 3, "obs_probability": 0.5, "noise_table_size": 4096, **change}
-    changed = Trainer(MaxVar(population_size=8, sigma=0.1, lr=0.05), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)),
-                      **settings)
+    changed = Trainer(
+        MaxVar(population_size=8, sigma=0.1, lr=0.05), "CartPole-v1", policy=partial(MLPPolicy, hidden=(8,)), **settings
+    )
     changed.fit(2, progress=False)
     with pytest.raises(AssertionError):
         portable.assert_same_settings(loaded, changed)
-
-
 
 
 # -- values a checkpoint hands to the env, and sizes it asks for -----------------------------------------
@@ -633,7 +738,9 @@ def test_the_settings_check_still_catches_a_changed_field(change):
 def cheetah(tmp_path_factory) -> pathlib.Path:
     """A generation of HalfCheetah with a linear policy, saved."""
     path = tmp_path_factory.mktemp("cheetah") / "cheetah.ckpt"
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy="linear", workers=0, horizon=2)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy="linear", workers=0, horizon=2
+    )
     trainer.fit(1, progress=False)
     trainer.save(path)
     return path
@@ -647,8 +754,9 @@ def with_env_kwargs(source, tmp_path, **kwargs) -> pathlib.Path:
     return path
 
 
-@pytest.mark.parametrize("value", ["/nonexistent/model.xml", "/etc/hostname", "../../model.xml", "~/model.xml",
-                                   "./half_cheetah.xml"])
+@pytest.mark.parametrize(
+    "value", ["/nonexistent/model.xml", "/etc/hostname", "../../model.xml", "~/model.xml", "./half_cheetah.xml"]
+)
 def test_an_env_file_outside_the_envs_package_is_refused_unless_passed(cheetah, tmp_path, value):
     path = with_env_kwargs(cheetah, tmp_path, xml_file=value)
     with pytest.raises(CheckpointError) as error:
@@ -663,19 +771,30 @@ def test_an_env_file_of_the_envs_own_assets_is_kept(cheetah, tmp_path):
     import gymnasium.envs.mujoco as assets
 
     for value in ("half_cheetah.xml", os.path.join(os.path.dirname(assets.__file__), "assets", "half_cheetah.xml")):
-        assert Trainer.load(with_env_kwargs(cheetah, tmp_path, xml_file=value), workers=0).env_kwargs["xml_file"] == value
+        assert (
+            Trainer.load(with_env_kwargs(cheetah, tmp_path, xml_file=value), workers=0).env_kwargs["xml_file"] == value
+        )
 
 
-@pytest.mark.parametrize("kwargs", [{"ctrl_cost_weight": "a"}, {"forward_reward_weight": [1, 2]}, {"no_such_argument": 1}])
+@pytest.mark.parametrize(
+    "kwargs", [{"ctrl_cost_weight": "a"}, {"forward_reward_weight": [1, 2]}, {"no_such_argument": 1}]
+)
 def test_an_env_kwarg_the_env_refuses_is_named_with_the_file(cheetah, tmp_path, kwargs):
     path = with_env_kwargs(cheetah, tmp_path, **kwargs)
     with pytest.raises(CheckpointError) as error:
         Trainer.load(path, workers=0)
-    assert str(error.value).startswith(f"{path}: cannot build the trainer it describes") and "'env.kwargs'" in str(error.value)
+    assert str(error.value).startswith(f"{path}: cannot build the trainer it describes") and "'env.kwargs'" in str(
+        error.value
+    )
 
 
-@pytest.mark.parametrize("edit, field", [(setter("block_size", value=10**9), "'block_size' 1,000,000,000"),
-                                         (setter("noise", "size", value=10**10), "'noise.size' 10,000,000,000")])
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (setter("block_size", value=10**9), "'block_size' 1,000,000,000"),
+        (setter("noise", "size", value=10**10), "'noise.size' 10,000,000,000"),
+    ],
+)
 def test_a_run_too_large_for_the_machine_names_the_file_and_field(tmp_path, monkeypatch, edit, field):
     from evoes.run import resources
 
@@ -704,12 +823,15 @@ def test_allow_pickle_that_is_not_a_bool_never_unpickles(pickled, value):
     assert not target.exists()
 
 
-@pytest.mark.parametrize("bad,words", [
-    ("/proc/evoes-run.ckpt", ["cannot be written", "no file can be created in /proc"]),
-    ("/proc/self/evoes/run.ckpt", ["cannot be written"]),
-    ("/sys/evoes-run.ckpt", ["cannot be written", "/sys"]),
-    ("/dev/null/run.ckpt", ["lies under /dev/null, which is a file"]),
-])
+@pytest.mark.parametrize(
+    "bad,words",
+    [
+        ("/proc/evoes-run.ckpt", ["cannot be written", "no file can be created in /proc"]),
+        ("/proc/self/evoes/run.ckpt", ["cannot be written"]),
+        ("/sys/evoes-run.ckpt", ["cannot be written", "/sys"]),
+        ("/dev/null/run.ckpt", ["lies under /dev/null, which is a file"]),
+    ],
+)
 def test_a_checkpoint_path_where_no_file_can_be_created_fails_before_the_first_generation(bad, words):
     trainer = Trainer(tiny(), ENV, init_params=[1.0], workers=0)
     raises(ValueError, lambda: trainer.fit(1, progress=False, checkpoint_path=bad), "checkpoint_path", *words)
@@ -724,7 +846,12 @@ def same_file(a, b) -> bool:
 
     x, y = pathlib.Path(a).read_bytes(), pathlib.Path(b).read_bytes()
     (n,), (m,) = struct.unpack("<Q", x[:8]), struct.unpack("<Q", y[:8])
-    return len(x) == len(y) and n == m and json.loads(x[8 : 8 + n]) == json.loads(y[8 : 8 + m]) and x[8 + n :] == y[8 + m :]
+    return (
+        len(x) == len(y)
+        and n == m
+        and json.loads(x[8 : 8 + n]) == json.loads(y[8 : 8 + m])
+        and x[8 + n :] == y[8 + m :]
+    )
 
 
 def test_a_save_serialises_once_and_writes_the_bytes_of_the_two_pass_container(tmp_path, monkeypatch):
@@ -738,9 +865,15 @@ def test_a_save_serialises_once_and_writes_the_bytes_of_the_two_pass_container(t
     trainer = MAKERS["gmm"](tmp_path)()
     trainer.fit(1, progress=False)
     description, tensors = checkpoint.encode(trainer.state_dict())
-    tensors = {**tensors, **{f"extra/{d}": torch.arange(3).to(d) for d in (torch.bool, torch.int8, torch.float16,
-                                                                              torch.bfloat16, torch.int32, torch.uint8)},
-               "extra/empty": torch.zeros(0), "extra/scalar": torch.tensor(2.5, dtype=torch.float64)}
+    tensors = {
+        **tensors,
+        **{
+            f"extra/{d}": torch.arange(3).to(d)
+            for d in (torch.bool, torch.int8, torch.float16, torch.bfloat16, torch.int32, torch.uint8)
+        },
+        "extra/empty": torch.zeros(0),
+        "extra/scalar": torch.tensor(2.5, dtype=torch.float64),
+    }
     calls = []
     real = container.save_tensors
     monkeypatch.setattr(container, "save_tensors", lambda *a, **k: calls.append(1) or real(*a, **k))
@@ -753,7 +886,10 @@ def test_a_save_serialises_once_and_writes_the_bytes_of_the_two_pass_container(t
     assert read_description == description and read_tensors.keys() == tensors.keys()
     assert all(torch.equal(read_tensors[k], t) and read_tensors[k].dtype == t.dtype for k, t in tensors.items())
     calls.clear()
-    odd = {**tensors, "extra/complex": torch.ones(2, dtype=torch.complex64)}  # placed by safetensors itself: serialised twice
+    odd = {
+        **tensors,
+        "extra/complex": torch.ones(2, dtype=torch.complex64),
+    }  # placed by safetensors itself: serialised twice
     checkpoint.write(tmp_path / "c.ckpt", description, odd)
     assert len(calls) == 2 and same_file(tmp_path / "c.ckpt", forge(tmp_path / "d.ckpt", json.dumps(description), odd))
 

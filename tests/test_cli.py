@@ -35,8 +35,13 @@ seed: 0
 generations: 2
 """
 
-INTERFERENCE = {"strategy": {"name": "maxent", "population_size": 8, "sigma": 0.5, "lr": 0.05},
-                "env": "evoes/InterferencePattern-v0", "init_params": [1.0], "workers": 0, "generations": 2}
+INTERFERENCE = {
+    "strategy": {"name": "maxent", "population_size": 8, "sigma": 0.5, "lr": 0.05},
+    "env": "evoes/InterferencePattern-v0",
+    "init_params": [1.0],
+    "workers": 0,
+    "generations": 2,
+}
 
 
 def config_file(tmp_path, config, name="run.yaml") -> str:
@@ -103,7 +108,10 @@ def test_train_refuses_a_used_run_directory_and_bad_configs(tmp_path, capsys):
     assert not os.path.exists(tmp_path / "other")
     assert main(["resume", str(tmp_path), "--quiet"]) == 2
     assert "not a run directory" in capsys.readouterr().err
-    for command in (["export", str(tmp_path / "missing"), "--out", "p.npz"], ["render", str(tmp_path), "--out", "v.mp4"]):
+    for command in (
+        ["export", str(tmp_path / "missing"), "--out", "p.npz"],
+        ["render", str(tmp_path), "--out", "v.mp4"],
+    ):
         assert main(command) == 2
         assert "no checkpoint at" in capsys.readouterr().err
 
@@ -114,8 +122,13 @@ def test_plot_draws_one_and_two_dimensional_runs(tmp_path, capsys):
     assert main(["plot", str(one)]) == 0
     image = matplotlib.image.imread(one / "plot.png")
     assert image.shape[0] > 100 and image.shape[1] > 300 and image.std() > 0
-    two = {"strategy": {"name": "gmm", "base": "maxvar", "components": 2, "population_size": 4, "sigma": 0.1},
-           "env": "evoes/PointMaze-v0", "horizon": 3, "workers": 0, "generations": 1}
+    two = {
+        "strategy": {"name": "gmm", "base": "maxvar", "components": 2, "population_size": 4, "sigma": 0.1},
+        "env": "evoes/PointMaze-v0",
+        "horizon": 3,
+        "workers": 0,
+        "generations": 1,
+    }
     run_dir = tmp_path / "two"
     assert main(["train", config_file(tmp_path, two, "two.yaml"), "--out", str(run_dir), "--quiet"]) == 0
     assert load_bcs(run_dir)[1][0].shape == (4, 2)
@@ -128,7 +141,9 @@ def test_plot_draws_one_and_two_dimensional_runs(tmp_path, capsys):
 def test_plot_reads_the_run_folders_of_the_benchmarks(tmp_path):
     from benchmarks import suite
 
-    make = lambda: Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    make = lambda: Trainer(
+        MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
+    )
     suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
     assert main(["plot", str(tmp_path / "bench")]) == 0
     assert matplotlib.image.imread(tmp_path / "bench" / "plot.png").std() > 0
@@ -137,7 +152,9 @@ def test_plot_reads_the_run_folders_of_the_benchmarks(tmp_path):
 def test_plot_evaluates_samples_of_the_final_population(tmp_path, capsys):
     from benchmarks import suite
 
-    make = lambda: Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0)
+    make = lambda: Trainer(
+        MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
+    )
     suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
     plain, sampled = tmp_path / "plain.png", tmp_path / "sampled.png"
     assert main(["plot", str(tmp_path / "bench"), "--out", str(plain)]) == 0
@@ -152,7 +169,9 @@ def test_list_shows_every_registry(capsys):
     register_behavior("cli_test_behaviour", lambda episode: np.zeros(1), overwrite=True)
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in STRATEGIES.names() + BEHAVIORS.names() + ["mlp", "linear", "constant", "evoes/Ant-v5", "evoes/PointMaze-v0"]:
+    for name in (
+        STRATEGIES.names() + BEHAVIORS.names() + ["mlp", "linear", "constant", "evoes/Ant-v5", "evoes/PointMaze-v0"]
+    ):
         assert name in out
     assert "cli_test_behaviour" in out
     assert "``" not in out and "final x position (info x_position" in out  # plain text, not reST
@@ -181,9 +200,22 @@ def test_every_shipped_config_builds(tmp_path):
     split GMM start from a checkpoint, given here by a tiny Ant run."""
     root = os.path.join(os.path.dirname(__file__), "..", "configs")
     names = sorted(f for f in os.listdir(root) if f.endswith(".yaml"))
-    assert {"interference-maxvar.yaml", "interference-maxent.yaml", "cheetah.yaml", "ant.yaml", "adaptation.yaml", "gmm.yaml"} <= set(names)
+    assert {
+        "interference-maxvar.yaml",
+        "interference-maxent.yaml",
+        "cheetah.yaml",
+        "ant.yaml",
+        "adaptation.yaml",
+        "gmm.yaml",
+    } <= set(names)
     source = tmp_path / "ant"
-    tiny = {"strategy": {"name": "maxent", "population_size": 4}, "env": "evoes/Ant-v5", "horizon": 2, "workers": 0, "generations": 1}
+    tiny = {
+        "strategy": {"name": "maxent", "population_size": 4},
+        "env": "evoes/Ant-v5",
+        "horizon": 2,
+        "workers": 0,
+        "generations": 1,
+    }
     assert main(["train", config_file(tmp_path, tiny, "tiny.yaml"), "--out", str(source), "--quiet"]) == 0
     from evoes.cli import config as configs
 
@@ -225,7 +257,9 @@ def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
     import torch
 
     def make():
-        return Trainer(MaxVar(population_size=8, sigma=0.1), "Pendulum-v1", policy="linear", workers=0, horizon=10, seed=4)
+        return Trainer(
+            MaxVar(population_size=8, sigma=0.1), "Pendulum-v1", policy="linear", workers=0, horizon=10, seed=4
+        )
 
     straight = make()
     straight.fit(3, progress=False)
@@ -233,8 +267,17 @@ def test_a_python_run_with_log_dir_resumes_from_the_command_line(tmp_path):
     started = make()
     started.fit(2, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
     written = yaml.safe_load((run_dir / "config.yaml").read_text())
-    assert written["strategy"]["name"] == "maxvar" and written["strategy"]["sigma"] == 0.1 and written["policy"] == "linear"
-    assert (written["env"], written["horizon"], written["seed"], written["generations"]) == ({"id": "Pendulum-v1", "kwargs": {}}, 10, 4, 2)
+    assert (
+        written["strategy"]["name"] == "maxvar"
+        and written["strategy"]["sigma"] == 0.1
+        and written["policy"] == "linear"
+    )
+    assert (written["env"], written["horizon"], written["seed"], written["generations"]) == (
+        {"id": "Pendulum-v1", "kwargs": {}},
+        10,
+        4,
+        2,
+    )
     assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 0
     resumed = Trainer.load(run_dir / "checkpoint.evoes")
     assert resumed.generation == 3 and torch.equal(resumed.population.mean, straight.population.mean)
@@ -257,7 +300,10 @@ def test_ctrl_c_during_train_keeps_the_checkpoint_and_says_how_to_resume(tmp_pat
     capsys.readouterr()
     assert main(["train", config, "--out", str(cut), "--quiet"]) == 130
     err = capsys.readouterr().err
-    assert err.strip() == f"evoes: interrupted after generation 2: `evoes resume {cut}` goes on (checkpoint {cut / 'checkpoint.evoes'})"
+    assert (
+        err.strip()
+        == f"evoes: interrupted after generation 2: `evoes resume {cut}` goes on (checkpoint {cut / 'checkpoint.evoes'})"
+    )
     monkeypatch.setattr(Trainer, "_evaluate", evaluate)
     assert main(["resume", str(cut), "--quiet"]) == 0
     a, b = Trainer.load(straight / "checkpoint.evoes", workers=0), Trainer.load(cut / "checkpoint.evoes", workers=0)
@@ -270,15 +316,20 @@ def test_ctrl_c_during_train_keeps_the_checkpoint_and_says_how_to_resume(tmp_pat
 def small_run(tmp_path):
     run_dir = tmp_path / "run"
     Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0).fit(
-        2, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
+        2, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes"
+    )
     return run_dir
 
 
 def test_plot_prints_the_path_it_wrote(small_run, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     os.mkdir("figures")
-    for out, written in (("figures", os.path.join("figures", "plot.png")), ("noext", "noext.png"), ("f.pdf", "f.pdf"),
-                         (None, str(small_run / "plot.png"))):
+    for out, written in (
+        ("figures", os.path.join("figures", "plot.png")),
+        ("noext", "noext.png"),
+        ("f.pdf", "f.pdf"),
+        (None, str(small_run / "plot.png")),
+    ):
         assert main(["plot", str(small_run), *(["--out", out] if out else [])]) == 0
         assert capsys.readouterr().out.strip() == written and os.path.isfile(written)
     assert not os.path.exists("figures.png") and not os.path.exists("noext")
@@ -301,8 +352,11 @@ def test_what_a_command_reads_is_bounded(small_run, capsys, monkeypatch):
     assert f"history.jsonl: line 3 is longer than the {limit} bytes a line may have" in capsys.readouterr().err
     monkeypatch.setattr(bounded_reads, "LINE_BYTES", 2**20)
     monkeypatch.setattr(run_folder, "BCS_BYTES", 1000)
-    np.savez_compressed(small_run / "bcs" / "gen_0002.npz", bc=np.zeros((1000, 1), dtype=np.float32),
-                        component=np.zeros(1000, dtype=np.int8))  # compresses to ~100 bytes
+    np.savez_compressed(
+        small_run / "bcs" / "gen_0002.npz",
+        bc=np.zeros((1000, 1), dtype=np.float32),
+        component=np.zeros(1000, dtype=np.int8),
+    )  # compresses to ~100 bytes
     assert main(["plot", str(small_run)]) == 2
     assert "gen_0002.npz unpacks to" in capsys.readouterr().err
 
@@ -319,12 +373,23 @@ def test_an_error_line_is_bounded(capsys):
     from evoes.cli import MESSAGE_LIMIT, one_line
 
     line = one_line(ValueError("x" * 10**6 + " the end"))
-    assert len(line) < MESSAGE_LIMIT + 100 and line.startswith("xxx") and "the end" in line and "1,000,008 characters" in line
+    assert (
+        len(line) < MESSAGE_LIMIT + 100
+        and line.startswith("xxx")
+        and "the end" in line
+        and "1,000,008 characters" in line
+    )
 
 
 # -- resume: every value checked where it is read, and blamed on the file it came from -----------------
-CARTPOLE = {"strategy": {"name": "maxvar", "population_size": 4, "sigma": 0.1}, "env": "CartPole-v1", "horizon": 5,
-            "policy": "linear", "workers": 0, "generations": 1}
+CARTPOLE = {
+    "strategy": {"name": "maxvar", "population_size": 4, "sigma": 0.1},
+    "env": "CartPole-v1",
+    "horizon": 5,
+    "policy": "linear",
+    "workers": 0,
+    "generations": 1,
+}
 
 
 @pytest.fixture
@@ -340,15 +405,18 @@ def edited(run_dir, text, old, new):
     (run_dir / "config.yaml").write_text(text.replace(old, new, 1))
 
 
-@pytest.mark.parametrize("old, new, key", [
-    ("  sigma: 0.1", "  sigma: 0.5", "strategy.sigma"),
-    ("  population_size: 4", "  population_size: 6", "strategy.population_size"),
-    ("seed: 0", "seed: 3", "seed"),
-    ("horizon: 5", "horizon: 7", "horizon"),
-    ("policy: linear", "policy: mlp", "policy.name"),
-    ("obs_probability: 0.01", "obs_probability: 0.5", "obs_probability"),
-    ("  kwargs: {}", "  kwargs: {sutton_barto_reward: true}", "env.kwargs"),
-])
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("  sigma: 0.1", "  sigma: 0.5", "strategy.sigma"),
+        ("  population_size: 4", "  population_size: 6", "strategy.population_size"),
+        ("seed: 0", "seed: 3", "seed"),
+        ("horizon: 5", "horizon: 7", "horizon"),
+        ("policy: linear", "policy: mlp", "policy.name"),
+        ("obs_probability: 0.01", "obs_probability: 0.5", "obs_probability"),
+        ("  kwargs: {}", "  kwargs: {sutton_barto_reward: true}", "env.kwargs"),
+    ],
+)
 @pytest.mark.parametrize("more", [[], ["--generations", "1"]])
 def test_a_config_edit_the_checkpoint_would_override_is_refused_not_kept(trained, capsys, old, new, key, more):
     run_dir, text = trained
@@ -360,18 +428,21 @@ def test_a_config_edit_the_checkpoint_would_override_is_refused_not_kept(trained
     assert (run_dir / "config.yaml").read_text() == text.replace(old, new, 1)  # not rewritten with --generations
 
 
-@pytest.mark.parametrize("old, new, key", [
-    ("generations: 1", "generations: -4", "generations must be positive"),
-    ("checkpoint_every: 1", "checkpoint_every: 0", "checkpoint_every must be positive"),
-    ("seconds: null", "seconds: -1", "seconds must be positive"),
-    ("env_steps: null", "env_steps: 0", "env_steps must be positive"),
-    ("engine: gymnasium", "engine: warp", "engine must be one of"),
-    ("backend: serial", "backend: nope", "backend must be one of"),
-    ("worker_timeout: 600.0", "worker_timeout: -1", "worker_timeout must be positive"),
-    ("ray_address: null", "ray_address: bad addr", "ray_address must be"),
-    ("ray_connect_timeout: 30.0", "ray_connect_timeout: 0", "ray_connect_timeout must be positive"),
-    ("engine_threads: 1", "engine_threads: 0", "engine_threads must be positive"),
-])
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("generations: 1", "generations: -4", "generations must be positive"),
+        ("checkpoint_every: 1", "checkpoint_every: 0", "checkpoint_every must be positive"),
+        ("seconds: null", "seconds: -1", "seconds must be positive"),
+        ("env_steps: null", "env_steps: 0", "env_steps must be positive"),
+        ("engine: gymnasium", "engine: warp", "engine must be one of"),
+        ("backend: serial", "backend: nope", "backend must be one of"),
+        ("worker_timeout: 600.0", "worker_timeout: -1", "worker_timeout must be positive"),
+        ("ray_address: null", "ray_address: bad addr", "ray_address must be"),
+        ("ray_connect_timeout: 30.0", "ray_connect_timeout: 0", "ray_connect_timeout must be positive"),
+        ("engine_threads: 1", "engine_threads: 0", "engine_threads must be positive"),
+    ],
+)
 def test_a_bad_value_in_config_yaml_is_blamed_on_config_yaml(trained, capsys, old, new, key):
     run_dir, text = trained
     edited(run_dir, text, old, new)
@@ -380,8 +451,16 @@ def test_a_bad_value_in_config_yaml_is_blamed_on_config_yaml(trained, capsys, ol
     assert f"error: {run_dir / 'config.yaml'}: {key}" in err and "checkpoint.evoes" not in err, err
 
 
-@pytest.mark.parametrize("name, replace", [("history.jsonl", "dir"), ("progress.csv", "dir"), ("bcs", "file"),
-                                           ("by_env_steps", "file"), ("config.yaml.tmp", None)])
+@pytest.mark.parametrize(
+    "name, replace",
+    [
+        ("history.jsonl", "dir"),
+        ("progress.csv", "dir"),
+        ("bcs", "file"),
+        ("by_env_steps", "file"),
+        ("config.yaml.tmp", None),
+    ],
+)
 def test_the_run_folders_layout_is_checked_before_the_first_generation(trained, capsys, name, replace):
     import shutil
 
@@ -396,10 +475,13 @@ def test_the_run_folders_layout_is_checked_before_the_first_generation(trained, 
     before = sorted(os.listdir(run_dir))
     assert main(["resume", str(run_dir), "--generations", "1", "--quiet"]) == 2
     assert f"{path} is not a {'file' if replace == 'dir' else 'directory'}" in capsys.readouterr().err
-    assert sorted(os.listdir(run_dir)) == before and Trainer.load(run_dir / "checkpoint.evoes", workers=0).generation == 1
+    assert (
+        sorted(os.listdir(run_dir)) == before and Trainer.load(run_dir / "checkpoint.evoes", workers=0).generation == 1
+    )
     with pytest.raises(ValueError, match=f"{path} is not a"):
         Trainer(MaxVar(population_size=4), "CartPole-v1", policy="linear", horizon=3, workers=0).fit(
-            1, progress=False, log_dir=run_dir)
+            1, progress=False, log_dir=run_dir
+        )
 
 
 def test_resume_says_a_folder_does_not_exist_or_was_trained_on_a_factory(tmp_path, capsys):
@@ -409,66 +491,144 @@ def test_resume_says_a_folder_does_not_exist_or_was_trained_on_a_factory(tmp_pat
     assert f"{tmp_path / 'nothere'} does not exist" in capsys.readouterr().err
     run_dir = tmp_path / "pm"
     Trainer(MaxVar(population_size=4, sigma=0.1), lambda: gym.make("Pendulum-v1"), horizon=5, workers=0).fit(
-        1, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes")
+        1, progress=False, log_dir=run_dir, checkpoint_path=run_dir / "checkpoint.evoes"
+    )
     assert main(["resume", str(run_dir), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert "was trained on an env instance or factory" in err and f"Trainer.load({str(run_dir)!r}, env=YOUR_ENV).fit()" in err
+    assert (
+        "was trained on an env instance or factory" in err
+        and f"Trainer.load({str(run_dir)!r}, env=YOUR_ENV).fit()" in err
+    )
     assert "must be a Gymnasium id" not in err
     assert Trainer.load(run_dir, env=lambda: gym.make("Pendulum-v1"), workers=0).generation == 1
 
 
 # The CLI: each case is (files to write in tmp_path, argv, words of the one line on stderr).
-RUN = ("strategy: {name: maxvar, population_size: 4, sigma: 0.5, lr: 0.05}\nenv: evoes/InterferencePattern-v0\n"
-       "init_params: [1.0]\nworkers: 0\n")
+RUN = (
+    "strategy: {name: maxvar, population_size: 4, sigma: 0.5, lr: 0.05}\nenv: evoes/InterferencePattern-v0\n"
+    "init_params: [1.0]\nworkers: 0\n"
+)
 
 
 LAUGHS = "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10)}]\n" for i in range(1, 8))
 
 
 CLI_CASES = {
-    "generations 0": ({"run.yaml": RUN + "generations: 0\n"}, ["train", "run.yaml"], ["run.yaml", "generations must be positive"]),
+    "generations 0": (
+        {"run.yaml": RUN + "generations: 0\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "generations must be positive"],
+    ),
     "env_steps 0": ({"run.yaml": RUN + "env_steps: 0\n"}, ["train", "run.yaml"], ["run.yaml", "env_steps"]),
-    "checkpoint_every 0": ({"run.yaml": RUN + "generations: 1\ncheckpoint_every: 0\n"}, ["train", "run.yaml"],
-                           ["run.yaml", "checkpoint_every must be positive"]),
-    "generations 0 by --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "generations=0"],
-                               ["run.yaml", "generations must be positive"]),
-    "duplicate top-level key": ({"run.yaml": RUN + "generations: 1\nworkers: 2\n"}, ["train", "run.yaml"],
-                                ["run.yaml", "the key 'workers' is given twice", "line 6"]),
-    "duplicate key in a section": ({"run.yaml": RUN.replace("lr: 0.05", "lr: 0.05, sigma: 2") + "generations: 1\n"},
-                                   ["train", "run.yaml"], ["run.yaml", "the key 'sigma' is given twice"]),
-    "duplicate key in --set": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--set", "env={id: a, id: b}"],
-                               ["--set", "the key 'id' is given twice"]),
-    "alias bomb": ({"run.yaml": "l0: &l0 [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n" + LAUGHS + RUN.replace("[1.0]", "*l7")},
-                   ["train", "run.yaml"], ["run.yaml", "aliases expand to more than 1,000,000 values"]),
-    "recursive alias": ({"run.yaml": RUN.replace("[1.0]", "&a [*a]") + "generations: 1\n"}, ["train", "run.yaml"],
-                        ["run.yaml", "an alias refers to a node that contains it"]),
-    "deep nesting": ({"run.yaml": RUN + "generations: 1\nseed: " + "[" * 5000 + "]" * 5000 + "\n"}, ["train", "run.yaml"],
-                     ["run.yaml", "nested more than 64 levels deep"]),
+    "checkpoint_every 0": (
+        {"run.yaml": RUN + "generations: 1\ncheckpoint_every: 0\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "checkpoint_every must be positive"],
+    ),
+    "generations 0 by --set": (
+        {"run.yaml": RUN + "generations: 1\n"},
+        ["train", "run.yaml", "--set", "generations=0"],
+        ["run.yaml", "generations must be positive"],
+    ),
+    "duplicate top-level key": (
+        {"run.yaml": RUN + "generations: 1\nworkers: 2\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "the key 'workers' is given twice", "line 6"],
+    ),
+    "duplicate key in a section": (
+        {"run.yaml": RUN.replace("lr: 0.05", "lr: 0.05, sigma: 2") + "generations: 1\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "the key 'sigma' is given twice"],
+    ),
+    "duplicate key in --set": (
+        {"run.yaml": RUN + "generations: 1\n"},
+        ["train", "run.yaml", "--set", "env={id: a, id: b}"],
+        ["--set", "the key 'id' is given twice"],
+    ),
+    "alias bomb": (
+        {"run.yaml": "l0: &l0 [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n" + LAUGHS + RUN.replace("[1.0]", "*l7")},
+        ["train", "run.yaml"],
+        ["run.yaml", "aliases expand to more than 1,000,000 values"],
+    ),
+    "recursive alias": (
+        {"run.yaml": RUN.replace("[1.0]", "&a [*a]") + "generations: 1\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "an alias refers to a node that contains it"],
+    ),
+    "deep nesting": (
+        {"run.yaml": RUN + "generations: 1\nseed: " + "[" * 5000 + "]" * 5000 + "\n"},
+        ["train", "run.yaml"],
+        ["run.yaml", "nested more than 64 levels deep"],
+    ),
     "invalid YAML": ({"run.yaml": "strategy: [\n"}, ["train", "run.yaml"], ["run.yaml is not valid YAML", "line 2"]),
     "binary config": ({"run.yaml": bytes(range(256)) * 4}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
     "NUL bytes": ({"run.yaml": b"strategy: maxvar\x00\n"}, ["train", "run.yaml"], ["run.yaml is not a text file"]),
     "directory config": ({"conf/a": ""}, ["train", "conf"], ["conf is a directory, not a config file"]),
-    "unwritable run directory": ({"run.yaml": RUN + "generations: 1\n"}, ["train", "run.yaml", "--out", "/proc/evoes-run"],
-                                 ["checkpoint_path /proc/evoes-run/checkpoint.evoes cannot be written"]),
-    "export --out a directory": ({"out/a": ""}, ["export", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
-    "render --out a directory": ({"out/a": ""}, ["render", str(FIXTURE), "--out", "out"], ["--out", "out is a directory"]),
-    "export a binary file": ({"x.ckpt": bytes(range(256))}, ["export", "x.ckpt", "--out", "p.npz"], ["x.ckpt: not an evoes checkpoint"]),
-    "export a tampered file": ({"x.ckpt": "generation=-1"}, ["export", "x.ckpt", "--out", "p.npz"],
-                               ["x.ckpt: the field 'generation' must be non-negative"]),
-    "render a tampered file": ({"x.ckpt": "horizon=0"}, ["render", "x.ckpt", "--out", "v.mp4"], ["x.ckpt: the field 'horizon'"]),
-    "resume a tampered run": ({"run/x": "run", "run/checkpoint.evoes": "observation.clip=-1"}, ["resume", "run"],
-                              ["checkpoint.evoes: the field 'observation.clip'"]),
-    "resume a nesting bomb": ({"run/x": "run", "run/checkpoint.evoes": "deep"}, ["resume", "run"],
-                              ["checkpoint.evoes: its description nests arrays or objects more than 64 deep"]),
-    "plot a history that is not JSON lines": ({"run/history.jsonl": '{"generation": 0}\nnot json\n'}, ["plot", "run"],
-                                              ["run/history.jsonl: line 2 is not a history record"]),
-    "plot a history nested without bound": ({"run/history.jsonl": "[" * 100_000 + "]" * 100_000 + "\n"}, ["plot", "run"],
-                                            ["run/history.jsonl: line 1 is not a history record"]),
-    "plot a binary history": ({"run/history.jsonl": bytes(range(256))}, ["plot", "run"], ["run/history.jsonl: not a history", "UTF-8"]),
-    "plot a BC file that is not one": ({"run/bcs/gen_0000.npz": b"PK\x03\x04 not a zip"}, ["plot", "run"],
-                                       ["run/bcs/gen_0000.npz: not a BC file"]),
-    "resume a run whose config repeats a key": ({"run/x": "run", "run/config.yaml": RUN + "generations: 1\ngenerations: 2\n"},
-                                                ["resume", "run"], ["config.yaml: the key 'generations' is given twice"]),
+    "unwritable run directory": (
+        {"run.yaml": RUN + "generations: 1\n"},
+        ["train", "run.yaml", "--out", "/proc/evoes-run"],
+        ["checkpoint_path /proc/evoes-run/checkpoint.evoes cannot be written"],
+    ),
+    "export --out a directory": (
+        {"out/a": ""},
+        ["export", str(FIXTURE), "--out", "out"],
+        ["--out", "out is a directory"],
+    ),
+    "render --out a directory": (
+        {"out/a": ""},
+        ["render", str(FIXTURE), "--out", "out"],
+        ["--out", "out is a directory"],
+    ),
+    "export a binary file": (
+        {"x.ckpt": bytes(range(256))},
+        ["export", "x.ckpt", "--out", "p.npz"],
+        ["x.ckpt: not an evoes checkpoint"],
+    ),
+    "export a tampered file": (
+        {"x.ckpt": "generation=-1"},
+        ["export", "x.ckpt", "--out", "p.npz"],
+        ["x.ckpt: the field 'generation' must be non-negative"],
+    ),
+    "render a tampered file": (
+        {"x.ckpt": "horizon=0"},
+        ["render", "x.ckpt", "--out", "v.mp4"],
+        ["x.ckpt: the field 'horizon'"],
+    ),
+    "resume a tampered run": (
+        {"run/x": "run", "run/checkpoint.evoes": "observation.clip=-1"},
+        ["resume", "run"],
+        ["checkpoint.evoes: the field 'observation.clip'"],
+    ),
+    "resume a nesting bomb": (
+        {"run/x": "run", "run/checkpoint.evoes": "deep"},
+        ["resume", "run"],
+        ["checkpoint.evoes: its description nests arrays or objects more than 64 deep"],
+    ),
+    "plot a history that is not JSON lines": (
+        {"run/history.jsonl": '{"generation": 0}\nnot json\n'},
+        ["plot", "run"],
+        ["run/history.jsonl: line 2 is not a history record"],
+    ),
+    "plot a history nested without bound": (
+        {"run/history.jsonl": "[" * 100_000 + "]" * 100_000 + "\n"},
+        ["plot", "run"],
+        ["run/history.jsonl: line 1 is not a history record"],
+    ),
+    "plot a binary history": (
+        {"run/history.jsonl": bytes(range(256))},
+        ["plot", "run"],
+        ["run/history.jsonl: not a history", "UTF-8"],
+    ),
+    "plot a BC file that is not one": (
+        {"run/bcs/gen_0000.npz": b"PK\x03\x04 not a zip"},
+        ["plot", "run"],
+        ["run/bcs/gen_0000.npz: not a BC file"],
+    ),
+    "resume a run whose config repeats a key": (
+        {"run/x": "run", "run/config.yaml": RUN + "generations: 1\ngenerations: 2\n"},
+        ["resume", "run"],
+        ["config.yaml: the key 'generations' is given twice"],
+    ),
 }
 
 
@@ -477,7 +637,11 @@ def _tampered(path: pathlib.Path, edit: str) -> None:
     a description nested 400 levels, either with its checksum recomputed."""
     description, tensors = checkpoint.read(FIXTURE)
     if edit == "deep":
-        forge(path, json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400), tensors)
+        forge(
+            path,
+            json.dumps({**description, "history": [{"x": [[[[]]]]}]}).replace("[[[[]]]]", "[" * 400 + "]" * 400),
+            tensors,
+        )
         return
     keys, _, value = edit.partition("=")
     node = description
@@ -504,9 +668,11 @@ def _write_case(tmp_path, files: dict) -> None:
 
 def write_run(tmp_path) -> pathlib.Path:
     path = tmp_path / "good.yaml"
-    path.write_text("strategy: {name: maxvar, population_size: 8, sigma: 0.1, lr: 0.05}\nenv: CartPole-v1\n"
-                    "policy: {name: mlp, hidden: [8]}\nhorizon: 20\nseed: 3\nobs_probability: 0.5\n"
-                    "noise_table_size: 4096\nworkers: 0\ngenerations: 2\n")
+    path.write_text(
+        "strategy: {name: maxvar, population_size: 8, sigma: 0.1, lr: 0.05}\nenv: CartPole-v1\n"
+        "policy: {name: mlp, hidden: [8]}\nhorizon: 20\nseed: 3\nobs_probability: 0.5\n"
+        "noise_table_size: 4096\nworkers: 0\ngenerations: 2\n"
+    )
     return path
 
 
@@ -530,7 +696,9 @@ def test_no_traceback_reaches_the_terminal_from_the_command(tmp_path):
     _tampered(tmp_path / "x.ckpt", "deep")
     (tmp_path / "dup.yaml").write_text("strategy: maxvar\nstrategy: maxent\n")
     for argv in (["export", "x.ckpt", "--out", "p.npz"], ["train", "dup.yaml"], ["train", "."]):
-        done = subprocess.run([sys.executable, "-m", "evoes", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-m", "evoes", *argv], cwd=tmp_path, capture_output=True, text=True, timeout=120
+        )
         assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
         assert argv[1] in done.stderr or argv[1] == "." and "is a directory" in done.stderr
 
@@ -552,7 +720,10 @@ def test_train_encodes_the_checkpoint_once_before_the_first_generation_and_once_
     monkeypatch.setattr(checkpoint, "encode", counted_encode)
     monkeypatch.setattr(container, "save_tensors", lambda *a, **k: calls["serialise"].append(1) or serialise(*a, **k))
     assert main(["train", config_file(tmp_path, INTERFERENCE), "--out", str(tmp_path / "run"), "--quiet"]) == 0
-    assert calls == {"encode": [0, 1, 2], "serialise": [1, 1]}  # the check at generation 0, then a save after each generation
+    assert calls == {
+        "encode": [0, 1, 2],
+        "serialise": [1, 1],
+    }  # the check at generation 0, then a save after each generation
 
 
 def test_train_and_fit_with_a_log_dir_write_one_config_the_same_way(tmp_path):
@@ -569,4 +740,9 @@ def test_train_and_fit_with_a_log_dir_write_one_config_the_same_way(tmp_path):
     cli, python = (yaml.safe_load((tmp_path / name / "config.yaml").read_text()) for name in ("cli", "python"))
     assert list(cli) == list(python)
     assert {key for key in cli if cli[key] != python[key]} == {"init_params"}
-    assert (cli["init_params"], python["init_params"], cli["generations"], cli["checkpoint_every"]) == ([1.0], None, 2, 2)
+    assert (cli["init_params"], python["init_params"], cli["generations"], cli["checkpoint_every"]) == (
+        [1.0],
+        None,
+        2,
+        2,
+    )

@@ -12,8 +12,12 @@ from evoes.cli import safe_yaml
 from evoes.cli.config import ConfigError
 from evoes.strategies import STRATEGIES
 
-BASE = {"strategy": {"name": "maxvar", "population_size": 4, "sigma": 0.5}, "env": "evoes/InterferencePattern-v0",
-        "workers": 0, "generations": 1}
+BASE = {
+    "strategy": {"name": "maxvar", "population_size": 4, "sigma": 0.5},
+    "env": "evoes/InterferencePattern-v0",
+    "workers": 0,
+    "generations": 1,
+}
 
 
 def write(tmp_path, config, name="run.yaml"):
@@ -39,7 +43,9 @@ def test_strategy_keys_follow_the_class_signatures(tmp_path):
     with pytest.raises(ConfigError, match=r"'strategy.kernel_sigma'.*did you mean 'kernel_std'\?.*population_size"):
         read(tmp_path, {**BASE, "strategy": {"name": "maxent", "kernel_sigma": 1.0}})
     maxent = configs.strategy_parameters(STRATEGIES.get("maxent"), {})
-    assert {"kernel_std", "kernel", "bc_normalizer"} | set(inspect.signature(Strategy.__init__).parameters) - {"self"} <= set(maxent) | {"self"}
+    assert {"kernel_std", "kernel", "bc_normalizer"} | set(inspect.signature(Strategy.__init__).parameters) - {
+        "self"
+    } <= set(maxent) | {"self"}
     # A mixture takes its own arguments plus those of the base strategy it names.
     with_maxent = configs.strategy_parameters(STRATEGIES.get("gmm"), {"base": "maxent"})
     with_maxvar = configs.strategy_parameters(STRATEGIES.get("gmm"), {"base": "maxvar"})
@@ -72,9 +78,13 @@ def test_wrong_types_are_refused_with_the_expected_type(tmp_path):
 
 
 def test_unknown_names_list_the_known_ones(tmp_path):
-    with pytest.raises(ConfigError, match=r"unknown strategy 'maxentt' \(did you mean 'maxent'\?\); known: gmm, gmm-split, maxent"):
+    with pytest.raises(
+        ConfigError, match=r"unknown strategy 'maxentt' \(did you mean 'maxent'\?\); known: gmm, gmm-split, maxent"
+    ):
         read(tmp_path, {**BASE, "strategy": "maxentt"})
-    with pytest.raises(ConfigError, match=r"unknown Gymnasium id 'evoes/HalfCheetah-v4' \(did you mean 'evoes/HalfCheetah-v5'\?\)"):
+    with pytest.raises(
+        ConfigError, match=r"unknown Gymnasium id 'evoes/HalfCheetah-v4' \(did you mean 'evoes/HalfCheetah-v5'\?\)"
+    ):
         read(tmp_path, {**BASE, "env": "evoes/HalfCheetah-v4"})
     with pytest.raises(ConfigError, match=r"behavior: unknown behaviour 'final_z'.*final_x"):
         read(tmp_path, {**BASE, "behavior": "final_z"})
@@ -88,12 +98,16 @@ def test_unknown_names_list_the_known_ones(tmp_path):
 
 def test_value_errors_of_the_constructors_name_the_file(tmp_path):
     config = read(tmp_path, {**BASE, "strategy": {"name": "maxent", "kernel": "cauchy"}})
-    with pytest.raises(ConfigError, match=r"run.yaml: strategy: kernel must be one of 'gaussian', 'authors'; got 'cauchy'"):
+    with pytest.raises(
+        ConfigError, match=r"run.yaml: strategy: kernel must be one of 'gaussian', 'authors'; got 'cauchy'"
+    ):
         configs.build_trainer(config, "run.yaml")
 
 
 def test_overrides_reach_into_sections(tmp_path):
-    config = read(tmp_path, BASE, ["strategy.sigma=0.25", "seed=3", "env.kwargs.bound=50", "policy=constant", "policy.init=2.0"])
+    config = read(
+        tmp_path, BASE, ["strategy.sigma=0.25", "seed=3", "env.kwargs.bound=50", "policy=constant", "policy.init=2.0"]
+    )
     assert config["strategy"]["sigma"] == 0.25 and config["seed"] == 3
     assert config["env"] == {"id": "evoes/InterferencePattern-v0", "kwargs": {"bound": 50}}
     trainer = configs.build_trainer(config, "run.yaml")
@@ -118,7 +132,9 @@ def test_backend_and_engine_reach_trainer_only_when_set(tmp_path):
     if "backend" in configs.trainer_parameters():
         assert configs.trainer_arguments(config, "run.yaml")["backend"] == "serial"
     else:
-        with pytest.raises(ConfigError, match=r"run.yaml: backend: this version of evoes's Trainer takes no backend= argument"):
+        with pytest.raises(
+            ConfigError, match=r"run.yaml: backend: this version of evoes's Trainer takes no backend= argument"
+        ):
             configs.trainer_arguments(config, "run.yaml")
 
 
@@ -135,9 +151,11 @@ def test_resolved_config_fills_in_the_defaults_and_reads_back(tmp_path):
 
 
 def test_anchors_aliases_and_merge_keys_still_read(tmp_path):
-    text = ("defaults: &defaults {name: maxvar, population_size: 4, sigma: 0.5}\n"
-            "strategy: {<<: *defaults, sigma: 0.25}\n"  # a merged key overridden: not a duplicate
-            "env: evoes/InterferencePattern-v0\nworkers: 0\ngenerations: 1\n")
+    text = (
+        "defaults: &defaults {name: maxvar, population_size: 4, sigma: 0.5}\n"
+        "strategy: {<<: *defaults, sigma: 0.25}\n"  # a merged key overridden: not a duplicate
+        "env: evoes/InterferencePattern-v0\nworkers: 0\ngenerations: 1\n"
+    )
     document = configs.load_yaml(text, "run.yaml")
     assert document["strategy"] == {"name": "maxvar", "population_size": 4, "sigma": 0.25}
 
@@ -152,7 +170,11 @@ def test_the_expanded_size_is_counted_with_aliases_and_bounded(monkeypatch):
 
 
 def test_duplicate_keys_are_refused_at_any_depth_naming_the_key_and_line(tmp_path):
-    for text, key, line in (("a: 1\na: 2\n", "a", 2), ("s: {x: 1, y: {z: 1, z: 2}}\n", "z", 1), ("- {1: a, 1: b}\n", 1, 1)):
+    for text, key, line in (
+        ("a: 1\na: 2\n", "a", 2),
+        ("s: {x: 1, y: {z: 1, z: 2}}\n", "z", 1),
+        ("- {1: a, 1: b}\n", 1, 1),
+    ):
         with pytest.raises(ConfigError, match=rf"c.yaml: the key {key!r} is given twice \(line {line}, "):
             configs.load_yaml(text, "c.yaml")
 
@@ -168,17 +190,42 @@ def test_a_config_is_read_up_to_a_bound(tmp_path, monkeypatch):
         configs.read(path)
 
 
-ALIASED = ("&e [" + ", ".join(["&d [" + ", ".join(["&c [" + ", ".join(["&b [" + ", ".join(
-    ["&a [" + ", ".join(["xxxxxxxxxx"] * 8) + "]"] + ["*a"] * 7) + "]"] + ["*b"] * 7) + "]"] + ["*c"] * 7) + "]"]
-    + ["*d"] * 7) + "]")
+ALIASED = (
+    "&e ["
+    + ", ".join(
+        [
+            "&d ["
+            + ", ".join(
+                [
+                    "&c ["
+                    + ", ".join(
+                        ["&b [" + ", ".join(["&a [" + ", ".join(["xxxxxxxxxx"] * 8) + "]"] + ["*a"] * 7) + "]"]
+                        + ["*b"] * 7
+                    )
+                    + "]"
+                ]
+                + ["*c"] * 7
+            )
+            + "]"
+        ]
+        + ["*d"] * 7
+    )
+    + "]"
+)
 
 
-@pytest.mark.parametrize("body", ["strategy: *e\nenv: CartPole-v1", "strategy: maxvar\nenv: *e",
-                                  "strategy: {name: maxvar, sigma: *e}\nenv: CartPole-v1",
-                                  "strategy: maxvar\nenv: {id: CartPole-v1, kwargs: *e}",
-                                  "strategy: maxvar\nenv: CartPole-v1\nhorizon: *e",
-                                  "strategy: maxvar\nenv: CartPole-v1\npolicy: {name: mlp, hidden: *e}",
-                                  "strategy: {name: *e}\nenv: CartPole-v1"])
+@pytest.mark.parametrize(
+    "body",
+    [
+        "strategy: *e\nenv: CartPole-v1",
+        "strategy: maxvar\nenv: *e",
+        "strategy: {name: maxvar, sigma: *e}\nenv: CartPole-v1",
+        "strategy: maxvar\nenv: {id: CartPole-v1, kwargs: *e}",
+        "strategy: maxvar\nenv: CartPole-v1\nhorizon: *e",
+        "strategy: maxvar\nenv: CartPole-v1\npolicy: {name: mlp, hidden: *e}",
+        "strategy: {name: *e}\nenv: CartPole-v1",
+    ],
+)
 def test_an_error_quotes_a_few_hundred_characters_of_a_huge_value(tmp_path, body):
     """A 700-byte YAML whose aliases expand to 37k strings (a 450 kB repr): refused with its value
     quoted short."""

@@ -43,15 +43,20 @@ def test_every_figure_the_pages_show_is_committed_under_results():
     shown = [(page, src) for page in pages() for src in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", page.read_text())]
     assert len(shown) >= 10
     for page, src in shown:
-        assert src.startswith(("results/", "../results/")), f"{page.name} shows {src}, not a committed figure under results/"
-        assert (ROOT / "results" / src.split("results/", 1)[1]).is_file(), f"{page.name} shows {src}, which does not exist"
+        assert src.startswith(("results/", "../results/")), (
+            f"{page.name} shows {src}, not a committed figure under results/"
+        )
+        assert (ROOT / "results" / src.split("results/", 1)[1]).is_file(), (
+            f"{page.name} shows {src}, which does not exist"
+        )
 
 
 def test_the_link_checker_reports_missing_files_anchors_and_links_outside(tmp_path):
     (tmp_path / "sub").mkdir()
     (tmp_path / "index.html").write_text(
         '<a id="top" href="sub/page.html#here">ok</a><img src="missing.png"><a href="#nowhere">x</a>'
-        '<a href="../outside.html">y</a><a href="https://example.org/">external</a><a href="/sub/page.html">root</a>')
+        '<a href="../outside.html">y</a><a href="https://example.org/">external</a><a href="/sub/page.html">root</a>'
+    )
     (tmp_path / "sub" / "page.html").write_text('<h2 id="here">here</h2><a href="../index.html#top">back</a>')
     broken, checked = broken_links(tmp_path)
     assert checked == 6
@@ -68,8 +73,12 @@ def readme_examples() -> set[str]:
 def doc_examples() -> list[tuple[str, str]]:
     """The pages' Python examples that the README does not hold (tests/test_readme.py runs those)."""
     known = readme_examples()
-    return [(f"{page.relative_to(DOCS)}#{i}", code) for page in pages()
-            for i, code in enumerate(PYTHON_BLOCK.findall(page.read_text())) if code not in known]
+    return [
+        (f"{page.relative_to(DOCS)}#{i}", code)
+        for page in pages()
+        for i, code in enumerate(PYTHON_BLOCK.findall(page.read_text()))
+        if code not in known
+    ]
 
 
 def test_the_pages_have_examples_of_their_own():
@@ -78,19 +87,34 @@ def test_the_pages_have_examples_of_their_own():
 
 @pytest.mark.parametrize("name, code", doc_examples(), ids=[name for name, _ in doc_examples()])
 def test_example_runs_as_pasted(tmp_path, name, code):
-    done = subprocess.run([sys.executable, "-"], input=code, text=True, capture_output=True, cwd=tmp_path, timeout=240,
-                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    done = subprocess.run(
+        [sys.executable, "-"],
+        input=code,
+        text=True,
+        capture_output=True,
+        cwd=tmp_path,
+        timeout=240,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     assert done.returncode == 0, f"docs example {name} failed:\n{code}\n--- stderr ---\n{done.stderr[-4000:]}"
     left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.iterdir() if p.name != "runs")
     assert not left, f"docs example {name} wrote {left} where it was pasted; examples write into runs/"
 
 
-@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
-                    reason="the docs extra is not installed (pip install -e '.[docs]', or make docs)")
+@pytest.mark.skipif(
+    importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
+    reason="the docs extra is not installed (pip install -e '.[docs]', or make docs)",
+)
 def test_the_site_builds_strictly_with_every_link_and_image_resolved(tmp_path):
     site = tmp_path / "site"
-    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)], cwd=ROOT,
-                          text=True, capture_output=True, timeout=300, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    done = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        timeout=300,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
     assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stderr[-4000:]}"
     broken, checked = broken_links(site)
     assert not broken, "\n".join(broken)

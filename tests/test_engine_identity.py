@@ -37,7 +37,9 @@ def _episodes_against_gymnasium(env_id, seeds, scales, steps, rng):
     for k, env in enumerate(envs):
         observation, _ = env.reset(seed=seeds[k])
         assert np.array_equal(observation, first[k]), (env_id, "reset", k)
-        assert np.array_equal(env.unwrapped.data.qpos, sims.qpos[k]) and np.array_equal(env.unwrapped.data.qvel, sims.qvel[k])
+        assert np.array_equal(env.unwrapped.data.qpos, sims.qpos[k]) and np.array_equal(
+            env.unwrapped.data.qvel, sims.qvel[k]
+        )
     scale = np.asarray(scales, dtype=np.float32)[:, None]
     alive, lengths = np.ones(len(seeds), dtype=bool), np.zeros(len(seeds), dtype=int)
     ended = {}
@@ -87,7 +89,9 @@ def _block(policy, sigmas, seeds, record, obs_scale=1.0):
         params=params.astype(np.float32),
         env_seeds=np.asarray(seeds),
         record=np.asarray(record, dtype=bool),
-        normalization=ObservationNormalization(np.full(dim, 0.05, dtype=np.float32), np.full(dim, obs_scale, dtype=np.float32), 5.0),
+        normalization=ObservationNormalization(
+            np.full(dim, 0.05, dtype=np.float32), np.full(dim, obs_scale, dtype=np.float32), 5.0
+        ),
     )
 
 
@@ -121,7 +125,9 @@ def test_mlp_policy_blocks_give_gymnasiums_bcs_returns_lengths_and_state_moments
     policy = make_policy("mlp", probe.observation_space, probe.action_space)
     behavior = evoes.envs.preset_for(env_id).behavior
     seeds = [11 + k for k in range(len(sigmas))]
-    block = _block(policy, sigmas, seeds, record=[True, False] * (len(sigmas) // 2) + [True] * (len(sigmas) % 2), obs_scale=2.0)
+    block = _block(
+        policy, sigmas, seeds, record=[True, False] * (len(sigmas) // 2) + [True] * (len(sigmas) % 2), obs_scale=2.0
+    )
     spec = _spec(env_id, policy, behavior)
     gym_result = GymnasiumEngine(spec).run(block)
     ours = MujocoEngine(spec).run(block)
@@ -152,12 +158,25 @@ def test_three_generations_of_fit_give_the_same_mean_under_both_engines(env_id, 
     runs = {}
     for engine in ("gymnasium", "mujoco"):
         strategy = StandardES(population_size=8, sigma=0.05, lr=0.02)
-        trainer = Trainer(strategy, env_id, horizon=horizon, workers=0, block_size=3, seed=2, obs_probability=0.5,
-                          engine=engine, noise_table_size=SMALL_TABLE)
+        trainer = Trainer(
+            strategy,
+            env_id,
+            horizon=horizon,
+            workers=0,
+            block_size=3,
+            seed=2,
+            obs_probability=0.5,
+            engine=engine,
+            noise_table_size=SMALL_TABLE,
+        )
         assert trainer.engine == engine
         history = trainer.fit(3, progress=False)
         assert trainer.last_result.timings["physics"] > 0
-        runs[engine] = (trainer.population.mean.detach().clone(), [r["fitness_mean"] for r in history], trainer.obs_stats.snapshot())
+        runs[engine] = (
+            trainer.population.mean.detach().clone(),
+            [r["fitness_mean"] for r in history],
+            trainer.obs_stats.snapshot(),
+        )
     (mean_g, fitness_g, stats_g), (mean_m, fitness_m, stats_m) = runs["gymnasium"], runs["mujoco"]
     assert torch.equal(mean_g, mean_m) and fitness_g == fitness_m
     assert np.array_equal(stats_g[0], stats_m[0]) and np.array_equal(stats_g[1], stats_m[1])
@@ -178,10 +197,15 @@ def test_auto_picks_mujoco_for_supported_ids_only():
 @pytest.mark.parametrize(
     "env,pattern",
     [
-        ("evoes/InterferencePattern-v0", r"engine='mujoco' cannot run evoes/InterferencePattern-v0: it is a .*InterferencePatternEnv; "
-                                         r"the mujoco engine supports gymnasium's HalfCheetahEnv, AntEnv, HopperEnv, Walker2dEnv"),
-        (lambda: ForwardProgressReward(evoes.envs.make_env("evoes/HalfCheetah-v5")),
-         r"it is wrapped in ForwardProgressReward, which the mujoco engine cannot reproduce"),
+        (
+            "evoes/InterferencePattern-v0",
+            r"engine='mujoco' cannot run evoes/InterferencePattern-v0: it is a .*InterferencePatternEnv; "
+            r"the mujoco engine supports gymnasium's HalfCheetahEnv, AntEnv, HopperEnv, Walker2dEnv",
+        ),
+        (
+            lambda: ForwardProgressReward(evoes.envs.make_env("evoes/HalfCheetah-v5")),
+            r"it is wrapped in ForwardProgressReward, which the mujoco engine cannot reproduce",
+        ),
     ],
 )
 def test_mujoco_engine_on_an_unsupported_env_says_why(env, pattern):
@@ -203,9 +227,14 @@ def test_an_instance_or_factory_that_the_mujoco_engine_reproduces_gets_it_with_t
     import gymnasium as gym
 
     runs = {}
-    for name, env in {"id": "HalfCheetah-v5", "instance": gym.make("HalfCheetah-v5"),
-                      "factory": lambda: gym.make("HalfCheetah-v5")}.items():
-        trainer = Trainer(MaxVar(population_size=8, sigma=0.05), env, horizon=6, workers=0, noise_table_size=SMALL_TABLE)
+    for name, env in {
+        "id": "HalfCheetah-v5",
+        "instance": gym.make("HalfCheetah-v5"),
+        "factory": lambda: gym.make("HalfCheetah-v5"),
+    }.items():
+        trainer = Trainer(
+            MaxVar(population_size=8, sigma=0.05), env, horizon=6, workers=0, noise_table_size=SMALL_TABLE
+        )
         assert trainer.engine == "mujoco" and "reproduces" in trainer.engine_reason
         trainer.fit(2, progress=False)
         runs[name] = trainer.population.mean.detach().clone()
@@ -217,11 +246,15 @@ def test_an_env_the_mujoco_engine_cannot_rebuild_stays_on_gymnasium_with_one_war
 
     edited = gym.make("HalfCheetah-v5")
     edited.unwrapped.model.body_mass[1] *= 2
-    with pytest.warns(UserWarning, match=r"its model differs from the one gymnasium.make\('HalfCheetah-v5'\) builds.*a factory"):
+    with pytest.warns(
+        UserWarning, match=r"its model differs from the one gymnasium.make\('HalfCheetah-v5'\) builds.*a factory"
+    ):
         trainer = Trainer(MaxVar(population_size=4), edited, horizon=3, workers=0, noise_table_size=SMALL_TABLE)
     assert trainer.engine == "gymnasium"
     wrapped = gym.wrappers.NormalizeObservation(gym.make("HalfCheetah-v5"))
-    with pytest.warns(UserWarning, match=r"wrapped in NormalizeObservation.*pass the id 'HalfCheetah-v5', unwrapped, instead") as caught:
+    with pytest.warns(
+        UserWarning, match=r"wrapped in NormalizeObservation.*pass the id 'HalfCheetah-v5', unwrapped, instead"
+    ) as caught:
         trainer = Trainer(MaxVar(population_size=4), wrapped, horizon=3, workers=0, noise_table_size=SMALL_TABLE)
     assert len(caught) == 1
     trainer.fit(1, progress=False, log_dir=tmp_path)

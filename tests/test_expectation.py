@@ -18,7 +18,6 @@ def sample(theta, n=N, sigma=SIGMA, seed=0):
     return z, log_prob
 
 
-
 def check(estimate, expected, per_sample, k=4.0):
     se = per_sample.std(dim=0) / math.sqrt(per_sample.shape[0])
     assert torch.all((estimate - expected).abs() <= k * se + 1e-12), (estimate, expected, se)

@@ -43,7 +43,9 @@ def visited(env_id, steps=20, seed=0):
 
 def test_cheetah_export_matches_the_trainer_and_runs_in_a_plain_loop(tmp_path, capsys):
     # obs_probability=1 makes the observation statistics far from (0, 1), so normalisation matters.
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0
+    )
     trainer.fit(2, progress=False, checkpoint_path=tmp_path / "ck.pt")
     assert trainer.obs_stats.count > 0 and not np.allclose(trainer.obs_stats.snapshot()[0], 0)
     path = tmp_path / "policy.npz"
@@ -66,7 +68,9 @@ def test_cheetah_export_matches_the_trainer_and_runs_in_a_plain_loop(tmp_path, c
 
 
 def test_discrete_actions_are_the_argmax(tmp_path):
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.5), "CartPole-v1", policy="linear", horizon=5, workers=0, obs_probability=1.0)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.5), "CartPole-v1", policy="linear", horizon=5, workers=0, obs_probability=1.0
+    )
     trainer.fit(1, progress=False)
     policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "cartpole.npz"))
     observations = visited("CartPole-v1", steps=5)
@@ -75,14 +79,21 @@ def test_discrete_actions_are_the_argmax(tmp_path):
 
 
 def test_constant_policy_exports_its_clipped_action(tmp_path):
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[7.5], workers=0)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[7.5], workers=0
+    )
     policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "x.npz"))
     assert policy(np.zeros(1)).tolist() == [7.5]
 
 
 def test_mixtures_export_a_chosen_component_and_bad_files_are_refused(tmp_path, capsys):
-    trainer = Trainer(GMM(base="maxvar", components=2, population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
-    with pytest.raises(ValueError, match="mixture of 2 components: choose one with component= \\(evoes export CHECKPOINT --component K\\)"):
+    trainer = Trainer(
+        GMM(base="maxvar", components=2, population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", workers=0
+    )
+    with pytest.raises(
+        ValueError,
+        match="mixture of 2 components: choose one with component= \\(evoes export CHECKPOINT --component K\\)",
+    ):
         evoes.export_policy(trainer, tmp_path / "m.npz")
     policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "m.npz", component=1))
     assert policy(np.zeros(1)).tolist() == trainer.population.centers()[1].tolist()
@@ -134,20 +145,42 @@ class Recorded(gym.Wrapper):
 
 def test_a_registered_custom_policy_exports_and_acts_as_in_the_engine(tmp_path):
     evoes.register_policy("test-scaled-tanh", ScaledTanh, overwrite=True)
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy="test-scaled-tanh", horizon=10,
-                      workers=0, obs_probability=1.0, engine="gymnasium")
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.05),
+        "evoes/HalfCheetah-v5",
+        policy="test-scaled-tanh",
+        horizon=10,
+        workers=0,
+        obs_probability=1.0,
+        engine="gymnasium",
+    )
     trainer.fit(2, progress=False)
     policy = evoes.load_policy(evoes.export_policy(trainer, tmp_path / "custom.npz"))
     assert isinstance(policy.policy, ScaledTanh) and policy.policy.scale == 0.5 and policy.kind == "params"
 
     log = []
-    spec = WorkerSpec(env_factory=lambda: Recorded(make_env("evoes/HalfCheetah-v5"), log), env_name="cheetah",
-                      policy=trainer.policy, behavior=get_behavior("final_x"), behavior_name="final_x",
-                      fitness=get_behavior("episode_return"), fitness_name="episode_return", noise_size=1, noise_seed=0,
-                      horizon=12)
-    GymnasiumEngine(spec).run(Block(generation=0, index=np.arange(1), params=trainer.population.centers(),
-                                    env_seeds=np.array([3]), record=np.zeros(1, bool),
-                                    normalization=trainer.obs_stats.normalization()))
+    spec = WorkerSpec(
+        env_factory=lambda: Recorded(make_env("evoes/HalfCheetah-v5"), log),
+        env_name="cheetah",
+        policy=trainer.policy,
+        behavior=get_behavior("final_x"),
+        behavior_name="final_x",
+        fitness=get_behavior("episode_return"),
+        fitness_name="episode_return",
+        noise_size=1,
+        noise_seed=0,
+        horizon=12,
+    )
+    GymnasiumEngine(spec).run(
+        Block(
+            generation=0,
+            index=np.arange(1),
+            params=trainer.population.centers(),
+            env_seeds=np.array([3]),
+            record=np.zeros(1, bool),
+            normalization=trainer.obs_stats.normalization(),
+        )
+    )
     seen = np.array([value for what, value in log[:-1] if what == "obs"])
     taken = np.array([value for what, value in log if what == "action"])
     assert len(taken) == 12 and not np.allclose(taken, taken[0])
@@ -159,21 +192,29 @@ def test_an_unregistered_policy_is_refused_saying_how_to_register_it(tmp_path):
     class Unnamed(ScaledTanh):
         pass
 
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy=Unnamed, horizon=5, workers=0)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.05), "evoes/HalfCheetah-v5", policy=Unnamed, horizon=5, workers=0
+    )
     with pytest.raises(ValueError, match="policy Unnamed is not registered: call evoes.register_policy"):
         evoes.export_policy(trainer, tmp_path / "custom.npz")
 
 
 # Written in export format version 1 on another processor: a 3-8-8-1 MLP trained on Pendulum-v1.
 POLICY_FIXTURE = Path(__file__).parent / "data" / "main-v1-policy.npz"
-POLICY_OBSERVATIONS = np.array([[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32)
+POLICY_OBSERVATIONS = np.array(
+    [[1.0, 0.0, 0.5], [-0.3, 0.9, -6.0], [0.2, -0.4, 7.5], [0.0, 1.0, 0.0]], dtype=np.float32
+)
 # Its actions for POLICY_OBSERVATIONS on the machine that wrote it.
 POLICY_ACTIONS = [[-0.014171438291668892], [-0.010396950878202915], [-0.003120269626379013], [-0.019187163561582565]]
 
 
 def assert_actions_close(actions, expected):
-    torch.testing.assert_close(torch.as_tensor(np.asarray(actions, np.float64)), torch.tensor(expected, dtype=torch.float64),
-                               rtol=portable.RTOL, atol=portable.ATOL)
+    torch.testing.assert_close(
+        torch.as_tensor(np.asarray(actions, np.float64)),
+        torch.tensor(expected, dtype=torch.float64),
+        rtol=portable.RTOL,
+        atol=portable.ATOL,
+    )
 
 
 def test_a_policy_exported_by_an_earlier_evoes_still_loads_and_acts_the_same():

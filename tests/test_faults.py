@@ -74,7 +74,9 @@ def test_workers_lost_while_starting_are_replaced_and_the_run_is_unchanged(tmp_p
     """One worker, so that every start is waited for: its first two starts SIGKILLed; at
     generation 1 it is killed in the middle of a block, its replacement SIGKILLed while starting
     and the next one exits (code 3) while starting. The run equals the undisturbed one."""
-    trainer = Trainer(MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2, workers=1)
+    trainer = Trainer(
+        MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2, workers=1
+    )
     for name in ("start-kill#1", "start-kill#2"):
         (tmp_path / name).touch()
 
@@ -105,16 +107,23 @@ def test_workers_that_keep_dying_while_starting_stop_the_run_naming_each_and_the
     with pytest.raises(EvaluationError) as caught:
         trainer.fit(1, progress=False)
     failed = [rf"worker process {n} \(pid \d+\) exited with code 3 while starting" for n in (1, 2, 3, 4)]
-    assert re.fullmatch(r"4 worker starts failed at generation 1, more than the limit of 3 per generation \(MAX_FAILED_STARTS\): "
-                        + "; ".join(failed) + r"\. .*", str(caught.value)), str(caught.value)
+    assert re.fullmatch(
+        r"4 worker starts failed at generation 1, more than the limit of 3 per generation \(MAX_FAILED_STARTS\): "
+        + "; ".join(failed)
+        + r"\. .*",
+        str(caught.value),
+    ), str(caught.value)
     assert caught.value.generation == 1 and trainer.generation == 1
 
 
 def test_a_block_that_kills_every_worker_stops_the_run_after_three_losses(tmp_path):
     (tmp_path / "exit-always").touch()
     trainer = Trainer(MaxVar(population_size=4, sigma=0.1), _env(tmp_path), block_size=2, workers=1)
-    with pytest.raises(EvaluationError, match=r"env TriggeredFaultEnv: block 0 \(samples 0-1\) lost its worker 3 times "
-                                              r"at generation 0; the last, worker process 2 \(pid \d+\), exited with code 3") as caught:
+    with pytest.raises(
+        EvaluationError,
+        match=r"env TriggeredFaultEnv: block 0 \(samples 0-1\) lost its worker 3 times "
+        r"at generation 0; the last, worker process 2 \(pid \d+\), exited with code 3",
+    ) as caught:
         trainer.fit(1, progress=False)
     assert caught.value.generation == 0 and caught.value.sample == 0
     assert trainer.generation == 0 and trainer.history == []
@@ -125,7 +134,9 @@ def test_env_error_raises_at_once_and_fit_goes_on_as_if_undisturbed(tmp_path, ca
     and the run is the same, bit for bit, as one that never failed."""
     with caplog.at_level(logging.WARNING, logger="evoes"), _trainer(tmp_path, workers=2) as trainer:
         with pytest.raises(EvaluationError, match="simulator exploded") as caught:
-            trainer.fit(4, progress=False, callback=lambda t, r: (tmp_path / "raise").touch() if r["generation"] == 1 else None)
+            trainer.fit(
+                4, progress=False, callback=lambda t, r: (tmp_path / "raise").touch() if r["generation"] == 1 else None
+            )
         assert caught.value.generation == 2 and trainer.generation == 2
         history = trainer.fit(2, progress=False)
         mean = trainer.population.mean.detach().clone()
@@ -181,7 +192,11 @@ def _processes_with(marker: bytes) -> list[int]:
 
 def test_workers_exit_within_3_s_of_the_driver_being_killed_mid_block(tmp_path):
     marker = f"EVOES_TEST_RUN={uuid.uuid4().hex}"
-    env = dict(os.environ, EVOES_TEST_RUN=marker.split("=")[1], PYTHONPATH=os.pathsep.join([os.path.dirname(__file__)] + sys.path))
+    env = dict(
+        os.environ,
+        EVOES_TEST_RUN=marker.split("=")[1],
+        PYTHONPATH=os.pathsep.join([os.path.dirname(__file__)] + sys.path),
+    )
     driver = subprocess.Popen([sys.executable, "-c", DRIVER, str(tmp_path)], env=env, stdout=subprocess.PIPE, text=True)
     try:
         pids = [int(p) for p in driver.stdout.readline().split()[1:]]
@@ -238,7 +253,9 @@ SAVER = textwrap.dedent(
 
 
 def test_driver_killed_while_saving_leaves_a_loadable_checkpoint(tmp_path):
-    completed = subprocess.run([sys.executable, "-c", SAVER, str(tmp_path / "ck.pt"), "24"], capture_output=True, text=True, timeout=300)
+    completed = subprocess.run(
+        [sys.executable, "-c", SAVER, str(tmp_path / "ck.pt"), "24"], capture_output=True, text=True, timeout=300
+    )
     assert completed.returncode == 0, completed.stderr[-3000:]
     report = json.loads(completed.stdout.strip().splitlines()[-1])
     assert len(report["generations"]) == 24 and all(report["equal"])

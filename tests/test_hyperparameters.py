@@ -8,7 +8,18 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import GMM, NSRES, GMMSplit, MaxEnt, MaxVar, NoveltyES, QualityEvolvability, StandardES, Strategy, register_strategy
+from evoes import (
+    GMM,
+    NSRES,
+    GMMSplit,
+    MaxEnt,
+    MaxVar,
+    NoveltyES,
+    QualityEvolvability,
+    StandardES,
+    Strategy,
+    register_strategy,
+)
 from evoes.cli import config as configs
 from evoes.checkpoint.by_name import build_strategy, strategy_spec
 from evoes.strategies import STRATEGIES, Hyperparameter, Outcome
@@ -33,7 +44,9 @@ def test_hyperparameters_rebuild_every_strategy_a_mixture_included(strategy):
     assert strategy_spec(build_strategy(strategy_spec(strategy))) == strategy_spec(strategy)
 
 
-@pytest.mark.parametrize("name", ["standard", "maxvar", "maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability"])
+@pytest.mark.parametrize(
+    "name", ["standard", "maxvar", "maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability"]
+)
 def test_the_signature_help_and_config_schema_show_the_declared_rows(name):
     cls = STRATEGIES.get(name)
     signature = inspect.signature(cls)
@@ -45,7 +58,9 @@ def test_the_signature_help_and_config_schema_show_the_declared_rows(name):
     assert f"{cls.__name__}{signature}" in pydoc.render_doc(cls, renderer=pydoc.plaintext)  # help(cls) shows them
 
 
-@pytest.mark.parametrize("name", ["standard", "maxvar", "maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability"])
+@pytest.mark.parametrize(
+    "name", ["standard", "maxvar", "maxent", "gmm", "gmm-split", "novelty", "nsr", "quality-evolvability"]
+)
 def test_help_explains_every_hyperparameter_in_a_sentence(name):
     cls = STRATEGIES.get(name)
     text = pydoc.render_doc(cls, renderer=pydoc.plaintext)
@@ -64,15 +79,21 @@ def test_a_subclass_lists_its_own_rows_once_beside_the_inherited_ones():
         width = Hyperparameter(3, int, doc="how many kernels wide")
 
     assert Wider.__doc__.count("Hyperparameters:") == 1
-    assert "width (int, default 3): how many kernels wide" in Wider.__doc__ and "kernel_std (float, default 1.0)" in Wider.__doc__
+    assert (
+        "width (int, default 3): how many kernels wide" in Wider.__doc__
+        and "kernel_std (float, default 1.0)" in Wider.__doc__
+    )
 
 
-@pytest.mark.parametrize("make, hint", [
-    (lambda: MaxEnt(pop_size=8), "did you mean 'population_size'?"),
-    (lambda: MaxVar(learning_rate=0.1), "did you mean 'lr'?"),
-    (lambda: StandardES(sigma_init=0.1), "did you mean 'sigma'?"),
-    (lambda: GMM(base="maxent", kernel_sd=0.5), "did you mean 'kernel_std'"),
-])
+@pytest.mark.parametrize(
+    "make, hint",
+    [
+        (lambda: MaxEnt(pop_size=8), "did you mean 'population_size'?"),
+        (lambda: MaxVar(learning_rate=0.1), "did you mean 'lr'?"),
+        (lambda: StandardES(sigma_init=0.1), "did you mean 'sigma'?"),
+        (lambda: GMM(base="maxent", kernel_sd=0.5), "did you mean 'kernel_std'"),
+    ],
+)
 def test_a_misspelt_or_foreign_hyperparameter_gets_did_you_mean(make, hint):
     with pytest.raises(TypeError, match=f"unexpected keyword argument.*{hint}"):
         make()
@@ -83,7 +104,9 @@ def test_a_mixture_takes_its_shared_hyperparameters_from_its_base():
     assert (gmm.population_size, gmm.sigma, gmm.base.sigma, gmm.base.kernel_std) == (12, 0.05, 0.05, 1.0)
     assert gmm.hyperparameters()["base"] == "maxent" and gmm.hyperparameters()["kernel_std"] == 1.0
     spec = strategy_spec(gmm)  # the format checkpoints have always had: the base as a spec of its own
-    assert spec["hyperparameters"].keys() == {"base", "components"} and spec["hyperparameters"]["base"]["name"] == "maxent"
+    assert (
+        spec["hyperparameters"].keys() == {"base", "components"} and spec["hyperparameters"]["base"]["name"] == "maxent"
+    )
     assert "**hyperparameters" in str(inspect.signature(GMM))
     assert {"kernel_std", "components", "base"} <= set(GMM.keywords({"base": "maxent"}))
     assert "kernel_std" not in GMM.keywords({}) and "bc_normalizer" in GMM.keywords({})
@@ -129,22 +152,25 @@ def test_a_strategy_with_an_init_of_its_own_gets_its_rows_from_its_signature_onc
         OwnInit(kept=3)
 
 
-@pytest.mark.parametrize("make,message", [
-    (lambda: NoveltyES(seed=True), "seed must be an integer"),
-    (lambda: NoveltyES(seed=np.bool_(False)), "seed must be an integer"),
-    (lambda: NoveltyES(k=True), "k must be an integer"),
-    (lambda: NoveltyES(archive_samples=False), "archive_samples must be an integer"),
-    (lambda: NSRES(patience=True), "patience must be an integer"),
-    (lambda: NSRES(fitness_weight=True), "fitness_weight must be a real number"),
-    (lambda: NSRES(weight_step=np.bool_(True)), "weight_step must be a real number"),
-    (lambda: NSRES(adaptive=1), "adaptive must be True or False"),
-    (lambda: QualityEvolvability(weight=True), "weight must be a real number"),
-    (lambda: QualityEvolvability(kernel_std=False), "kernel_std must be a real number"),
-    (lambda: QualityEvolvability(evolvability=1), "evolvability must be one of"),
-    (lambda: GMM(components=True), "components must be an integer"),
-    (lambda: MaxVar(population_size=np.bool_(True)), "population_size must be an integer"),
-    (lambda: MaxVar(kernel_std=1.0), "unexpected keyword argument 'kernel_std'"),
-])
+@pytest.mark.parametrize(
+    "make,message",
+    [
+        (lambda: NoveltyES(seed=True), "seed must be an integer"),
+        (lambda: NoveltyES(seed=np.bool_(False)), "seed must be an integer"),
+        (lambda: NoveltyES(k=True), "k must be an integer"),
+        (lambda: NoveltyES(archive_samples=False), "archive_samples must be an integer"),
+        (lambda: NSRES(patience=True), "patience must be an integer"),
+        (lambda: NSRES(fitness_weight=True), "fitness_weight must be a real number"),
+        (lambda: NSRES(weight_step=np.bool_(True)), "weight_step must be a real number"),
+        (lambda: NSRES(adaptive=1), "adaptive must be True or False"),
+        (lambda: QualityEvolvability(weight=True), "weight must be a real number"),
+        (lambda: QualityEvolvability(kernel_std=False), "kernel_std must be a real number"),
+        (lambda: QualityEvolvability(evolvability=1), "evolvability must be one of"),
+        (lambda: GMM(components=True), "components must be an integer"),
+        (lambda: MaxVar(population_size=np.bool_(True)), "population_size must be an integer"),
+        (lambda: MaxVar(kernel_std=1.0), "unexpected keyword argument 'kernel_std'"),
+    ],
+)
 def test_booleans_are_not_numbers_for_any_strategy(make, message):
     """Every strategy's arguments go through ``evoes.util.validation``: a wrong type is a TypeError, as for ``Trainer``."""
     with pytest.raises(TypeError, match=message):

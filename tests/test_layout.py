@@ -12,7 +12,7 @@ TOP_LEVEL = ("strategies", "behaviors", "envs")
 def layout_rows() -> dict[str, set[str]]:
     """The README's Layout table: folder -> the modules its row names."""
     text = (ROOT / "README.md").read_text()
-    table = text[text.index("## Layout"):].split("\n\n")[2]
+    table = text[text.index("## Layout") :].split("\n\n")[2]
     rows = {}
     for line in table.splitlines()[2:]:
         folder, _, modules = (cell.strip() for cell in line.strip("|").split("|", 2))
@@ -21,7 +21,9 @@ def layout_rows() -> dict[str, set[str]]:
 
 
 def packages() -> dict[str, set[str]]:
-    folders = [p for p in (ROOT / "evoes").iterdir() if (p / "__init__.py").exists()] + [ROOT / name for name in TOP_LEVEL]
+    folders = [p for p in (ROOT / "evoes").iterdir() if (p / "__init__.py").exists()] + [
+        ROOT / name for name in TOP_LEVEL
+    ]
     return {f"{p.relative_to(ROOT)}/": {m.name for m in p.glob("*.py") if m.name != "__init__.py"} for p in folders}
 
 
@@ -30,7 +32,9 @@ def test_the_readme_layout_table_is_the_folder_listing():
     assert set(rows) == set(found)
     for folder, modules in found.items():
         assert modules <= rows[folder], f"{folder}: {sorted(modules - rows[folder])} are not in the README's Layout row"
-        assert rows[folder] <= modules, f"{folder}: the README names {sorted(rows[folder] - modules)}, which are not there"
+        assert rows[folder] <= modules, (
+            f"{folder}: the README names {sorted(rows[folder] - modules)}, which are not there"
+        )
 
 
 def test_the_package_root_holds_only_the_entry_points():
@@ -46,10 +50,18 @@ def private_names(tree: ast.AST) -> set[str]:
     """The private attributes and methods a module defines (``self._x = ...``, ``def _x``)."""
     names = set()
     for node in ast.walk(tree):
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name.startswith("_") and not node.name.startswith("__"):
+        if (
+            isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.name.startswith("_")
+            and not node.name.startswith("__")
+        ):
             names.add(node.name)
-        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) and node.attr.startswith("_") \
-                and not node.attr.startswith("__"):
+        elif (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.ctx, ast.Store)
+            and node.attr.startswith("_")
+            and not node.attr.startswith("__")
+        ):
             names.add(node.attr)
     return names
 

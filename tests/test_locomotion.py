@@ -30,7 +30,11 @@ def strip(history):
 @pytest.mark.parametrize("env_id", sorted(evoes.envs.PRESETS))
 def test_presets_pass_the_env_checker(env_id):
     if "Bullet" in env_id:
-        pytest.importorskip("pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"')
+        pytest.importorskip(
+            "pybullet_envs_gymnasium",
+            exc_type=ImportError,
+            reason='pybullet is not installed: pip install "evoes[bullet]"',
+        )
     env = evoes.envs.make_env(env_id)
     check_env(env.unwrapped, skip_render_check=True)
     observation, info = env.reset(seed=0)
@@ -70,8 +74,14 @@ def test_symmetric_line_maps_every_trajectory_onto_its_mirror():
 
 @pytest.mark.parametrize("engine", ["gymnasium", "mujoco"])
 def test_halfcheetah_without_the_position_in_its_inputs(engine):
-    trainer = Trainer(StandardES(fitness="final_x", population_size=4, sigma=0.02, lr=0.01), CHEETAH, horizon=5, workers=0,
-                      engine=engine, env_kwargs={"exclude_current_positions_from_observation": True})
+    trainer = Trainer(
+        StandardES(fitness="final_x", population_size=4, sigma=0.02, lr=0.01),
+        CHEETAH,
+        horizon=5,
+        workers=0,
+        engine=engine,
+        env_kwargs={"exclude_current_positions_from_observation": True},
+    )
     trainer.fit(1, progress=False)
     assert trainer.policy.obs_dim == 17
     assert np.all(trainer.last_result.bc != 0) and np.all(np.abs(trainer.last_result.bc) < 1)  # final x from info
@@ -122,11 +132,21 @@ def test_worker_count_determinism_on_halfcheetah():
     runs = []
     for workers in (1, 2):
         strategy = MaxEnt(population_size=12, sigma=0.05, lr=0.02)
-        with Trainer(strategy, CHEETAH, horizon=30, workers=workers, block_size=4, seed=5, obs_probability=0.5,
-                     noise_table_size=SMALL_TABLE) as t:
+        with Trainer(
+            strategy,
+            CHEETAH,
+            horizon=30,
+            workers=workers,
+            block_size=4,
+            seed=5,
+            obs_probability=0.5,
+            noise_table_size=SMALL_TABLE,
+        ) as t:
             assert t.engine == "mujoco"
             t.fit(2, progress=False)
-            runs.append((strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy(), t.obs_stats.snapshot()))
+            runs.append(
+                (strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy(), t.obs_stats.snapshot())
+            )
     (h1, m1, b1, s1), (h2, m2, b2, s2) = runs
     assert h1 == h2 and torch.equal(m1, m2) and np.array_equal(b1, b2)
     assert np.array_equal(s1[0], s2[0]) and np.array_equal(s1[1], s2[1])
@@ -161,8 +181,14 @@ def test_custom_callable_behaviour_on_worker_processes():
     def speed_and_height(episode):
         return [episode.info["x_velocity"], float(episode.env.data.qpos[1])]
 
-    with Trainer(MaxVar(population_size=8, sigma=0.05), CHEETAH, behavior=speed_and_height, horizon=5, workers=2,
-                 noise_table_size=SMALL_TABLE) as t:
+    with Trainer(
+        MaxVar(population_size=8, sigma=0.05),
+        CHEETAH,
+        behavior=speed_and_height,
+        horizon=5,
+        workers=2,
+        noise_table_size=SMALL_TABLE,
+    ) as t:
         record = t.fit(1, progress=False)[-1]
     assert len(record["bc_mean"]) == 2 and record["bc_std"][0] > 0
 
@@ -203,8 +229,14 @@ def _longer_after_first_call():
 @pytest.mark.parametrize(
     "behavior,pattern",
     [
-        (lambda episode: np.zeros((2, 2)), r"env FaultyEnv: behaviour .* at generation 0, sample 0 must return a 1-D array"),
-        (_longer_after_first_call(), r"env FaultyEnv: behaviour 'behavior' returned 2 values for sample 1 but 1 for sample 0 at generation 0; a behaviour must return the same number of values"),
+        (
+            lambda episode: np.zeros((2, 2)),
+            r"env FaultyEnv: behaviour .* at generation 0, sample 0 must return a 1-D array",
+        ),
+        (
+            _longer_after_first_call(),
+            r"env FaultyEnv: behaviour 'behavior' returned 2 values for sample 1 but 1 for sample 0 at generation 0; a behaviour must return the same number of values",
+        ),
     ],
 )
 def test_behaviour_of_wrong_shape_is_named(behavior, pattern):
@@ -246,13 +278,26 @@ MUJOCO_KWARG_CASES = [
 ]
 
 
-@pytest.mark.parametrize("env,name,value,error", MUJOCO_KWARG_CASES, ids=[f"{e}-{n}={v!r}"[:50] for e, n, v, _ in MUJOCO_KWARG_CASES])
+@pytest.mark.parametrize(
+    "env,name,value,error", MUJOCO_KWARG_CASES, ids=[f"{e}-{n}={v!r}"[:50] for e, n, v, _ in MUJOCO_KWARG_CASES]
+)
 def test_env_kwargs_the_mujoco_engine_cannot_use_are_named_at_construction(env, name, value, error):
-    raises(error, lambda: Trainer(tiny(StandardES), env, env_kwargs={name: value}, policy="linear", workers=0,
-                                  noise_table_size=2**14), name)
+    raises(
+        error,
+        lambda: Trainer(
+            tiny(StandardES), env, env_kwargs={name: value}, policy="linear", workers=0, noise_table_size=2**14
+        ),
+        name,
+    )
 
 
 def test_mujoco_engine_accepts_numpy_env_kwargs_and_open_ranges():
-    trainer = Trainer(tiny(StandardES), "Hopper-v5", policy="linear", workers=0, noise_table_size=2**14,
-                      env_kwargs={"forward_reward_weight": np.float32(2.0), "healthy_z_range": (0.7, INF), "frame_skip": np.int64(4)})
+    trainer = Trainer(
+        tiny(StandardES),
+        "Hopper-v5",
+        policy="linear",
+        workers=0,
+        noise_table_size=2**14,
+        env_kwargs={"forward_reward_weight": np.float32(2.0), "healthy_z_range": (0.7, INF), "frame_skip": np.int64(4)},
+    )
     assert trainer.engine == "mujoco"

@@ -73,8 +73,15 @@ def test_verbose_prints_a_table_per_generation_as_sb3(capsys):
 
 
 def test_the_table_spreads_short_lists_and_averages_long_ones():
-    record = {"generation": 3, "fitness_max": 1.23456, "bc_std": list(range(17)), "bc_mean": [0.5, 1.5],
-              "eval/return_mean": 2.0, "components": [{"count": 1}], "stopped_by": None}
+    record = {
+        "generation": 3,
+        "fitness_max": 1.23456,
+        "bc_std": list(range(17)),
+        "bc_mean": [0.5, 1.5],
+        "eval/return_mean": 2.0,
+        "components": [{"count": 1}],
+        "stopped_by": None,
+    }
     text = table(record)
     lines = text.splitlines()
     assert lines[0] == lines[-1] == "-" * len(lines[1]) and all(len(line) == len(lines[0]) for line in lines)
@@ -97,10 +104,10 @@ def wandb_records(path, block=32768):
         if room < 7:
             pos += room
             continue
-        _, length, kind = struct.unpack("<IHB", data[pos:pos + 7])
+        _, length, kind = struct.unpack("<IHB", data[pos : pos + 7])
         if pos + 7 + length > len(data):
             return  # a record still being written
-        pending += data[pos + 7:pos + 7 + length]
+        pending += data[pos + 7 : pos + 7 + length]
         pos += 7 + length
         if kind in (1, 4):  # a whole record, or the last piece of one
             record = wandb_internal_pb2.Record()
@@ -126,7 +133,9 @@ def test_weights_and_biases_offline_gets_the_config_and_every_generation(tmp_pat
     assert [h.step.num for h in histories] == [0, 1], [r.WhichOneof("record_type") for r in records]
     steps = [{item.key or "/".join(item.nested_key): json.loads(item.value_json) for item in h.item} for h in histories]
     for logged, record in zip(steps, history):
-        assert logged["fitness_max"] == pytest.approx(record["fitness_max"]) and logged["bc_std/2"] == pytest.approx(record["bc_std"][2])
+        assert logged["fitness_max"] == pytest.approx(record["fitness_max"]) and logged["bc_std/2"] == pytest.approx(
+            record["bc_std"][2]
+        )
     (run,) = [r.run for r in records if r.WhichOneof("record_type") == "run"]
     config = {item.key: json.loads(item.value_json) for item in run.config.update}
     assert config["strategy"]["name"] == "maxvar" and config["env"]["id"] == "Pendulum-v1" and config["horizon"] == 5

@@ -98,7 +98,10 @@ def test_rank_normalised_bcs_block_like_the_dense_form(sampled):
     log_prob = population.log_prob(samples).detach()
     outcome = Outcome(bc, bc[:, 0])
     values = []
-    for strategy in (blocked("gaussian", 9, bc_normalizer="rank"), MaxEnt(kernel_std=0.7, population_size=N, bc_normalizer="rank")):
+    for strategy in (
+        blocked("gaussian", 9, bc_normalizer="rank"),
+        MaxEnt(kernel_std=0.7, population_size=N, bc_normalizer="rank"),
+    ):
         lp = log_prob.clone().requires_grad_()
         loss = strategy.loss(outcome, lp)
         loss.backward()
@@ -132,7 +135,9 @@ def test_block_entries_none_is_the_dense_form(sampled):
     torch.testing.assert_close(got, want, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("value,error", [("x", TypeError), (2.5, TypeError), (True, TypeError), (0, ValueError), (-4, ValueError)])
+@pytest.mark.parametrize(
+    "value,error", [("x", TypeError), (2.5, TypeError), (True, TypeError), (0, ValueError), (-4, ValueError)]
+)
 def test_maxent_block_entries_set_by_the_user_is_checked_at_construction(value, error):
     strategy = MaxEnt(population_size=8)
     strategy.block_entries = value

@@ -8,7 +8,9 @@ from stable_baselines3.common.env_checker import check_env
 from evoes.envs import GoalPositionInfo, make_env
 
 
-@pytest.mark.parametrize("env_id, maze_id", [("evoes/PointMaze-v0", "PointMaze_UMaze-v3"), ("evoes/AntMaze-v0", "AntMaze_UMaze-v5")])
+@pytest.mark.parametrize(
+    "env_id, maze_id", [("evoes/PointMaze-v0", "PointMaze_UMaze-v3"), ("evoes/AntMaze-v0", "AntMaze_UMaze-v5")]
+)
 def test_maze_passes_check_env_and_keeps_its_observations(env_id, maze_id):
     env = make_env(env_id)
     assert isinstance(env.observation_space, gym.spaces.Box)

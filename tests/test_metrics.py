@@ -28,7 +28,9 @@ def test_objectives_are_the_papers_on_the_bcs():
     squared = ((b[:, None, :] - b[None, :, :]) ** 2).sum(-1)
     entropy = -np.log(np.exp(-squared / 2).mean(1)).mean()  # eq. 3, Gaussian kernel of std 1
     assert MaxEnt().objective(o) == pytest.approx(entropy)
-    assert MaxEnt(kernel="authors", kernel_std=2.0).objective(o) == pytest.approx(-np.log(np.exp(-squared / 4).mean(1)).mean())
+    assert MaxEnt(kernel="authors", kernel_std=2.0).objective(o) == pytest.approx(
+        -np.log(np.exp(-squared / 4).mean(1)).mean()
+    )
     assert GMM(base="maxvar").objective(o) == pytest.approx(MaxVar().objective(o))
     assert GMM(base="maxent").objective(o) == pytest.approx(entropy)
 
@@ -36,10 +38,15 @@ def test_objectives_are_the_papers_on_the_bcs():
 def test_each_record_carries_the_objective_and_it_moves_where_the_loss_does_not():
     trainer = Trainer(MaxVar(population_size=20, sigma=0.5, lr=0.05), ENV, init_params=[1.0], workers=0)
     history = trainer.fit(4, progress=False)
-    assert history[-1]["objective"] == pytest.approx(MaxVar().objective(Outcome(
-        torch.from_numpy(trainer.last_result.bc), torch.from_numpy(trainer.last_result.fitness))))
+    assert history[-1]["objective"] == pytest.approx(
+        MaxVar().objective(
+            Outcome(torch.from_numpy(trainer.last_result.bc), torch.from_numpy(trainer.last_result.fitness))
+        )
+    )
     assert history[-1]["objective"] == pytest.approx(sum(s**2 for s in history[-1]["bc_std"]))
-    assert all(r["loss"] == pytest.approx(-1.0) for r in history) and len({r["objective"] for r in history}) == 4  # loss: -D
+    assert (
+        all(r["loss"] == pytest.approx(-1.0) for r in history) and len({r["objective"] for r in history}) == 4
+    )  # loss: -D
 
 
 def test_recorded_maxent_objective_is_the_strategys_on_the_generation():
@@ -85,7 +92,9 @@ def test_a_python_run_with_a_log_dir_plots_like_a_cli_run(tmp_path):
     from evoes.cli import main
     from evoes.run.run_folder import load_bcs
 
-    trainer = Trainer(GMM(base="maxvar", components=2, population_size=6, sigma=0.5), "evoes/InterferencePattern-v0", workers=0)
+    trainer = Trainer(
+        GMM(base="maxvar", components=2, population_size=6, sigma=0.5), "evoes/InterferencePattern-v0", workers=0
+    )
     trainer.fit(2, progress=False, log_dir=tmp_path)
     generations, bcs, components = load_bcs(tmp_path)
     assert generations == [0, 1] and bcs[-1].shape == (6, 1)
@@ -123,8 +132,11 @@ def test_tensorboard_shows_the_runs_config_as_hyperparameters_once(tmp_path):
     events = EventAccumulator(str(tmp_path))
     events.Reload()
     content = events.PluginTagToContent("hparams")
-    starts = [plugin_data_pb2.HParamsPluginData.FromString(raw).session_start_info for tag, raw in content.items()
-              if tag.endswith("session_start_info")]
+    starts = [
+        plugin_data_pb2.HParamsPluginData.FromString(raw).session_start_info
+        for tag, raw in content.items()
+        if tag.endswith("session_start_info")
+    ]
     assert len(starts) == 1
     hparams = starts[0].hparams
     assert hparams["strategy/name"].string_value == "maxvar"

@@ -44,15 +44,39 @@ def test_evolvability_search_reaches_the_most_sensitive_point():
 
 
 def test_evolvability_search_smoke(tmp_path, capsys):
-    argv = ["--seeds", "1", "--candidates", "4", "--offspring", "10", "--max-evaluations", "200", "--max-generations", "2",
-            "--es-populations", "10", "--out", str(tmp_path)]
+    argv = [
+        "--seeds",
+        "1",
+        "--candidates",
+        "4",
+        "--offspring",
+        "10",
+        "--max-evaluations",
+        "200",
+        "--max-generations",
+        "2",
+        "--es-populations",
+        "10",
+        "--out",
+        str(tmp_path),
+    ]
     assert evolvability_search.main(argv) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.startswith("{")]
     summary = lines[-1]
-    assert set(summary["methods"]) == {"maxvar", "maxent", "maxvar-population10", "maxent-population10",
-                                       "evolvability-search-maxvar", "evolvability-search-maxent"}
+    assert set(summary["methods"]) == {
+        "maxvar",
+        "maxent",
+        "maxvar-population10",
+        "maxent-population10",
+        "evolvability-search-maxvar",
+        "evolvability-search-maxent",
+    }
     assert [r["generations"] for r in lines[:-1] if r["method"] == "maxvar"] == [2]
-    assert all(r["evaluations"] is None or r["evaluations"] <= 200 for r in lines[:-1] if r["method"].startswith("evolvability-search"))
+    assert all(
+        r["evaluations"] is None or r["evaluations"] <= 200
+        for r in lines[:-1]
+        if r["method"].startswith("evolvability-search")
+    )
     assert json.load(open(tmp_path / "summary.json"))["experiment"] == "evolvability-search"
 
 

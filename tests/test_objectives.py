@@ -5,7 +5,18 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import IsotropicGaussian, MaxEnt, MaxVar, NoiseTable, NoveltyES, NSRES, QualityEvolvability, StandardES, Trainer, get_strategy
+from evoes import (
+    IsotropicGaussian,
+    MaxEnt,
+    MaxVar,
+    NoiseTable,
+    NoveltyES,
+    NSRES,
+    QualityEvolvability,
+    StandardES,
+    Trainer,
+    get_strategy,
+)
 from evoes.strategies import Outcome
 
 N, DIM, SIGMA = 12, 4, 0.2
@@ -49,7 +60,9 @@ def score_function(weights, eps):
 
 
 def with_archive(strategy, archive):
-    strategy.load_state_dict({**strategy.state_dict(), "archive": torch.from_numpy(archive), "generations": len(archive)})
+    strategy.load_state_dict(
+        {**strategy.state_dict(), "archive": torch.from_numpy(archive), "generations": len(archive)}
+    )
     return strategy
 
 
@@ -58,7 +71,9 @@ def test_novelty_gradient(batch, k):
     population, samples, eps, bc, fitness, archive = batch
     novelty = hand_novelty(bc, archive, min(k, len(archive) + 1))
     strategy = with_archive(NoveltyES(k=k), archive)
-    assert np.allclose(gradient(strategy, population, samples, bc, fitness), score_function(ranks(novelty), eps), atol=1e-5)
+    assert np.allclose(
+        gradient(strategy, population, samples, bc, fitness), score_function(ranks(novelty), eps), atol=1e-5
+    )
     assert strategy.objective(Outcome(torch.from_numpy(bc), torch.from_numpy(fitness))) == pytest.approx(novelty.mean())
 
 
@@ -80,7 +95,9 @@ def test_nsra_raises_weight_on_improvement_and_lowers_it_after_patience():
     strategy = NSRES(fitness_weight=0.5, adaptive=True, weight_step=0.1, patience=2)
     weights = []
     for mean_fitness in [1.0, 2.0, 3.0, 3.0, 3.0, 2.0, 1.0, 4.0]:
-        strategy.update(Outcome(torch.zeros(4, 1, dtype=torch.float64), torch.full((4,), mean_fitness, dtype=torch.float64)))
+        strategy.update(
+            Outcome(torch.zeros(4, 1, dtype=torch.float64), torch.full((4,), mean_fitness, dtype=torch.float64))
+        )
         weights.append(round(strategy.weight, 10))
     assert weights == [0.5, 0.6, 0.7, 0.7, 0.6, 0.6, 0.5, 0.6]
     fixed = NSRES(fitness_weight=0.5)
@@ -124,10 +141,13 @@ def test_novelty_pushes_the_mean_away_from_the_archive():
     assert _mean_bc_is_far(with_archive(NoveltyES(k=3), np.array([[-1.0]])), -1.0) > 0
 
 
-@pytest.mark.parametrize("strategy", [
-    lambda: NoveltyES(population_size=8, sigma=0.5, lr=0.05, k=3, archive_samples=2),
-    lambda: NSRES(population_size=8, sigma=0.5, lr=0.05, k=3, adaptive=True, patience=1, weight_step=0.2),
-])
+@pytest.mark.parametrize(
+    "strategy",
+    [
+        lambda: NoveltyES(population_size=8, sigma=0.5, lr=0.05, k=3, archive_samples=2),
+        lambda: NSRES(population_size=8, sigma=0.5, lr=0.05, k=3, adaptive=True, patience=1, weight_step=0.2),
+    ],
+)
 def test_archive_resume_is_bit_identical(tmp_path, strategy):
     make = lambda: Trainer(strategy(), ENV, init_params=[1.0], workers=0, seed=3)
     straight = make()
@@ -200,7 +220,10 @@ def test_zero_weight_is_standard_es_exactly(batch, evolvability):
 
 def test_zero_weight_trains_like_standard_es():
     runs = []
-    for strategy in (StandardES(population_size=8, sigma=0.5, lr=0.05), QualityEvolvability(weight=0.0, population_size=8, sigma=0.5, lr=0.05)):
+    for strategy in (
+        StandardES(population_size=8, sigma=0.5, lr=0.05),
+        QualityEvolvability(weight=0.0, population_size=8, sigma=0.5, lr=0.05),
+    ):
         trainer = Trainer(strategy, ENV, init_params=[1.0], workers=0)
         trainer.fit(4, progress=False)
         runs.append(trainer.population.mean.detach().clone())
@@ -238,25 +261,34 @@ def test_registered_through_entry_points():
     assert "archive=" not in repr(NoveltyES()) and "weight=1.0" in repr(QualityEvolvability())
 
 
-@pytest.mark.parametrize("make,error,message", [
-    (lambda: NoveltyES(k=0), ValueError, r"k must be positive \(an integer >= 1\), got 0"),
-    (lambda: NoveltyES(k=2.5), TypeError, "k must be an integer"),
-    (lambda: NoveltyES(archive_samples=-1), ValueError, "archive_samples"),
-    (lambda: NSRES(fitness_weight=1.5), ValueError, r"fitness_weight must be a probability in \[0, 1\]"),
-    (lambda: NSRES(patience=0), ValueError, "patience"),
-    (lambda: QualityEvolvability(evolvability="maxnov"), ValueError, "evolvability must be one of"),
-    (lambda: QualityEvolvability(weight=-1.0), ValueError, "weight must be non-negative"),
-    (lambda: QualityEvolvability(kernel_std=0.0), ValueError, "kernel_std must be positive"),
-    (lambda: QualityEvolvability(evolvability="maxent", kernel="box"), ValueError, "kernel must be one of"),
-    (lambda: QualityEvolvability(sigma=-1.0), ValueError, "sigma must be positive"),
-])
+@pytest.mark.parametrize(
+    "make,error,message",
+    [
+        (lambda: NoveltyES(k=0), ValueError, r"k must be positive \(an integer >= 1\), got 0"),
+        (lambda: NoveltyES(k=2.5), TypeError, "k must be an integer"),
+        (lambda: NoveltyES(archive_samples=-1), ValueError, "archive_samples"),
+        (lambda: NSRES(fitness_weight=1.5), ValueError, r"fitness_weight must be a probability in \[0, 1\]"),
+        (lambda: NSRES(patience=0), ValueError, "patience"),
+        (lambda: QualityEvolvability(evolvability="maxnov"), ValueError, "evolvability must be one of"),
+        (lambda: QualityEvolvability(weight=-1.0), ValueError, "weight must be non-negative"),
+        (lambda: QualityEvolvability(kernel_std=0.0), ValueError, "kernel_std must be positive"),
+        (lambda: QualityEvolvability(evolvability="maxent", kernel="box"), ValueError, "kernel must be one of"),
+        (lambda: QualityEvolvability(sigma=-1.0), ValueError, "sigma must be positive"),
+    ],
+)
 def test_bad_hyperparameters(make, error, message):
     with pytest.raises(error, match=message):
         make()
 
 
-@pytest.mark.parametrize("strategy", [NoveltyES(k=4, archive_samples=3, seed=2), NSRES(fitness_weight=0.2, adaptive=True, patience=3),
-                                      QualityEvolvability(evolvability="maxent", weight=0.5, kernel_std=2.0, kernel="authors")])
+@pytest.mark.parametrize(
+    "strategy",
+    [
+        NoveltyES(k=4, archive_samples=3, seed=2),
+        NSRES(fitness_weight=0.2, adaptive=True, patience=3),
+        QualityEvolvability(evolvability="maxent", weight=0.5, kernel_std=2.0, kernel="authors"),
+    ],
+)
 def test_hyperparameters_rebuild_the_strategy(strategy):
     """A checkpoint that stores names and hyperparameters, not code, can rebuild each strategy."""
     assert type(strategy)(**strategy.hyperparameters()).hyperparameters() == strategy.hyperparameters()

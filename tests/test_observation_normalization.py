@@ -15,7 +15,9 @@ from evoes.policies import make_policy
 
 def _normalization(dim=4, clip=2.0):
     rng = np.random.default_rng(0)
-    return ObservationNormalization(rng.normal(size=dim).astype(np.float32), rng.uniform(0.5, 2, dim).astype(np.float32), clip)
+    return ObservationNormalization(
+        rng.normal(size=dim).astype(np.float32), rng.uniform(0.5, 2, dim).astype(np.float32), clip
+    )
 
 
 def test_normalize_is_the_clipped_standardisation_bit_for_bit():
@@ -58,4 +60,3 @@ def test_the_actor_acts_on_the_normalised_observation_unless_the_policy_ignores_
     constant = make_policy("constant", space, actions)
     params = np.full((1, constant.num_params), 0.5, dtype=np.float32)
     assert np.array_equal(constant.actor(params, normalization)(obs[:1]), constant.bind(params)(obs[:1]))
-

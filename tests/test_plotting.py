@@ -22,8 +22,19 @@ from evoes.outputs.plotting import (  # noqa: E402
 
 
 def records(n):
-    return [{"generation": g, "bc_mean": [0.0], "bc_std": [1.0 + g], "bc_min": [-1.0], "bc_max": [1.0], "fitness_max": g,
-             "fitness_mean": g / 2, "objective": 0.1 * g} for g in range(n)]
+    return [
+        {
+            "generation": g,
+            "bc_mean": [0.0],
+            "bc_std": [1.0 + g],
+            "bc_min": [-1.0],
+            "bc_max": [1.0],
+            "fitness_max": g,
+            "fitness_mean": g / 2,
+            "objective": 0.1 * g,
+        }
+        for g in range(n)
+    ]
 
 
 def test_the_figure_shows_the_objective_with_markers_when_generations_are_few():
@@ -32,7 +43,9 @@ def test_the_figure_shows_the_objective_with_markers_when_generations_are_few():
     titles = [ax.get_title() for ax in fig.axes]
     assert any(t.startswith("objective") for t in titles)
     objective = next(ax for ax in fig.axes if ax.get_title().startswith("objective"))
-    assert objective.lines[0].get_marker() == "o" and list(objective.lines[0].get_ydata()) == [0.1 * g for g in range(5)]
+    assert objective.lines[0].get_marker() == "o" and list(objective.lines[0].get_ydata()) == [
+        0.1 * g for g in range(5)
+    ]
     assert isinstance(objective.xaxis.get_major_locator(), MaxNLocator)
     assert any(ax.get_ylabel().startswith("share of the generation's samples") for ax in fig.axes)  # the colour bar
 
@@ -182,19 +195,39 @@ def test_range_over_seeds_only_with_more_than_one_seed():
 
 
 def _history(width, generations=3):
-    return [{"generation": g, "bc_mean": [0.0] * width, "bc_std": [1.0 + j for j in range(width)], "bc_min": [-1.0] * width,
-             "bc_max": [1.0] * width, "fitness_max": 1.0, "fitness_mean": 0.5, "objective": 0.1} for g in range(generations)]
+    return [
+        {
+            "generation": g,
+            "bc_mean": [0.0] * width,
+            "bc_std": [1.0 + j for j in range(width)],
+            "bc_min": [-1.0] * width,
+            "bc_max": [1.0] * width,
+            "fitness_max": 1.0,
+            "fitness_mean": 0.5,
+            "objective": 0.1,
+        }
+        for g in range(generations)
+    ]
 
 
-@pytest.mark.parametrize("behavior, width, x, y", [("final_obs", 17, "obs[0]", "obs[1]"), ("final_xy", 2, "final x", "final y"),
-                                                  ("mean_xy", 2, "mean x", "mean y"), (None, 3, "BC 0", "BC 1")])
+@pytest.mark.parametrize(
+    "behavior, width, x, y",
+    [
+        ("final_obs", 17, "obs[0]", "obs[1]"),
+        ("final_xy", 2, "final x", "final y"),
+        ("mean_xy", 2, "mean x", "mean y"),
+        (None, 3, "BC 0", "BC 1"),
+    ],
+)
 def test_a_run_figure_labels_the_axes_with_what_the_behaviour_is(behavior, width, x, y):
     import matplotlib.pyplot as plt
 
     from evoes.outputs.plotting import run_figure
 
     rng = np.random.default_rng(0)
-    fig = run_figure(_history(width), [rng.normal(size=(20, width))] * 3, [np.zeros(20, int)] * 3, [0, 1, 2], behavior=behavior)
+    fig = run_figure(
+        _history(width), [rng.normal(size=(20, width))] * 3, [np.zeros(20, int)] * 3, [0, 1, 2], behavior=behavior
+    )
     scatter = fig.axes[0]
     assert (scatter.get_xlabel(), scatter.get_ylabel()) == (x, y)
     spread = fig.axes[3]

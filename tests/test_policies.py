@@ -21,8 +21,14 @@ OBS, ACT = gym.spaces.Box(-1, 1, (3,)), gym.spaces.Box(-1, 1, (2,))
 
 POLICY_CASES = (
     [(MLPPolicy, "hidden", v, ValueError) for v in [(-5,), (0,), (64, 0), [8, -1], (np.int64(-3),)]]
-    + [(MLPPolicy, "hidden", v, TypeError) for v in [(2.5,), ("64",), (True,), (np.bool_(True),), "64", 64, None, {64}, (None,)]]
-    + [(MLPPolicy, "init_std", v, ValueError) for v in [(NAN, 0.01), (1.0, INF), (-1.0, 0.01), (1.0, -INF), (1.0,), (1.0, 0.1, 0.1)]]
+    + [
+        (MLPPolicy, "hidden", v, TypeError)
+        for v in [(2.5,), ("64",), (True,), (np.bool_(True),), "64", 64, None, {64}, (None,)]
+    ]
+    + [
+        (MLPPolicy, "init_std", v, ValueError)
+        for v in [(NAN, 0.01), (1.0, INF), (-1.0, 0.01), (1.0, -INF), (1.0,), (1.0, 0.1, 0.1)]
+    ]
     + [(MLPPolicy, "init_std", v, TypeError) for v in [1.0, ("1", 0.01), (True, 0.01), None, (1.0, None)]]
     + [(LinearPolicy, "init_std", v, ValueError) for v in [NAN, INF, -0.1, np.float32("nan")]]
     + [(LinearPolicy, "init_std", v, TypeError) for v in ["0.01", True, None, (0.01,)]]
@@ -31,7 +37,9 @@ POLICY_CASES = (
 )
 
 
-@pytest.mark.parametrize("cls,name,value,error", POLICY_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in POLICY_CASES])
+@pytest.mark.parametrize(
+    "cls,name,value,error", POLICY_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in POLICY_CASES]
+)
 def test_policy_argument_refused(cls, name, value, error):
     raises(error, lambda: cls(OBS, ACT, **{name: value}), name)
     factory = functools.partial(cls, **{name: value})
@@ -54,7 +62,12 @@ class NaNPolicy(LinearPolicy):
 
 
 def test_policy_whose_initial_parameters_are_not_finite_is_refused_at_construction():
-    raises(ValueError, lambda: Trainer(tiny(), bad_env(), policy=NaNPolicy, workers=0), "NaNPolicy.initial_params", "1 non-finite")
+    raises(
+        ValueError,
+        lambda: Trainer(tiny(), bad_env(), policy=NaNPolicy, workers=0),
+        "NaNPolicy.initial_params",
+        "1 non-finite",
+    )
 
 
 FACTORY_RETURNS = [3, None, "mlp", MLPPolicy, OBS, [LinearPolicy(OBS, ACT)]]
@@ -65,7 +78,12 @@ def test_policy_factory_returning_a_non_policy_is_named(value):
     def factory(observation_space, action_space):
         return value
 
-    error = raises(TypeError, lambda: Trainer(tiny(), bad_env(), policy=factory, workers=0), "policy factory 'factory' returned", "not a Policy")
+    error = raises(
+        TypeError,
+        lambda: Trainer(tiny(), bad_env(), policy=factory, workers=0),
+        "policy factory 'factory' returned",
+        "not a Policy",
+    )
     assert type(value).__name__ in str(error)
 
 
@@ -103,23 +121,45 @@ for _kind in ("raise", "wide", "text", "bind"):
 
 
 POLICY_FAULTS = [
-    ("raise", ["policy Misbehaving_raise raised ArithmeticError: policy blew up", "(in step 2 at generation 0, samples "]),
-    ("wide", ["policy Misbehaving_wide forward returned outputs of shape (", "but the action space", "in step 2 at generation 0"]),
+    (
+        "raise",
+        ["policy Misbehaving_raise raised ArithmeticError: policy blew up", "(in step 2 at generation 0, samples "],
+    ),
+    (
+        "wide",
+        [
+            "policy Misbehaving_wide forward returned outputs of shape (",
+            "but the action space",
+            "in step 2 at generation 0",
+        ],
+    ),
     ("text", ["policy Misbehaving_text forward returned <U1 values, not real numbers", "in step 2"]),
-    ("bind", ["policy Misbehaving_bind raised ArithmeticError: no parameters today", "when bound to the block's parameters"]),
+    (
+        "bind",
+        ["policy Misbehaving_bind raised ArithmeticError: no parameters today", "when bound to the block's parameters"],
+    ),
 ]
 
 
-POLICY_CASES = ([(kind, words, f"serial-{engine}") for kind, words in POLICY_FAULTS for engine in ("gymnasium", "mujoco")]
-                   + [(*POLICY_FAULTS[0], "process-gymnasium"), (*POLICY_FAULTS[1], "process-mujoco")])  # workers cost seconds each
+POLICY_CASES = [
+    (kind, words, f"serial-{engine}") for kind, words in POLICY_FAULTS for engine in ("gymnasium", "mujoco")
+] + [(*POLICY_FAULTS[0], "process-gymnasium"), (*POLICY_FAULTS[1], "process-mujoco")]  # workers cost seconds each
 
 
 @pytest.mark.parametrize("kind,words,where", POLICY_CASES, ids=[f"{k}-{w}" for k, _, w in POLICY_CASES])
 def test_a_policy_that_raises_or_returns_the_wrong_actions_is_named_with_generation_and_sample(kind, words, where):
     backend, engine = where.split("-")
     env = bad_env() if engine == "gymnasium" else CHEETAH
-    trainer = Trainer(tiny(), env, policy=globals()[f"Misbehaving_{kind}"], noise_table_size=2**14, horizon=5, engine=engine,
-                      workers=0 if backend == "serial" else 2, block_size=2)
+    trainer = Trainer(
+        tiny(),
+        env,
+        policy=globals()[f"Misbehaving_{kind}"],
+        noise_table_size=2**14,
+        horizon=5,
+        engine=engine,
+        workers=0 if backend == "serial" else 2,
+        block_size=2,
+    )
     with trainer:
         error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), *words)
     assert error.generation == 0 and error.sample in (0, 2) and trainer.generation == 0
@@ -137,5 +177,11 @@ def test_a_discrete_policy_with_the_wrong_number_of_logits_is_named():
             return lambda obs: np.zeros((len(obs), 3), np.float32)
 
     trainer = Trainer(tiny(), "CartPole-v1", policy=ThreeLogits, workers=0, noise_table_size=2**14, horizon=3)
-    raises(EvaluationError, lambda: trainer.fit(1, progress=False), "policy ThreeLogits forward returned outputs of shape (",
-           "Discrete(2) needs (", "2 logits per observation", "in step 0 at generation 0")
+    raises(
+        EvaluationError,
+        lambda: trainer.fit(1, progress=False),
+        "policy ThreeLogits forward returned outputs of shape (",
+        "Discrete(2) needs (",
+        "2 logits per observation",
+        "in step 0 at generation 0",
+    )

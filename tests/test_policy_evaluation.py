@@ -37,7 +37,9 @@ def test_mean_and_std_are_those_of_a_predict_loop(trained):
     assert mean == pytest.approx(np.mean(returns), rel=1e-5) and std == pytest.approx(np.std(returns), rel=1e-4)
     assert std > 0  # the episodes differ, so the seeds do
 
-    rewards, lengths, bcs = evoes.evaluate_policy(trained, n_episodes=4, seed=7, return_episode_rewards=True, return_bcs=True)
+    rewards, lengths, bcs = evoes.evaluate_policy(
+        trained, n_episodes=4, seed=7, return_episode_rewards=True, return_bcs=True
+    )
     assert rewards == pytest.approx(returns, rel=1e-5) and lengths == [15] * 4
     assert bcs.shape == (4, 3) and np.allclose(bcs, [e[2] for e in episodes], atol=1e-5)
 
@@ -47,7 +49,9 @@ def test_an_exported_policy_evaluates_on_its_own_env_and_horizon(trained, tmp_pa
     assert policy.horizon == 15
     assert evoes.evaluate_policy(policy, n_episodes=3, seed=1) == evoes.evaluate_policy(trained, n_episodes=3, seed=1)
     instance = gym.make("Pendulum-v1")
-    assert evoes.evaluate_policy(policy, instance, n_episodes=3, seed=1) == pytest.approx(evoes.evaluate_policy(policy, n_episodes=3, seed=1))
+    assert evoes.evaluate_policy(policy, instance, n_episodes=3, seed=1) == pytest.approx(
+        evoes.evaluate_policy(policy, n_episodes=3, seed=1)
+    )
     rewards, lengths = evoes.evaluate_policy(policy, n_episodes=2, horizon=4, return_episode_rewards=True)
     assert lengths == [4, 4]
 
@@ -60,7 +64,9 @@ def test_the_same_call_gives_the_same_numbers_and_another_seed_others(trained):
 
 def test_a_wrong_env_and_wrong_arguments_are_refused_in_words(trained, tmp_path):
     policy = evoes.load_policy(evoes.export_policy(trained, tmp_path / "policy.npz"))
-    with pytest.raises(ValueError, match=r"env CartPole-v1 gives observations of shape \(4,\).*trained on Pendulum-v1.*\(3,\)"):
+    with pytest.raises(
+        ValueError, match=r"env CartPole-v1 gives observations of shape \(4,\).*trained on Pendulum-v1.*\(3,\)"
+    ):
         evoes.evaluate_policy(policy, "CartPole-v1")
     with pytest.raises(ValueError, match="env MountainCarContinuous-v0 gives observations of shape \\(2,\\)"):
         evoes.evaluate_policy(trained, "MountainCarContinuous-v0")

@@ -95,8 +95,11 @@ def test_samples_carry_their_pairs_components_and_env_seeds_drawn_as_before(mirr
     from evoes.populations import GaussianMixture
 
     noise = NoiseTable(10_000, seed=3)
-    population = (GaussianMixture(torch.zeros(3, 5), 0.3, noise, mirrored=mirrored) if mixture
-                  else IsotropicGaussian(torch.zeros(5), 0.3, noise, mirrored=mirrored))
+    population = (
+        GaussianMixture(torch.zeros(3, 5), 0.3, noise, mirrored=mirrored)
+        if mixture
+        else IsotropicGaussian(torch.zeros(5), 0.3, noise, mirrored=mirrored)
+    )
     rng, before = np.random.default_rng(8), np.random.default_rng(8)
     samples = population.sample(12, rng)
     index, component, env_seed = old_draws(before, 12, noise.max_index(5), mirrored, 3 if mixture else None)
@@ -114,20 +117,24 @@ def test_any_number_of_samples_is_the_start_of_a_draw_of_whole_pairs():
         assert np.array_equal(getattr(odd, field), getattr(even, field)[:7])
 
 
-@pytest.mark.parametrize("make", [
-    lambda noise: evoes.populations.IsotropicGaussian(torch.tensor([0.0, NAN]), 0.1, noise),
-    lambda noise: evoes.populations.IsotropicGaussian(np.array([INF, 0.0]), 0.1, noise),
-    lambda noise: evoes.populations.IsotropicGaussian([1e39, 0.0], 0.1, noise),
-    lambda noise: evoes.populations.GaussianMixture(torch.tensor([[0.0, 0.0], [NAN, 0.0]]), 0.1, noise),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda noise: evoes.populations.IsotropicGaussian(torch.tensor([0.0, NAN]), 0.1, noise),
+        lambda noise: evoes.populations.IsotropicGaussian(np.array([INF, 0.0]), 0.1, noise),
+        lambda noise: evoes.populations.IsotropicGaussian([1e39, 0.0], 0.1, noise),
+        lambda noise: evoes.populations.GaussianMixture(torch.tensor([[0.0, 0.0], [NAN, 0.0]]), 0.1, noise),
+    ],
+)
 def test_population_with_a_non_finite_mean_is_refused(make):
     from evoes.search.noise_table import NoiseTable
 
     raises(ValueError, lambda: make(NoiseTable(64, 0)), "must be finite", "1 non-finite")
 
 
-@pytest.mark.parametrize("strategy", [MaxVar(population_size=4, sigma=0.5),
-                                      GMM(base="maxvar", components=2, population_size=4, sigma=0.5)])
+@pytest.mark.parametrize(
+    "strategy", [MaxVar(population_size=4, sigma=0.5), GMM(base="maxvar", components=2, population_size=4, sigma=0.5)]
+)
 def test_the_population_mean_is_a_detached_tensor(strategy):
     trainer = Trainer(strategy, "evoes/InterferencePattern-v0", workers=0)
     mean = trainer.population.mean

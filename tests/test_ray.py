@@ -74,14 +74,23 @@ class FakeHttp2Server:
 def _refused_within(address, timeout, *words):
     """``fit`` on ``address`` fails with a ConnectionError naming it and ``words``, within ``timeout`` + 1 s."""
     assert not ray.is_initialized()
-    trainer = Trainer(MaxVar(population_size=4, sigma=0.1), "evoes/InterferencePattern-v0", init_params=[1.0], backend="ray",
-                      ray_address=address, ray_connect_timeout=timeout)
+    trainer = Trainer(
+        MaxVar(population_size=4, sigma=0.1),
+        "evoes/InterferencePattern-v0",
+        init_params=[1.0],
+        backend="ray",
+        ray_address=address,
+        ray_connect_timeout=timeout,
+    )
     start = time.monotonic()
     with pytest.raises(ConnectionError) as caught:
         trainer.fit(1, progress=False)
     seconds = time.monotonic() - start
     message = str(caught.value)
-    assert f"no Ray cluster answers at ray_address {address!r} (" in message and f"ray_connect_timeout {timeout:g} s" in message
+    assert (
+        f"no Ray cluster answers at ray_address {address!r} (" in message
+        and f"ray_connect_timeout {timeout:g} s" in message
+    )
     for word in words:
         assert word in message, message
     assert seconds < timeout + 1.0 and not ray.is_initialized() and trainer.generation == 0
@@ -163,11 +172,15 @@ def test_ray_connect_timeout_bounds_a_ray_init_that_hangs_after_the_probe(scheme
     so that ray.init gets as far as it can)."""
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
     env.update(RAY_AUTH_MODE="disabled", PYTHONPATH=os.pathsep.join(sys.path))
-    done = subprocess.run([sys.executable, "-c", FAKE_CLUSTER, scheme], capture_output=True, text=True, timeout=120, env=env)
+    done = subprocess.run(
+        [sys.executable, "-c", FAKE_CLUSTER, scheme], capture_output=True, text=True, timeout=120, env=env
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     report = json.loads(done.stdout.strip().splitlines()[-1])
     address = f"{scheme}127.0.0.1:"
-    assert report["error"].startswith(f"ConnectionError: could not connect to the Ray cluster at ray_address '{address}"), report
+    assert report["error"].startswith(
+        f"ConnectionError: could not connect to the Ray cluster at ray_address '{address}"
+    ), report
     assert "ray.init did not finish within ray_connect_timeout 2 s; the attempt is abandoned" in report["error"], report
     assert report["seconds"] < 3.0 and not report["initialized"], report
 
@@ -219,7 +232,9 @@ def test_a_connect_waits_for_the_attempt_an_earlier_one_abandoned(monkeypatch):
     monkeypatch.setattr(ray, "init", init)
     monkeypatch.setattr(ray, "shutdown", lambda: calls.append("shutdown"))
     start = time.monotonic()
-    with pytest.raises(ConnectionError, match=r"ray.init did not finish within ray_connect_timeout 0.5 s; the attempt is abandoned"):
+    with pytest.raises(
+        ConnectionError, match=r"ray.init did not finish within ray_connect_timeout 0.5 s; the attempt is abandoned"
+    ):
         ray_session.Session._connect(ray, "ray_address", "127.0.0.1:6379", 0.5)
     assert time.monotonic() - start < 1.0
     ray_session.Session._connect(ray, "ray_address", "127.0.0.1:6379", 2.0)
@@ -248,7 +263,11 @@ def _run(env, generations=2, **kwargs):
     with Trainer(strategy, env, horizon=20, seed=11, block_size=2, noise_table_size=SMALL_TABLE, **kwargs) as trainer:
         history = trainer.fit(generations, progress=False)
         places = trainer.backend.locations() if trainer.backend.name == "ray" else None
-        return [{k: v for k, v in r.items() if k != "seconds"} for r in history], trainer.population.mean.detach().clone(), places
+        return (
+            [{k: v for k, v in r.items() if k != "seconds"} for r in history],
+            trainer.population.mean.detach().clone(),
+            places,
+        )
 
 
 @pytest.mark.parametrize("env", ["evoes/HalfCheetah-v5", "CartPole-v1"])
@@ -285,16 +304,27 @@ def test_lost_actors_are_replaced_and_the_run_is_unchanged(cluster, tmp_path, ca
     assert [r["workers_lost"] for r in history] == [0, 2, 1, 0]
     warnings = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
     assert len(warnings) == 3
-    assert all(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost at generation 1 \(killed by signal SIGKILL\); [1-9]\d* block\(s\) re-run", w)
-               for w in warnings[:2]), warnings
-    assert re.fullmatch(r"evoes: Ray actor \d+.* was lost at generation 2 \(silent for 5 s \(worker_timeout\), killed\); [1-9]\d* block\(s\) re-run",
-                        warnings[2]), warnings
+    assert all(
+        re.fullmatch(
+            r"evoes: Ray actor \d+ \(pid \d+\) was lost at generation 1 \(killed by signal SIGKILL\); [1-9]\d* block\(s\) re-run",
+            w,
+        )
+        for w in warnings[:2]
+    ), warnings
+    assert re.fullmatch(
+        r"evoes: Ray actor \d+.* was lost at generation 2 \(silent for 5 s \(worker_timeout\), killed\); [1-9]\d* block\(s\) re-run",
+        warnings[2],
+    ), warnings
 
 
-def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_and_the_run_is_unchanged(cluster, tmp_path, caplog):
+def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_and_the_run_is_unchanged(
+    cluster, tmp_path, caplog
+):
     """One actor SIGKILLed while it starts, another exits (code 3) while it starts: both are
     replaced before the first generation, their ends named."""
-    make = functools.partial(Trainer, MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2)
+    make = functools.partial(
+        Trainer, MaxVar(population_size=16, sigma=0.1, lr=0.05), StartFaultFactory(tmp_path), seed=4, block_size=2
+    )
     with make(workers=0) as trainer:
         undisturbed = trainer.fit(2, progress=False), trainer.population.mean.detach().clone()
     for name in ("start-kill#1", "start-exit#1"):
@@ -306,7 +336,10 @@ def test_actors_lost_while_starting_are_replaced_with_their_exit_code_or_signal_
     assert strip(history) == strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
     assert sum(r["workers_lost"] for r in history) == 2
     lost = [r.getMessage() for r in caplog.records if "was lost" in r.getMessage()]
-    causes = sorted(re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost \((.*)\); another is started in its place", w).group(1) for w in lost)
+    causes = sorted(
+        re.fullmatch(r"evoes: Ray actor \d+ \(pid \d+\) was lost \((.*)\); another is started in its place", w).group(1)
+        for w in lost
+    )
     assert causes == ["exited with code 3 while starting", "killed by signal SIGKILL while starting"], lost
 
 
@@ -315,7 +348,9 @@ def test_actors_read_the_noise_table_from_the_object_store_without_a_copy(cluste
     the node's shared copy, and its memory is that of an actor with a 2^17-value table."""
 
     def actor_memory(**kwargs):
-        with Trainer(MaxEnt(population_size=4, sigma=0.02), "evoes/HalfCheetah-v5", horizon=5, backend="ray", workers=1, **kwargs) as t:
+        with Trainer(
+            MaxEnt(population_size=4, sigma=0.02), "evoes/HalfCheetah-v5", horizon=5, backend="ray", workers=1, **kwargs
+        ) as t:
             t.fit(1, progress=False)
             return t.backend.memory()[0]
 
@@ -381,11 +416,17 @@ def test_a_local_ray_listens_on_loopback_only_without_a_dashboard_and_ends_with_
         assert driver.stdout.readline().strip() == "trained"
         processes = psutil.Process(driver.pid).children(recursive=True)
         names = sorted(p.name() for p in processes)
-        listening = [(p.name(), c.laddr.ip, c.laddr.port) for p in processes for c in p.net_connections("inet")
-                     if c.status == psutil.CONN_LISTEN]
+        listening = [
+            (p.name(), c.laddr.ip, c.laddr.port)
+            for p in processes
+            for c in p.net_connections("inet")
+            if c.status == psutil.CONN_LISTEN
+        ]
         assert "raylet" in names and "ray::DashboardAgent" in names and "ray::RolloutActor" in names, names
         assert listening and all(_loopback(ip) for _, ip, _ in listening), listening
-        assert not [n for n in names if n.startswith("ray-dashboard")] and 8265 not in [port for _, _, port in listening]
+        assert not [n for n in names if n.startswith("ray-dashboard")] and 8265 not in [
+            port for _, _, port in listening
+        ]
         driver.kill()
         driver.wait()
         deadline = time.monotonic() + 30.0

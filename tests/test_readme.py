@@ -16,13 +16,22 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 #: (a string that identifies the example, [(text, replacement), ...]) to make it fit a test.
 SHRINK = [
     ('"runs/cheetah-small"', [("population_size=200", "population_size=8"), ("trainer.fit(5,", "trainer.fit(1,")]),
-    ('"runs/cheetah/run.ckpt"', [("population_size=1000", "population_size=8"), ("trainer.fit(100,", "trainer.fit(1,")]),
+    (
+        '"runs/cheetah/run.ckpt"',
+        [("population_size=1000", "population_size=8"), ("trainer.fit(100,", "trainer.fit(1,")],
+    ),
     ("ppo = PPO(", [("budget, horizon = 20_000, 100", "budget, horizon = 400, 10")]),
     ("Trainer(strategy, env).fit()", [("MaxVar(population_size=500", "MaxVar(population_size=10")]),
     ("trainer.fit(300)", [("trainer.fit(300)", "trainer.fit(30)")]),
     # The cluster recipe's driver: a local Ray started for the run stands in for the cluster.
-    ('ray_address="auto")', [("population_size=10000", "population_size=8"), (', ray_address="auto")', ")"),
-                             ("trainer.fit(100,", "trainer.fit(1,")]),
+    (
+        'ray_address="auto")',
+        [
+            ("population_size=10000", "population_size=8"),
+            (', ray_address="auto")', ")"),
+            ("trainer.fit(100,", "trainer.fit(1,"),
+        ],
+    ),
 ]
 
 

@@ -33,7 +33,9 @@ def test_a_make_vec_env_keeps_the_engine_of_its_id_and_none_of_the_registered_kw
 
 
 def test_a_vector_env_with_per_env_wrappers_trains_on_the_factory_of_its_first_env():
-    vector = gym.make_vec("Pendulum-v1", num_envs=2, vectorization_mode="sync", wrappers=[gym.wrappers.TimeAwareObservation])
+    vector = gym.make_vec(
+        "Pendulum-v1", num_envs=2, vectorization_mode="sync", wrappers=[gym.wrappers.TimeAwareObservation]
+    )
     resolved = resolve_env(vector)
     assert resolved.env_id is None and resolved.factory is vector.env_fns[0]
     trainer = Trainer(MaxVar(population_size=4), vector, horizon=3, workers=0)
@@ -46,8 +48,12 @@ def test_a_vector_env_with_per_env_wrappers_trains_on_the_factory_of_its_first_e
 
 
 def test_a_vector_wrapper_is_refused_before_training_saying_what_to_pass():
-    wrapped = gym.wrappers.vector.NormalizeObservation(gym.make_vec("Pendulum-v1", num_envs=2, vectorization_mode="sync"))
-    with pytest.raises(ValueError, match="NormalizeObservation is a vector wrapper.*pass the env id, or a factory of one env"):
+    wrapped = gym.wrappers.vector.NormalizeObservation(
+        gym.make_vec("Pendulum-v1", num_envs=2, vectorization_mode="sync")
+    )
+    with pytest.raises(
+        ValueError, match="NormalizeObservation is a vector wrapper.*pass the env id, or a factory of one env"
+    ):
         Trainer(MaxVar(population_size=4), wrapped)
     with pytest.raises(ValueError, match="NormalizeObservation is a vector wrapper"):
         evoes.evaluate_policy(Trainer(MaxVar(population_size=4), "Pendulum-v1", workers=0), wrapped)
@@ -70,16 +76,22 @@ def test_a_vector_env_without_an_id_or_factories_is_refused():
 def test_an_id_registered_only_for_make_vec_is_refused():
     gym.register("test/VectorOnly-v0", vector_entry_point="gymnasium.envs.classic_control.cartpole:CartPoleVectorEnv")
     try:
-        with pytest.raises(ValueError, match="test/VectorOnly-v0 is registered only as a vector env.*register an entry_point"):
+        with pytest.raises(
+            ValueError, match="test/VectorOnly-v0 is registered only as a vector env.*register an entry_point"
+        ):
             Trainer(MaxVar(population_size=4), "test/VectorOnly-v0")
     finally:
         del gym.registry["test/VectorOnly-v0"]
 
 
-@pytest.mark.parametrize("env_id, close", [("evoes/HalfCheeta-v5", "evoes/HalfCheetah-v5"), ("evoes/Ant-v4", "evoes/Ant-v5"),
-                                           ("CartPole-v9", "CartPole-v1")])
+@pytest.mark.parametrize(
+    "env_id, close",
+    [("evoes/HalfCheeta-v5", "evoes/HalfCheetah-v5"), ("evoes/Ant-v4", "evoes/Ant-v5"), ("CartPole-v9", "CartPole-v1")],
+)
 def test_an_unknown_env_id_suggests_the_close_ones(env_id, close):
-    with pytest.raises(ValueError, match=f"unknown env id {re.escape(repr(env_id))}; did you mean .*{re.escape(repr(close))}"):
+    with pytest.raises(
+        ValueError, match=f"unknown env id {re.escape(repr(env_id))}; did you mean .*{re.escape(repr(close))}"
+    ):
         Trainer(MaxVar(population_size=4), env_id)
 
 

@@ -73,22 +73,31 @@ def test_available_memory_is_capped_by_the_cgroup(monkeypatch, tmp_path):
     assert resources.available_memory() == 2 * 2**30
 
 
-@pytest.mark.parametrize("make,words", [
-    (lambda: Trainer(MaxEnt(population_size=10**8), ENV, workers=0), ["update", "population_size"]),
-    (lambda: Trainer(MaxEnt(population_size=10**6), ENV, workers=0), ["update", "population_size"]),
-    (lambda: Trainer(QualityEvolvability(evolvability="maxent", population_size=10**7), ENV, workers=0), ["update", "population_size"]),
-    (lambda: Trainer(GMM(base="maxent", population_size=10**7), ENV, workers=0), ["update", "population_size"]),
-    (lambda: Trainer(NoveltyES(population_size=10**11), ENV, workers=0), ["samples", "population_size"]),
-])
+@pytest.mark.parametrize(
+    "make,words",
+    [
+        (lambda: Trainer(MaxEnt(population_size=10**8), ENV, workers=0), ["update", "population_size"]),
+        (lambda: Trainer(MaxEnt(population_size=10**6), ENV, workers=0), ["update", "population_size"]),
+        (
+            lambda: Trainer(QualityEvolvability(evolvability="maxent", population_size=10**7), ENV, workers=0),
+            ["update", "population_size"],
+        ),
+        (lambda: Trainer(GMM(base="maxent", population_size=10**7), ENV, workers=0), ["update", "population_size"]),
+        (lambda: Trainer(NoveltyES(population_size=10**11), ENV, workers=0), ["samples", "population_size"]),
+    ],
+)
 def test_populations_that_cannot_fit_on_this_machine_are_refused_before_allocating(monkeypatch, make, words):
     monkeypatch.setattr("evoes.run.trainer.NoiseTable", lambda *args: pytest.fail("the noise table was allocated"))
     raises(InsufficientMemoryError, make, "needs up to", *words)  # the machine's real available memory
 
 
-@pytest.mark.parametrize("make", [
-    lambda: Trainer(tiny(), ENV, workers=0, block_size=10**10),
-    lambda: Trainer(tiny(StandardES), CHEETAH, workers=0, block_size=10**6),
-    lambda: Trainer(tiny(StandardES), CHEETAH, workers=4, block_size=10**5),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: Trainer(tiny(), ENV, workers=0, block_size=10**10),
+        lambda: Trainer(tiny(StandardES), CHEETAH, workers=0, block_size=10**6),
+        lambda: Trainer(tiny(StandardES), CHEETAH, workers=4, block_size=10**5),
+    ],
+)
 def test_a_block_size_too_large_is_refused_with_a_hint_naming_block_size(sixteen_gib, make):
     raises(InsufficientMemoryError, make, "lower block_size")

@@ -83,7 +83,14 @@ class LongerInOneWorker:
     ],
 )
 def test_env_factory_that_does_not_return_an_env(factory, what):
-    error = raises(TypeError, lambda: Trainer(tiny(), factory, policy="linear", workers=0), "env factory", "<lambda>", what, "not a gymnasium.Env")
+    error = raises(
+        TypeError,
+        lambda: Trainer(tiny(), factory, policy="linear", workers=0),
+        "env factory",
+        "<lambda>",
+        what,
+        "not a gymnasium.Env",
+    )
     assert "close" not in str(error)
 
 
@@ -109,7 +116,9 @@ def _fails_cleanly(tmp_path, trainer, pattern_words, generation=1, sample=0):
     trainer.save(path, allow_pickle=True)  # the behaviours here are unregistered callables
     before = path.read_bytes()
     pids = [p.pid for p in getattr(trainer._backend, "processes", [])]
-    error = raises(EvaluationError, lambda: trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True), *pattern_words)
+    error = raises(
+        EvaluationError, lambda: trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True), *pattern_words
+    )
     assert f"generation {generation}" in str(error) and error.generation == generation
     if sample is not None:
         assert re.search(rf"\bsamples? {sample}\b", str(error)) and error.sample == sample
@@ -134,7 +143,9 @@ OBSERVATION_CASES = [
 ]
 
 
-@pytest.mark.parametrize("fault,value,words", OBSERVATION_CASES, ids=[f"{f}={v!r}"[:40] for f, v, _ in OBSERVATION_CASES])
+@pytest.mark.parametrize(
+    "fault,value,words", OBSERVATION_CASES, ids=[f"{f}={v!r}"[:40] for f, v, _ in OBSERVATION_CASES]
+)
 def test_observation_of_wrong_shape_or_type(tmp_path, fault, value, words):
     trainer = on_bad_env(tiny(), fault, value)
     error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", words])
@@ -154,14 +165,26 @@ def test_reward_that_is_not_a_finite_number(tmp_path, value):
 
 
 BEHAVIOUR_CASES = [
-    ([], "empty array"), (np.array([]), "empty array"), (np.zeros((0,)), "empty array"),
-    ("abc", "not an array of numbers"), (b"abc", "not an array of numbers"), (None, "not an array of numbers"),
-    (["a", "b"], "<U1 values"), (np.array(["1.0"]), "<U3 values"),
-    (1 + 2j, "complex128 values"), ([1.0, 2j], "complex128 values"), (np.zeros(2, np.complex64), "complex64 values"),
-    ([1.0, None], "object values"), ({"x": 1.0}, "object values"), (object(), "object values"),
+    ([], "empty array"),
+    (np.array([]), "empty array"),
+    (np.zeros((0,)), "empty array"),
+    ("abc", "not an array of numbers"),
+    (b"abc", "not an array of numbers"),
+    (None, "not an array of numbers"),
+    (["a", "b"], "<U1 values"),
+    (np.array(["1.0"]), "<U3 values"),
+    (1 + 2j, "complex128 values"),
+    ([1.0, 2j], "complex128 values"),
+    (np.zeros(2, np.complex64), "complex64 values"),
+    ([1.0, None], "object values"),
+    ({"x": 1.0}, "object values"),
+    (object(), "object values"),
     ([[1.0], [2.0, 3.0]], "not an array of numbers"),
-    (np.zeros((2, 2)), "1-D array"), (torch.zeros(2, 2), "1-D array"),
-    ([NAN, 1.0, 2.0], "non-finite value"), (np.array([0.0, INF, 0.0]), "non-finite value"), (torch.tensor([0.0, 0.0, -INF]), "non-finite value"),
+    (np.zeros((2, 2)), "1-D array"),
+    (torch.zeros(2, 2), "1-D array"),
+    ([NAN, 1.0, 2.0], "non-finite value"),
+    (np.array([0.0, INF, 0.0]), "non-finite value"),
+    (torch.tensor([0.0, 0.0, -INF]), "non-finite value"),
 ]
 
 
@@ -171,7 +194,13 @@ def test_behaviour_returning_what_is_not_a_vector_of_numbers(tmp_path, value, wo
     _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'poisoned'", words])
 
 
-FITNESS_CASES = [([1.0, 2.0], "must return a scalar"), ("high", "not an array"), (None, "not an array"), (NAN, "non-finite"), (1j, "complex")]
+FITNESS_CASES = [
+    ([1.0, 2.0], "must return a scalar"),
+    ("high", "not an array"),
+    (None, "not an array"),
+    (NAN, "non-finite"),
+    (1j, "complex"),
+]
 
 
 @pytest.mark.parametrize("value,words", FITNESS_CASES, ids=[repr(v)[:30] for v, _ in FITNESS_CASES])
@@ -195,28 +224,41 @@ def _fitness(value):
     [
         ([1] * 5 + [2], 8, ["returned 2 values for sample 1 but 1 for sample 0"], 1),  # within a block
         ([1] * 6 + [2], 2, ["returned 2 values for samples 2-3 but 1 for samples 0-1"], 2),  # between blocks
-        ([1] * 4 + [2], 8, ["returned 2 values at generation 1, 1 in earlier generations"], None),  # between generations
+        (
+            [1] * 4 + [2],
+            8,
+            ["returned 2 values at generation 1, 1 in earlier generations"],
+            None,
+        ),  # between generations
     ],
 )
 def test_behaviour_whose_length_changes(tmp_path, lengths, block_size, words, sample):
     if sample is None:
         lengths = [1] * 4 + [2] * 4
     trainer = on_bad_env(tiny(), behavior=Lengths(lengths), block_size=block_size)
-    _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'lengths'", "same number of values", *words], sample=sample)
+    _fails_cleanly(
+        tmp_path, trainer, ["env BadEnv", "behaviour 'lengths'", "same number of values", *words], sample=sample
+    )
 
 
 def test_observation_of_wrong_shape_on_worker_processes(tmp_path):
     trainer = on_bad_env(tiny(), "obs", np.zeros(5, np.float32), workers=2, block_size=2)
-    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "shape (5,)", "observation space declares (3,)"], sample=None)
+    error = _fails_cleanly(
+        tmp_path, trainer, ["env BadEnv", "shape (5,)", "observation space declares (3,)"], sample=None
+    )
     assert error.sample in (0, 2) and f"sample {error.sample}" in str(error)  # every block fails: the first reported
-    assert re.search(r"\(in worker process \d+ \(pid \d+\); its traceback follows\)", str(error))  # whichever worker drew the block
+    assert re.search(
+        r"\(in worker process \d+ \(pid \d+\); its traceback follows\)", str(error)
+    )  # whichever worker drew the block
     assert "Traceback" in str(error)
 
 
 def test_behaviour_length_differing_between_workers(tmp_path):
     behaviour = LongerInOneWorker(str(tmp_path / "token"), per_generation=2)
     trainer = on_bad_env(tiny(), behavior=behaviour, workers=2, block_size=2)
-    error = _fails_cleanly(tmp_path, trainer, ["env BadEnv", "behaviour 'longer_in_one_worker'", "samples 2-3", "samples 0-1"], sample=2)
+    error = _fails_cleanly(
+        tmp_path, trainer, ["env BadEnv", "behaviour 'longer_in_one_worker'", "samples 2-3", "samples 0-1"], sample=2
+    )
     assert "same number of values" in str(error)
 
 
@@ -231,7 +273,13 @@ class UserBug(Exception):
         super().__init__(f"user bug {code}")
 
 
-USER_EXCEPTIONS = [ValueError("bad value"), KeyError("missing"), ZeroDivisionError("division by zero"), UserBug(7), OSError(5, "io")]
+USER_EXCEPTIONS = [
+    ValueError("bad value"),
+    KeyError("missing"),
+    ZeroDivisionError("division by zero"),
+    UserBug(7),
+    OSError(5, "io"),
+]
 
 
 def _raising(error, name):
@@ -249,7 +297,9 @@ def test_behaviour_or_fitness_that_raises_is_named_as_the_users_with_its_traceba
     strategy = tiny(StandardES, fitness=fn) if where == "fitness" else tiny()
     trainer = on_bad_env(strategy, **({"behavior": fn} if where == "behavior" else {}))
     kind = "fitness" if where == "fitness" else "behaviour"
-    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), f"{kind} 'mybc'", f"raised {type(exception).__name__}")
+    error = raises(
+        EvaluationError, lambda: trainer.fit(1, progress=False), f"{kind} 'mybc'", f"raised {type(exception).__name__}"
+    )
     assert error.__cause__ is exception and trainer.generation == 0
 
 
@@ -272,7 +322,9 @@ def test_user_function_that_raises_is_named_and_chained_and_still_its_class(exce
 
 def test_behaviour_that_raises_on_a_worker_process_is_named_with_its_traceback():
     trainer = on_bad_env(tiny(), behavior=_raising(ValueError("no x here"), "mybc"), workers=2, block_size=2)
-    error = raises(EvaluationError, lambda: trainer.fit(1, progress=False), "behaviour 'mybc'", "raised ValueError", "no x here")
+    error = raises(
+        EvaluationError, lambda: trainer.fit(1, progress=False), "behaviour 'mybc'", "raised ValueError", "no x here"
+    )
     assert "Traceback" in str(error)
     trainer.close()
 
@@ -284,7 +336,11 @@ def test_an_error_of_evoes_raised_inside_a_user_function_passes_unchanged():
     def checked(record):
         raise EvaluationError("already named", generation=0)
 
-    raises(UserCodeError, lambda: Trainer(tiny(), bad_env(), policy=factory, workers=0), "policy factory 'factory' raised ValueError")
+    raises(
+        UserCodeError,
+        lambda: Trainer(tiny(), bad_env(), policy=factory, workers=0),
+        "policy factory 'factory' raised ValueError",
+    )
     error = raises(EvaluationError, lambda: on_bad_env(tiny()).fit(1, progress=False, stop=checked), "already named")
     assert not isinstance(error, UserCodeError)
 
@@ -310,7 +366,14 @@ class OldApiEnv(BadEnv):
 
 
 API_FAULTS = [
-    ("step4", ["returned 4 values, not the 5 of Gymnasium's API (observation, reward, terminated, truncated, info)", "in step 1"], 0),
+    (
+        "step4",
+        [
+            "returned 4 values, not the 5 of Gymnasium's API (observation, reward, terminated, truncated, info)",
+            "in step 1",
+        ],
+        0,
+    ),
     ("reset_obs_only", ["not the tuple (observation, info) of Gymnasium's API", "in reset"], 0),
     ("terminated_array", ["returned terminated=array([False,  True]) (ndarray), not True or False", "in step 1"], 0),
     ("info_none", ["returned an info that is None (NoneType), not a dict", "in step 1"], 0),
@@ -319,7 +382,9 @@ API_FAULTS = [
 
 @pytest.mark.parametrize("fault,words,workers", API_FAULTS, ids=[f"{f}-workers{w}" for f, _, w in API_FAULTS])
 def test_an_env_that_breaks_gymnasiums_api_is_named_with_generation_and_sample(tmp_path, fault, words, workers):
-    trainer = Trainer(tiny(), lambda: OldApiEnv(fault), policy="linear", noise_table_size=2**14, workers=workers, block_size=2)
+    trainer = Trainer(
+        tiny(), lambda: OldApiEnv(fault), policy="linear", noise_table_size=2**14, workers=workers, block_size=2
+    )
     with trainer:
         error = raises(EvaluationError, lambda: trainer.fit(2, progress=False), "env OldApiEnv", *words)
     assert error.generation in (0, 1) and error.sample is not None and f"sample {error.sample}" in str(error)

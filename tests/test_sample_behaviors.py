@@ -41,7 +41,9 @@ def test_shape_determinism_and_workers_do_not_matter():
     for workers in (0, 2):
         with make(workers=workers) as trainer:
             trainer.fit(1, progress=False)
-            results.append((trainer.sample_behaviors(11), trainer.sample_behaviors(11), trainer.sample_behaviors(11, seed=1)))
+            results.append(
+                (trainer.sample_behaviors(11), trainer.sample_behaviors(11), trainer.sample_behaviors(11, seed=1))
+            )
     (a, b, c), (d, _, f) = results
     assert a.shape == (11, 1) and np.isfinite(a).all()
     assert np.array_equal(a, b) and np.array_equal(a, d) and np.array_equal(c, f)
@@ -62,8 +64,10 @@ def test_mixtures_give_each_sample_its_component():
     assert set(np.unique(component)) == {0, 1}
 
 
-@pytest.mark.parametrize("n, seed, error", [(0, None, ValueError), (2.5, None, TypeError), (True, None, TypeError),
-                                            (4, -1, ValueError), (4, "1", TypeError)])
+@pytest.mark.parametrize(
+    "n, seed, error",
+    [(0, None, ValueError), (2.5, None, TypeError), (True, None, TypeError), (4, -1, ValueError), (4, "1", TypeError)],
+)
 def test_bad_arguments_are_refused_by_name(n, seed, error):
     with pytest.raises(error, match="seed" if n == 4 else r"\bn\b"):
         make().sample_behaviors(n, seed=seed)

@@ -35,7 +35,9 @@ def _tilt(episode):
 
 @pytest.fixture(scope="module")
 def expected():
-    trainer = Trainer(StandardES(population_size=8, sigma=0.1), "CartPole-v1", behavior=_tilt, workers=0, horizon=20, seed=5)
+    trainer = Trainer(
+        StandardES(population_size=8, sigma=0.1), "CartPole-v1", behavior=_tilt, workers=0, horizon=20, seed=5
+    )
     return [[r["fitness_mean"], r["bc_mean"]] for r in trainer.fit(2, progress=False)]
 
 
@@ -43,7 +45,7 @@ def _result(completed) -> list:
     assert completed.returncode == 0, completed.stderr[-3000:]
     lines = [line for line in completed.stdout.splitlines() if line.startswith("RESULT ")]
     assert len(lines) == 1, completed.stdout  # the script ran once, not again in each worker
-    return json.loads(lines[0][len("RESULT "):])
+    return json.loads(lines[0][len("RESULT ") :])
 
 
 def test_script_without_main_guard_trains_with_workers(tmp_path, expected):
@@ -54,7 +56,9 @@ def test_script_without_main_guard_trains_with_workers(tmp_path, expected):
 
 
 def test_program_piped_to_python_stdin_trains_with_workers(tmp_path, expected):
-    completed = subprocess.run([sys.executable, "-"], input=SCRIPT, capture_output=True, text=True, timeout=240, cwd=tmp_path)
+    completed = subprocess.run(
+        [sys.executable, "-"], input=SCRIPT, capture_output=True, text=True, timeout=240, cwd=tmp_path
+    )
     assert _result(completed) == expected
 
 
@@ -82,8 +86,13 @@ class _Unbuildable:
 
 
 def test_worker_that_fails_at_start_reports_its_own_exception_and_traceback():
-    trainer = Trainer(StandardES(population_size=4), "CartPole-v1", behavior=_Unbuildable(_explode, "no GPU in this worker"),
-                      workers=1, horizon=5)
+    trainer = Trainer(
+        StandardES(population_size=4),
+        "CartPole-v1",
+        behavior=_Unbuildable(_explode, "no GPU in this worker"),
+        workers=1,
+        horizon=5,
+    )
     with pytest.raises(EvaluationError) as caught:
         trainer.fit(1, progress=False)
     message = str(caught.value)
@@ -92,6 +101,8 @@ def test_worker_that_fails_at_start_reports_its_own_exception_and_traceback():
 
 
 def test_worker_that_exits_at_start_reports_its_real_exit_code():
-    trainer = Trainer(StandardES(population_size=4), "CartPole-v1", behavior=_Unbuildable(_exit_now, 7), workers=1, horizon=5)
+    trainer = Trainer(
+        StandardES(population_size=4), "CartPole-v1", behavior=_Unbuildable(_exit_now, 7), workers=1, horizon=5
+    )
     with pytest.raises(EvaluationError, match=r"worker process 0 \(pid \d+\) exited with code 7 while starting"):
         trainer.fit(1, progress=False)

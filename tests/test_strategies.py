@@ -7,8 +7,21 @@ import numpy as np
 import pytest
 import torch
 
-from evoes import (GMM, NSRES, GMMSplit, IsotropicGaussian, MaxEnt, MaxVar, NoiseTable, NoveltyES, QualityEvolvability, StandardES,
-                   Trainer, get_strategy, register_strategy)
+from evoes import (
+    GMM,
+    NSRES,
+    GMMSplit,
+    IsotropicGaussian,
+    MaxEnt,
+    MaxVar,
+    NoiseTable,
+    NoveltyES,
+    QualityEvolvability,
+    StandardES,
+    Trainer,
+    get_strategy,
+    register_strategy,
+)
 from evoes.search.normalize import centered_ranks, whiten
 from evoes.strategies import STRATEGIES, Outcome
 from refusals import raises, tiny
@@ -137,7 +150,9 @@ def _numbers(name, *, positive=True, integer=False):
 STRATEGY_CASES = (
     _numbers("population_size", integer=True)
     + [("population_size", 1, ValueError), ("population_size", 7, ValueError)]
-    + _numbers("sigma") + _numbers("lr") + _numbers("l2", positive=False)
+    + _numbers("sigma")
+    + _numbers("lr")
+    + _numbers("l2", positive=False)
     + [("mirrored", v, TypeError) for v in ("no", "yes", 0, 1, None, [True], np.int64(1))]
     + [("optimizer", v, ValueError) for v in ("adma", "Adam", "rmsprop", "")]
     + [("optimizer", v, TypeError) for v in (None, 1, torch.optim.Adam)]
@@ -165,7 +180,9 @@ SPECIFIC_CASES = (
 )
 
 
-@pytest.mark.parametrize("cls,name,value,error", SPECIFIC_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:40] for c, n, v, _ in SPECIFIC_CASES])
+@pytest.mark.parametrize(
+    "cls,name,value,error", SPECIFIC_CASES, ids=[f"{c.__name__}-{n}={v!r}"[:40] for c, n, v, _ in SPECIFIC_CASES]
+)
 def test_strategy_specific_argument_refused(cls, name, value, error):
     raises(error, lambda: cls(population_size=8, **{name: value}), "base" if name == "base" else name)
 
@@ -193,17 +210,24 @@ STRATEGY_ARGUMENT_CASES = (
 )
 
 
-@pytest.mark.parametrize("cls,name,value,error", STRATEGY_ARGUMENT_CASES,
-                         ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in STRATEGY_ARGUMENT_CASES])
+@pytest.mark.parametrize(
+    "cls,name,value,error",
+    STRATEGY_ARGUMENT_CASES,
+    ids=[f"{c.__name__}-{n}={v!r}"[:50] for c, n, v, _ in STRATEGY_ARGUMENT_CASES],
+)
 def test_novelty_and_quality_arguments_refused_in_validation_words(cls, name, value, error):
     message = str(raises(error, lambda: cls(population_size=8, **{name: value}), name))
-    assert re.search(r"must be (an integer|a real number|positive|non-negative|a probability|True or False|a finite|one of)", message)
+    assert re.search(
+        r"must be (an integer|a real number|positive|non-negative|a probability|True or False|a finite|one of)", message
+    )
 
 
 @pytest.mark.parametrize("evolvability", ["maxvar", "maxent"])
 def test_novelty_and_quality_accept_numpy_numbers(evolvability):
     assert NoveltyES(k=np.int64(3), archive_samples=np.int32(2), seed=np.uint8(1)).k == 3
-    nsr = NSRES(fitness_weight=np.float64(0.25), weight_step=np.float32(0.5), patience=np.int64(3), adaptive=np.bool_(True))
+    nsr = NSRES(
+        fitness_weight=np.float64(0.25), weight_step=np.float32(0.5), patience=np.int64(3), adaptive=np.bool_(True)
+    )
     assert (nsr.fitness_weight, nsr.weight_step, nsr.patience, nsr.adaptive) == (0.25, 0.5, 3, True)
     quality = QualityEvolvability(evolvability=evolvability, weight=np.float64(2.0), kernel_std=np.float32(0.5))
     assert type(quality.weight) is float and quality.weight == 2.0 and quality.kernel_std == 0.5
@@ -230,8 +254,16 @@ def test_mixture_with_enough_samples_per_component_is_accepted():
     assert GMM(population_size=3, mirrored=False, components=3).components == 3
 
 
-@pytest.mark.parametrize("name,value,error", [("lr", NAN, ValueError), ("lr", -0.1, ValueError), ("lr", "0.1", TypeError),
-                                              ("l2", INF, ValueError), ("optimizer", "adamw", ValueError)])
+@pytest.mark.parametrize(
+    "name,value,error",
+    [
+        ("lr", NAN, ValueError),
+        ("lr", -0.1, ValueError),
+        ("lr", "0.1", TypeError),
+        ("l2", INF, ValueError),
+        ("optimizer", "adamw", ValueError),
+    ],
+)
 def test_strategy_hyperparameters_set_after_construction_are_checked_when_the_optimizer_is_made(name, value, error):
     strategy = tiny()
     setattr(strategy, name, value)

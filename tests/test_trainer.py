@@ -56,7 +56,9 @@ def test_same_seed_same_run_and_different_seed_differs():
 def test_worker_count_does_not_change_the_run():
     results = []
     for workers in (0, 1, 2):
-        with Trainer(small(MaxEnt, population_size=40), ENV, init_params=[1.0], seed=9, workers=workers, block_size=4) as t:
+        with Trainer(
+            small(MaxEnt, population_size=40), ENV, init_params=[1.0], seed=9, workers=workers, block_size=4
+        ) as t:
             t.fit(3, progress=False)
             results.append((strip(t.history), t.population.mean.detach().clone(), t.last_result.bc.copy()))
     for history, mean, bc in results[1:]:
@@ -82,7 +84,9 @@ def test_save_load_resume_is_bit_identical(tmp_path, strategy_cls):
     assert resumed.generation == 4
     from evoes.checkpoint.container import TEMP_SUFFIX
 
-    assert sorted(os.listdir(tmp_path)) == ["run.pt"] and not [p for p in os.listdir(tmp_path) if p.endswith(TEMP_SUFFIX)]
+    assert sorted(os.listdir(tmp_path)) == ["run.pt"] and not [
+        p for p in os.listdir(tmp_path) if p.endswith(TEMP_SUFFIX)
+    ]
 
 
 def test_log_dir_and_checkpoint_path(tmp_path):
@@ -125,7 +129,9 @@ def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path
     trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     before = path.read_bytes()
     state["poison"] = True
-    with pytest.raises(EvaluationError, match=r"behaviour 'fragile' at generation 2, sample \d+ returned a non-finite value") as info:
+    with pytest.raises(
+        EvaluationError, match=r"behaviour 'fragile' at generation 2, sample \d+ returned a non-finite value"
+    ) as info:
         trainer.fit(2, progress=False, checkpoint_path=path, allow_pickle=True)
     assert info.value.generation == 2 and info.value.sample is not None
     assert path.read_bytes() == before
@@ -133,7 +139,9 @@ def test_non_finite_bc_names_generation_and_sample_and_keeps_checkpoint(tmp_path
 
 def test_non_finite_fitness_is_reported():
     trainer = Trainer(small(StandardES, fitness=lambda episode: float("inf")), ENV, init_params=[1.0], workers=0)
-    with pytest.raises(EvaluationError, match=r"fitness '<lambda>' at generation 0, sample 0 returned a non-finite value \[inf\]"):
+    with pytest.raises(
+        EvaluationError, match=r"fitness '<lambda>' at generation 0, sample 0 returned a non-finite value \[inf\]"
+    ):
         trainer.fit(1, progress=False)
 
 
@@ -189,7 +197,9 @@ def test_gmm_strategies_are_registered_and_validate():
 def test_vanilla_gmm_initialises_components_separately_and_reports_them():
     from evoes import GMM
 
-    trainer = Trainer(GMM(base="maxvar", components=3, population_size=40, sigma=0.05), QuadraticEnv(), policy="linear", workers=0)
+    trainer = Trainer(
+        GMM(base="maxvar", components=3, population_size=40, sigma=0.05), QuadraticEnv(), policy="linear", workers=0
+    )
     means = trainer.population.means.detach()
     assert means.shape == (3, trainer.policy.num_params)
     assert not torch.equal(means[0], means[1]) and not torch.equal(means[1], means[2])
@@ -204,12 +214,19 @@ def test_gmm_split_seeds_components_from_samples_of_the_source(tmp_path):
     source = Trainer(MaxVar(population_size=20, sigma=0.3, lr=0.05), ENV, init_params=[7.0], workers=0)
     source.fit(2, progress=False)
     source.save(tmp_path / "source.pt")
-    split = Trainer(GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1), ENV, init_from=tmp_path / "source.pt", workers=0)
+    split = Trainer(
+        GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1),
+        ENV,
+        init_from=tmp_path / "source.pt",
+        workers=0,
+    )
     means = split.population.means.detach()
     centre = source.population.mean.detach()
     assert not torch.equal(means[0], means[1])
     assert torch.all((means - centre).abs() < 5 * 0.3)  # samples of N(θ, σ_source²)
-    again = Trainer(GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1), ENV, init_from=source, workers=0)
+    again = Trainer(
+        GMMSplit(base="maxent", components=2, population_size=20, sigma=0.1), ENV, init_from=source, workers=0
+    )
     assert torch.equal(again.population.means, split.population.means)  # seeded
     split.fit(3, progress=False)
     path = tmp_path / "split.pt"
@@ -221,18 +238,31 @@ def test_gmm_split_seeds_components_from_samples_of_the_source(tmp_path):
 
 
 def test_adaptation_from_a_checkpoint_keeps_policy_and_observation_statistics(tmp_path):
-    pretrained = Trainer(MaxEnt(population_size=8, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0)
+    pretrained = Trainer(
+        MaxEnt(population_size=8, sigma=0.05), "evoes/HalfCheetah-v5", horizon=10, workers=0, obs_probability=1.0
+    )
     pretrained.fit(2, progress=False)
     pretrained.save(tmp_path / "pre.pt")
-    adapt = Trainer(StandardES(population_size=8, sigma=0.05, fitness="final_x"), "evoes/HalfCheetah-v5", horizon=10,
-                    init_from=tmp_path / "pre.pt", workers=0)
+    adapt = Trainer(
+        StandardES(population_size=8, sigma=0.05, fitness="final_x"),
+        "evoes/HalfCheetah-v5",
+        horizon=10,
+        init_from=tmp_path / "pre.pt",
+        workers=0,
+    )
     assert torch.equal(adapt.population.mean, pretrained.population.mean)
     assert np.array_equal(adapt.obs_stats.snapshot()[0], pretrained.obs_stats.snapshot()[0])
     assert adapt.policy.num_params == pretrained.policy.num_params
     record = adapt.fit(1, progress=False)[-1]
     assert record["fitness_mean"] == pytest.approx(record["bc_mean"][0])
     with pytest.raises(ValueError, match="init_params or init_from"):
-        Trainer(StandardES(population_size=8), "evoes/HalfCheetah-v5", init_from=pretrained, init_params=np.zeros(3), workers=0)
+        Trainer(
+            StandardES(population_size=8),
+            "evoes/HalfCheetah-v5",
+            init_from=pretrained,
+            init_params=np.zeros(3),
+            workers=0,
+        )
 
 
 def ctrl_c_at(trainer, evaluation: int) -> Trainer:
@@ -290,16 +320,26 @@ def test_the_memory_estimate_counts_the_behaviours_declared_width():
     from evoes.run.resources import DRIVER_PER_SAMPLE
 
     n = 100
-    parts = {behavior: Trainer(MaxVar(population_size=n), "evoes/Ant-v5", behavior=behavior, workers=0).memory_estimate().parts
-             for behavior in ("final_x", "final_xy")}
+    parts = {
+        behavior: Trainer(MaxVar(population_size=n), "evoes/Ant-v5", behavior=behavior, workers=0)
+        .memory_estimate()
+        .parts
+        for behavior in ("final_x", "final_xy")
+    }
     assert parts["final_x"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 1)
     assert parts["final_xy"]["samples"] == n * (DRIVER_PER_SAMPLE + 3 * 8 * 2)
 
 
 @pytest.mark.parametrize("deterministic", [False, True])
 def test_deterministic_resets_start_every_episode_from_the_runs_seed(deterministic):
-    trainer = Trainer(StandardES(population_size=8, sigma=0.1, lr=0.01), RandomStartEnv(), behavior="final_obs", workers=0,
-                      seed=5, deterministic_resets=deterministic)
+    trainer = Trainer(
+        StandardES(population_size=8, sigma=0.1, lr=0.01),
+        RandomStartEnv(),
+        behavior="final_obs",
+        workers=0,
+        seed=5,
+        deterministic_resets=deterministic,
+    )
     trainer.fit(2, progress=False)
     starts = np.concatenate([trainer.last_result.bc, trainer.sample_behaviors(6)])
     seeded = RandomStartEnv().reset(seed=5)[0]
@@ -319,15 +359,36 @@ def test_deterministic_resets_are_kept_by_the_checkpoint(tmp_path):
 
 
 def test_numpy_and_0d_numbers_are_accepted_and_normalised():
-    strategy = MaxEnt(population_size=np.int64(16), sigma=np.float32(0.5), lr=torch.tensor(0.01), l2=np.int8(0),
-                      kernel_std=np.float64(1.0), mirrored=np.bool_(True))
+    strategy = MaxEnt(
+        population_size=np.int64(16),
+        sigma=np.float32(0.5),
+        lr=torch.tensor(0.01),
+        l2=np.int8(0),
+        kernel_std=np.float64(1.0),
+        mirrored=np.bool_(True),
+    )
     assert type(strategy.population_size) is int and strategy.population_size == 16
     assert all(type(getattr(strategy, k)) is float for k in ("sigma", "lr", "l2", "kernel_std"))
     assert strategy.mirrored is True
     assert GMM(components=np.int32(3), population_size=8).components == 3
-    trainer = Trainer(tiny(), ENV, seed=np.int64(3), workers=np.int64(0), horizon=np.int32(5), block_size=np.uint8(4),
-                      noise_table_size=np.int64(2**12), obs_probability=np.float32(0.5), obs_clip=np.int64(3))
-    assert (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size, trainer.noise.size) == (3, 0, 5, 4, 2**12)
+    trainer = Trainer(
+        tiny(),
+        ENV,
+        seed=np.int64(3),
+        workers=np.int64(0),
+        horizon=np.int32(5),
+        block_size=np.uint8(4),
+        noise_table_size=np.int64(2**12),
+        obs_probability=np.float32(0.5),
+        obs_clip=np.int64(3),
+    )
+    assert (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size, trainer.noise.size) == (
+        3,
+        0,
+        5,
+        4,
+        2**12,
+    )
     assert all(type(v) is int for v in (trainer.seed, trainer.workers, trainer.horizon, trainer.block_size))
     trainer.fit(np.int64(1), progress=False, checkpoint_every=np.int16(1))
     assert trainer.generation == 1
@@ -352,7 +413,10 @@ TRAINER_CASES = (
     + [("obs_clip", v, TypeError) for v in ("5", None, False)]
     + [("env_kwargs", v, TypeError) for v in ([("a", 1)], "render_mode=human", 1)]
     + [("behavior", v, TypeError) for v in (1, 2.5, [1], b"final_obs")]
-    + [("init_params", v, TypeError) for v in (["a"], "1.0", [1 + 2j], [True], {"x": 1}, [[1.0], [1.0, 2.0]], [None], object())]
+    + [
+        ("init_params", v, TypeError)
+        for v in (["a"], "1.0", [1 + 2j], [True], {"x": 1}, [[1.0], [1.0, 2.0]], [None], object())
+    ]
     + [("init_params", v, ValueError) for v in ([NAN], [INF], np.array([-INF]), [1.0, 2.0], [])]
     + [("init_params", v, ValueError) for v in ([1e39],)]
 )
@@ -364,8 +428,13 @@ def test_trainer_argument_refused(name, value, error):
 
 
 def test_noise_table_smaller_than_the_policy_is_refused():
-    raises(ValueError, lambda: Trainer(tiny(), "evoes/HalfCheetah-v5", noise_table_size=1000, workers=0),
-           "noise_table_size", "1000", "parameters")
+    raises(
+        ValueError,
+        lambda: Trainer(tiny(), "evoes/HalfCheetah-v5", noise_table_size=1000, workers=0),
+        "noise_table_size",
+        "1000",
+        "parameters",
+    )
 
 
 @pytest.mark.parametrize(
@@ -414,6 +483,8 @@ ENGINE_BACKEND_CASES = (
 )
 
 
-@pytest.mark.parametrize("name,value,error", ENGINE_BACKEND_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in ENGINE_BACKEND_CASES])
+@pytest.mark.parametrize(
+    "name,value,error", ENGINE_BACKEND_CASES, ids=[f"{n}={v!r}"[:40] for n, v, _ in ENGINE_BACKEND_CASES]
+)
 def test_engine_backend_and_env_kwargs_of_the_wrong_kind(name, value, error):
     raises(error, lambda: Trainer(tiny(), ENV, **{name: value}), name)

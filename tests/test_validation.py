@@ -8,7 +8,19 @@ import numpy as np
 import pytest
 
 import evoes
-from evoes import GMM, NSRES, AskTell, MaxEnt, MaxVar, StandardES, Trainer, checkpoint, register_behavior, register_policy, register_strategy
+from evoes import (
+    GMM,
+    NSRES,
+    AskTell,
+    MaxEnt,
+    MaxVar,
+    StandardES,
+    Trainer,
+    checkpoint,
+    register_behavior,
+    register_policy,
+    register_strategy,
+)
 from evoes.run.callbacks import CheckpointCallback, EvalCallback, StopOnThreshold
 from evoes.policies import ConstantPolicy, MLPPolicy
 from evoes.util.validation import ALIASES, keyword_hints, suggestion
@@ -99,10 +111,19 @@ def test_trainer_load_takes_a_run_folder(tmp_path):
         (lambda: MaxVar(bc_normalizer="whitten"), ["bc_normalizer", "did you mean 'whiten'?"]),
         (lambda: Trainer("maxnet", ENV), ["unknown strategy 'maxnet'", "did you mean 'maxent'?"]),
         (lambda: GMM(base="maxvr"), ["unknown base strategy 'maxvr'", "did you mean 'maxvar'?"]),
-        (lambda: Trainer(tiny(), ENV, behavior="final_ob", workers=0), ["unknown behaviour 'final_ob'", "did you mean 'final_obs'"]),
-        (lambda: Trainer(tiny(StandardES, fitness="episode_retrun"), ENV, workers=0), ["did you mean 'episode_return'?"]),
+        (
+            lambda: Trainer(tiny(), ENV, behavior="final_ob", workers=0),
+            ["unknown behaviour 'final_ob'", "did you mean 'final_obs'"],
+        ),
+        (
+            lambda: Trainer(tiny(StandardES, fitness="episode_retrun"), ENV, workers=0),
+            ["did you mean 'episode_return'?"],
+        ),
         (lambda: Trainer(tiny(), ENV, policy="mpl", workers=0), ["unknown policy 'mpl'", "did you mean 'mlp'?"]),
-        (lambda: Trainer(tiny(), ENV, policy="xyz", workers=0), ["unknown policy 'xyz'", "'constant', 'linear', 'mlp'"]),
+        (
+            lambda: Trainer(tiny(), ENV, policy="xyz", workers=0),
+            ["unknown policy 'xyz'", "'constant', 'linear', 'mlp'"],
+        ),
     ],
 )
 def test_unknown_names_suggest_the_closest(call, words):
@@ -112,11 +133,19 @@ def test_unknown_names_suggest_the_closest(call, words):
 @pytest.mark.parametrize("value", NOT_BOOLS, ids=repr)
 def test_every_boolean_switch_is_a_real_bool(tmp_path, value):
     trainer = Trainer(tiny(), ENV, init_params=[1.0], workers=0)
-    raises(TypeError, lambda: trainer.save(tmp_path / "a.ckpt", allow_pickle=value), "allow_pickle must be True or False")
-    raises(TypeError, lambda: checkpoint.encode(trainer.state_dict(), allow_pickle=value), "allow_pickle must be True or False")
+    raises(
+        TypeError, lambda: trainer.save(tmp_path / "a.ckpt", allow_pickle=value), "allow_pickle must be True or False"
+    )
+    raises(
+        TypeError,
+        lambda: checkpoint.encode(trainer.state_dict(), allow_pickle=value),
+        "allow_pickle must be True or False",
+    )
     raises(TypeError, lambda: trainer.fit(1, progress=False, allow_pickle=value), "allow_pickle must be True or False")
     raises(TypeError, lambda: trainer.fit(1, progress=value), "progress must be True or False")
-    raises(TypeError, lambda: trainer.check_fit(generations=1, allow_pickle=value), "allow_pickle must be True or False")
+    raises(
+        TypeError, lambda: trainer.check_fit(generations=1, allow_pickle=value), "allow_pickle must be True or False"
+    )
     raises(TypeError, lambda: trainer.sample_behaviors(2, components=value), "components must be True or False")
     raises(TypeError, lambda: NSRES(adaptive=value), "adaptive must be True or False")
     raises(TypeError, lambda: MaxVar(mirrored=value), "mirrored must be True or False")

@@ -15,7 +15,10 @@ def test_the_fast_ant_model_differs_from_gymnasiums_only_in_the_integrator():
     with open(env.unwrapped.fullpath) as handle:
         fast = handle.read().splitlines()
     changed = [line for line in difflib.ndiff(original, fast) if line[:1] in "+-"]
-    assert changed == ['-   <option integrator="RK4" timestep="0.01"/>', '+   <option integrator="implicitfast" timestep="0.01"/>']
+    assert changed == [
+        '-   <option integrator="RK4" timestep="0.01"/>',
+        '+   <option integrator="implicitfast" timestep="0.01"/>',
+    ]
     faithful = evoes.envs.make_env("evoes/Ant-v5")
     assert faithful.unwrapped.model.opt.integrator != env.unwrapped.model.opt.integrator
     assert faithful.observation_space == env.observation_space and faithful.action_space == env.action_space
@@ -28,11 +31,14 @@ def test_the_model_file_is_written_once_and_named_by_its_contents():
     assert variants.model_file(variants.ANT_XML, "Euler") != first
 
 
-@pytest.mark.parametrize("kwargs, error, match", [
-    ({"integrator": "rk4"}, ValueError, "integrator must be one of"),
-    ({"integrator": 3}, TypeError, "integrator"),
-    ({"xml_file": "ant.xml"}, ValueError, "xml_file"),
-])
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"integrator": "rk4"}, ValueError, "integrator must be one of"),
+        ({"integrator": 3}, TypeError, "integrator"),
+        ({"xml_file": "ant.xml"}, ValueError, "xml_file"),
+    ],
+)
 def test_bad_variant_arguments_are_refused(kwargs, error, match):
     with pytest.raises(error, match=match):
         variants.ant_with_integrator(**kwargs)

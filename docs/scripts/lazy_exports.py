@@ -60,9 +60,14 @@ class LazyExports(griffe.Extension):
         root = Path(pkg.filepath).parent.parent
         for child, folder in package_dirs(root / "setup.cfg", "evoes").items():
             if child not in pkg.members:
-                sub = griffe.GriffeLoader(extensions=loader.extensions, search_paths=[folder.parent], docstring_parser=loader.docstring_parser,
-                                          docstring_options=loader.docstring_options, lines_collection=loader.lines_collection,
-                                          modules_collection=loader.modules_collection).load(folder.name)
+                sub = griffe.GriffeLoader(
+                    extensions=loader.extensions,
+                    search_paths=[folder.parent],
+                    docstring_parser=loader.docstring_parser,
+                    docstring_options=loader.docstring_options,
+                    lines_collection=loader.lines_collection,
+                    modules_collection=loader.modules_collection,
+                ).load(folder.name)
                 loader.modules_collection.del_member(folder.name)
                 sub.name = child
                 pkg.set_member(child, sub)

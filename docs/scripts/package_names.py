@@ -10,7 +10,9 @@ from pathlib import Path
 def exports(source: str) -> dict[str, str]:
     """The ``_EXPORTS`` table (public name -> defining module) of a package's ``__init__.py`` source."""
     for node in ast.parse(source).body:
-        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        targets = (
+            node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        )
         if any(isinstance(target, ast.Name) and target.id == "_EXPORTS" for target in targets):
             return ast.literal_eval(node.value)
     raise ValueError("evoes/__init__.py has no _EXPORTS table")

@@ -86,10 +86,17 @@ class BlockLedger:
                     sample=int(samples[0]),
                 )
         self.retry.extend(unfinished)
-        logger.warning("evoes: %s was lost at generation %d (%s); %d block(s) re-run", worker, generation, cause, len(unfinished))
+        logger.warning(
+            "evoes: %s was lost at generation %d (%s); %d block(s) re-run", worker, generation, cause, len(unfinished)
+        )
 
     def result(self) -> EvaluationResult:
         """The blocks' results joined in block order, refused if the behaviour's length differs between them."""
-        result_checks.same_length([r.bc.shape[1] for r in self.results], self.blocks, self.behavior_name, self.env_name,
-                           self.request.generation)
+        result_checks.same_length(
+            [r.bc.shape[1] for r in self.results],
+            self.blocks,
+            self.behavior_name,
+            self.env_name,
+            self.request.generation,
+        )
         return EvaluationResult.concat(self.results)

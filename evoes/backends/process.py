@@ -200,7 +200,9 @@ class ProcessBackend(PoolBackend):
         for worker in self.pool:
             message = worker.receive()
             if message is None or message[0] != "peak_rss":
-                raise EvaluationError(f"{worker.name} did not report its memory ({describe_exit(worker.process.poll())})")
+                raise EvaluationError(
+                    f"{worker.name} did not report its memory ({describe_exit(worker.process.poll())})"
+                )
             sizes.append(message[1])
         return sizes
 

@@ -59,8 +59,12 @@ class RolloutActor:
 
     def memory(self) -> dict:
         table = self.worker.noise.values
-        return dict(memory_status(), table_bytes=table.nbytes, table_owns_data=bool(table.flags.owndata),
-                    table_writeable=bool(table.flags.writeable))
+        return dict(
+            memory_status(),
+            table_bytes=table.nbytes,
+            table_owns_data=bool(table.flags.owndata),
+            table_writeable=bool(table.flags.writeable),
+        )
 
     def peak_rss(self) -> int:
         return peak_rss()
@@ -108,8 +112,15 @@ class RayBackend(PoolBackend):
     name, title = "ray", "Ray"
     queues_before_start = True
 
-    def __init__(self, actors: int | None = None, *, address: str | None = None, worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
-                 connect_timeout: float = DEFAULT_CONNECT_TIMEOUT, dashboard: bool = False):
+    def __init__(
+        self,
+        actors: int | None = None,
+        *,
+        address: str | None = None,
+        worker_timeout: float = DEFAULT_WORKER_TIMEOUT,
+        connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+        dashboard: bool = False,
+    ):
         super().__init__()
         import_ray()
         actors = validation.optional(validation.integer, "workers", actors)
@@ -120,8 +131,10 @@ class RayBackend(PoolBackend):
         self.connect_timeout = validation.finite_positive("ray_connect_timeout", connect_timeout)
         self.dashboard = validation.boolean("ray_dashboard", dashboard)
         if self.dashboard and self.address not in (None, "local"):
-            raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at ray_address "
-                             f"{self.address!r}: {CLUSTER_DASHBOARD}")
+            raise ValueError(
+                f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at ray_address "
+                f"{self.address!r}: {CLUSTER_DASHBOARD}"
+            )
         self._uses_ray = False
         self._notes: str | None = None
         self._request_ref = None
@@ -143,7 +156,10 @@ class RayBackend(PoolBackend):
             # Asked for more actors than the cluster has CPUs, they share them, as processes would.
             self._cpus_each = min(1.0, math.floor(self._cpus / count * 1e4) / 1e4)
             self._actor_class = ray.remote(
-                num_cpus=self._cpus_each, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD",
+                num_cpus=self._cpus_each,
+                max_restarts=0,
+                max_task_retries=0,
+                scheduling_strategy="SPREAD",
                 runtime_env=self._runtime_env(ray),
             )(RolloutActor)
             self._spec_ref = ray.put(spec)
@@ -157,7 +173,9 @@ class RayBackend(PoolBackend):
         """The actors' import paths and, where every node is this machine (its paths are theirs),
         the launcher that notes how each actor's process ends (``evoes.backends.exits``)."""
         env = {}
-        paths = os.pathsep.join(driver_code_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+        paths = os.pathsep.join(
+            driver_code_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        )
         if paths:
             env["env_vars"] = {"PYTHONPATH": paths}
         here = ray.util.get_node_ip_address()
@@ -220,7 +238,9 @@ class RayBackend(PoolBackend):
         calls = [slot.call for slot in self.pool if slot.call is not None]
         places = [slot.place for slot in self.pool if not slot.started]
         self._done, _ = ray.wait(calls + places, num_returns=1, timeout=timeout)
-        return [slot for slot in self.pool if self._finished_call(slot) or (not slot.started and slot.place in self._done)]
+        return [
+            slot for slot in self.pool if self._finished_call(slot) or (not slot.started and slot.place in self._done)
+        ]
 
     def _finished_call(self, slot) -> bool:
         return slot.call is not None and slot.call in self._done

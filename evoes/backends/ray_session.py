@@ -24,10 +24,14 @@ QUIET = logging.WARNING
 
 INSTALL_HINT = 'backend="ray" needs Ray, which is not installed: pip install "evoes[ray]"'
 DEFAULT_CONNECT_TIMEOUT = 30.0
-ADDRESS_FORMS = ("'auto' (the cluster `ray start` made on this machine), 'HOST:PORT' (a head's GCS port, e.g. "
-                 "'10.0.0.1:6379') or 'ray://HOST:PORT' (Ray Client, e.g. 'ray://10.0.0.1:10001')")
-START_HINT = ("start a cluster with `ray start --head --port=6379` on the head (and `ray start --address=HEAD_IP:6379` "
-              "on the other nodes), or leave ray_address and RAY_ADDRESS unset for a local Ray for this run")
+ADDRESS_FORMS = (
+    "'auto' (the cluster `ray start` made on this machine), 'HOST:PORT' (a head's GCS port, e.g. "
+    "'10.0.0.1:6379') or 'ray://HOST:PORT' (Ray Client, e.g. 'ray://10.0.0.1:10001')"
+)
+START_HINT = (
+    "start a cluster with `ray start --head --port=6379` on the head (and `ray start --address=HEAD_IP:6379` "
+    "on the other nodes), or leave ray_address and RAY_ADDRESS unset for a local Ray for this run"
+)
 CLUSTER_DASHBOARD = "its dashboard is the head's (`ray start --head --include-dashboard=true`)"
 MARKER_VARIABLE = "EVOES_RAY_SESSION"
 SINGLE_MACHINE_VARIABLE = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
@@ -103,8 +107,9 @@ def reach(name: str, address: str, timeout: float, seconds: float | None = None)
         else:
             reason = f"{code.name}: {_shorten(error.details())}"
     if reason is not None:
-        raise ConnectionError(f"no Ray cluster answers at {name} {address!r} ({reason}; ray_connect_timeout "
-                              f"{timeout:g} s): {START_HINT}")
+        raise ConnectionError(
+            f"no Ray cluster answers at {name} {address!r} ({reason}; ray_connect_timeout {timeout:g} s): {START_HINT}"
+        )
 
 
 def _asked(target: str, client: bool, seconds: float, token: bool) -> str | None:
@@ -119,7 +124,9 @@ def _asked(target: str, client: bool, seconds: float, token: bool) -> str | None
         from ray._common.tls_utils import load_certs_from_env
 
         chain, key, ca = load_certs_from_env()
-        channel = grpc.secure_channel(target, grpc.ssl_channel_credentials(root_certificates=ca, private_key=key, certificate_chain=chain))
+        channel = grpc.secure_channel(
+            target, grpc.ssl_channel_credentials(root_certificates=ca, private_key=key, certificate_chain=chain)
+        )
     else:
         channel = grpc.insecure_channel(target)
     try:
@@ -140,10 +147,16 @@ def _not_ray(channel, client: bool, timeout: float) -> str | None:
             answer = json.loads(reply.json)
         except ValueError:
             answer = None
-        return None if isinstance(answer, dict) else f"its answer to a PING is {_shorten(reply.json)!r}, not a Ray Client server's"
+        return (
+            None
+            if isinstance(answer, dict)
+            else f"its answer to a PING is {_shorten(reply.json)!r}, not a Ray Client server's"
+        )
     from ray.core.generated import gcs_service_pb2, gcs_service_pb2_grpc
 
-    reply = gcs_service_pb2_grpc.NodeInfoGcsServiceStub(channel).GetClusterId(gcs_service_pb2.GetClusterIdRequest(), timeout=timeout)
+    reply = gcs_service_pb2_grpc.NodeInfoGcsServiceStub(channel).GetClusterId(
+        gcs_service_pb2.GetClusterIdRequest(), timeout=timeout
+    )
     if reply.status.code != 0 or not reply.cluster_id:
         return f"it gives no cluster id (status {reply.status.code}: {_shorten(reply.status.message)})"
     return None
@@ -247,8 +260,10 @@ class Session:
                 cls._start_local(ray, dashboard)
             else:
                 if dashboard:
-                    raise ValueError(f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at "
-                                     f"{name} {address!r}: {CLUSTER_DASHBOARD}")
+                    raise ValueError(
+                        f"ray_dashboard=True is for a local Ray that evoes starts, not the cluster at "
+                        f"{name} {address!r}: {CLUSTER_DASHBOARD}"
+                    )
                 cls._connect(ray, name, address, timeout)
             cls.by_us = True
         cls.users += 1
@@ -263,7 +278,9 @@ class Session:
             try:
                 resolved = ray._private.services.canonicalize_bootstrap_address(address)
             except (ConnectionError, ValueError) as error:
-                raise ConnectionError(f"{name} {address!r} finds no Ray cluster on this machine ({error}): {START_HINT}") from None
+                raise ConnectionError(
+                    f"{name} {address!r} finds no Ray cluster on this machine ({error}): {START_HINT}"
+                ) from None
             if resolved:
                 reach(name, resolved, timeout, deadline - time.monotonic())
         else:
@@ -280,12 +297,16 @@ class Session:
             worker_log.removeFilter(_quiet_thread_warning)
         if not finished:
             cls.abandoned = attempt
-            raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: ray.init did not finish within "
-                                  f"ray_connect_timeout {timeout:g} s; the attempt is abandoned, ended and undone as soon as "
-                                  f"Ray's call returns; {START_HINT}")
+            raise ConnectionError(
+                f"could not connect to the Ray cluster at {name} {address!r}: ray.init did not finish within "
+                f"ray_connect_timeout {timeout:g} s; the attempt is abandoned, ended and undone as soon as "
+                f"Ray's call returns; {START_HINT}"
+            )
         error = attempt.error
         if isinstance(error, (ConnectionError, RuntimeError, ValueError, TimeoutError)):
-            raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: {error}; {START_HINT}") from error
+            raise ConnectionError(
+                f"could not connect to the Ray cluster at {name} {address!r}: {error}; {START_HINT}"
+            ) from error
         if error is not None:
             raise error
 
@@ -296,15 +317,19 @@ class Session:
             return
         cls.abandoned.join(max(deadline - time.monotonic(), 0.0))
         if cls.abandoned.is_alive():
-            raise ConnectionError(f"could not connect to the Ray cluster at {name} {address!r}: an earlier ray.init that ran past "
-                                  f"its ray_connect_timeout has not ended yet (within ray_connect_timeout {timeout:g} s); try again")
+            raise ConnectionError(
+                f"could not connect to the Ray cluster at {name} {address!r}: an earlier ray.init that ran past "
+                f"its ray_connect_timeout has not ended yet (within ray_connect_timeout {timeout:g} s); try again"
+            )
         cls.abandoned = None
 
     @classmethod
     def _start_local(cls, ray, dashboard: bool) -> None:
         """A Ray for this machine alone, watched from before its first process starts."""
         marker = secrets.token_hex(16)
-        cls.watcher = subprocess.Popen([sys.executable, "-I", WATCH_SCRIPT, str(os.getpid()), marker], stdin=subprocess.PIPE)
+        cls.watcher = subprocess.Popen(
+            [sys.executable, "-I", WATCH_SCRIPT, str(os.getpid()), marker], stdin=subprocess.PIPE
+        )
         try:
             with _set_environment({MARKER_VARIABLE: marker, SINGLE_MACHINE_VARIABLE: "0"}), _single_machine(ray):
                 ray.init(address="local", include_dashboard=dashboard, logging_level=QUIET)
@@ -362,4 +387,3 @@ def _single_machine(ray):
         yield
     finally:
         constants.ENABLE_RAY_CLUSTER = saved
-

@@ -24,7 +24,9 @@ class RolloutWorker:
     def evaluate(self, request: EvaluationRequest, rows: list[np.ndarray]) -> EvaluationResult:
         before = dict(self.engine.timings)
         parts = [self.engine.run(self.block(request, index)) for index in rows]
-        result_checks.same_length([p.bc.shape[1] for p in parts], rows, self.spec.behavior_name, self.spec.env_name, request.generation)
+        result_checks.same_length(
+            [p.bc.shape[1] for p in parts], rows, self.spec.behavior_name, self.spec.env_name, request.generation
+        )
         result = EvaluationResult.concat(parts)
         result.timings = {name: self.engine.timings[name] - before[name] for name in before}
         return result

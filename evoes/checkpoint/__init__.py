@@ -23,8 +23,21 @@ from evoes.util import validation
 from evoes.version import __version__
 from evoes.checkpoint import fields
 from evoes.checkpoint.container import (  # noqa: F401 (the container's names, as evoes.checkpoint has always had them)
-    DEPTH_LIMIT, FORMAT, HEADER_LIMIT, PICKLE_HINT, TEMP_SUFFIX, CheckpointError, PickleRefused, _digest, _legacy,
-    _looks_pickled, _split, check_path, nesting, read_container, write,
+    DEPTH_LIMIT,
+    FORMAT,
+    HEADER_LIMIT,
+    PICKLE_HINT,
+    TEMP_SUFFIX,
+    CheckpointError,
+    PickleRefused,
+    _digest,
+    _legacy,
+    _looks_pickled,
+    _split,
+    check_path,
+    nesting,
+    read_container,
+    write,
 )
 from evoes.checkpoint.data import _decode, _described, _built, _Encoder, _pickles, load_data, save_data  # noqa: F401
 from evoes.checkpoint.by_name import behavior_spec, build_policy, build_strategy, policy_spec, strategy_spec
@@ -34,16 +47,38 @@ ASK_TELL_FORMAT = "evoes-ask-tell"
 VERSION = 2
 #: Fields of the description every checkpoint must carry, and their JSON types.
 REQUIRED = {
-    "format": str, "version": int, "evoes_version": str, "strategy": dict, "policy": dict, "behavior": dict,
-    "fitness": dict, "env": dict, "seed": int, "horizon": (int, type(None)), "block_size": int, "noise": dict,
-    "observation": dict, "generation": int, "history": list, "budget": (dict, type(None)), "state": dict,
+    "format": str,
+    "version": int,
+    "evoes_version": str,
+    "strategy": dict,
+    "policy": dict,
+    "behavior": dict,
+    "fitness": dict,
+    "env": dict,
+    "seed": int,
+    "horizon": (int, type(None)),
+    "block_size": int,
+    "noise": dict,
+    "observation": dict,
+    "generation": int,
+    "history": list,
+    "budget": (dict, type(None)),
+    "state": dict,
     "pickled": list,
 }
 STATE = ("population", "optimizer", "rng", "obs_stats", "strategy_state")
 #: Plain settings and counters, kept as they are under their names in ``Trainer.state_dict()``
 #: (the run's settings from ``evoes.run.run_config``; objects and the env are described separately).
-PLAIN = tuple(dict.fromkeys([*(f.metadata["saved"][0] for f in run_config.saved_fields() if not f.metadata["named"]),
-                             "noise", "generation", "bc_dim"]))
+PLAIN = tuple(
+    dict.fromkeys(
+        [
+            *(f.metadata["saved"][0] for f in run_config.saved_fields() if not f.metadata["named"]),
+            "noise",
+            "generation",
+            "bc_dim",
+        ]
+    )
+)
 
 
 def read(path) -> tuple[dict, dict]:
@@ -54,7 +89,9 @@ def read(path) -> tuple[dict, dict]:
     if description.get("format") != FORMAT:
         raise CheckpointError(path, "not an evoes checkpoint")
     if description.get("version") != VERSION:
-        raise CheckpointError(path, f"checkpoint format version {description.get('version')!r}; this evoes reads version {VERSION}")
+        raise CheckpointError(
+            path, f"checkpoint format version {description.get('version')!r}; this evoes reads version {VERSION}"
+        )
     for field, kind in REQUIRED.items():
         if field not in description:
             raise CheckpointError(path, f"the field {field!r} is missing")
@@ -77,8 +114,13 @@ def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
     optimizer only the per-parameter state is kept: its settings are the strategy's."""
     allow_pickle = validation.boolean("allow_pickle", allow_pickle)
     optimizer = state["optimizer"]
-    state = {**state, "optimizer": {"state": optimizer["state"],
-                                    "param_groups": [{"params": group["params"]} for group in optimizer["param_groups"]]}}
+    state = {
+        **state,
+        "optimizer": {
+            "state": optimizer["state"],
+            "param_groups": [{"params": group["params"]} for group in optimizer["param_groups"]],
+        },
+    }
     data = _Encoder(allow_pickle)
     description = {
         "format": FORMAT,
@@ -86,7 +128,9 @@ def encode(state: dict, *, allow_pickle: bool = False) -> tuple[dict, dict]:
         "evoes_version": __version__,
         "strategy": _described("strategy", state["strategy"], strategy_spec, data),
         "policy": _described("policy", state["policy"], policy_spec, data),
-        "behavior": _described("behaviour", state["behavior"], functools.partial(behavior_spec, role="behaviour"), data),
+        "behavior": _described(
+            "behaviour", state["behavior"], functools.partial(behavior_spec, role="behaviour"), data
+        ),
         "fitness": _described("fitness", state["fitness"], functools.partial(behavior_spec, role="fitness"), data),
         "env": {"id": state["env_id"], "kwargs": data(state["env_kwargs"], "env_kwargs")},
         "population_sigma": state["population_sigma"],
@@ -118,8 +162,11 @@ def load(path, *, allow_pickle: bool = False) -> dict:
     description, tensors = read(path)
     pickled = description["pickled"]
     if (pickled or _pickles(description)) and not allow_pickle:
-        raise PickleRefused(path, f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
-                                    f"allow_pickle=True; {PICKLE_HINT}")
+        raise PickleRefused(
+            path,
+            f"it holds pickled objects ({', '.join(map(str, pickled)) or 'unlisted'}), saved with "
+            f"allow_pickle=True; {PICKLE_HINT}",
+        )
     try:
         parts = {
             **{key: _decode(description[key], tensors) for key in ("strategy", "policy", "behavior", "fitness")},
@@ -150,7 +197,9 @@ def load(path, *, allow_pickle: bool = False) -> dict:
 def check_optimizer(path, state: dict, trainer) -> None:
     """The optimizer state of a loaded checkpoint, against ``trainer``'s strategy and parameters."""
     try:
-        fields.check_optimizer(state["optimizer"], trainer.strategy, list(trainer.population.parameters()), state["generation"])
+        fields.check_optimizer(
+            state["optimizer"], trainer.strategy, list(trainer.population.parameters()), state["generation"]
+        )
     except (TypeError, ValueError) as error:
         raise CheckpointError(path, str(error)) from None
 
@@ -171,10 +220,15 @@ def _policy_factory(path, noise_size: int, spec: dict):
         try:
             built = build(observation_space, action_space)
         except (TypeError, ValueError, OverflowError, MemoryError) as error:
-            raise CheckpointError(path, f"the field 'policy' does not build a policy ({type(error).__name__}: {error})") from None
+            raise CheckpointError(
+                path, f"the field 'policy' does not build a policy ({type(error).__name__}: {error})"
+            ) from None
         if built.num_params > noise_size:
-            raise CheckpointError(path, f"the field 'policy' builds a policy of {built.num_params} parameters, more than the "
-                                        f"{noise_size} values of the noise table ('noise.size') it was trained with")
+            raise CheckpointError(
+                path,
+                f"the field 'policy' builds a policy of {built.num_params} parameters, more than the "
+                f"{noise_size} values of the noise table ('noise.size') it was trained with",
+            )
         return built
 
     return policy
@@ -186,10 +240,26 @@ def _load_legacy(path) -> dict:
     loads = lambda v: cloudpickle.loads(v) if isinstance(v, bytes) else v  # noqa: E731
     strategy = loads(old["strategy"])
     return {
-        "strategy": strategy, "policy": loads(old["policy"]), "behavior": loads(old["behavior"]),
-        "fitness": strategy.fitness or "episode_return", "env_id": old["env_id"], "env_kwargs": old["env_kwargs"],
-        "population_sigma": strategy.sigma, "seed": old["seed"], "horizon": old["horizon"], "block_size": old["block_size"],
-        "noise": old["noise"], "observation": old["obs_settings"], "deterministic_resets": False, "generation": old["generation"], "bc_dim": old["bc_dim"],
-        "history": old["history"], "budget": None, "population": old["population"], "optimizer": old["optimizer"],
-        "rng": old["rng"], "obs_stats": old["obs_stats"], "strategy_state": {},
+        "strategy": strategy,
+        "policy": loads(old["policy"]),
+        "behavior": loads(old["behavior"]),
+        "fitness": strategy.fitness or "episode_return",
+        "env_id": old["env_id"],
+        "env_kwargs": old["env_kwargs"],
+        "population_sigma": strategy.sigma,
+        "seed": old["seed"],
+        "horizon": old["horizon"],
+        "block_size": old["block_size"],
+        "noise": old["noise"],
+        "observation": old["obs_settings"],
+        "deterministic_resets": False,
+        "generation": old["generation"],
+        "bc_dim": old["bc_dim"],
+        "history": old["history"],
+        "budget": None,
+        "population": old["population"],
+        "optimizer": old["optimizer"],
+        "rng": old["rng"],
+        "obs_stats": old["obs_stats"],
+        "strategy_state": {},
     }

@@ -43,18 +43,26 @@ def strategy_spec(strategy) -> dict:
     cls = type(strategy)
     name = STRATEGIES.name_of(cls, getattr(cls, "name", None))
     if name is None:
-        raise Unregistered(f"the strategy {cls.__name__} is not registered: call evoes.register_strategy('my-name', "
-                           f"{cls.__name__}) before saving and loading, or declare it in the 'evoes.strategies' "
-                           "entry-point group of your package")
-    spec = {"name": name, "hyperparameters": {k: strategy_spec(v) if isinstance(v, Strategy) else v
-                                              for k, v in strategy.arguments().items()}}
+        raise Unregistered(
+            f"the strategy {cls.__name__} is not registered: call evoes.register_strategy('my-name', "
+            f"{cls.__name__}) before saving and loading, or declare it in the 'evoes.strategies' "
+            "entry-point group of your package"
+        )
+    spec = {
+        "name": name,
+        "hyperparameters": {
+            k: strategy_spec(v) if isinstance(v, Strategy) else v for k, v in strategy.arguments().items()
+        },
+    }
     try:
         same = _same(build_strategy(spec), strategy)
     except Exception:
         same = False
     if not same:
-        raise Unregistered(f"the strategy {cls.__name__} is not rebuilt by its constructor from its attributes named as "
-                           "the constructor's arguments (keep each argument, as given, in an attribute of its name)")
+        raise Unregistered(
+            f"the strategy {cls.__name__} is not rebuilt by its constructor from its attributes named as "
+            "the constructor's arguments (keep each argument, as given, in an attribute of its name)"
+        )
     return spec
 
 
@@ -71,8 +79,10 @@ def policy_spec(policy) -> dict:
     cls = type(policy)
     name = POLICIES.name_of(cls)
     if name is None:
-        raise Unregistered(f"the policy {cls.__name__} is not registered: call evoes.register_policy('my-name', "
-                           f"{cls.__name__}) before saving and loading, or declare it in the 'evoes.policies' entry-point group")
+        raise Unregistered(
+            f"the policy {cls.__name__} is not registered: call evoes.register_policy('my-name', "
+            f"{cls.__name__}) before saving and loading, or declare it in the 'evoes.policies' entry-point group"
+        )
     arguments = policy.arguments()
     try:
         rebuilt = cls(policy.observation_space, policy.action_space, **arguments)
@@ -80,8 +90,10 @@ def policy_spec(policy) -> dict:
     except Exception:
         same = False
     if not same:
-        raise Unregistered(f"the policy {cls.__name__} is not rebuilt from its arguments(): override arguments() to "
-                           "return what its constructor takes besides the spaces")
+        raise Unregistered(
+            f"the policy {cls.__name__} is not rebuilt from its arguments(): override arguments() to "
+            "return what its constructor takes besides the spaces"
+        )
     return {"name": name, "arguments": arguments}
 
 
@@ -93,6 +105,8 @@ def build_policy(spec: dict):
 def behavior_spec(fn, role: str = "behaviour") -> dict:
     name = behavior_name(fn)
     if name is None:
-        raise Unregistered(f"the {role} {getattr(fn, '__name__', fn)!r} is not registered: call "
-                           "evoes.register_behavior('my-name', fn) and pass the name")
+        raise Unregistered(
+            f"the {role} {getattr(fn, '__name__', fn)!r} is not registered: call "
+            "evoes.register_behavior('my-name', fn) and pass the name"
+        )
     return {"name": name}

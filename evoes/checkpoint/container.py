@@ -101,9 +101,21 @@ def _split(blob: bytes) -> tuple[dict, dict, bytes]:
 
 #: safetensors' order of the data region: by dtype, in this order, then by name (its ``Dtype`` ordering, reversed).
 _DTYPE_ORDER = ("U64", "I64", "F64", "F32", "U32", "I32", "BF16", "F16", "U16", "I16", "I8", "U8", "BOOL")
-_DTYPES = {torch.uint64: "U64", torch.int64: "I64", torch.float64: "F64", torch.float32: "F32", torch.uint32: "U32",
-           torch.int32: "I32", torch.bfloat16: "BF16", torch.float16: "F16", torch.uint16: "U16", torch.int16: "I16",
-           torch.int8: "I8", torch.uint8: "U8", torch.bool: "BOOL"}
+_DTYPES = {
+    torch.uint64: "U64",
+    torch.int64: "I64",
+    torch.float64: "F64",
+    torch.float32: "F32",
+    torch.uint32: "U32",
+    torch.int32: "I32",
+    torch.bfloat16: "BF16",
+    torch.float16: "F16",
+    torch.uint16: "U16",
+    torch.int16: "I16",
+    torch.int8: "I8",
+    torch.uint8: "U8",
+    torch.bool: "BOOL",
+}
 
 
 def _table(tensors: dict) -> tuple[dict, list] | None:
@@ -116,7 +128,11 @@ def _table(tensors: dict) -> tuple[dict, list] | None:
     for name in order:
         tensor = tensors[name]
         raw = tensor.reshape(-1).view(torch.uint8).numpy()
-        table[name] = {"dtype": _DTYPES[tensor.dtype], "shape": list(tensor.shape), "data_offsets": [offset, offset + raw.nbytes]}
+        table[name] = {
+            "dtype": _DTYPES[tensor.dtype],
+            "shape": list(tensor.shape),
+            "data_offsets": [offset, offset + raw.nbytes],
+        }
         parts.append(raw)
         offset += raw.nbytes
     return table, parts
@@ -128,8 +144,10 @@ def _pack(description: dict, tensors: dict) -> bytes:
     against the header written; where it differs, the file is serialised again from the header)."""
     text = json.dumps(description)
     if nesting(text) > DEPTH_LIMIT:
-        raise ValueError(f"cannot save it: its description nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint "
-                         "may hold (a history record, env_kwargs or strategy state nested too deeply?)")
+        raise ValueError(
+            f"cannot save it: its description nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint "
+            "may hold (a history record, env_kwargs or strategy state nested too deeply?)"
+        )
     tensors = {name: t.detach().cpu().contiguous().clone() for name, t in tensors.items()}
     metadata = {"format": FORMAT, "description": text}
     placed = _table(tensors)
@@ -171,12 +189,16 @@ def _unpack(path, blob: bytes) -> tuple[dict, dict]:
     except (ValueError, UnicodeDecodeError) as error:
         raise CheckpointError(path, f"not an evoes checkpoint, or a truncated or corrupted one ({error})") from None
     if metadata.get("format") != FORMAT:
-        raise CheckpointError(path, "not an evoes checkpoint (a safetensors file without evoes metadata), or a corrupted one")
+        raise CheckpointError(
+            path, "not an evoes checkpoint (a safetensors file without evoes metadata), or a corrupted one"
+        )
     text, checksum = metadata.get("description"), metadata.get("sha256")
     if not isinstance(text, str) or not isinstance(checksum, str):
         raise CheckpointError(path, "corrupted: its description or checksum is missing")
     if _digest(text, table, data) != checksum:
-        raise CheckpointError(path, "corrupted: the checksum does not match its contents (a changed bit, a truncated or altered file)")
+        raise CheckpointError(
+            path, "corrupted: the checksum does not match its contents (a changed bit, a truncated or altered file)"
+        )
     if nesting(text) > DEPTH_LIMIT:
         raise CheckpointError(path, f"its description nests arrays or objects more than {DEPTH_LIMIT} deep")
     try:
@@ -249,6 +271,9 @@ def read_container(path) -> tuple[dict, dict]:
             raise CheckpointError(path, "not a regular file (a device, a pipe or a socket): a checkpoint is a file")
         available = resources.available_memory()
         if available is not None and status.st_size > available:
-            raise CheckpointError(path, f"the file is {status.st_size:,} bytes, more than the {available:,} of memory available to read it")
+            raise CheckpointError(
+                path,
+                f"the file is {status.st_size:,} bytes, more than the {available:,} of memory available to read it",
+            )
         blob = handle.read(status.st_size)
     return _unpack(path, blob)

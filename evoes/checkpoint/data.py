@@ -23,14 +23,18 @@ class _Encoder:
 
     def pickle(self, where: str, value, hint: str):
         if not self.allow_pickle:
-            raise ValueError(f"cannot save {where}: {hint}; or save with allow_pickle=True (loading it then needs allow_pickle=True too)")
+            raise ValueError(
+                f"cannot save {where}: {hint}; or save with allow_pickle=True (loading it then needs allow_pickle=True too)"
+            )
         self.pickled.append(where)
         blob = np.frombuffer(cloudpickle.dumps(value), dtype=np.uint8).copy()
         return {"__pickle__": self.tensor(where, torch.from_numpy(blob))}
 
     def __call__(self, value, where: str, depth: int = 0):
         if depth > DEPTH_LIMIT:
-            raise ValueError(f"cannot save {where}: it nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint may hold")
+            raise ValueError(
+                f"cannot save {where}: it nests more than {DEPTH_LIMIT} levels deep, the most a checkpoint may hold"
+            )
         if value is None or isinstance(value, (bool, str)):
             return value
         if isinstance(value, (int, float)) and type(value) in (int, float, np.float64):
@@ -41,8 +45,12 @@ class _Encoder:
             array = np.asarray(value)
             if array.dtype == object:
                 return self.pickle(where, value, "an array of Python objects is not data")
-            return {"__array__": self.tensor(where, torch.from_numpy(np.ascontiguousarray(array).reshape(array.shape).copy())),
-                    "scalar": isinstance(value, np.generic)}
+            return {
+                "__array__": self.tensor(
+                    where, torch.from_numpy(np.ascontiguousarray(array).reshape(array.shape).copy())
+                ),
+                "scalar": isinstance(value, np.generic),
+            }
         if isinstance(value, tuple):
             return {"__tuple__": [self(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value)]}
         if isinstance(value, list):
@@ -118,7 +126,9 @@ def load_data(path, format_name: str, version: int) -> tuple[dict, dict]:
     if description.get("format") != format_name:
         raise CheckpointError(path, f"not an {format_name} file (its format is {description.get('format')!r})")
     if description.get("version") != version:
-        raise CheckpointError(path, f"{format_name} version {description.get('version')!r}; this evoes reads version {version}")
+        raise CheckpointError(
+            path, f"{format_name} version {description.get('version')!r}; this evoes reads version {version}"
+        )
     if not isinstance(description.get("state"), dict) or _pickles(description["state"]):
         raise CheckpointError(path, "its 'state' is missing, or holds pickles")
     try:

@@ -57,7 +57,9 @@ def _tensor(name: str, value, *, dtype=None, ndim=None) -> torch.Tensor:
     if dtype is not None and value.dtype != dtype:
         raise TypeError(f"{_field(name)} must be {dtype}, got {value.dtype}")
     if ndim is not None and value.dim() not in ndim:
-        raise ValueError(f"{_field(name)} must have {' or '.join(map(str, ndim))} dimensions, got shape {tuple(value.shape)}")
+        raise ValueError(
+            f"{_field(name)} must have {' or '.join(map(str, ndim))} dimensions, got shape {tuple(value.shape)}"
+        )
     if value.is_floating_point() and not torch.isfinite(value).all():
         raise ValueError(f"{_field(name)} holds non-finite values")
     return value
@@ -115,9 +117,13 @@ def _history(history, generation: int, name: str = "history") -> None:
     for i, record in enumerate(history):
         _kind(f"{name}[{i}]", record, dict, "a mapping (one generation's record)")
         if "generation" in record and record["generation"] != i:
-            raise ValueError(f"{_field(f'{name}[{i}].generation')} is {_short(record['generation'])}, but it is record {i} (one record a generation)")
+            raise ValueError(
+                f"{_field(f'{name}[{i}].generation')} is {_short(record['generation'])}, but it is record {i} (one record a generation)"
+            )
     if len(history) != generation:
-        raise ValueError(f"{_field(name)} has {len(history)} records, but the run is at generation {generation} (one record a generation)")
+        raise ValueError(
+            f"{_field(name)} has {len(history)} records, but the run is at generation {generation} (one record a generation)"
+        )
 
 
 def _bc_dim(bc_dim, history: list, generation: int, name: str = "bc_dim") -> None:
@@ -125,7 +131,9 @@ def _bc_dim(bc_dim, history: list, generation: int, name: str = "bc_dim") -> Non
     width the last record describes."""
     if bc_dim is None:
         if generation > 0 and "bc_mean" in history[-1]:
-            raise ValueError(f"{_field(name)} is null, but the run is at generation {generation} (its BCs have a width)")
+            raise ValueError(
+                f"{_field(name)} is null, but the run is at generation {generation} (its BCs have a width)"
+            )
         return
     _check(validation.positive_int, name, bc_dim)
     if generation == 0:
@@ -148,7 +156,9 @@ def _budget(budget, generation: int) -> None:
         _check(validation.finite_positive, "budget.seconds", budget["seconds"])
     spent = _check(validation.non_negative_int, "budget.spent_generations", budget["spent_generations"])
     if spent > generation:
-        raise ValueError(f"{_field('budget.spent_generations')} is {spent}, more than the run's {generation} generations")
+        raise ValueError(
+            f"{_field('budget.spent_generations')} is {spent}, more than the run's {generation} generations"
+        )
     _check(validation.non_negative_int, "budget.spent_env_steps", budget["spent_env_steps"])
     _check(validation.non_negative, "budget.spent_seconds", budget["spent_seconds"])
     if budget["stopped_by"] is not None:
@@ -158,7 +168,9 @@ def _budget(budget, generation: int) -> None:
 def _rng(rng) -> None:
     _keys("state.rng", rng, RNG_KEYS)
     if rng["bit_generator"] != "PCG64":
-        raise ValueError(f"{_field('state.rng.bit_generator')} must be 'PCG64', the trainer's generator, got {_short(rng['bit_generator'])}")
+        raise ValueError(
+            f"{_field('state.rng.bit_generator')} must be 'PCG64', the trainer's generator, got {_short(rng['bit_generator'])}"
+        )
     _keys("state.rng.state", rng["state"], {"state", "inc"})
     for key in ("state", "inc"):
         _check(validation.integer, f"state.rng.state.{key}", rng["state"][key], minimum=0)
@@ -188,8 +200,10 @@ def _population(population, noise_size: int) -> None:
     for key, value in population.items():
         tensor = _tensor(f"state.population.{key}", value, dtype=torch.float32, ndim=(1, 2))
         if tensor.shape[-1] > noise_size:
-            raise ValueError(f"{_field(f'state.population.{key}')} has {tensor.shape[-1]} parameters, more than the "
-                             f"noise table's {noise_size} values ('noise.size')")
+            raise ValueError(
+                f"{_field(f'state.population.{key}')} has {tensor.shape[-1]} parameters, more than the "
+                f"noise table's {noise_size} values ('noise.size')"
+            )
 
 
 def check_optimizer(stored, strategy, parameters: list[torch.Tensor], generation: int) -> None:
@@ -200,7 +214,9 @@ def check_optimizer(stored, strategy, parameters: list[torch.Tensor], generation
     expected = _scratch_state(strategy, parameters)
     _kind("state.optimizer", stored, dict, "a mapping")
     if not {"state", "param_groups"} <= set(stored):
-        raise ValueError(f"{_field('state.optimizer')} must have the keys 'state' and 'param_groups', got {sorted(map(str, stored))}")
+        raise ValueError(
+            f"{_field('state.optimizer')} must have the keys 'state' and 'param_groups', got {sorted(map(str, stored))}"
+        )
     _param_groups(stored["param_groups"], expected["param_groups"])
     _optimizer_state("state.optimizer.state", stored["state"], expected["state"], generation)
 
@@ -220,8 +236,10 @@ def _optimizer_state(name: str, stored, expected: dict, generation: int) -> None
     if generation == 0:
         raise ValueError(f"{_field(name)} holds a state, but the run is at generation 0 (no step taken)")
     if set(state) != set(expected):
-        raise ValueError(f"{_field(name)} is for parameters {sorted(map(str, state))}, "
-                         f"the strategy's optimizer has {sorted(expected)}")
+        raise ValueError(
+            f"{_field(name)} is for parameters {sorted(map(str, state))}, "
+            f"the strategy's optimizer has {sorted(expected)}"
+        )
     for index, entries in expected.items():
         where = f"{name}[{index}]"
         _keys(where, state[index], set(entries))
@@ -248,12 +266,16 @@ def _param_groups(stored, expected: list[dict]) -> None:
     for i, (group, reference) in enumerate(zip(stored, expected)):
         _kind(f"{name}[{i}]", group, dict, "a mapping")
         if list(group.get("params", ())) != reference["params"]:
-            raise ValueError(f"{_field(f'{name}[{i}].params')} is {_short(group.get('params'))}, the strategy's optimizer has {reference['params']}")
+            raise ValueError(
+                f"{_field(f'{name}[{i}].params')} is {_short(group.get('params'))}, the strategy's optimizer has {reference['params']}"
+            )
         for key in group.keys() & reference.keys() - {"params"}:
             value, own = group[key], reference[key]
             if (list(value) if isinstance(value, tuple) else value) != (list(own) if isinstance(own, tuple) else own):
-                raise ValueError(f"{_field(f'{name}[{i}].{key}')} is {_short(value)}, but the strategy's optimizer has {_short(own)}: "
-                                 "a run's optimizer settings come from its strategy, not from the file")
+                raise ValueError(
+                    f"{_field(f'{name}[{i}].{key}')} is {_short(value)}, but the strategy's optimizer has {_short(own)}: "
+                    "a run's optimizer settings come from its strategy, not from the file"
+                )
 
 
 def _entry(name: str, value, reference, generation: int) -> None:
@@ -263,15 +285,30 @@ def _entry(name: str, value, reference, generation: int) -> None:
         return
     tensor = _tensor(name, value, dtype=reference.dtype)
     if tensor.shape != reference.shape:
-        raise ValueError(f"{_field(name)} has shape {tuple(tensor.shape)}, the parameters need {tuple(reference.shape)}")
+        raise ValueError(
+            f"{_field(name)} has shape {tuple(tensor.shape)}, the parameters need {tuple(reference.shape)}"
+        )
     if name.endswith(".step") and not (tensor == generation).all():
-        raise ValueError(f"{_field(name)} is {tensor.tolist()}, but the run is at generation {generation} (one step a generation)")
+        raise ValueError(
+            f"{_field(name)} is {tensor.tolist()}, but the run is at generation {generation} (one step a generation)"
+        )
     if name.rsplit(".", 1)[-1] in SQUARES and (tensor < 0).any():
         raise ValueError(f"{_field(name)} holds negative values (a running average of squares)")
 
 
 # -- an AskTell's state ------------------------------------------------------------------------------
-ASK_TELL_KEYS = {"population", "optimizer", "rng", "strategy_state", "seed", "noise", "generation", "history", "bc_dim", "pending"}
+ASK_TELL_KEYS = {
+    "population",
+    "optimizer",
+    "rng",
+    "strategy_state",
+    "seed",
+    "noise",
+    "generation",
+    "history",
+    "bc_dim",
+    "pending",
+}
 PENDING_KEYS = {"noise_index", "sign", "component", "env_seeds"}
 #: Env seeds are drawn below this bound (``Population.sample``).
 ENV_SEED_LIMIT = 2**31 - 1
@@ -314,10 +351,15 @@ def check_pending(pending: dict, population, population_size: int) -> None:
         if key != "sign" and array.dtype.kind not in "iu":
             raise TypeError(f"{_field(name)} must hold integers, got {array.dtype}")
         arrays[key] = array
-    ranges = {"noise_index": (population.noise.max_index(population.dim), "offsets that leave a whole perturbation in "
-                              f"the noise table ({population.noise.size} values, {population.dim} parameters)"),
-              "component": (population.components, f"components of the population's {population.components}"),
-              "env_seeds": (ENV_SEED_LIMIT, "env seeds as drawn")}
+    ranges = {
+        "noise_index": (
+            population.noise.max_index(population.dim),
+            "offsets that leave a whole perturbation in "
+            f"the noise table ({population.noise.size} values, {population.dim} parameters)",
+        ),
+        "component": (population.components, f"components of the population's {population.components}"),
+        "env_seeds": (ENV_SEED_LIMIT, "env seeds as drawn"),
+    }
     for key, (limit, what) in ranges.items():
         array = arrays[key]
         bad = (array < 0) | (array >= limit)
@@ -325,8 +367,10 @@ def check_pending(pending: dict, population, population_size: int) -> None:
             raise ValueError(f"{_field(f'state.pending.{key}')} must hold {what}, in [0, {limit}), got {array[bad][0]}")
     signs = np.tile(np.array([1.0, -1.0][:size], dtype=np.float32), count // size)
     if not np.array_equal(arrays["sign"], signs):
-        raise ValueError(f"{_field('state.pending.sign')} must be {'+1, -1 for each mirrored pair' if size == 2 else 'all +1'}, "
-                         f"got {_short(arrays['sign'].tolist())}")
+        raise ValueError(
+            f"{_field('state.pending.sign')} must be {'+1, -1 for each mirrored pair' if size == 2 else 'all +1'}, "
+            f"got {_short(arrays['sign'].tolist())}"
+        )
     for key in ("noise_index", "component", "env_seeds"):
         groups = arrays[key].reshape(-1, size)
         if (groups != groups[:, :1]).any():
@@ -374,5 +418,7 @@ def check_env_paths(env_id: str | None, env_kwargs: dict) -> None:
         resolved = os.path.realpath(os.path.expanduser(value))
         if root is None or os.path.commonpath([root, resolved]) != root:
             inside = f"outside {root}, the package of {env_id}" if root else f"and {env_id!r} has no package of its own"
-            raise ValueError(f"{_field(f'env.kwargs.{key}')} names the path {_short(value)}, {inside}: a checkpoint may name "
-                             "only the env's own files")
+            raise ValueError(
+                f"{_field(f'env.kwargs.{key}')} names the path {_short(value)}, {inside}: a checkpoint may name "
+                "only the env's own files"
+            )

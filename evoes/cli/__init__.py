@@ -1,11 +1,11 @@
 """evoes: train Evolvability ES from a YAML config, resume, plot, render, export, list.
 
-    evoes train configs/cheetah.yaml --set generations=10 --out runs/cheetah
-    evoes resume runs/cheetah --generations 10
-    evoes plot runs/cheetah
-    evoes render runs/cheetah --samples 4 --out cheetah.mp4
-    evoes export runs/cheetah --out cheetah.npz
-    evoes list
+evoes train configs/cheetah.yaml --set generations=10 --out runs/cheetah
+evoes resume runs/cheetah --generations 10
+evoes plot runs/cheetah
+evoes render runs/cheetah --samples 4 --out cheetah.mp4
+evoes export runs/cheetah --out cheetah.npz
+evoes list
 """
 
 import argparse
@@ -19,7 +19,9 @@ COMMANDS = (train, listing, plot, render, export)
 
 
 def parser() -> argparse.ArgumentParser:
-    main = argparse.ArgumentParser(prog="evoes", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    main = argparse.ArgumentParser(
+        prog="evoes", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     main.add_argument("--version", action="version", version=f"evoes {_version()}")
     commands = main.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in COMMANDS:
@@ -40,7 +42,10 @@ def main(argv=None) -> int:
         print(f"evoes {args.command}: the run stopped: {error}\n(the last checkpoint is as it was)", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"evoes {args.command}: interrupted; the last checkpoint is kept (`evoes resume RUN_DIR` goes on from it)", file=sys.stderr)
+        print(
+            f"evoes {args.command}: interrupted; the last checkpoint is kept (`evoes resume RUN_DIR` goes on from it)",
+            file=sys.stderr,
+        )
         return 130
 
 

@@ -84,14 +84,18 @@ def _check_keys(given: dict, allowed: dict, where: str, source: str) -> None:
             close = difflib.get_close_matches(str(key), list(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             section = f" in {where.rstrip('.')}" if where else ""
-            raise ConfigError(f"{source}: unknown key {quoted(where + str(key))}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}")
+            raise ConfigError(
+                f"{source}: unknown key {quoted(where + str(key))}{hint}; allowed keys{section}: {', '.join(sorted(allowed))}"
+            )
 
 
 def _check_type(key: str, value, annotation, default, source: str):
     try:
         return config_types.coerce(annotation, default, value)
     except TypeError:
-        raise ConfigError(f"{source}: {key} must be {config_types.describe(annotation, default)}, got {quoted(value)}") from None
+        raise ConfigError(
+            f"{source}: {key} must be {config_types.describe(annotation, default)}, got {quoted(value)}"
+        ) from None
 
 
 def _unknown_name(kind: str, key: str, name, known: list[str], source: str) -> ConfigError:
@@ -129,7 +133,9 @@ def apply_override(config: dict, item: str, source: str = "--set") -> None:
         elif child is None:
             child = {}
         elif not isinstance(child, dict):
-            raise ConfigError(f"{source}: --set {key}: {'.'.join(parts[:depth + 1])} is {quoted(child)}, not a section")
+            raise ConfigError(
+                f"{source}: --set {key}: {'.'.join(parts[: depth + 1])} is {quoted(child)}, not a section"
+            )
         node[part] = child
         node = child
     node[parts[-1]] = value
@@ -142,13 +148,17 @@ def check(config: dict, source: str) -> dict:
     _check_keys(config, allowed, "", source)
     for required in ("strategy", "env"):
         if config.get(required) is None:
-            raise ConfigError(f"{source}: {required} is required (for example {'strategy: maxent' if required == 'strategy' else 'env: evoes/HalfCheetah-v5'})")
+            raise ConfigError(
+                f"{source}: {required} is required (for example {'strategy: maxent' if required == 'strategy' else 'env: evoes/HalfCheetah-v5'})"
+            )
     out = {}
 
     strategy = config["strategy"]
     strategy = {"name": strategy} if isinstance(strategy, str) else strategy
     if not isinstance(strategy, dict) or not isinstance(strategy.get("name"), str):
-        raise ConfigError(f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {quoted(config['strategy'])}")
+        raise ConfigError(
+            f"{source}: strategy must be a name or a mapping with a name, for example 'strategy: {{name: maxent, sigma: 0.02}}', got {quoted(config['strategy'])}"
+        )
     if strategy["name"] not in STRATEGIES:
         raise _unknown_name("strategy", "strategy.name", strategy["name"], STRATEGIES.names(), source)
     hyperparameters = {k: v for k, v in strategy.items() if k != "name"}
@@ -167,8 +177,10 @@ def check(config: dict, source: str) -> dict:
     env = config["env"]
     env = {"id": env} if isinstance(env, str) else env
     if not isinstance(env, dict) or not isinstance(env.get("id"), str):
-        raise ConfigError(f"{source}: env must be a Gymnasium id or a mapping with an id, for example "
-                          f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {quoted(config['env'])}")
+        raise ConfigError(
+            f"{source}: env must be a Gymnasium id or a mapping with an id, for example "
+            f"'env: {{id: evoes/HalfCheetah-v5, kwargs: {{reset_noise_scale: 0.1}}}}', got {quoted(config['env'])}"
+        )
     _check_keys(env, {"id": None, "kwargs": None}, "env.", source)
     import gymnasium as gym
 
@@ -176,8 +188,10 @@ def check(config: dict, source: str) -> dict:
         evoes_ids = sorted(i for i in gym.registry if i.startswith("evoes/"))
         close = difflib.get_close_matches(env["id"], list(gym.registry), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ConfigError(f"{source}: env: unknown Gymnasium id {quoted(env['id'])}{hint}; evoes envs: {', '.join(evoes_ids)}; "
-                          f"any id registered with Gymnasium works")
+        raise ConfigError(
+            f"{source}: env: unknown Gymnasium id {quoted(env['id'])}{hint}; evoes envs: {', '.join(evoes_ids)}; "
+            f"any id registered with Gymnasium works"
+        )
     kwargs = env.get("kwargs") or {}
     if not isinstance(kwargs, dict):
         raise ConfigError(f"{source}: env.kwargs must be a mapping of keyword arguments, got {quoted(kwargs)}")
@@ -187,8 +201,10 @@ def check(config: dict, source: str) -> dict:
         policy = config["policy"]
         policy = {"name": policy} if isinstance(policy, str) else policy
         if not isinstance(policy, dict) or not isinstance(policy.get("name"), str):
-            raise ConfigError(f"{source}: policy must be a name or a mapping with a name, for example "
-                              f"'policy: {{name: mlp, hidden: [64, 64]}}', got {quoted(config['policy'])}")
+            raise ConfigError(
+                f"{source}: policy must be a name or a mapping with a name, for example "
+                f"'policy: {{name: mlp, hidden: [64, 64]}}', got {quoted(config['policy'])}"
+            )
         cls = policy_class(policy["name"])
         if cls is None:
             raise _unknown_name("policy", "policy.name", policy["name"], policy_names(), source)
@@ -268,8 +284,11 @@ def _differences(config: dict, described: dict, trainer: Trainer) -> list[tuple[
     if config["strategy"]["name"] != described["strategy"]["name"]:
         out.append(("strategy.name", config["strategy"]["name"], described["strategy"]["name"]))
     hyperparameters = plain(trainer.strategy.hyperparameters())
-    out += [(f"strategy.{k}", v, hyperparameters.get(k)) for k, v in config["strategy"].items()
-            if k != "name" and plain(v) != hyperparameters.get(k)]
+    out += [
+        (f"strategy.{k}", v, hyperparameters.get(k))
+        for k, v in config["strategy"].items()
+        if k != "name" and plain(v) != hyperparameters.get(k)
+    ]
     if config["env"]["id"] != trainer.env_id:
         out.append(("env.id", config["env"]["id"], trainer.env_id))
     if plain(config["env"]["kwargs"]) != plain(trainer.env_kwargs) and config["env"]["kwargs"]:
@@ -279,20 +298,32 @@ def _differences(config: dict, described: dict, trainer: Trainer) -> list[tuple[
         arguments = plain(trainer.policy.arguments())
         if config["policy"]["name"] != policy["name"]:
             out.append(("policy.name", config["policy"]["name"], policy["name"]))
-        out += [(f"policy.{k}", v, arguments.get(k)) for k, v in config["policy"].items()
-                if k != "name" and plain(v) != arguments.get(k)]
+        out += [
+            (f"policy.{k}", v, arguments.get(k))
+            for k, v in config["policy"].items()
+            if k != "name" and plain(v) != arguments.get(k)
+        ]
     for field in run_config.saved_fields():
         key = field.name
-        if key in config and key not in ("policy", "env_kwargs") and config[key] is not None and plain(config[key]) != described.get(key):
+        if (
+            key in config
+            and key not in ("policy", "env_kwargs")
+            and config[key] is not None
+            and plain(config[key]) != described.get(key)
+        ):
             out.append((key, config[key], described.get(key)))
     return out
 
 
 def _overridden(source: str, checkpoint: str, differences) -> str:
-    listed = "; ".join(f"{key} is {quoted(given)}, the checkpoint's {quoted(saved)}" for key, given, saved in differences)
-    return (f"{source}: {listed}. A resumed run keeps the settings its checkpoint ({checkpoint}) was trained with: put "
-            f"the value{'s' if len(differences) > 1 else ''} back, or train a new run (evoes train) to change "
-            f"{'them' if len(differences) > 1 else 'it'}")
+    listed = "; ".join(
+        f"{key} is {quoted(given)}, the checkpoint's {quoted(saved)}" for key, given, saved in differences
+    )
+    return (
+        f"{source}: {listed}. A resumed run keeps the settings its checkpoint ({checkpoint}) was trained with: put "
+        f"the value{'s' if len(differences) > 1 else ''} back, or train a new run (evoes train) to change "
+        f"{'them' if len(differences) > 1 else 'it'}"
+    )
 
 
 def check_resumed_fit(trainer: Trainer, config: dict, source: str) -> None:
@@ -334,7 +365,9 @@ def trainer_arguments(config: dict, source: str) -> dict:
 
 def execution_arguments(config: dict) -> dict:
     """The settings of how to run (workers, backend, engine) to give again when resuming."""
-    return {k: config[k] for k in run_config.execution_names() if k in config and (config[k] is not None or k == "workers")}
+    return {
+        k: config[k] for k in run_config.execution_names() if k in config and (config[k] is not None or k == "workers")
+    }
 
 
 def fit_arguments(config: dict) -> dict:

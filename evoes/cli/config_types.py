@@ -8,14 +8,23 @@ import os
 import types
 import typing
 
+
 def describe(annotation, default) -> str:
     if annotation is inspect.Parameter.empty:
         return "any value" if default is None or default is inspect.Parameter.empty else describe(type(default), None)
     origin = typing.get_origin(annotation)
     if origin in (typing.Union, types.UnionType):
         return " or ".join(dict.fromkeys(describe(a, None) for a in typing.get_args(annotation)))
-    names = {int: "an integer", float: "a number", bool: "true or false", str: "a string", type(None): "null",
-             dict: "a mapping", list: "a list", tuple: "a list"}
+    names = {
+        int: "an integer",
+        float: "a number",
+        bool: "true or false",
+        str: "a string",
+        type(None): "null",
+        dict: "a mapping",
+        list: "a list",
+        tuple: "a list",
+    }
     if origin is not None:
         annotation = origin
     if annotation in names:

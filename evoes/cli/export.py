@@ -14,9 +14,17 @@ evoes.load_policy(path) returns a callable observation -> action for a plain Gym
 
 
 def add_commands(subparsers) -> None:
-    export = command(subparsers, "export", "export the mean policy of a checkpoint for numpy-only use", DESCRIPTION,
-                     "evoes export runs/cheetah --out cheetah.npz", "evoes export runs/gmm/checkpoint.evoes --component 1 --out right.npz")
-    export.add_argument("checkpoint", metavar="CHECKPOINT", help="a checkpoint, or a run directory (its checkpoint.evoes)")
+    export = command(
+        subparsers,
+        "export",
+        "export the mean policy of a checkpoint for numpy-only use",
+        DESCRIPTION,
+        "evoes export runs/cheetah --out cheetah.npz",
+        "evoes export runs/gmm/checkpoint.evoes --component 1 --out right.npz",
+    )
+    export.add_argument(
+        "checkpoint", metavar="CHECKPOINT", help="a checkpoint, or a run directory (its checkpoint.evoes)"
+    )
     export.add_argument("--out", required=True, metavar="POLICY.npz")
     export.add_argument("--component", type=int, metavar="K", help="a mixture's component (required for mixtures)")
     export.set_defaults(run=run)

@@ -6,10 +6,15 @@ SECTIONS = ("strategies", "behaviors", "policies", "envs")
 
 
 def add_commands(subparsers) -> None:
-    listing = command(subparsers, "list", "list the registered strategies, behaviours, policies and evoes envs",
-                      "Third-party packages add their own through the evoes.strategies and evoes.behaviors\n"
-                      "entry-point groups; they are listed here too.",
-                      "evoes list", "evoes list strategies")
+    listing = command(
+        subparsers,
+        "list",
+        "list the registered strategies, behaviours, policies and evoes envs",
+        "Third-party packages add their own through the evoes.strategies and evoes.behaviors\n"
+        "entry-point groups; they are listed here too.",
+        "evoes list",
+        "evoes list strategies",
+    )
     listing.add_argument("section", nargs="?", choices=SECTIONS, help="only this section")
     listing.set_defaults(run=run)
 
@@ -44,4 +49,4 @@ def _first_line(obj, width: int = 100) -> str:
     """The docstring's first sentence, shortened at a word to ``width`` characters."""
     text = " ".join((getattr(obj, "__doc__", None) or "").strip().split("\n\n")[0].split())
     text = text.split(". ")[0].rstrip(".").replace("``", "")
-    return text if len(text) <= width else text[: width].rsplit(" ", 1)[0] + " …"
+    return text if len(text) <= width else text[:width].rsplit(" ", 1)[0] + " …"

@@ -6,16 +6,27 @@ from evoes.cli.help import command
 
 
 def add_commands(subparsers) -> None:
-    plot = command(subparsers, "plot", "plot a run's BCs, fitness and BC spread to a PNG",
-                   "1-D BCs: the heat-map of the samples' BC per generation (the paper's figure 1); 2-D: the\n"
-                   "final generation's scatter (or heat-map, for large populations; figure 2). Also reads the\n"
-                   "run folders of `python -m benchmarks`.",
-                   "evoes plot runs/cheetah", "evoes plot runs/ant --out ant.png", "evoes plot runs/cheetah --samples 2000")
+    plot = command(
+        subparsers,
+        "plot",
+        "plot a run's BCs, fitness and BC spread to a PNG",
+        "1-D BCs: the heat-map of the samples' BC per generation (the paper's figure 1); 2-D: the\n"
+        "final generation's scatter (or heat-map, for large populations; figure 2). Also reads the\n"
+        "run folders of `python -m benchmarks`.",
+        "evoes plot runs/cheetah",
+        "evoes plot runs/ant --out ant.png",
+        "evoes plot runs/cheetah --samples 2000",
+    )
     plot.add_argument("run_dir", metavar="RUN_DIR")
     plot.add_argument("--out", metavar="PNG", help="default: RUN_DIR/plot.png")
-    plot.add_argument("--samples", metavar="N", type=int, default=0,
-                      help="also evaluate N fresh samples of the run's final population (from its checkpoint) "
-                           "and draw their BCs, as the paper's heat-maps do")
+    plot.add_argument(
+        "--samples",
+        metavar="N",
+        type=int,
+        default=0,
+        help="also evaluate N fresh samples of the run's final population (from its checkpoint) "
+        "and draw their BCs, as the paper's heat-maps do",
+    )
     plot.add_argument("--workers", metavar="W", type=int, help="worker processes for --samples (default: one per CPU)")
     plot.set_defaults(run=run)
 
@@ -35,8 +46,16 @@ def run(args) -> int:
     if not history and not bcs:
         raise ConfigError(f"{args.run_dir} has neither history.jsonl nor bcs/: is it a run directory?")
     final = final_population(args) if args.samples else None
-    fig = run_figure(history, bcs, components, generations, title=os.path.basename(os.path.normpath(args.run_dir)), final=final,
-                     seed=run_seed(args.run_dir), behavior=run_behavior(args.run_dir))
+    fig = run_figure(
+        history,
+        bcs,
+        components,
+        generations,
+        title=os.path.basename(os.path.normpath(args.run_dir)),
+        final=final,
+        seed=run_seed(args.run_dir),
+        behavior=run_behavior(args.run_dir),
+    )
     out, kind = image_path(args.out, args.run_dir, fig.canvas.get_supported_filetypes())
     fig.savefig(out, dpi=110, format=kind)
     plt.close(fig)
@@ -83,7 +102,9 @@ def image_path(out, run_dir, kinds: dict) -> tuple[str, str]:
     if not suffix:
         out, suffix = f"{out}.png", "png"
     if suffix not in kinds:
-        raise ConfigError(f"--out {out}: cannot write a .{suffix} image; name a {', '.join(f'.{k}' for k in sorted(kinds))} file")
+        raise ConfigError(
+            f"--out {out}: cannot write a .{suffix} image; name a {', '.join(f'.{k}' for k in sorted(kinds))} file"
+        )
     validation.writable_file("--out", out)
     return out, suffix
 

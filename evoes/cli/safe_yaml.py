@@ -39,7 +39,9 @@ class _Loader(yaml.SafeLoader):
         self._depth += 1
         try:
             if self._depth > YAML_DEPTH:
-                raise _Refused(problem=f"nested more than {YAML_DEPTH} levels deep", problem_mark=self.peek_event().start_mark)
+                raise _Refused(
+                    problem=f"nested more than {YAML_DEPTH} levels deep", problem_mark=self.peek_event().start_mark
+                )
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
@@ -68,14 +70,19 @@ def _expanded_size(root) -> int:
     sizes, open_nodes, stack = {}, set(), [(root, False)]
     while stack:
         node, children_done = stack.pop()
-        children = [c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode) else (
-            node.value if isinstance(node, yaml.SequenceNode) else [])
+        children = (
+            [c for pair in node.value for c in pair]
+            if isinstance(node, yaml.MappingNode)
+            else (node.value if isinstance(node, yaml.SequenceNode) else [])
+        )
         if children_done:
             open_nodes.discard(id(node))
             sizes[id(node)] = 1 + sum(sizes[id(c)] for c in children)
             if sizes[id(node)] > YAML_NODES:
-                raise _Refused(problem=f"its aliases expand to more than {YAML_NODES:,} values (an alias bomb?)",
-                               problem_mark=node.start_mark)
+                raise _Refused(
+                    problem=f"its aliases expand to more than {YAML_NODES:,} values (an alias bomb?)",
+                    problem_mark=node.start_mark,
+                )
             continue
         if id(node) in sizes:
             continue

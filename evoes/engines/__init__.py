@@ -52,8 +52,13 @@ def check_engine(name: str, value) -> str:
     return validation.one_of(name, value, CHOICES)
 
 
-def execution_plan(resolved: ResolvedEnv, probe: gym.Env, engine: str = "auto", block_size: int | None = None,
-                   population_size: int | None = None) -> ExecutionPlan:
+def execution_plan(
+    resolved: ResolvedEnv,
+    probe: gym.Env,
+    engine: str = "auto",
+    block_size: int | None = None,
+    population_size: int | None = None,
+) -> ExecutionPlan:
     """How ``resolved``'s env (``probe`` is one of it) is executed: on ``choose_engine``'s engine,
     in blocks of ``block_size`` (None: ``default_block_size(population_size)``), with the reason
     for the engine. An env instance is one object in the driver's process: it runs there, in
@@ -77,8 +82,13 @@ class PlannedEnv:
     factory: Callable[[], gym.Env]
 
 
-def planned(resolved: ResolvedEnv, engine: str = "auto", block_size: int | None = None, population_size: int | None = None,
-            check: Callable[[gym.Env, str], None] | None = None) -> PlannedEnv:
+def planned(
+    resolved: ResolvedEnv,
+    engine: str = "auto",
+    block_size: int | None = None,
+    population_size: int | None = None,
+    check: Callable[[gym.Env, str], None] | None = None,
+) -> PlannedEnv:
     """``resolved``'s env probed once (``check(probe, name)`` first refuses one the caller cannot
     use) and planned as ``execution_plan`` plans it; the probe is closed unless it is the instance."""
     probe = resolved.probe()
@@ -114,18 +124,28 @@ def _choice(engine: str, probe: gym.Env, env_id: str | None, instance: bool) -> 
         return engine, "engine='gymnasium' was asked for", ""
     if instance:
         if engine == "mujoco":
-            raise ValueError("engine='mujoco' builds its own simulations from an env id or factory; "
-                             "an env instance is evaluated with engine='gymnasium'")
+            raise ValueError(
+                "engine='mujoco' builds its own simulations from an env id or factory; "
+                "an env instance is evaluated with engine='gymnasium'"
+            )
         if not supported_class(probe):
             return "gymnasium", "an env instance runs in this process on the gymnasium engine", ""
         why = not_rebuilt(probe) or "it has no id"
-        hint = _faster(probe, env_id) if unsupported_reason(probe) is not None else "; a factory that makes it gets the mujoco engine"
+        hint = (
+            _faster(probe, env_id)
+            if unsupported_reason(probe) is not None
+            else "; a factory that makes it gets the mujoco engine"
+        )
         return "gymnasium", f"an env instance that the mujoco engine cannot rebuild ({why}) runs in this process", hint
     reason = unsupported_reason(probe)
     if reason is None:
         task_for(probe)  # refuses, naming it, an env argument the task cannot compute with
         what = env_id or "the factory's env"
-        return "mujoco", "engine='mujoco' was asked for" if engine == "mujoco" else f"the mujoco engine reproduces {what} exactly", ""
+        return (
+            "mujoco",
+            "engine='mujoco' was asked for" if engine == "mujoco" else f"the mujoco engine reproduces {what} exactly",
+            "",
+        )
     if engine == "mujoco":
         raise ValueError(f"engine='mujoco' cannot run {env_id or 'this env'}: {reason}; use engine='gymnasium'")
     return "gymnasium", f"the mujoco engine cannot run it: {reason}", _faster(probe, env_id)
@@ -139,8 +159,10 @@ def _faster(probe: gym.Env, env_id: str | None) -> str:
         return ""
     kept = {k: v for k, v in (spec.kwargs if spec is not None else {}).items() if k != "render_mode"}
     kwargs = f" with env_kwargs={kept!r}" if kept else ""
-    return (f"; the mujoco engine runs {type(probe.unwrapped).__name__} 1.3-1.9x faster: "
-            f"pass the id {name!r}{kwargs}, unwrapped, instead")
+    return (
+        f"; the mujoco engine runs {type(probe.unwrapped).__name__} 1.3-1.9x faster: "
+        f"pass the id {name!r}{kwargs}, unwrapped, instead"
+    )
 
 
 def not_rebuilt(env: gym.Env) -> str | None:
@@ -159,8 +181,10 @@ def not_rebuilt(env: gym.Env) -> str | None:
         if unsupported_reason(fresh) is not None or not same_model(env.unwrapped.model, fresh.unwrapped.model):
             return f"its model differs from the one gymnasium.make({env.spec.id!r}) builds"
         if fresh.spec.max_episode_steps != env.spec.max_episode_steps:
-            return (f"its max_episode_steps {env.spec.max_episode_steps} is not its id's {fresh.spec.max_episode_steps}: "
-                    f"pass horizon= instead")
+            return (
+                f"its max_episode_steps {env.spec.max_episode_steps} is not its id's {fresh.spec.max_episode_steps}: "
+                f"pass horizon= instead"
+            )
     finally:
         fresh.close()
     return None
@@ -173,7 +197,9 @@ def rebuilt(resolved: ResolvedEnv, engine: str) -> ResolvedEnv:
     if env is None or engine == "gymnasium" or not supported_class(env) or not_rebuilt(env) is not None:
         return resolved
     kwargs = dict(env.spec.kwargs)
-    return type(resolved)(None, functools.partial(gym.make, env.spec.id, **kwargs), env.spec.id, resolved.preset, kwargs)
+    return type(resolved)(
+        None, functools.partial(gym.make, env.spec.id, **kwargs), env.spec.id, resolved.preset, kwargs
+    )
 
 
 __all__ = [

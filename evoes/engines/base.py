@@ -156,7 +156,9 @@ class Engine:
             trajectories = [recorder.trajectory(k) for k in range(b)]
         except BadInfo as error:
             self.fail(str(error), block, int(block.index[error.row]))
-        episodes = self.episodes(obs, infos, returns, lengths, terminated, [envs.view(k) for k in range(b)], trajectories)
+        episodes = self.episodes(
+            obs, infos, returns, lengths, terminated, [envs.view(k) for k in range(b)], trajectories
+        )
         result = self.finish(block, episodes, moments)
         self._time(envs.physics_seconds - physics_before, forward, start)
         return result
@@ -174,8 +176,10 @@ class Engine:
             raise error
         what = str(error) if isinstance(error, ActionError) else f"raised {type(error).__name__}: {error}"
         during = "when bound to the block's parameters" if step is None else f"in step {step}"
-        message = (f"env {self.spec.env_name}: policy {type(self.spec.policy).__name__} {what} ({during} at generation "
-                   f"{block.generation}, {result_checks.sample_names(block.index)})")
+        message = (
+            f"env {self.spec.env_name}: policy {type(self.spec.policy).__name__} {what} ({during} at generation "
+            f"{block.generation}, {result_checks.sample_names(block.index)})"
+        )
         raise EvaluationError(message, generation=block.generation, sample=int(block.index[0])) from error
 
     def check_finite(self, obs: np.ndarray, rows: np.ndarray, block: Block) -> None:
@@ -207,12 +211,16 @@ class Engine:
         for k, episode in enumerate(episodes):
             sample = int(block.index[k])
             bcs.append(self._extract(spec.behavior, spec.behavior_name, episode, block.generation, sample))
-            fitness[k] = self._extract(spec.fitness, spec.fitness_name, episode, block.generation, sample, result_checks.fitness)
+            fitness[k] = self._extract(
+                spec.fitness, spec.fitness_name, episode, block.generation, sample, result_checks.fitness
+            )
             lengths[k] = episode.length
             recorded = moments.of(k)
             if recorded is not None:
                 result_moments[sample] = recorded
-        result_checks.same_length([len(v) for v in bcs], block.index, spec.behavior_name, spec.env_name, block.generation)
+        result_checks.same_length(
+            [len(v) for v in bcs], block.index, spec.behavior_name, spec.env_name, block.generation
+        )
         return EvaluationResult(np.stack(bcs), fitness, lengths, result_moments)
 
     def _extract(self, fn, name, episode, generation, sample, check=result_checks.behavior):
@@ -223,5 +231,7 @@ class Engine:
         except EvaluationError:
             raise
         except Exception as error:
-            raise EvaluationError(f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample) from error
+            raise EvaluationError(
+                f"{where} raised {type(error).__name__}: {error}", generation=generation, sample=sample
+            ) from error
         return check(value, where, generation, sample)

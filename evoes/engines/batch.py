@@ -71,7 +71,9 @@ class GymnasiumBatchEnv:
             except Exception as error:
                 raise RowError(int(k), error) from error
             sample = int(self.index[k])
-            observation, reward, term, trunc, info = result_checks.step_result(returned, self.env_name, self.generation, sample, t)
+            observation, reward, term, trunc, info = result_checks.step_result(
+                returned, self.env_name, self.generation, sample, t
+            )
             self.obs[j] = self._observation(observation, k, t)
             self.reward[j] = result_checks.reward(reward, self.env_name, self.generation, sample, t)
             self.terminated[j] = result_checks.flag(term, "terminated", self.env_name, self.generation, sample, t)

@@ -148,8 +148,10 @@ class AntTask(LocomotionTask):
         try:
             self.main_body = env.model.body(env._main_body).id
         except (KeyError, TypeError, ValueError, IndexError) as error:
-            raise ValueError(f"main_body (an argument of {type(env).__name__}) must name or index a body of its model, "
-                             f"got {env._main_body!r}: {error}") from None
+            raise ValueError(
+                f"main_body (an argument of {type(env).__name__}) must name or index a body of its model, "
+                f"got {env._main_body!r}: {error}"
+            ) from None
         self.contact_weight = env._contact_cost_weight
         self.healthy_reward = env._healthy_reward
         self.terminate_when_unhealthy = env._terminate_when_unhealthy
@@ -255,8 +257,12 @@ class _PlanarWalkerTask(LocomotionTask):
         ctrl_cost = self.ctrl_weight * _square_sum(action)
         reward = rewards - ctrl_cost
         terminated = ~is_healthy & bool(self.terminate_when_unhealthy)
-        terms = {"x_velocity": x_velocity, "reward_forward": forward_reward, "reward_ctrl": -ctrl_cost,
-                 "reward_survive": healthy_reward}
+        terms = {
+            "x_velocity": x_velocity,
+            "reward_forward": forward_reward,
+            "reward_ctrl": -ctrl_cost,
+            "reward_survive": healthy_reward,
+        }
         return reward, terminated, terms
 
     def info(self, qpos, terms):
@@ -298,11 +304,15 @@ def unsupported_reason(env: gym.Env) -> str | None:
     layer = env
     while isinstance(layer, gym.Wrapper):
         if type(layer) not in MAKE_WRAPPERS:
-            return (f"it is wrapped in {type(layer).__name__}, which the mujoco engine cannot reproduce "
-                    f"(only the TimeLimit, OrderEnforcing and PassiveEnvChecker that gymnasium.make adds)")
+            return (
+                f"it is wrapped in {type(layer).__name__}, which the mujoco engine cannot reproduce "
+                f"(only the TimeLimit, OrderEnforcing and PassiveEnvChecker that gymnasium.make adds)"
+            )
         layer = layer.env
     if not any(type(layer) is t.env_class for t in TASKS):
-        return f"it is a {type(layer).__module__}.{type(layer).__name__}; the mujoco engine supports gymnasium's {names}"
+        return (
+            f"it is a {type(layer).__module__}.{type(layer).__name__}; the mujoco engine supports gymnasium's {names}"
+        )
     if layer.render_mode is not None:
         return f"it renders (render_mode={layer.render_mode!r}); the mujoco engine does not"
     return None
@@ -320,7 +330,9 @@ def same_model(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
         if name.startswith("_"):
             continue
         x, y = getattr(a, name, None), getattr(b, name, None)
-        if isinstance(x, np.ndarray) and not (isinstance(y, np.ndarray) and x.shape == y.shape and np.array_equal(x, y)):
+        if isinstance(x, np.ndarray) and not (
+            isinstance(y, np.ndarray) and x.shape == y.shape and np.array_equal(x, y)
+        ):
             return False
     options = ("timestep", "gravity", "wind", "density", "viscosity", "integrator", "iterations", "tolerance")
     return all(np.array_equal(getattr(a.opt, o), getattr(b.opt, o)) for o in options)

@@ -49,8 +49,10 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
     try:
         described = json.dumps(spec)
     except TypeError as error:
-        raise TypeError(f"an exported policy keeps its arguments as JSON, and those of {spec['name']!r} are not "
-                        f"({error}): {spec['arguments']!r}") from None
+        raise TypeError(
+            f"an exported policy keeps its arguments as JSON, and those of {spec['name']!r} are not "
+            f"({error}): {spec['arguments']!r}"
+        ) from None
     arrays = policy.export(np.asarray(population.centers()[component], dtype=np.float32))
     normalization = trainer.obs_stats.normalization()
     observation = policy.observation_space
@@ -70,7 +72,9 @@ def export_policy(trainer, path: str | os.PathLike, component: int | None = None
     }
     clash = sorted(fields.keys() & arrays.keys())
     if clash:
-        raise ValueError(f"{type(policy).__name__}.export names arrays {clash}, which the exported file keeps for itself")
+        raise ValueError(
+            f"{type(policy).__name__}.export names arrays {clash}, which the exported file keeps for itself"
+        )
     path = os.fspath(path)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "wb") as handle:
@@ -94,17 +98,22 @@ def _action_fields(policy) -> dict:
     if policy.discrete:
         return {"action_type": "discrete", "action_n": np.int64(policy.action_dim)}
     space = policy.action_space
-    return {"action_type": "box",
-            "action_low": np.broadcast_to(space.low, space.shape).reshape(-1).astype(np.float32),
-            "action_high": np.broadcast_to(space.high, space.shape).reshape(-1).astype(np.float32),
-            "action_shape": np.asarray(space.shape, dtype=np.int64)}
+    return {
+        "action_type": "box",
+        "action_low": np.broadcast_to(space.low, space.shape).reshape(-1).astype(np.float32),
+        "action_high": np.broadcast_to(space.high, space.shape).reshape(-1).astype(np.float32),
+        "action_shape": np.asarray(space.shape, dtype=np.int64),
+    }
 
 
 def _version_1_spec(arrays: dict) -> dict:
     """The registered policy that a version-1 file's ``kind`` stands for."""
     if str(arrays["kind"]) == "constant":
         return {"name": "constant", "arguments": {}}
-    return {"name": "mlp", "arguments": {"hidden": [int(arrays[f"bias_{i}"].shape[0]) for i in range(int(arrays["layers"]) - 1)]}}
+    return {
+        "name": "mlp",
+        "arguments": {"hidden": [int(arrays[f"bias_{i}"].shape[0]) for i in range(int(arrays["layers"]) - 1)]},
+    }
 
 
 class ExportedPolicy(MeanPolicy):
@@ -122,7 +131,9 @@ class ExportedPolicy(MeanPolicy):
         except (OSError, ValueError) as error:
             raise ValueError(f"{path} is not an exported evoes policy: {error}") from None
         if str(arrays.get("format", "")) != FORMAT:
-            raise ValueError(f"{path} is not an exported evoes policy (write one with `evoes export` or evoes.export_policy)")
+            raise ValueError(
+                f"{path} is not an exported evoes policy (write one with `evoes export` or evoes.export_policy)"
+            )
         if int(arrays["version"]) > VERSION:
             raise ValueError(f"{path} has policy format {int(arrays['version'])}; this evoes reads up to {VERSION}")
         self.path = path
@@ -139,7 +150,9 @@ class ExportedPolicy(MeanPolicy):
         policy = build_policy(spec)(self._observation_space(arrays), self._action_space(arrays))
         params = policy.imported(arrays)
         if params.shape != (policy.num_params,):
-            raise ValueError(f"{path} holds {params.size} parameters for a {spec['name']!r} policy of {policy.num_params}")
+            raise ValueError(
+                f"{path} holds {params.size} parameters for a {spec['name']!r} policy of {policy.num_params}"
+            )
         normalization = ObservationNormalization(arrays["obs_mean"], arrays["obs_std"], arrays["obs_clip"])
         super().__init__(policy, params, normalization, self.metadata.get("env_id"), source=f"the policy in {path}")
 

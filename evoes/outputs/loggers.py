@@ -36,8 +36,10 @@ def as_loggers(logger) -> list[Logger]:
     for i, item in enumerate(items):
         if not isinstance(item, Logger):
             where = "logger" if not isinstance(logger, (list, tuple)) else f"logger[{i}]"
-            raise TypeError(f"{where} must be an evoes.outputs.metrics.Logger (such as evoes.outputs.loggers.WandbLogger), "
-                            f"got {item!r} ({type(item).__name__})")
+            raise TypeError(
+                f"{where} must be an evoes.outputs.metrics.Logger (such as evoes.outputs.loggers.WandbLogger), "
+                f"got {item!r} ({type(item).__name__})"
+            )
     return items
 
 
@@ -50,7 +52,11 @@ def table_values(record: dict) -> dict:
             continue
         if isinstance(value, (int, float, str)):
             values[key] = value
-        elif isinstance(value, list) and value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        elif (
+            isinstance(value, list)
+            and value
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        ):
             if len(value) <= 4:
                 values.update({f"{key}/{j}": v for j, v in enumerate(value)})
             else:
@@ -151,8 +157,14 @@ class MLflowLogger(Logger):
     #: MLflow takes at most this many params and metrics in one call.
     BATCH = 100
 
-    def __init__(self, experiment: str = "evoes", *, tracking_uri: str | None = None, run_name: str | None = None,
-                 tags: dict | None = None):
+    def __init__(
+        self,
+        experiment: str = "evoes",
+        *,
+        tracking_uri: str | None = None,
+        run_name: str | None = None,
+        tags: dict | None = None,
+    ):
         self.mlflow = _require("mlflow", "mlflow")
         if not isinstance(experiment, str) or not experiment:
             raise TypeError(f"experiment must be a non-empty str, got {experiment!r}")
@@ -169,7 +181,7 @@ class MLflowLogger(Logger):
         self.run_id = self.client.create_run(experiment, run_name=self.run_name, tags=self.tags).info.run_id
         params = [Param(key, str(value)) for key, value in flat(run).items()]
         for i in range(0, len(params), self.BATCH):
-            self.client.log_batch(self.run_id, params=params[i:i + self.BATCH])
+            self.client.log_batch(self.run_id, params=params[i : i + self.BATCH])
 
     def write(self, record: dict) -> None:
         from mlflow.entities import Metric
@@ -177,7 +189,7 @@ class MLflowLogger(Logger):
         stamp = int(time.time() * 1000)
         metrics = [Metric(key, float(value), stamp, record["generation"]) for key, value in scalars(record).items()]
         for i in range(0, len(metrics), self.BATCH):
-            self.client.log_batch(self.run_id, metrics=metrics[i:i + self.BATCH])
+            self.client.log_batch(self.run_id, metrics=metrics[i : i + self.BATCH])
 
     def close(self) -> None:
         if self.run_id is not None:

@@ -18,8 +18,10 @@ def component_index(population, component: int | None) -> int:
     components = population.components
     if component is None:
         if components > 1:
-            raise ValueError(f"the population is a mixture of {components} components: choose one with component= "
-                             f"(evoes export CHECKPOINT --component K), K from 0 to {components - 1}")
+            raise ValueError(
+                f"the population is a mixture of {components} components: choose one with component= "
+                f"(evoes export CHECKPOINT --component K), K from 0 to {components - 1}"
+            )
         return 0
     component = validation.non_negative_int("component", component)
     if component >= components:
@@ -41,11 +43,19 @@ class MeanPolicy:
         source: what the policy is, for error messages.
     """
 
-    def __init__(self, policy, params: np.ndarray, normalization: ObservationNormalization, env_id: str | None,
-                 source: str = "this policy"):
+    def __init__(
+        self,
+        policy,
+        params: np.ndarray,
+        normalization: ObservationNormalization,
+        env_id: str | None,
+        source: str = "this policy",
+    ):
         self.policy = policy
         self.params = np.asarray(params, dtype=np.float32)
-        self.normalization = ObservationNormalization(normalization.mean, normalization.std, np.float32(normalization.clip))
+        self.normalization = ObservationNormalization(
+            normalization.mean, normalization.std, np.float32(normalization.clip)
+        )
         self.env_id = env_id
         self.source = source
         self.observation_shape = tuple(int(d) for d in policy.observation_space.shape)
@@ -64,8 +74,10 @@ class MeanPolicy:
         if x.ndim >= 2 and x.shape[1:] in (shape, (self.obs_dim,)):
             return x.reshape(len(x), self.obs_dim), False
         trained = f"trained on {self.env_id}" if self.env_id else "trained on an env without an id"
-        raise ValueError(f"{self.source} ({trained}) takes observations of shape {shape} or batches (N, {', '.join(map(str, shape))}), "
-                         f"got an array of shape {x.shape}: is this observation from the env it was trained on?")
+        raise ValueError(
+            f"{self.source} ({trained}) takes observations of shape {shape} or batches (N, {', '.join(map(str, shape))}), "
+            f"got an array of shape {x.shape}: is this observation from the env it was trained on?"
+        )
 
     def __call__(self, observation):
         """The action for one observation (an ``int`` for a Discrete space), or the batch's actions."""
@@ -91,5 +103,10 @@ class MeanPolicy:
 def of_trainer(trainer, component: int | None = None) -> MeanPolicy:
     """``trainer``'s mean policy now (mixture ``component``'s centre), with its observation statistics."""
     k = component_index(trainer.population, component)
-    return MeanPolicy(trainer.policy, np.asarray(trainer.population.centers()[k]), trainer.obs_stats.normalization(),
-                      trainer.env_id, source="the trainer's mean policy")
+    return MeanPolicy(
+        trainer.policy,
+        np.asarray(trainer.population.centers()[k]),
+        trainer.obs_stats.normalization(),
+        trainer.env_id,
+        source="the trainer's mean policy",
+    )

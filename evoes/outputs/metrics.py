@@ -26,8 +26,22 @@ SCALARS = ("objective", "fitness_max", "fitness_mean", "loss", "env_steps", "tot
 
 #: The keys of every generation's record of a ``Trainer`` (a mixture's also has ``components``;
 #: the last record of a ``fit``, ``stopped_by``); callbacks add namespaced keys (``eval/...``).
-RECORD_KEYS = ("generation", "bc_mean", "bc_std", "bc_min", "bc_max", "fitness_max", "fitness_mean", "objective", "loss",
-               "episode_length_mean", "env_steps", "seconds", "total_env_steps", "workers_lost")
+RECORD_KEYS = (
+    "generation",
+    "bc_mean",
+    "bc_std",
+    "bc_min",
+    "bc_max",
+    "fitness_max",
+    "fitness_mean",
+    "objective",
+    "loss",
+    "episode_length_mean",
+    "env_steps",
+    "seconds",
+    "total_env_steps",
+    "workers_lost",
+)
 #: The record's keys that hold one value per BC dimension.
 BC_KEYS = ("bc_mean", "bc_std", "bc_min", "bc_max")
 #: The scalars TensorBoard's HParams tab compares runs by.
@@ -59,14 +73,18 @@ def wait_for_a_later_event_file_name(directory) -> None:
     clock) is not waited for."""
     if not os.path.isdir(directory):
         return
-    stamps = [name[len(EVENTS_PREFIX):].split(".", 1)[0] for name in os.listdir(directory) if name.startswith(EVENTS_PREFIX)]
+    stamps = [
+        name[len(EVENTS_PREFIX) :].split(".", 1)[0] for name in os.listdir(directory) if name.startswith(EVENTS_PREFIX)
+    ]
     newest = max((int(stamp) for stamp in stamps if stamp.isdigit()), default=None)
     gap = 0 if newest is None else newest + 1 - time.time()
     if 0 < gap <= 2:
         time.sleep(gap)
 
 
-def generation_record(generation: int, result, samples, components: int, loss: float, objective: float, seconds: float) -> dict:
+def generation_record(
+    generation: int, result, samples, components: int, loss: float, objective: float, seconds: float
+) -> dict:
     """The history record of one generation: BC spread, fitness, the strategy's objective, cost."""
     record = {
         "generation": generation,
@@ -252,7 +270,9 @@ class TensorBoardLog(Logger):
         hyperparameters, against the ``HPARAM_METRICS`` scalars the generations write."""
         from torch.utils.tensorboard.summary import hparams
 
-        values = {key: value if isinstance(value, (bool, int, float, str)) else str(value) for key, value in flat(run).items()}
+        values = {
+            key: value if isinstance(value, (bool, int, float, str)) else str(value) for key, value in flat(run).items()
+        }
         for summary in hparams(values, {key: 0.0 for key in HPARAM_METRICS}):
             self.writer.file_writer.add_summary(summary)
 

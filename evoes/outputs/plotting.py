@@ -70,8 +70,10 @@ class Generations:
     def title(self) -> str:
         sizes = sorted({len(b) for b in self.bcs})
         each = f"{sizes[0]:,}" if len(sizes) == 1 else f"{sizes[0]:,}–{sizes[-1]:,}"
-        return (f"{self.label}\n{seed_text(self.seed)}, {each} samples a generation, "
-                f"generations {self.generations[0]}–{self.generations[-1]}")
+        return (
+            f"{self.label}\n{seed_text(self.seed)}, {each} samples a generation, "
+            f"generations {self.generations[0]}–{self.generations[-1]}"
+        )
 
 
 def outside(values: np.ndarray, limit: float) -> np.ndarray:
@@ -94,8 +96,16 @@ def note_outside(ax, values: np.ndarray, limit: float, unit: str = "m"):
         extent = f"farthest {float(np.linalg.norm(values, axis=1).max()):.1f} {unit} from the origin"
     share = 100 * beyond.mean()
     text = f"{int(beyond.sum()):,} of {len(values):,} samples ({share:.1f} %) outside the axes,\n{extent}"
-    return ax.text(0.02, 0.98, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
-                   bbox=dict(boxstyle="round,pad=0.2", facecolor="white", alpha=0.8, linewidth=0))
+    return ax.text(
+        0.02,
+        0.98,
+        text,
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=6.5,
+        bbox=dict(boxstyle="round,pad=0.2", facecolor="white", alpha=0.8, linewidth=0),
+    )
 
 
 def colour_scale(images: list[np.ndarray]):
@@ -122,10 +132,13 @@ def _draw_images(axes, images, extents, label: str):
     shown = None
     for ax, image, extent in zip(axes, images, extents):
         masked = np.ma.masked_where(image <= 0, image)
-        shown = ax.imshow(masked, origin="lower", aspect="auto", extent=extent, cmap=cmap, norm=norm,
-                          interpolation="nearest")
+        shown = ax.imshow(
+            masked, origin="lower", aspect="auto", extent=extent, cmap=cmap, norm=norm, interpolation="nearest"
+        )
     scale = "log scale" if type(norm).__name__ == "LogNorm" else "linear"
-    bar = axes[0].figure.colorbar(shown, ax=list(axes), label=f"{label} ({scale})", shrink=0.8 if len(axes) < 4 else 0.6)
+    bar = axes[0].figure.colorbar(
+        shown, ax=list(axes), label=f"{label} ({scale})", shrink=0.8 if len(axes) < 4 else 0.6
+    )
     return bar
 
 
@@ -151,8 +164,13 @@ def heatmaps_1d(axes, runs: list[Generations], limit: float | None = None, bins:
     return bar
 
 
-def heatmaps_2d(axes, panels: list[Samples], limit: float | None = None, bins: int = 50,
-                labels: Sequence[str] = ("final x", "final y")):
+def heatmaps_2d(
+    axes,
+    panels: list[Samples],
+    limit: float | None = None,
+    bins: int = 50,
+    labels: Sequence[str] = ("final x", "final y"),
+):
     """The 2-D histograms of final (x, y) as in figure 2 (share of each panel's samples), on one
     colour scale with one colour bar; the samples beyond ±``limit`` (default: ``axis_limit`` of
     all of them) are counted on each panel. Returns the colour bar."""
@@ -173,8 +191,14 @@ def heatmap_1d(ax, run: Generations, limit: float | None = None, bins: int = 60,
     return heatmaps_1d([ax], [run], limit, bins, ylabel)
 
 
-def histograms_1d(ax, panels: list[Samples], bins: int = 100, xlabel: str = "final x", title: str = "",
-                  styles: Sequence[dict] | None = None):
+def histograms_1d(
+    ax,
+    panels: list[Samples],
+    bins: int = 100,
+    xlabel: str = "final x",
+    title: str = "",
+    styles: Sequence[dict] | None = None,
+):
     """Step histograms of the first BC of each panel's samples over the whole range of all of them
     (every sample drawn), counts on a log axis so that a single far sample shows; the title says the
     seed(s), the number of samples and the generation of the panels."""
@@ -183,12 +207,22 @@ def histograms_1d(ax, panels: list[Samples], bins: int = 100, xlabel: str = "fin
     one_seed = len({seed_text(p.seed) for p in panels}) == 1
     one_generation = len({generation_text(p.generation) for p in panels}) == 1
     for i, panel in enumerate(panels):
-        said = [f"{len(panel.bc):,}"] + ([] if one_seed else [seed_text(panel.seed)]) + \
-               ([] if one_generation else [generation_text(panel.generation)])
-        ax.hist(panel.bc[:, 0], edges, histtype="step", label=f"{panel.label} ({', '.join(said)})",
-                **(styles[i] if styles else {}))
+        said = (
+            [f"{len(panel.bc):,}"]
+            + ([] if one_seed else [seed_text(panel.seed)])
+            + ([] if one_generation else [generation_text(panel.generation)])
+        )
+        ax.hist(
+            panel.bc[:, 0],
+            edges,
+            histtype="step",
+            label=f"{panel.label} ({', '.join(said)})",
+            **(styles[i] if styles else {}),
+        )
     ax.set_yscale("log")
-    common = ([seed_text(panels[0].seed)] if one_seed else []) + ([generation_text(panels[0].generation)] if one_generation else [])
+    common = ([seed_text(panels[0].seed)] if one_seed else []) + (
+        [generation_text(panels[0].generation)] if one_generation else []
+    )
     said = ", ".join(common + ["every sample drawn"])
     ax.set(xlabel=xlabel, ylabel="samples (log scale)", title="\n".join(t for t in (title, said) if t))
     ax.legend(fontsize=7, framealpha=0.6)
@@ -203,8 +237,14 @@ def band_line(ax, x, band: dict, seeds: Sequence[int], label: str, **kwargs):
     return drawn
 
 
-def seed_bands(ax, bands: dict, seeds: Sequence[int], xlabel: str = "generation", ylabel: str = "max final distance",
-               title: str = ""):
+def seed_bands(
+    ax,
+    bands: dict,
+    seeds: Sequence[int],
+    xlabel: str = "generation",
+    ylabel: str = "max final distance",
+    title: str = "",
+):
     """Curves over generations, one a name: median and range over ``seeds`` when there are several,
     the one seed's curve (and its number in the title) when there is one."""
     for name, band in bands.items():
@@ -226,7 +266,9 @@ def line(ax, x, y, **kwargs):
     return ax.plot(x, y, marker="o" if len(x) <= 20 else None, markersize=3, **kwargs)
 
 
-def scatter_2d(ax, panel: Samples, components: np.ndarray | None = None, labels: Sequence[str] = ("final x", "final y")):
+def scatter_2d(
+    ax, panel: Samples, components: np.ndarray | None = None, labels: Sequence[str] = ("final x", "final y")
+):
     """Final (x, y) of each sample (every one drawn: the axes fit them all), coloured by mixture
     component where there are several."""
     bc = panel.bc
@@ -248,9 +290,17 @@ def _legend(ax) -> None:
         ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0), ncols=1 + len(ax.lines) // 12)
 
 
-def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.ndarray], generations: list[int],
-               title: str = "", scatter_up_to: int = 2000, final: tuple | None = None, seed: int | None = None,
-               behavior=None):
+def run_figure(
+    history: list[dict],
+    bcs: list[np.ndarray],
+    components: list[np.ndarray],
+    generations: list[int],
+    title: str = "",
+    scatter_up_to: int = 2000,
+    final: tuple | None = None,
+    seed: int | None = None,
+    behavior=None,
+):
     """BCs (a heat-map over generations for 1-D BCs; the final generation's scatter or heat-map
     for 2-D and more), fitness (max and mean) and BC spread (std per dimension) per generation;
     with ``final`` = (BCs, components, generation) of evaluated samples, a fifth panel of them.
@@ -263,7 +313,15 @@ def run_figure(history: list[dict], bcs: list[np.ndarray], components: list[np.n
     fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4.4), layout="constrained")
     ax_bc, ax_objective, ax_fitness, ax_spread = axes[:4]
     heatmaps = []
-    width = bcs[0].shape[1] if bcs else final[0].shape[1] if final is not None else len(history[0]["bc_std"]) if history else 1
+    width = (
+        bcs[0].shape[1]
+        if bcs
+        else final[0].shape[1]
+        if final is not None
+        else len(history[0]["bc_std"])
+        if history
+        else 1
+    )
     labels = dimension_names(behavior, width) if behavior is not None else [f"BC {j}" for j in range(width)]
     if bcs and bcs[0].shape[1] == 1:
         heatmap_1d(ax_bc, Generations(bcs, generations, "BC of the population's samples", seed), ylabel=labels[0])

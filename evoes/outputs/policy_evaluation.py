@@ -18,10 +18,21 @@ from evoes.rollouts.messages import Block, EvaluationResult, WorkerSpec, blocks
 from evoes.outputs.mean_policy import MeanPolicy, of_trainer
 
 
-def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int = 10, deterministic: bool = True, *,
-                    return_episode_rewards: bool = False, return_bcs: bool = False, behavior: str | typing.Callable | None = None,
-                    horizon: int | None = None, seed: int = 0, env_kwargs: dict | None = None,
-                    component: int | None = None, engine: str = "auto"):
+def evaluate_policy(
+    policy: typing.Any,
+    env: typing.Any = None,
+    n_episodes: int = 10,
+    deterministic: bool = True,
+    *,
+    return_episode_rewards: bool = False,
+    return_bcs: bool = False,
+    behavior: str | typing.Callable | None = None,
+    horizon: int | None = None,
+    seed: int = 0,
+    env_kwargs: dict | None = None,
+    component: int | None = None,
+    engine: str = "auto",
+):
     """Run ``policy`` for ``n_episodes`` episodes on ``env``; ``(mean_return, std_return)``.
 
     Args:
@@ -57,15 +68,33 @@ def evaluate_policy(policy: typing.Any, env: typing.Any = None, n_episodes: int 
         behavior = resolved.preset.behavior if resolved.preset is not None else "final_obs"
     setup = planned(resolved, engine, None, n_episodes, check=lambda probe, name: _check_spaces(acting, probe, name))
     plan = setup.plan
-    spec = WorkerSpec(env_factory=setup.factory, env_name=f"{setup.name} (evaluate_policy)", policy=acting.policy,
-                      behavior=get_behavior(behavior), behavior_name=behavior if isinstance(behavior, str) else getattr(behavior, "__name__", "behavior"),
-                      fitness=get_behavior("episode_return"), fitness_name="episode_return", noise_size=0, noise_seed=0,
-                      horizon=horizon, block_size=plan.block_size, engine=plan.engine)
-    result = _roll_out(spec, plan.envs, acting, np.random.default_rng(seed).integers(0, 2**31 - 1, n_episodes),
-                       close=resolved.instance is None)
+    spec = WorkerSpec(
+        env_factory=setup.factory,
+        env_name=f"{setup.name} (evaluate_policy)",
+        policy=acting.policy,
+        behavior=get_behavior(behavior),
+        behavior_name=behavior if isinstance(behavior, str) else getattr(behavior, "__name__", "behavior"),
+        fitness=get_behavior("episode_return"),
+        fitness_name="episode_return",
+        noise_size=0,
+        noise_seed=0,
+        horizon=horizon,
+        block_size=plan.block_size,
+        engine=plan.engine,
+    )
+    result = _roll_out(
+        spec,
+        plan.envs,
+        acting,
+        np.random.default_rng(seed).integers(0, 2**31 - 1, n_episodes),
+        close=resolved.instance is None,
+    )
     returns = result.fitness.astype(np.float64)
-    out = ([float(r) for r in returns], [int(n) for n in result.length]) if return_episode_rewards \
+    out = (
+        ([float(r) for r in returns], [int(n) for n in result.length])
+        if return_episode_rewards
         else (float(returns.mean()), float(returns.std()))
+    )
     return (*out, result.bc) if return_bcs else out
 
 
@@ -84,10 +113,14 @@ def _defaults(policy, env, env_kwargs, horizon, behavior, component):
         behavior = behavior if behavior is not None else policy.behavior
         return acting, env, env_kwargs, horizon, behavior
     if not isinstance(policy, MeanPolicy):
-        raise TypeError(f"policy must be an evoes Trainer or a loaded policy (evoes.load_policy), got {policy!r} "
-                        f"({type(policy).__name__})")
+        raise TypeError(
+            f"policy must be an evoes Trainer or a loaded policy (evoes.load_policy), got {policy!r} "
+            f"({type(policy).__name__})"
+        )
     if component is not None:
-        raise ValueError("component= chooses a mixture component of a Trainer; an exported policy is one component already")
+        raise ValueError(
+            "component= chooses a mixture component of a Trainer; an exported policy is one component already"
+        )
     if env is None:
         if policy.env_id is None:
             raise ValueError(f"{policy.source} was trained on an env without an id: pass env=")
@@ -101,10 +134,15 @@ def _check_spaces(acting: MeanPolicy, env, name: str) -> None:
     trained = f"{acting.source} (trained on {acting.env_id or 'an env without an id'})"
     shape = tuple(env.observation_space.shape or ())
     if int(np.prod(shape)) != acting.obs_dim:
-        raise ValueError(f"env {name} gives observations of shape {shape}, and {trained} takes {acting.observation_shape}")
+        raise ValueError(
+            f"env {name} gives observations of shape {shape}, and {trained} takes {acting.observation_shape}"
+        )
     mine, theirs = acting.policy.action_space, env.action_space
-    if type(mine) is not type(theirs) or getattr(mine, "shape", None) != getattr(theirs, "shape", None) \
-            or getattr(mine, "n", None) != getattr(theirs, "n", None):
+    if (
+        type(mine) is not type(theirs)
+        or getattr(mine, "shape", None) != getattr(theirs, "shape", None)
+        or getattr(mine, "n", None) != getattr(theirs, "n", None)
+    ):
         raise ValueError(f"env {name} has actions {theirs}, and {trained} acts in {mine}")
 
 
@@ -115,8 +153,11 @@ def _roll_out(spec: WorkerSpec, envs, acting: MeanPolicy, env_seeds: np.ndarray,
         parts = []
         for index in blocks(len(env_seeds), spec.block_size):
             params = np.repeat(acting.params[None, :], len(index), axis=0)
-            parts.append(engine.run(Block(0, index, params, env_seeds[index], np.zeros(len(index), dtype=bool),
-                                          acting.normalization)))
+            parts.append(
+                engine.run(
+                    Block(0, index, params, env_seeds[index], np.zeros(len(index), dtype=bool), acting.normalization)
+                )
+            )
         return EvaluationResult.concat(parts)
     finally:
         if close:

@@ -41,8 +41,16 @@ class Captioned(gym.Wrapper):
         return np.asarray(image)
 
 
-def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int | None = None, seed: int = 0,
-           fps: int | None = None, env_kwargs: dict | None = None) -> list[dict]:
+def record(
+    trainer,
+    path: str | os.PathLike,
+    samples: int = 4,
+    *,
+    horizon: int | None = None,
+    seed: int = 0,
+    fps: int | None = None,
+    env_kwargs: dict | None = None,
+) -> list[dict]:
     """Write one video of the mean policy (each component's centre for a mixture) followed by
     ``samples`` perturbations θ + σε drawn with ``seed``; returns one dict per episode (label,
     return, length, first and last frame).
@@ -70,7 +78,9 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     validation.writable_file("path", path)
     suffix = os.path.splitext(os.fspath(path))[1].lower()
     if suffix not in FORMATS:
-        raise ValueError(f"cannot write a video as {suffix or 'a file without a suffix'!r}: name a {' or '.join(FORMATS)} file")
+        raise ValueError(
+            f"cannot write a video as {suffix or 'a file without a suffix'!r}: name a {' or '.join(FORMATS)} file"
+        )
     if trainer.env_id is None:
         raise ValueError("rendering needs an env id (the trainer was built from an env instance or a factory)")
     samples = validation.non_negative_int("samples", samples)
@@ -81,8 +91,12 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     for i in range(samples):
         k = int(rng.integers(len(centers)))
         noise = rng.standard_normal(centers.shape[1]).astype(np.float32)
-        episodes.append((f"sample {i + 1}" + (f" (component {k})" if mixture else ""),
-                         centers[k] + np.float32(population.sigma) * noise))
+        episodes.append(
+            (
+                f"sample {i + 1}" + (f" (component {k})" if mixture else ""),
+                centers[k] + np.float32(population.sigma) * noise,
+            )
+        )
 
     kwargs = {**trainer.env_kwargs, **(env_kwargs or {})}
     cannot = f"{trainer.env_id} does not render rgb_array frames, so it cannot be recorded"
@@ -104,8 +118,15 @@ def record(trainer, path: str | os.PathLike, samples: int = 4, *, horizon: int |
     try:
         # One recording spanning every episode: started at the first reset, written at close.
         captioned = Captioned(env)
-        recorder = gym.wrappers.RecordVideo(captioned, os.path.join(scratch, "episodes"), episode_trigger=lambda episode: episode == 0,
-                                            video_length=2**62, name_prefix="evoes", fps=fps, disable_logger=True)
+        recorder = gym.wrappers.RecordVideo(
+            captioned,
+            os.path.join(scratch, "episodes"),
+            episode_trigger=lambda episode: episode == 0,
+            video_length=2**62,
+            name_prefix="evoes",
+            fps=fps,
+            disable_logger=True,
+        )
         for index, (label, params) in enumerate(episodes):
             act = policy.actor(params[None, :], normalization)
             captioned.caption = f"{label} ({index + 1}/{len(episodes)})"

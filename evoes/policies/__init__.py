@@ -46,10 +46,14 @@ def make_policy(policy, observation_space, action_space) -> Policy:
     if callable(policy):
         made = user_code.call("policy factory", policy, observation_space, action_space)
         if not isinstance(made, Policy):
-            raise TypeError(f"policy factory {user_code.describe_callable(policy)} returned {quoted(made)} "
-                            f"({type(made).__name__}), not a Policy")
+            raise TypeError(
+                f"policy factory {user_code.describe_callable(policy)} returned {quoted(made)} "
+                f"({type(made).__name__}), not a Policy"
+            )
         return made
-    raise TypeError(f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}")
+    raise TypeError(
+        f"policy must be a name, a Policy or a factory of (observation_space, action_space), got {policy!r}"
+    )
 
 
 __all__ = ["Policy", "ConstantPolicy", "MLPPolicy", "LinearPolicy", "POLICIES", "make_policy", "register_policy"]

@@ -96,11 +96,15 @@ class Policy:
             raise ActionError(f"forward returned {array.dtype} values, not real numbers")
         if array.shape != (rows, self.action_dim):
             what = f"{self.action_dim} logits" if self.discrete else f"{self.action_dim} action values"
-            raise ActionError(f"forward returned outputs of shape {array.shape} for {rows} observations, but the action space "
-                              f"{self.action_space} needs ({rows}, {self.action_dim}): {what} per observation")
+            raise ActionError(
+                f"forward returned outputs of shape {array.shape} for {rows} observations, but the action space "
+                f"{self.action_space} needs ({rows}, {self.action_dim}): {what} per observation"
+            )
         return array
 
-    def actor(self, params: np.ndarray, normalization: "ObservationNormalization") -> Callable[[np.ndarray], np.ndarray]:
+    def actor(
+        self, params: np.ndarray, normalization: "ObservationNormalization"
+    ) -> Callable[[np.ndarray], np.ndarray]:
         """What a rollout does each step: observations (B, obs_dim) → actions of ``bind(params)``,
         its inputs ``normalization.normalize(obs)`` unless the policy ignores them.
 

@@ -21,7 +21,9 @@ def group_size(mirrored: bool) -> int:
 def groups(n: int, mirrored: bool, name: str = "n") -> int:
     """How many groups ``n`` samples make; refused unless they make whole mirrored pairs."""
     if n % group_size(mirrored):
-        raise ValueError(f"{name} must be even with mirrored sampling (mirrored pairs need an even population size), got {n}")
+        raise ValueError(
+            f"{name} must be even with mirrored sampling (mirrored pairs need an even population size), got {n}"
+        )
     return n // group_size(mirrored)
 
 
@@ -122,7 +124,12 @@ class Population:
         component = self._draw_components(count, rng)
         env_seed = rng.integers(0, 2**31 - 1, count)
         sign = np.tile(np.array([1.0, -1.0][:size], dtype=np.float32), count)
-        return Samples(np.repeat(index, size).astype(np.int64), sign, np.repeat(component, size).astype(np.int64), np.repeat(env_seed, size))
+        return Samples(
+            np.repeat(index, size).astype(np.int64),
+            sign,
+            np.repeat(component, size).astype(np.int64),
+            np.repeat(env_seed, size),
+        )
 
     def sample_exactly(self, n: int, rng: np.random.Generator) -> Samples:
         """``n`` samples, any ``n``: whole groups (mirrored pairs) are drawn, the last cut short, so

@@ -48,7 +48,10 @@ class _MixtureLogProb(torch.autograd.Function):
         grad = (weights.T @ own @ centers - weights.sum(0)[:, None] * centers) / sigma**2
         signed = weights.numpy() * samples.sign[:, None]
         for j in range(k):
-            grad[j] += torch.from_numpy(population.noise.weighted_sum(samples.noise_index, signed[:, j], population.dim)) / sigma
+            grad[j] += (
+                torch.from_numpy(population.noise.weighted_sum(samples.noise_index, signed[:, j], population.dim))
+                / sigma
+            )
         return grad.to(population.means.dtype), None, None
 
 

@@ -30,9 +30,11 @@ def observation(value, shape: tuple, env: str, generation: int, sample: int, ste
             array = np.asarray(value)
         except (TypeError, ValueError) as error:
             raise EvaluationError(
-                _where(env, generation, sample, step).format(f"returned an observation that is not an array ({error}):"
-                                                            f" {quoted(value)}"),
-                generation=generation, sample=sample,
+                _where(env, generation, sample, step).format(
+                    f"returned an observation that is not an array ({error}): {quoted(value)}"
+                ),
+                generation=generation,
+                sample=sample,
             ) from None
     if array.dtype.kind not in REAL_KINDS:
         what = f"returned an observation of {array.dtype} values ({quoted(value)}), not real numbers"
@@ -103,20 +105,29 @@ def behavior(value, where: str, generation: int, sample: int) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     if value is None or isinstance(value, (str, bytes)):
-        raise EvaluationError(f"{where} returned {quoted(value)}, not an array of numbers", generation=generation, sample=sample)
+        raise EvaluationError(
+            f"{where} returned {quoted(value)}, not an array of numbers", generation=generation, sample=sample
+        )
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
-        raise EvaluationError(f"{where} returned {quoted(value)}, not an array of numbers ({error})",
-                              generation=generation, sample=sample) from None
+        raise EvaluationError(
+            f"{where} returned {quoted(value)}, not an array of numbers ({error})", generation=generation, sample=sample
+        ) from None
     if array.dtype.kind not in REAL_KINDS:
-        raise EvaluationError(f"{where} returned {array.dtype} values ({quoted(value)}), not real numbers",
-                              generation=generation, sample=sample)
+        raise EvaluationError(
+            f"{where} returned {array.dtype} values ({quoted(value)}), not real numbers",
+            generation=generation,
+            sample=sample,
+        )
     if array.ndim > 1:
-        raise EvaluationError(f"{where} must return a 1-D array, got shape {array.shape}", generation=generation, sample=sample)
+        raise EvaluationError(
+            f"{where} must return a 1-D array, got shape {array.shape}", generation=generation, sample=sample
+        )
     if array.size == 0:
-        raise EvaluationError(f"{where} returned an empty array; it must return at least one value",
-                              generation=generation, sample=sample)
+        raise EvaluationError(
+            f"{where} returned an empty array; it must return at least one value", generation=generation, sample=sample
+        )
     return array.astype(np.float64).reshape(-1)
 
 
@@ -124,7 +135,9 @@ def fitness(value, where: str, generation: int, sample: int) -> float:
     """One finite real number, checked as ``behaviour`` is."""
     vector = behavior(value, where, generation, sample)
     if vector.shape != (1,):
-        raise EvaluationError(f"{where} must return a scalar, got shape {vector.shape}", generation=generation, sample=sample)
+        raise EvaluationError(
+            f"{where} must return a scalar, got shape {vector.shape}", generation=generation, sample=sample
+        )
     return float(vector[0])
 
 
@@ -137,7 +150,8 @@ def finite(values: np.ndarray, kind: str, name: str, env: str, generation: int) 
         raise EvaluationError(
             f"env {env}: {kind} {name!r} at generation {generation}, sample {sample} returned a non-finite value "
             f"{values[sample].tolist()}; {len(bad)} of {len(values)} samples affected",
-            generation=generation, sample=sample,
+            generation=generation,
+            sample=sample,
         )
 
 
@@ -151,7 +165,8 @@ def same_length(lengths: list[int], samples: list, behavior_name: str, env: str,
                 f"env {env}: behaviour {behavior_name!r} returned {length} values for {sample_names(where)} but "
                 f"{lengths[0]} for {sample_names(samples[0])} at generation {generation}; a behaviour must return "
                 f"the same number of values for every sample",
-                generation=generation, sample=first,
+                generation=generation,
+                sample=first,
             )
 
 

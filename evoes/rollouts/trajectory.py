@@ -59,14 +59,17 @@ class Trajectory:
             KeyError: entry ``index`` was not declared, so not recorded.
         """
         if index not in self.needs.observation:
-            raise KeyError(f"observation entry {index} was not recorded (recorded: {list(self.needs.observation)}); "
-                           f"declare it with @trajectory(observation=...)")
+            raise KeyError(
+                f"observation entry {index} was not recorded (recorded: {list(self.needs.observation)}); "
+                f"declare it with @trajectory(observation=...)"
+            )
         return self.observation[:, self.needs.observation.index(index)]
 
 
 @validation.keyword_hints
-def trajectory(*, observation: int | Sequence[int] = (), info: str | Sequence[str] = (),
-               reward: bool = False) -> Callable[[Callable], Callable]:
+def trajectory(
+    *, observation: int | Sequence[int] = (), info: str | Sequence[str] = (), reward: bool = False
+) -> Callable[[Callable], Callable]:
     """Declare what a behaviour (or fitness) reads of its episode's steps::
 
         @trajectory(info=("x_position",))
@@ -90,9 +93,16 @@ def trajectory(*, observation: int | Sequence[int] = (), info: str | Sequence[st
         info = (info,)
     if isinstance(observation, numbers.Integral) and not isinstance(observation, (bool, np.bool_)):
         observation = (observation,)
-    for name, value, what in (("observation", observation, "an observation index (an int)"), ("info", info, "an info key (a str)")):
-        if not (isinstance(value, Sequence) or (isinstance(value, np.ndarray) and value.ndim == 1)) or isinstance(value, (str, bytes)):
-            raise TypeError(f"trajectory({name}=...) must be {what} or a list or tuple of them, got {value!r} ({type(value).__name__})")
+    for name, value, what in (
+        ("observation", observation, "an observation index (an int)"),
+        ("info", info, "an info key (a str)"),
+    ):
+        if not (isinstance(value, Sequence) or (isinstance(value, np.ndarray) and value.ndim == 1)) or isinstance(
+            value, (str, bytes)
+        ):
+            raise TypeError(
+                f"trajectory({name}=...) must be {what} or a list or tuple of them, got {value!r} ({type(value).__name__})"
+            )
     needs = Needs(
         validation.sequence("trajectory observation", observation, validation.non_negative_int),
         validation.sequence("trajectory info", info, _info_key),
@@ -127,8 +137,10 @@ def check_declarations(fns: dict, obs_dim: int, env: str) -> None:
         needs = getattr(fn, "trajectory_needs", Needs())
         bad = [i for i in needs.observation if i >= obs_dim]
         if bad:
-            raise ValueError(f"{kind} {name!r} declares observation entries {bad}, but env {env}'s observations have "
-                             f"{obs_dim} entries (0 to {obs_dim - 1}): fix its @trajectory(observation=...)")
+            raise ValueError(
+                f"{kind} {name!r} declares observation entries {bad}, but env {env}'s observations have "
+                f"{obs_dim} entries (0 to {obs_dim - 1}): fix its @trajectory(observation=...)"
+            )
 
 
 class MissingInfo(KeyError):
@@ -148,8 +160,10 @@ class BadInfo(ValueError):
 
     def __init__(self, row: int, key: str, step: int, value, reason: str):
         text = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
-        super().__init__(f"returned info[{key!r}] = {text} ({type(value).__name__}) in step {step}, {reason}; a behaviour "
-                         f"declared it with @trajectory(info=...), which records numbers")
+        super().__init__(
+            f"returned info[{key!r}] = {text} ({type(value).__name__}) in step {step}, {reason}; a behaviour "
+            f"declared it with @trajectory(info=...), which records numbers"
+        )
         self.row = row
 
     def __str__(self) -> str:

@@ -70,7 +70,9 @@ class Budget:
     def exhausted(self) -> str | None:
         """The first limit reached, if any."""
         spent = self.spent()
-        return next((name for name in LIMITS if getattr(self, name) is not None and spent[name] >= getattr(self, name)), None)
+        return next(
+            (name for name in LIMITS if getattr(self, name) is not None and spent[name] >= getattr(self, name)), None
+        )
 
     def nearest(self) -> str | None:
         """The limit with the largest share spent (the first of equals): the one likely to end the run."""

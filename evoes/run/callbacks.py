@@ -110,8 +110,10 @@ def _answer(callback: Callback, answer, when: str) -> bool:
         return True
     if isinstance(answer, (bool, np.bool_)):
         return bool(answer)
-    raise TypeError(f"callback '{type(callback).__qualname__}.on_generation_end' must return True, False or None, got "
-                    f"{quoted(answer)} ({type(answer).__name__}){when}")
+    raise TypeError(
+        f"callback '{type(callback).__qualname__}.on_generation_end' must return True, False or None, got "
+        f"{quoted(answer)} ({type(answer).__name__}){when}"
+    )
 
 
 def function_answer(function, answer, when: str) -> None:
@@ -121,8 +123,10 @@ def function_answer(function, answer, when: str) -> None:
     if answer is None or (isinstance(answer, (bool, np.bool_)) and answer):
         return
     if isinstance(answer, (bool, np.bool_)):
-        raise ValueError(f"callback {name} returned False{when}, but a plain function cannot stop the run: return None, "
-                         f"or subclass evoes.run.callbacks.Callback and return False from its on_generation_end")
+        raise ValueError(
+            f"callback {name} returned False{when}, but a plain function cannot stop the run: return None, "
+            f"or subclass evoes.run.callbacks.Callback and return False from its on_generation_end"
+        )
     raise TypeError(f"callback {name} must return None, got {quoted(answer)} ({type(answer).__name__}){when}")
 
 
@@ -149,13 +153,17 @@ def as_callbacks(callback) -> CallbackList:
     if isinstance(callback, (list, tuple)):
         for i, item in enumerate(callback):
             if not isinstance(item, Callback):
-                raise TypeError(f"callback[{i}] must be an evoes.run.callbacks.Callback, got {item!r} ({type(item).__name__}); "
-                                "pass a plain function as callback= on its own, or subclass Callback")
+                raise TypeError(
+                    f"callback[{i}] must be an evoes.run.callbacks.Callback, got {item!r} ({type(item).__name__}); "
+                    "pass a plain function as callback= on its own, or subclass Callback"
+                )
         return CallbackList(callback)
     if callable(callback):
         return CallbackList([FunctionCallback(callback)])
-    raise TypeError(f"callback must be a callable of (trainer, record), an evoes.run.callbacks.Callback or a list of them, "
-                    f"got {callback!r} ({type(callback).__name__})")
+    raise TypeError(
+        f"callback must be a callable of (trainer, record), an evoes.run.callbacks.Callback or a list of them, "
+        f"got {callback!r} ({type(callback).__name__})"
+    )
 
 
 def check_key(trainer, key: str, added: set, who: str) -> None:
@@ -165,18 +173,26 @@ def check_key(trainer, key: str, added: set, who: str) -> None:
     lists = set(BC_KEYS) | {k for k in added if k.startswith("eval/") and k.rsplit("/", 1)[-1].startswith("bc_")}
     known = [*RECORD_KEYS, *(["components"] if trainer.population.components > 1 else []), *sorted(added)]
     if key in lists:
-        raise TypeError(f"{who}: record key {key!r} holds a list of values, not a number; name one of its values, such as '{key}/0'")
+        raise TypeError(
+            f"{who}: record key {key!r} holds a list of values, not a number; name one of its values, such as '{key}/0'"
+        )
     if key in known:
         return
     name, _, index = key.rpartition("/")
     if name in lists and index.isdigit():
-        n = trainer.behavior_width() if name.rsplit("/", 1)[-1] in BC_KEYS else None  # eval/bc_mean too: the run's behaviour
+        n = (
+            trainer.behavior_width() if name.rsplit("/", 1)[-1] in BC_KEYS else None
+        )  # eval/bc_mean too: the run's behaviour
         if n is not None and int(index) >= n:
-            raise ValueError(f"{who}: record key {key!r} names entry {index} of {name}, but the run's behaviour returns {n} "
-                             f"value{'s' if n != 1 else ''} ({name}/0 to {name}/{n - 1})")
+            raise ValueError(
+                f"{who}: record key {key!r} names entry {index} of {name}, but the run's behaviour returns {n} "
+                f"value{'s' if n != 1 else ''} ({name}/0 to {name}/{n - 1})"
+            )
         return
-    raise ValueError(f"{who}: the records of this run have no key {key!r}{validation.suggestion(key, known)} "
-                     f"(keys: {', '.join(known)}; a list's values are 'bc_max/0' and so on)")
+    raise ValueError(
+        f"{who}: the records of this run have no key {key!r}{validation.suggestion(key, known)} "
+        f"(keys: {', '.join(known)}; a list's values are 'bc_max/0' and so on)"
+    )
 
 
 def record_value(record: dict, key: str) -> float | None:
@@ -188,15 +204,21 @@ def record_value(record: dict, key: str) -> float | None:
         name, _, index = key.rpartition("/")
         if name in record and isinstance(record[name], list) and index.isdigit():
             if int(index) >= len(record[name]):
-                raise ValueError(f"record key {key!r} names entry {index} of {name}, which has {len(record[name])} "
-                                 f"(entries {name}/0 to {name}/{len(record[name]) - 1})")
+                raise ValueError(
+                    f"record key {key!r} names entry {index} of {name}, which has {len(record[name])} "
+                    f"(entries {name}/0 to {name}/{len(record[name]) - 1})"
+                )
             value = record[name][int(index)]
         elif "/" not in key:
-            raise ValueError(f"the record has no key {key!r}{validation.suggestion(key, record)} (keys: {', '.join(record)})")
+            raise ValueError(
+                f"the record has no key {key!r}{validation.suggestion(key, record)} (keys: {', '.join(record)})"
+            )
         else:
             return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"record key {key!r} holds {quoted(value)}, not a number; name one of its values, such as '{key}/0'")
+        raise TypeError(
+            f"record key {key!r} holds {quoted(value)}, not a number; name one of its values, such as '{key}/0'"
+        )
     return float(value)
 
 
@@ -220,8 +242,17 @@ class EvalCallback(Callback):
     their own envs, so a run with this callback is the run without it, bit for bit.
     """
 
-    def __init__(self, eval_env, *, every: int = 1, episodes: int = 5, samples: int = 0, seed: int = 0,
-                 horizon: int | None = None, env_kwargs: dict | None = None):
+    def __init__(
+        self,
+        eval_env,
+        *,
+        every: int = 1,
+        episodes: int = 5,
+        samples: int = 0,
+        seed: int = 0,
+        horizon: int | None = None,
+        env_kwargs: dict | None = None,
+    ):
         self.eval_env = eval_env
         self.every = validation.positive_int("every", every)
         self.episodes = validation.positive_int("episodes", episodes)
@@ -234,13 +265,22 @@ class EvalCallback(Callback):
         self.last = None
 
     def on_run_start(self, trainer) -> None:
-        evaluated = planned(self.resolved, "auto", trainer.block_size,
-                            check=lambda probe, name: make_policy(trainer.policy, probe.observation_space, probe.action_space))
+        evaluated = planned(
+            self.resolved,
+            "auto",
+            trainer.block_size,
+            check=lambda probe, name: make_policy(trainer.policy, probe.observation_space, probe.action_space),
+        )
         plan = evaluated.plan
         spec = dataclasses.replace(
-            trainer.worker_spec(), env_factory=evaluated.factory, env_name=f"{evaluated.name} (evaluation)",
-            fitness=get_behavior("episode_return"), fitness_name="episode_return", horizon=self.horizon or trainer.horizon,
-            block_size=plan.block_size, engine=plan.engine,
+            trainer.worker_spec(),
+            env_factory=evaluated.factory,
+            env_name=f"{evaluated.name} (evaluation)",
+            fitness=get_behavior("episode_return"),
+            fitness_name="episode_return",
+            horizon=self.horizon or trainer.horizon,
+            block_size=plan.block_size,
+            engine=plan.engine,
         )
         self.worker = RolloutWorker(spec, plan.envs, noise=trainer.noise)
 
@@ -269,7 +309,9 @@ class EvalCallback(Callback):
         rng = evaluation_rng(self.seed, at)
         seeds = rng.integers(0, 2**31 - 1, self.episodes)
         centers = population.centers()
-        means = Samples(np.zeros(len(centers), dtype=np.int64), np.zeros(len(centers), dtype=np.float32), np.arange(len(centers)))
+        means = Samples(
+            np.zeros(len(centers), dtype=np.int64), np.zeros(len(centers), dtype=np.float32), np.arange(len(centers))
+        )
         values = self._run(trainer, at, centers, 0.0, means, seeds, "eval")
         if self.samples:
             samples = population.sample_exactly(self.samples, rng)
@@ -280,8 +322,15 @@ class EvalCallback(Callback):
         """Each of ``samples`` for every seed in ``seeds``; their mean and spread under ``prefix/``."""
         repeated = samples.subset(np.repeat(np.arange(len(samples)), len(seeds)))
         env_seeds = np.tile(seeds, len(samples))
-        request = EvaluationRequest(at, centers, sigma, repeated, env_seeds, np.zeros(len(env_seeds), dtype=bool),
-                                    trainer.obs_stats.normalization())
+        request = EvaluationRequest(
+            at,
+            centers,
+            sigma,
+            repeated,
+            env_seeds,
+            np.zeros(len(env_seeds), dtype=bool),
+            trainer.obs_stats.normalization(),
+        )
         result = self.worker.evaluate(request, blocks(len(env_seeds), self.worker.spec.block_size))
         self.last = result
         return {
@@ -317,8 +366,17 @@ class CheckpointCallback(Callback):
     never deleted nor overwritten: a directory that holds such files under the same prefix is
     refused before the first generation."""
 
-    def __init__(self, directory, *, every: int = 1, keep_last: int | None = 3, best_key: str | None = "fitness_max",
-                 best_mode: str = "max", prefix: str = "checkpoint", allow_pickle: bool = False):
+    def __init__(
+        self,
+        directory,
+        *,
+        every: int = 1,
+        keep_last: int | None = 3,
+        best_key: str | None = "fitness_max",
+        best_mode: str = "max",
+        prefix: str = "checkpoint",
+        allow_pickle: bool = False,
+    ):
         self.directory = validation.path("directory", directory)
         self.every = validation.positive_int("every", every)
         self.keep_last = validation.optional(validation.positive_int, "keep_last", keep_last)
@@ -360,9 +418,13 @@ class CheckpointCallback(Callback):
             with open(self.manifest_path, encoding="utf-8") as handle:
                 owners = json.loads(handle.read(1 << 20)).get("files")
         except (OSError, ValueError, AttributeError) as error:
-            raise ValueError(f"{self.manifest_path}: not a manifest of CheckpointCallback ({error}); it names the run "
-                             f"of each checkpoint there: move the directory's checkpoints aside or pass another prefix") from None
-        if not isinstance(owners, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in owners.items()):
+            raise ValueError(
+                f"{self.manifest_path}: not a manifest of CheckpointCallback ({error}); it names the run "
+                f"of each checkpoint there: move the directory's checkpoints aside or pass another prefix"
+            ) from None
+        if not isinstance(owners, dict) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in owners.items()
+        ):
             raise ValueError(f"{self.manifest_path}: its 'files' must map file names to run ids")
         return owners
 
@@ -381,12 +443,16 @@ class CheckpointCallback(Callback):
     def on_run_start(self, trainer) -> None:
         checkpoint.check_path(self.best_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=self.allow_pickle)
-        foreign = self._foreign(trainer, [os.path.basename(p) for p in self.saved()] + [os.path.basename(self.best_path)])
+        foreign = self._foreign(
+            trainer, [os.path.basename(p) for p in self.saved()] + [os.path.basename(self.best_path)]
+        )
         if foreign:
             shown = ", ".join(foreign[:4]) + (f" and {len(foreign) - 4} more" if len(foreign) > 4 else "")
-            raise ValueError(f"CheckpointCallback directory {self.directory} holds {shown}, which this run did not write "
-                             f"({os.path.basename(self.manifest_path)} names the run of each file): it never overwrites nor "
-                             f"deletes another run's checkpoints; pass a directory or a prefix of this run's own")
+            raise ValueError(
+                f"CheckpointCallback directory {self.directory} holds {shown}, which this run did not write "
+                f"({os.path.basename(self.manifest_path)} names the run of each file): it never overwrites nor "
+                f"deletes another run's checkpoints; pass a directory or a prefix of this run's own"
+            )
         self.best = None
         if self.best_key is not None and os.path.exists(self.best_path):
             values = [v for r in trainer.history if (v := record_value(r, self.best_key)) is not None]
@@ -396,8 +462,10 @@ class CheckpointCallback(Callback):
         """Save to ``path`` as this run's, refusing a file another run wrote there since the start."""
         name = os.path.basename(path)
         if self._foreign(trainer, [name]):
-            raise ValueError(f"CheckpointCallback: {path} was written by another run while this one ran; it is left as it "
-                             f"is: pass a directory or a prefix of this run's own")
+            raise ValueError(
+                f"CheckpointCallback: {path} was written by another run while this one ran; it is left as it "
+                f"is: pass a directory or a prefix of this run's own"
+            )
         trainer.save(path, allow_pickle=self.allow_pickle)
         owners = self.owners()
         owners[name] = run_id(trainer)
@@ -418,7 +486,9 @@ class CheckpointCallback(Callback):
             if self.keep_last is not None:
                 self._prune(trainer)
         value = record_value(record, self.best_key) if self.best_key is not None else None
-        if value is not None and (self.best is None or (value > self.best if self.best_mode == "max" else value < self.best)):
+        if value is not None and (
+            self.best is None or (value > self.best if self.best_mode == "max" else value < self.best)
+        ):
             self._save(trainer, self.best_path)
             self.best = value
 

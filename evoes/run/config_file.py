@@ -26,8 +26,10 @@ def describe(trainer) -> dict:
     """``trainer``'s run as a plain config mapping (strategy, env, policy, then every setting)."""
     strategy = type(trainer.strategy)
     out = {
-        "strategy": {"name": STRATEGIES.name_of(strategy, getattr(strategy, "name", None)) or strategy.__name__,
-                     **plain(trainer.strategy.hyperparameters())},
+        "strategy": {
+            "name": STRATEGIES.name_of(strategy, getattr(strategy, "name", None)) or strategy.__name__,
+            **plain(trainer.strategy.hyperparameters()),
+        },
         "env": {"id": trainer.env_id, "kwargs": plain(trainer.env_kwargs)},
         "policy": _policy(trainer.policy),
     }

@@ -45,8 +45,21 @@ class FitArguments:
     fit_keys: dict[str, Any]
 
 
-def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path, checkpoint_every,
-            callback, allow_pickle, logger=None, verbose=0) -> FitArguments:
+def checked(
+    trainer,
+    generations,
+    env_steps,
+    seconds,
+    stop,
+    progress,
+    log_dir,
+    checkpoint_path,
+    checkpoint_every,
+    callback,
+    allow_pickle,
+    logger=None,
+    verbose=0,
+) -> FitArguments:
     """``fit``'s arguments for ``trainer``, checked; a checkpoint path is probed and the trainer
     encoded once, so a path that cannot be written or a trainer that cannot be saved fails now."""
     budget = _budget(trainer, generations, env_steps, seconds)
@@ -69,9 +82,15 @@ def checked(trainer, generations, env_steps, seconds, stop, progress, log_dir, c
     if checkpoint_path is not None:
         checkpoint.check_path(checkpoint_path)
         checkpoint.encode(trainer.state_dict(), allow_pickle=allow_pickle)
-    fit_keys = {"checkpoint_every": checkpoint_every, "allow_pickle": allow_pickle, "logger": logger, "verbose": verbose}
-    return FitArguments(budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, stop, loggers,
-                        fit_keys)
+    fit_keys = {
+        "checkpoint_every": checkpoint_every,
+        "allow_pickle": allow_pickle,
+        "logger": logger,
+        "verbose": verbose,
+    }
+    return FitArguments(
+        budget, progress, log_dir, checkpoint_path, checkpoint_every, allow_pickle, callbacks, stop, loggers, fit_keys
+    )
 
 
 def prepare(trainer, **arguments) -> FitArguments:
@@ -93,9 +112,12 @@ def run(trainer, args: FitArguments) -> list[dict]:
     logger = MetricsWriter(args.log_dir, trainer.history, run_config) if args.log_dir is not None else None
     config = os.path.join(args.log_dir, run_folder.CONFIG) if logger else None
     if config is not None and not os.path.exists(config):
-        run_folder.write_config(config, run_config,
-                                f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it\n"
-                                f"engine {trainer.engine}: {trainer.engine_reason}")
+        run_folder.write_config(
+            config,
+            run_config,
+            f"written by Trainer.fit (evoes {__version__}): the run as a config; `evoes resume` goes on with it\n"
+            f"engine {trainer.engine}: {trainer.engine_reason}",
+        )
     bar = Progress(budget, args.progress)
     budget.start()
     try:
@@ -105,7 +127,13 @@ def run(trainer, args: FitArguments) -> list[dict]:
             record = trainer.step()
             budget.charge(record["env_steps"])
             go_on = args.callbacks.on_generation_end(trainer, record)
-            reason = "callback" if not go_on else "stop" if args.stop is not None and stopped(args.stop, record) else budget.exhausted()
+            reason = (
+                "callback"
+                if not go_on
+                else "stop"
+                if args.stop is not None and stopped(args.stop, record)
+                else budget.exhausted()
+            )
             if reason is not None:
                 budget.stopped_by = record["stopped_by"] = reason
             if logger:
@@ -113,7 +141,9 @@ def run(trainer, args: FitArguments) -> list[dict]:
             for extra in args.loggers:
                 extra.write(record)
             bar.advance(record)
-            if args.checkpoint_path is not None and (trainer.generation % args.checkpoint_every == 0 or reason is not None):
+            if args.checkpoint_path is not None and (
+                trainer.generation % args.checkpoint_every == 0 or reason is not None
+            ):
                 trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
             if reason is not None:
                 break
@@ -141,8 +171,9 @@ def _interrupted(trainer, args: FitArguments) -> None:
     if args.checkpoint_path is not None:
         trainer.save(args.checkpoint_path, allow_pickle=args.allow_pickle)
         path = os.fspath(args.checkpoint_path)
-        how = (f"`evoes resume {os.fspath(args.log_dir)}`" if args.log_dir is not None
-               else f"Trainer.load({path!r}).fit()") + f" goes on (checkpoint {path})"
+        how = (
+            f"`evoes resume {os.fspath(args.log_dir)}`" if args.log_dir is not None else f"Trainer.load({path!r}).fit()"
+        ) + f" goes on (checkpoint {path})"
     else:
         how = "trainer.fit() goes on with the rest of the budget, trainer.save(path) keeps it"
     print(f"evoes: interrupted after generation {trainer.generation}: {how}", file=sys.stderr, flush=True)
@@ -162,6 +193,8 @@ def stopped(stop, record: dict) -> bool:
     when = f" after generation {record['generation']}"
     answer = user_code.call("stop", stop, record, when=when)
     if not isinstance(answer, (bool, np.bool_)):
-        raise TypeError(f"stop {user_code.describe_callable(stop)} must return True or False, got {answer!r} "
-                        f"({type(answer).__name__}){when}")
+        raise TypeError(
+            f"stop {user_code.describe_callable(stop)} must return True or False, got {answer!r} "
+            f"({type(answer).__name__}){when}"
+        )
     return bool(answer)

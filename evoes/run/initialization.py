@@ -23,8 +23,15 @@ def source(init_from) -> dict:
         try:
             state = checkpoint.load(init_from)
         except checkpoint.PickleRefused as error:
-            raise checkpoint.PickleRefused(init_from, f"{error.problem}; for init_from, pass init_from=Trainer.load(path, allow_pickle=True)") from None
-        population, policy, obs, sigma = state["population"], state["policy"], state["obs_stats"], state["population_sigma"]
+            raise checkpoint.PickleRefused(
+                init_from, f"{error.problem}; for init_from, pass init_from=Trainer.load(path, allow_pickle=True)"
+            ) from None
+        population, policy, obs, sigma = (
+            state["population"],
+            state["policy"],
+            state["obs_stats"],
+            state["population_sigma"],
+        )
     elif all(hasattr(init_from, a) for a in ("population", "policy", "obs_stats", "state_dict")):
         population, policy = init_from.population.state_dict(), init_from.policy
         obs, sigma = init_from.obs_stats.state_dict(), init_from.population.sigma
@@ -33,7 +40,13 @@ def source(init_from) -> dict:
     if "mean" not in population:
         raise ValueError("init_from must be a uni-modal (Gaussian) population, not a mixture")
     name = f"init_from {os.fspath(init_from)}" if isinstance(init_from, (str, os.PathLike)) else "init_from"
-    return {"mean": population["mean"].detach().clone(), "sigma": sigma, "policy": policy, "obs_stats": obs, "name": name}
+    return {
+        "mean": population["mean"].detach().clone(),
+        "sigma": sigma,
+        "policy": policy,
+        "obs_stats": obs,
+        "name": name,
+    }
 
 
 def start(policy, source: dict | None, init_params, preset_params, rng) -> torch.Tensor:
@@ -41,7 +54,9 @@ def start(policy, source: dict | None, init_params, preset_params, rng) -> torch
     ``preset_params``, else the policy's own initialisation from ``rng``."""
     if source is not None:
         if source["mean"].numel() != policy.num_params:
-            raise ValueError(f"{source['name']} has {source['mean'].numel()} parameters but the policy has {policy.num_params}")
+            raise ValueError(
+                f"{source['name']} has {source['mean'].numel()} parameters but the policy has {policy.num_params}"
+            )
         return source["mean"]
     return initial_params(policy, preset_params if init_params is None else init_params, rng)
 
@@ -60,7 +75,9 @@ def policy_params(policy, rng) -> torch.Tensor:
     """The policy's own initialisation, refused unless it is ``num_params`` finite values."""
     params = np.asarray(policy.initial_params(rng))
     if params.shape != (policy.num_params,):
-        raise ValueError(f"{type(policy).__name__}.initial_params returned shape {params.shape}, not ({policy.num_params},)")
+        raise ValueError(
+            f"{type(policy).__name__}.initial_params returned shape {params.shape}, not ({policy.num_params},)"
+        )
     bad = int((~np.isfinite(params)).sum())
     if bad:
         raise ValueError(f"{type(policy).__name__}.initial_params returned {bad} non-finite values of {params.size}")

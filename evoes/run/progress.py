@@ -27,8 +27,13 @@ class Progress:
         desc, unit = LOOKS[name]
         value = (lambda v: round(v, 1)) if name == "seconds" else int
         total = getattr(self.budget, name)
-        return {"desc": desc, "unit": unit, "total": total, "n": value(min(self.budget.spent()[name], total)),
-                "initial": value(min(self.start[name], total))}
+        return {
+            "desc": desc,
+            "unit": unit,
+            "total": total,
+            "n": value(min(self.budget.spent()[name], total)),
+            "initial": value(min(self.start[name], total)),
+        }
 
     def advance(self, record: dict) -> None:
         """After a generation: the budget's new position, the generation's speed, BC spread and best fitness."""

@@ -63,7 +63,10 @@ def available_cpus() -> int:
             if limit != "max" and period:
                 count = min(count, math.ceil(int(limit) / int(period)))
             continue
-        quota, period = _read(os.path.join(directory, "cpu.cfs_quota_us")), _read(os.path.join(directory, "cpu.cfs_period_us"))
+        quota, period = (
+            _read(os.path.join(directory, "cpu.cfs_quota_us")),
+            _read(os.path.join(directory, "cpu.cfs_period_us")),
+        )
         if quota is not None and period and int(quota) > 0:
             count = min(count, math.ceil(int(quota) / int(period)))
     return max(count, 1)
@@ -79,7 +82,10 @@ def available_memory() -> int | None:
             if line.startswith("MemAvailable:"):
                 limits.append(int(line.split()[1]) * 1024)
     for directory in _cgroup_paths("memory"):
-        for limit_file, usage_file in (("memory.max", "memory.current"), ("memory.limit_in_bytes", "memory.usage_in_bytes")):
+        for limit_file, usage_file in (
+            ("memory.max", "memory.current"),
+            ("memory.limit_in_bytes", "memory.usage_in_bytes"),
+        ):
             limit, usage = _read(os.path.join(directory, limit_file)), _read(os.path.join(directory, usage_file))
             if limit and usage and limit.isdigit() and int(limit) < 2**60:
                 limits.append(max(int(limit) - int(usage), 0))
@@ -108,8 +114,17 @@ class MemoryEstimate:
         return "; lower " + " or ".join(name for _, name in reversed(knobs)) if knobs else ""
 
 
-def estimate(*, population_size: int, bc_dim: int, num_params: int, components: int, noise_size: int,
-             workers: int, block_size: int, update_bytes: int) -> MemoryEstimate:
+def estimate(
+    *,
+    population_size: int,
+    bc_dim: int,
+    num_params: int,
+    components: int,
+    noise_size: int,
+    workers: int,
+    block_size: int,
+    update_bytes: int,
+) -> MemoryEstimate:
     """What one generation allocates at most: the driver's per-sample arrays and BCs, the
     strategy's update (``update_bytes``, e.g. MaxEnt's kernel blocks), the driver's parameters with
     Adam's state and its noise table, and per evaluating process (each worker, or with
@@ -125,7 +140,8 @@ def estimate(*, population_size: int, bc_dim: int, num_params: int, components: 
             "update": update_bytes,
             "parameters": components * p * 4 * 4 + 8 * p,
             "noise table": table,
-            f"{workers} workers" if workers else "serial worker": processes * (table + block) + workers * WORKER_BASELINE,
+            f"{workers} workers" if workers else "serial worker": processes * (table + block)
+            + workers * WORKER_BASELINE,
             "first use": FIRST_USE,
         },
         {
@@ -138,16 +154,27 @@ def estimate(*, population_size: int, bc_dim: int, num_params: int, components: 
     )
 
 
-def ask_tell_estimate(*, population_size: int, num_params: int, components: int, noise_size: int,
-                      update_bytes: int) -> MemoryEstimate:
+def ask_tell_estimate(
+    *, population_size: int, num_params: int, components: int, noise_size: int, update_bytes: int
+) -> MemoryEstimate:
     """What an ``AskTell`` allocates beside the BCs it is told: the per-sample arrays, the
     strategy's update, the parameters with Adam's state and the noise table (no workers: the
     caller evaluates)."""
     n, p = population_size, num_params
-    parts = {"samples": n * DRIVER_PER_SAMPLE, "update": update_bytes, "parameters": components * p * 4 * 4 + 8 * p,
-             "noise table": 4 * noise_size}
-    return MemoryEstimate(parts, {"population_size": parts["samples"] + update_bytes, "noise_table_size": parts["noise table"],
-                                  "init_params": parts["parameters"]})
+    parts = {
+        "samples": n * DRIVER_PER_SAMPLE,
+        "update": update_bytes,
+        "parameters": components * p * 4 * 4 + 8 * p,
+        "noise table": 4 * noise_size,
+    }
+    return MemoryEstimate(
+        parts,
+        {
+            "population_size": parts["samples"] + update_bytes,
+            "noise_table_size": parts["noise table"],
+            "init_params": parts["parameters"],
+        },
+    )
 
 
 def check_fits(estimate: MemoryEstimate) -> None:

@@ -18,15 +18,23 @@ from evoes.backends.ray_session import check_address
 from evoes.engines import check_engine
 
 
-def setting(default, check=None, *, saved: tuple[str, ...] | None = None, resolved: bool = False, named: bool = False,
-            doc: str = ""):
+def setting(
+    default,
+    check=None,
+    *,
+    saved: tuple[str, ...] | None = None,
+    resolved: bool = False,
+    named: bool = False,
+    doc: str = "",
+):
     """A declared setting: ``check(name, value)`` returns the normalised value or raises;
     ``saved`` is its place in ``Trainer.state_dict()`` (None: not kept); ``resolved`` settings
     are saved as the run resolved them, never None; ``named`` ones are objects that a checkpoint
     keeps by registered name (or as a mapping) and checks as such; ``doc`` is what ``help(Trainer)``
     says it means."""
-    return dataclasses.field(default=default, metadata={"check": check, "saved": saved, "resolved": resolved, "named": named,
-                                                        "doc": doc})
+    return dataclasses.field(
+        default=default, metadata={"check": check, "saved": saved, "resolved": resolved, "named": named, "doc": doc}
+    )
 
 
 def _optional(check):
@@ -80,27 +88,76 @@ class RunConfig(_Declared):
     draws its own reset.
     """
 
-    policy: typing.Any = setting(None, saved=("policy",), resolved=True, named=True,
-                                 doc='"mlp", "linear", "constant", a Policy or a factory of the spaces (default: the preset\'s, else an MLP)')
-    behavior: str | Callable | None = setting(None, _behavior, saved=("behavior",), resolved=True, named=True,
-                                              doc="the BC: a registered name or a function of an Episode (default: the preset's, else final_obs)")
-    seed: int = setting(0, validation.non_negative_int, saved=("seed",), doc="fixes every draw of the run: the same seed, the same run")
-    init_params: typing.Any = setting(None, doc="the initial mean, flat (one row per component for a GMM); default: the policy's initialisation")
-    init_from: typing.Any = setting(None, doc="a trained Trainer or its checkpoint: start from its mean, policy and observation statistics")
-    horizon: int | None = setting(None, _optional(validation.positive_int), saved=("horizon",),
-                                  doc="the most steps of an episode (default: the preset's, else the env's own limit)")
-    env_kwargs: dict | None = setting(None, _env_kwargs, saved=("env_kwargs",), resolved=True, named=True,
-                                      doc="keyword arguments for gymnasium.make(env)")
-    obs_probability: float = setting(0.01, validation.probability, saved=("observation", "probability"),
-                                     doc="the share of episodes whose observations feed the running statistics")
-    obs_clip: float = setting(5.0, validation.finite_positive, saved=("observation", "clip"),
-                              doc="normalised observations are clipped to this many standard deviations")
-    noise_table_size: int | None = setting(None, _optional(validation.positive_int), saved=("noise", "size"), resolved=True,
-                                           doc="values in the shared noise table perturbations are read from")
-    block_size: int | None = setting(None, _optional(validation.positive_int), saved=("block_size",), resolved=True,
-                                     doc="samples in one block of episodes, the unit a worker runs")
-    deterministic_resets: bool = setting(False, _flag, saved=("deterministic_resets",),
-                                         doc="reset every episode with the run's seed, as the authors' --env-deterministic")
+    policy: typing.Any = setting(
+        None,
+        saved=("policy",),
+        resolved=True,
+        named=True,
+        doc='"mlp", "linear", "constant", a Policy or a factory of the spaces (default: the preset\'s, else an MLP)',
+    )
+    behavior: str | Callable | None = setting(
+        None,
+        _behavior,
+        saved=("behavior",),
+        resolved=True,
+        named=True,
+        doc="the BC: a registered name or a function of an Episode (default: the preset's, else final_obs)",
+    )
+    seed: int = setting(
+        0, validation.non_negative_int, saved=("seed",), doc="fixes every draw of the run: the same seed, the same run"
+    )
+    init_params: typing.Any = setting(
+        None, doc="the initial mean, flat (one row per component for a GMM); default: the policy's initialisation"
+    )
+    init_from: typing.Any = setting(
+        None, doc="a trained Trainer or its checkpoint: start from its mean, policy and observation statistics"
+    )
+    horizon: int | None = setting(
+        None,
+        _optional(validation.positive_int),
+        saved=("horizon",),
+        doc="the most steps of an episode (default: the preset's, else the env's own limit)",
+    )
+    env_kwargs: dict | None = setting(
+        None,
+        _env_kwargs,
+        saved=("env_kwargs",),
+        resolved=True,
+        named=True,
+        doc="keyword arguments for gymnasium.make(env)",
+    )
+    obs_probability: float = setting(
+        0.01,
+        validation.probability,
+        saved=("observation", "probability"),
+        doc="the share of episodes whose observations feed the running statistics",
+    )
+    obs_clip: float = setting(
+        5.0,
+        validation.finite_positive,
+        saved=("observation", "clip"),
+        doc="normalised observations are clipped to this many standard deviations",
+    )
+    noise_table_size: int | None = setting(
+        None,
+        _optional(validation.positive_int),
+        saved=("noise", "size"),
+        resolved=True,
+        doc="values in the shared noise table perturbations are read from",
+    )
+    block_size: int | None = setting(
+        None,
+        _optional(validation.positive_int),
+        saved=("block_size",),
+        resolved=True,
+        doc="samples in one block of episodes, the unit a worker runs",
+    )
+    deterministic_resets: bool = setting(
+        False,
+        _flag,
+        saved=("deterministic_resets",),
+        doc="reset every episode with the run's seed, as the authors' --env-deterministic",
+    )
 
     def state(self) -> dict:
         """The saved settings, nested as ``Trainer.state_dict()`` holds them."""
@@ -131,16 +188,27 @@ class Execution(_Declared):
     ids it supports, else gymnasium); both give the same episodes.
     """
 
-    workers: int | None = setting(None, _optional(validation.non_negative_int),
-                                  doc="worker processes or Ray actors (0: this process; default: one per CPU)")
+    workers: int | None = setting(
+        None,
+        _optional(validation.non_negative_int),
+        doc="worker processes or Ray actors (0: this process; default: one per CPU)",
+    )
     backend: str | Backend | None = setting(None, check_backend, doc='"process", "serial", "ray" or a Backend instance')
-    ray_address: str | None = setting(None, check_address, doc="the Ray cluster to join (default: RAY_ADDRESS, else a local Ray)")
-    ray_connect_timeout: float = setting(DEFAULT_CONNECT_TIMEOUT, validation.finite_positive,
-                                         doc="seconds to reach the Ray cluster")
+    ray_address: str | None = setting(
+        None, check_address, doc="the Ray cluster to join (default: RAY_ADDRESS, else a local Ray)"
+    )
+    ray_connect_timeout: float = setting(
+        DEFAULT_CONNECT_TIMEOUT, validation.finite_positive, doc="seconds to reach the Ray cluster"
+    )
     ray_dashboard: bool = setting(False, validation.boolean, doc="start a local Ray with its dashboard")
-    worker_timeout: float = setting(DEFAULT_WORKER_TIMEOUT, validation.finite_positive,
-                                    doc="seconds a worker holding work may stay silent before it is replaced")
-    engine: str = setting("auto", check_engine, doc='"auto", "gymnasium" or "mujoco": how a block of episodes is stepped')
+    worker_timeout: float = setting(
+        DEFAULT_WORKER_TIMEOUT,
+        validation.finite_positive,
+        doc="seconds a worker holding work may stay silent before it is replaced",
+    )
+    engine: str = setting(
+        "auto", check_engine, doc='"auto", "gymnasium" or "mujoco": how a block of episodes is stepped'
+    )
     engine_threads: int = setting(1, validation.positive_int, doc="threads of each worker's MuJoCo batch")
 
 
@@ -168,7 +236,9 @@ def check_saved(state: dict, check) -> None:
         name, value = ".".join(field.metadata["saved"]), saved_value(state, field)
         if field.metadata["resolved"] and value is None:
             raise ValueError(f"the field {name!r} must be set, got None")
-        if field.metadata["check"] is not None and not (field.metadata["resolved"] and field.name in ("policy", "behavior")):
+        if field.metadata["check"] is not None and not (
+            field.metadata["resolved"] and field.name in ("policy", "behavior")
+        ):
             check(field.metadata["check"], name, value)
 
 
@@ -181,15 +251,18 @@ def split(settings: dict, owner: str = "Trainer") -> tuple[RunConfig, Execution]
             hint = validation.suggestion(name, known)
             raise TypeError(f"{owner}() got an unexpected keyword argument {name!r}{hint}")
     run = {f.name for f in dataclasses.fields(RunConfig)}
-    return (RunConfig(**{k: v for k, v in settings.items() if k in run}),
-            Execution(**{k: v for k, v in settings.items() if k not in run}))
+    return (
+        RunConfig(**{k: v for k, v in settings.items() if k in run}),
+        Execution(**{k: v for k, v in settings.items() if k not in run}),
+    )
 
 
 def parameters() -> dict[str, inspect.Parameter]:
     """Every setting as a keyword-only parameter (name, default, annotation), run settings first."""
     return {
         f.name: inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=f.type)
-        for cls in (RunConfig, Execution) for f in dataclasses.fields(cls)
+        for cls in (RunConfig, Execution)
+        for f in dataclasses.fields(cls)
     }
 
 
@@ -200,7 +273,10 @@ def execution_names() -> tuple[str, ...]:
 def settings_doc() -> str:
     """Every setting with its default and meaning, as ``help(Trainer)`` lists them."""
     lines = []
-    for title, cls in (("what the run computes, saved in its checkpoint", RunConfig), ("how it runs, never changing a result", Execution)):
+    for title, cls in (
+        ("what the run computes, saved in its checkpoint", RunConfig),
+        ("how it runs, never changing a result", Execution),
+    ):
         lines.append(f"    Settings: {title} (``{cls.__name__}``):")
         for field in dataclasses.fields(cls):
             lines.append(f"        {field.name} (default {field.default!r}): {field.metadata['doc']}")

@@ -120,5 +120,7 @@ def load_history(run_dir: str | os.PathLike) -> list[dict]:
     except UnicodeDecodeError:
         raise ValueError(f"{path}: not a history of an evoes run (not UTF-8 text)") from None
     except (ValueError, KeyError, TypeError, IndexError, RecursionError) as error:
-        raise ValueError(f"{path}: line {number} is not a history record of an evoes run ({type(error).__name__}: {error})") from None
+        raise ValueError(
+            f"{path}: line {number} is not a history record of an evoes run ({type(error).__name__}: {error})"
+        ) from None
     return [records[g] for g in sorted(records)]

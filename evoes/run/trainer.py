@@ -61,9 +61,14 @@ class Trainer:
         policy = config.policy if config.policy is not None or source is None else source["policy"]
         self._set_up(strategy, env, config, execution, policy)
         preset_params = self.preset.init_params if self.preset is not None and policy is None else None
-        init = initialization.start(self.policy, source, config.init_params, preset_params, seeds.streams(self.seed).init_rng)
+        init = initialization.start(
+            self.policy, source, config.init_params, preset_params, seeds.streams(self.seed).init_rng
+        )
         self.search = AskTell.starting_at(
-            strategy, self.seed, self.config.noise_table_size, init,
+            strategy,
+            self.seed,
+            self.config.noise_table_size,
+            init,
             initializer=lambda k: initialization.component_params(self.policy, self.seed, k),
             source_sigma=source["sigma"] if source else None,
         )
@@ -85,7 +90,9 @@ class Trainer:
         probe = resolved.probe()
         try:
             self.env_name = resolved.name(probe)
-            self.policy = make_policy(policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space)
+            self.policy = make_policy(
+                policy or (preset.policy if preset else "mlp"), probe.observation_space, probe.action_space
+            )
             plan = execution_plan(resolved, probe, execution.engine, config.block_size, strategy.population_size)
             episode_limit = getattr(probe.spec, "max_episode_steps", None)
         finally:
@@ -95,27 +102,46 @@ class Trainer:
         self._behavior_fn = get_behavior(self.behavior)
         self.fitness = strategy.fitness or "episode_return"
         self._fitness_fn = get_behavior(self.fitness)
-        check_declarations({("behaviour", _name(self.behavior, "behavior")): self._behavior_fn,
-                            ("fitness", _name(self.fitness, "fitness")): self._fitness_fn}, self.policy.obs_dim, self.env_name)
+        check_declarations(
+            {
+                ("behaviour", _name(self.behavior, "behavior")): self._behavior_fn,
+                ("fitness", _name(self.fitness, "fitness")): self._fitness_fn,
+            },
+            self.policy.obs_dim,
+            self.env_name,
+        )
         self.horizon = config.horizon if config.horizon is not None else (preset.horizon if preset else None)
         workers = execution.workers
         if workers is None and execution.backend is None and preset is not None and preset.workers is not None:
             workers = preset.workers
         limit = min(filter(None, (self.horizon, episode_limit)), default=None)
-        self._backend_choice = make_backend(execution.backend, workers, plan=plan, ray_address=execution.ray_address,
-                                            worker_timeout=execution.worker_timeout, ray_connect_timeout=execution.ray_connect_timeout,
-                                            ray_dashboard=execution.ray_dashboard,
-                                            generation_steps=None if limit is None else limit * strategy.population_size)
+        self._backend_choice = make_backend(
+            execution.backend,
+            workers,
+            plan=plan,
+            ray_address=execution.ray_address,
+            worker_timeout=execution.worker_timeout,
+            ray_connect_timeout=execution.ray_connect_timeout,
+            ray_dashboard=execution.ray_dashboard,
+            generation_steps=None if limit is None else limit * strategy.population_size,
+        )
         self.workers = self._backend_choice.workers
         self.engine, self.block_size, self.engine_reason = plan.engine, plan.block_size, plan.reason
         if plan.faster_elsewhere and execution.engine == "auto":
             warnings.warn(f"{self.env_name} runs on the gymnasium engine: {plan.reason}", stacklevel=3)
         self.engine_threads = execution.engine_threads
         self.execution = execution
-        self.config = dataclasses.replace(config, policy=self.policy, behavior=self.behavior, horizon=self.horizon,
-                                          env_kwargs=dict(self.env_kwargs), block_size=self.block_size, init_params=None,
-                                          init_from=None,
-                                          noise_table_size=table_size(config.noise_table_size, self.policy.num_params))
+        self.config = dataclasses.replace(
+            config,
+            policy=self.policy,
+            behavior=self.behavior,
+            horizon=self.horizon,
+            env_kwargs=dict(self.env_kwargs),
+            block_size=self.block_size,
+            init_params=None,
+            init_from=None,
+            noise_table_size=table_size(config.noise_table_size, self.policy.num_params),
+        )
         resources.check_fits(self.memory_estimate())
         self.obs_stats = ObservationStatistics((self.policy.obs_dim,), config.obs_probability, config.obs_clip)
         self.last_result = None
@@ -172,9 +198,14 @@ class Trainer:
         n = self.strategy.population_size
         bc_dim = self.behavior_width() or 1
         return resources.estimate(
-            population_size=n, bc_dim=bc_dim, num_params=self.policy.num_params,
-            components=self.strategy.components, noise_size=self.config.noise_table_size, workers=self.workers,
-            block_size=self.block_size, update_bytes=self.strategy.loss_memory(n, bc_dim),
+            population_size=n,
+            bc_dim=bc_dim,
+            num_params=self.policy.num_params,
+            components=self.strategy.components,
+            noise_size=self.config.noise_table_size,
+            workers=self.workers,
+            block_size=self.block_size,
+            update_bytes=self.strategy.loss_memory(n, bc_dim),
         )
 
     def behavior_width(self) -> int | None:
@@ -188,10 +219,21 @@ class Trainer:
 
     def worker_spec(self) -> WorkerSpec:
         """What a worker needs to roll out this run's blocks (picklable, sent once)."""
-        return WorkerSpec(env_factory=self._env_factory, env_name=self.env_name, policy=self.policy, behavior=self._behavior_fn,
-                          behavior_name=_name(self.behavior, "behavior"), fitness=self._fitness_fn,
-                          fitness_name=_name(self.fitness, "fitness"), noise_size=self.noise.size, noise_seed=self.noise.seed,
-                          horizon=self.horizon, block_size=self.block_size, engine=self.engine, engine_threads=self.engine_threads)
+        return WorkerSpec(
+            env_factory=self._env_factory,
+            env_name=self.env_name,
+            policy=self.policy,
+            behavior=self._behavior_fn,
+            behavior_name=_name(self.behavior, "behavior"),
+            fitness=self._fitness_fn,
+            fitness_name=_name(self.fitness, "fitness"),
+            noise_size=self.noise.size,
+            noise_seed=self.noise.seed,
+            horizon=self.horizon,
+            block_size=self.block_size,
+            engine=self.engine,
+            engine_threads=self.engine_threads,
+        )
 
     @property
     def backend_name(self) -> str:
@@ -254,8 +296,21 @@ class Trainer:
         Biases, MLflow), given each record after the callbacks; ``verbose=1`` prints each
         generation's record as a table, as stable-baselines3 does.
         """
-        args = fit_loop.checked(self, generations, env_steps, seconds, stop, progress, log_dir, checkpoint_path,
-                                checkpoint_every, callback, allow_pickle, logger, verbose)
+        args = fit_loop.checked(
+            self,
+            generations,
+            env_steps,
+            seconds,
+            stop,
+            progress,
+            log_dir,
+            checkpoint_path,
+            checkpoint_every,
+            callback,
+            allow_pickle,
+            logger,
+            verbose,
+        )
         return fit_loop.run(self, args)
 
     def check_fit(self, **arguments) -> None:
@@ -267,9 +322,11 @@ class Trainer:
         """Say once, before the first generation this trainer runs, what runs where and why."""
         if self._announced:
             return
-        tqdm.write(f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
-                   f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
-                   f"engine {self.engine} ({self.engine_reason})")
+        tqdm.write(
+            f"evoes: {type(self.strategy).__name__} on {self.env_name}, {self.policy.describe()}, "
+            f"population {self.strategy.population_size}, {self.backend.name} backend, workers {self.backend.workers}, "
+            f"engine {self.engine} ({self.engine_reason})"
+        )
         self._announced = True
 
     def step(self) -> dict:
@@ -297,14 +354,20 @@ class Trainer:
         if self.config.deterministic_resets:
             env_seeds = np.full_like(env_seeds, self.seed)
         request = EvaluationRequest(
-            g, self.population.centers(), self.population.sigma, samples, env_seeds, observed,
+            g,
+            self.population.centers(),
+            self.population.sigma,
+            samples,
+            env_seeds,
+            observed,
             self.obs_stats.normalization(),
         )
         return self.backend.evaluate(request)
 
     @validation.keyword_hints
-    def sample_behaviors(self, n: int, *, seed: int | None = None,
-                         components: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    def sample_behaviors(
+        self, n: int, *, seed: int | None = None, components: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """The BCs of ``n`` fresh samples of the current population, an ``(n, bc_dim)`` array.
 
         What the paper's heat-maps show: the behaviours of the population itself, not of the
@@ -337,8 +400,15 @@ class Trainer:
         result_checks.finite(result.bc, "behaviour", _name(self.behavior, "behavior"), self.env_name, self.generation)
         return (result.bc, samples.component.copy()) if components else result.bc
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False, *,
-                component: int | None = None) -> tuple[np.ndarray, None]:
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = False,
+        *,
+        component: int | None = None,
+    ) -> tuple[np.ndarray, None]:
         """stable-baselines3's ``predict`` for the population's mean policy: acting as the rollouts
         do, with the current observation statistics (see ``evoes.outputs.mean_policy``).
 
@@ -404,8 +474,14 @@ class Trainer:
         checkpoint.save(self.state_dict(), path, allow_pickle=allow_pickle)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env: str | gym.Env | Callable[[], gym.Env] | None = None, *,
-             allow_pickle: bool = False, **overrides: Any) -> "Trainer":
+    def load(
+        cls,
+        path: str | os.PathLike,
+        env: str | gym.Env | Callable[[], gym.Env] | None = None,
+        *,
+        allow_pickle: bool = False,
+        **overrides: Any,
+    ) -> "Trainer":
         """Restore a saved trainer without running code from the file (unless ``allow_pickle``,
         for a checkpoint saved with it).
 
@@ -428,7 +504,9 @@ class Trainer:
         if os.path.isdir(path):
             folder, path = path, run_folder.checkpoint_path(path)
             if not os.path.exists(path):
-                raise checkpoint.CheckpointError(folder, f"a directory with no {os.path.basename(path)}: not a run folder")
+                raise checkpoint.CheckpointError(
+                    folder, f"a directory with no {os.path.basename(path)}: not a run folder"
+                )
         allow_pickle = validation.boolean("allow_pickle", allow_pickle)
         state = checkpoint.load(path, allow_pickle=allow_pickle)
         env = env if env is not None else state["env_id"]
@@ -438,10 +516,14 @@ class Trainer:
             try:
                 fields.check_env_paths(env if isinstance(env, str) else None, state["env_kwargs"])
             except ValueError as error:
-                raise checkpoint.CheckpointError(path, f"{error}; if you trust the file, pass the kwargs yourself "
-                                                       "(Trainer.load(..., env_kwargs={...}))") from None
+                raise checkpoint.CheckpointError(
+                    path,
+                    f"{error}; if you trust the file, pass the kwargs yourself (Trainer.load(..., env_kwargs={{...}}))",
+                ) from None
         settings = {**run_config.restored(state), **overrides}
-        config, execution = run_config.split(settings, "Trainer.load")  # the file's values are checked: an error is the overrides'
+        config, execution = run_config.split(
+            settings, "Trainer.load"
+        )  # the file's values are checked: an error is the overrides'
         trainer = cls.__new__(cls)
         given = f" with {_given(overrides)}" if overrides else ""
         try:
@@ -453,10 +535,18 @@ class Trainer:
             raise InsufficientMemoryError(
                 f"{os.fspath(path)}: the run it describes does not fit in memory (its fields 'noise.size' {state['noise']['size']:,}, "
                 f"'block_size' {state['block_size']:,}, 'strategy' population_size {state['strategy'].population_size:,}"
-                f"{given.replace(' with ', ', with ', 1)}): {error}") from None
-        except (TypeError, ValueError, OSError) as error:  # env kwargs reach the env unchecked: a bad type is the file's too
-            raise checkpoint.CheckpointError(path, f"cannot build the trainer it describes (env {state['env_id']!r}, its field "
-                                                   f"'env.kwargs' {validation.quoted(state['env_kwargs'])}){given}: {error}") from None
+                f"{given.replace(' with ', ', with ', 1)}): {error}"
+            ) from None
+        except (
+            TypeError,
+            ValueError,
+            OSError,
+        ) as error:  # env kwargs reach the env unchecked: a bad type is the file's too
+            raise checkpoint.CheckpointError(
+                path,
+                f"cannot build the trainer it describes (env {state['env_id']!r}, its field "
+                f"'env.kwargs' {validation.quoted(state['env_kwargs'])}){given}: {error}",
+            ) from None
         checkpoint.check_optimizer(path, state, trainer)
         try:
             trainer.load_state_dict(state)
@@ -468,7 +558,9 @@ class Trainer:
         """A search of this run's shape, its noise table the file's; its state comes from
         ``load_state_dict`` (the starting means are placeholders, nothing is drawn for them)."""
         zeros = torch.zeros(self.policy.num_params)
-        search = AskTell.starting_at(self.strategy, self.seed, self.config.noise_table_size, zeros, initializer=lambda k: zeros)
+        search = AskTell.starting_at(
+            self.strategy, self.seed, self.config.noise_table_size, zeros, initializer=lambda k: zeros
+        )
         search.use_noise(state["noise"]["size"], state["noise"]["seed"])
         return search
 
@@ -496,13 +588,17 @@ class Trainer:
         for key, value in state["population"].items():
             if not isinstance(value, torch.Tensor) or value.shape != current[key].shape:
                 shape = tuple(value.shape) if isinstance(value, torch.Tensor) else type(value).__name__
-                raise ValueError(f"population {key} has shape {shape}, the policy's {self.policy.num_params} parameters "
-                                 f"need {tuple(current[key].shape)}")
+                raise ValueError(
+                    f"population {key} has shape {shape}, the policy's {self.policy.num_params} parameters "
+                    f"need {tuple(current[key].shape)}"
+                )
             if not torch.isfinite(value).all():
                 raise ValueError(f"population {key} is not finite")
         obs = state["obs_stats"]
         if np.shape(obs["mean"]) != self.obs_stats.shape or np.shape(obs["var"]) != self.obs_stats.shape:
-            raise ValueError(f"observation statistics have shape {np.shape(obs['mean'])}, observations {self.obs_stats.shape}")
+            raise ValueError(
+                f"observation statistics have shape {np.shape(obs['mean'])}, observations {self.obs_stats.shape}"
+            )
 
     # -- resources ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -533,12 +629,14 @@ def _name(fn, default: str) -> str:
     return fn if isinstance(fn, str) else getattr(fn, "__name__", default)
 
 
-Trainer.__init__.__signature__ = inspect.Signature([
-    inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
-    inspect.Parameter("strategy", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=Strategy | str),
-    inspect.Parameter("env", inspect.Parameter.POSITIONAL_OR_KEYWORD),
-    *run_config.parameters().values(),
-])
+Trainer.__init__.__signature__ = inspect.Signature(
+    [
+        inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+        inspect.Parameter("strategy", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=Strategy | str),
+        inspect.Parameter("env", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+        *run_config.parameters().values(),
+    ]
+)
 
 
 Trainer.__doc__ = f"{Trainer.__doc__.rstrip()}\n\n{run_config.settings_doc()}"

@@ -78,7 +78,9 @@ class AskTell:
     """
 
     @validation.keyword_hints
-    def __init__(self, strategy: Strategy | str, init_params: ArrayLike, *, seed: int = 0, noise_table_size: int | None = None):
+    def __init__(
+        self, strategy: Strategy | str, init_params: ArrayLike, *, seed: int = 0, noise_table_size: int | None = None
+    ):
         strategy = get_strategy(strategy) if isinstance(strategy, str) else strategy
         if not isinstance(strategy, Strategy):
             raise TypeError(f"strategy must be a Strategy instance or a registered name, got {strategy!r}")
@@ -86,14 +88,27 @@ class AskTell:
         noise_table_size = validation.optional(validation.positive_int, "noise_table_size", noise_table_size)
         means = initial_means(strategy, init_params)
         noise_size = table_size(noise_table_size, means.shape[1])
-        resources.check_fits(resources.ask_tell_estimate(
-            population_size=strategy.population_size, num_params=means.shape[1], components=strategy.components,
-            noise_size=noise_size, update_bytes=strategy.loss_memory(strategy.population_size, 1)))
+        resources.check_fits(
+            resources.ask_tell_estimate(
+                population_size=strategy.population_size,
+                num_params=means.shape[1],
+                components=strategy.components,
+                noise_size=noise_size,
+                update_bytes=strategy.loss_memory(strategy.population_size, 1),
+            )
+        )
         self._start(strategy, seed, noise_size, means[0], initializer=lambda k: means[k])
 
     @classmethod
-    def starting_at(cls, strategy: Strategy, seed: int, noise_size: int, init_mean: torch.Tensor, initializer,
-                    source_sigma: float | None = None) -> "AskTell":
+    def starting_at(
+        cls,
+        strategy: Strategy,
+        seed: int,
+        noise_size: int,
+        init_mean: torch.Tensor,
+        initializer,
+        source_sigma: float | None = None,
+    ) -> "AskTell":
         """A search from checked parts (what ``Trainer`` builds): its strategy, seed, noise table
         size and initial mean; for mixtures, ``initializer(k)`` (component ``k``'s fresh start)
         and the σ of the population it starts from."""
@@ -107,8 +122,9 @@ class AskTell:
         streams = seeds.streams(seed)
         self.rng = streams.rng
         self.noise = NoiseTable(noise_size, streams.noise_seed)
-        self.population = strategy.make_population(init_mean, self.noise, initializer=initializer, rng=streams.mixture_rng,
-                                                   source_sigma=source_sigma)
+        self.population = strategy.make_population(
+            init_mean, self.noise, initializer=initializer, rng=streams.mixture_rng, source_sigma=source_sigma
+        )
         self.optimizer = strategy.make_optimizer(self.population.parameters())
         self.generation = 0
         self.history: list[dict] = []
@@ -129,12 +145,17 @@ class AskTell:
         """
         dense = validation.boolean("dense", dense)
         if self._pending is not None:
-            raise RuntimeError(f"ask() was called twice without tell(): tell the results of generation "
-                               f"{self.generation}'s samples first (es.samples and es.parameters_of() still give them)")
+            raise RuntimeError(
+                f"ask() was called twice without tell(): tell the results of generation "
+                f"{self.generation}'s samples first (es.samples and es.parameters_of() still give them)"
+            )
         if dense:
             size = 3 * 4 * self.strategy.population_size * self.population.dim
-            resources.check_fits(resources.MemoryEstimate({"dense parameters": size},
-                                                          {"population_size, or ask(dense=False) (flat in memory)": size}))
+            resources.check_fits(
+                resources.MemoryEstimate(
+                    {"dense parameters": size}, {"population_size, or ask(dense=False) (flat in memory)": size}
+                )
+            )
         draw = self.draw(0.0)
         return self.parameters_of() if dense else draw.samples
 
@@ -150,7 +171,9 @@ class AskTell:
 
     def _asked(self) -> Draw:
         if self._pending is None:
-            raise RuntimeError("no samples asked for: call ask() first, evaluate its samples, then tell() their results")
+            raise RuntimeError(
+                "no samples asked for: call ask() first, evaluate its samples, then tell() their results"
+            )
         return self._pending
 
     @property
@@ -181,8 +204,14 @@ class AskTell:
 
     # -- tell --------------------------------------------------------------------------------------
     @validation.keyword_hints
-    def tell(self, *, bcs: ArrayLike | None = None, fitness: ArrayLike | None = None, lengths: ArrayLike | None = None,
-             maximize: bool = True) -> dict:
+    def tell(
+        self,
+        *,
+        bcs: ArrayLike | None = None,
+        fitness: ArrayLike | None = None,
+        lengths: ArrayLike | None = None,
+        maximize: bool = True,
+    ) -> dict:
         """Update from the results of the samples asked for; returns the generation's record, as
         ``fit`` logs it.
 
@@ -208,22 +237,33 @@ class AskTell:
         asked = self._asked()
         maximize = validation.boolean("maximize", maximize)
         n = self.strategy.population_size
-        missing = [name for name, value in (("bcs", bcs), ("fitness", fitness)) if value is None and name in self.strategy.reads]
+        missing = [
+            name
+            for name, value in (("bcs", bcs), ("fitness", fitness))
+            if value is None and name in self.strategy.reads
+        ]
         if missing:
             reads = " and ".join(f"{r}=" for r in self.strategy.reads)
-            raise TypeError(f"tell() is missing {' and '.join(f'{m}=' for m in missing)}: {type(self.strategy).__name__} "
-                            f"reads {reads}")
+            raise TypeError(
+                f"tell() is missing {' and '.join(f'{m}=' for m in missing)}: {type(self.strategy).__name__} "
+                f"reads {reads}"
+            )
         if bcs is not None:
             bcs = self._told_bcs(bcs, n)
         if fitness is not None:
             fitness = validation.real_batch("fitness", fitness, (n,), "one value per sample")
         lengths = np.zeros(n, dtype=np.int64) if lengths is None else self._lengths(lengths, n)
-        result = EvaluationResult(np.zeros((n, 0)) if bcs is None else bcs,
-                                  np.full(n, np.nan) if fitness is None else fitness, lengths)
+        result = EvaluationResult(
+            np.zeros((n, 0)) if bcs is None else bcs, np.full(n, np.nan) if fitness is None else fitness, lengths
+        )
         snapshot = self.snapshot()
         try:
-            return self.update(asked, result, None if fitness is None or maximize else -fitness,
-                               told=(bcs is not None, fitness is not None))
+            return self.update(
+                asked,
+                result,
+                None if fitness is None or maximize else -fitness,
+                told=(bcs is not None, fitness is not None),
+            )
         except BaseException:
             self.restore(snapshot)
             raise
@@ -236,21 +276,36 @@ class AskTell:
             self._check_bc_width(len(bcs[0]))
         bcs = validation.real_batch("bcs", bcs, (n, None), "one row of behaviour values per sample")
         if self.bc_dim is not None and bcs.shape[1] != self.bc_dim:
-            raise ValueError(f"bcs must have {self.bc_dim} values per sample, as in earlier generations, got {bcs.shape[1]}")
+            raise ValueError(
+                f"bcs must have {self.bc_dim} values per sample, as in earlier generations, got {bcs.shape[1]}"
+            )
         self._check_bc_width(bcs.shape[1])
         return bcs
 
-    def update(self, asked: Draw, result: EvaluationResult, fitness: np.ndarray | None = None,
-               told: tuple[bool, bool] = (True, True)) -> dict:
+    def update(
+        self,
+        asked: Draw,
+        result: EvaluationResult,
+        fitness: np.ndarray | None = None,
+        told: tuple[bool, bool] = (True, True),
+    ) -> dict:
         """The strategy's update from the asked samples' ``result`` (its fitness, or ``fitness``
         where given); the generation's record. ``told`` says whether BCs and fitnesses were given,
         for the record. The caller undoes a failed update with ``snapshot``/``restore``."""
         fitness = result.fitness if fitness is None else fitness
         outcome = Outcome(torch.from_numpy(result.bc), torch.from_numpy(fitness))
-        loss, objective = gradient_step.step(self.strategy, self.population, self.optimizer, outcome, asked.samples,
-                                             self.generation)
-        record = generation_record(self.generation, result, asked.samples, self.population.components, loss, objective,
-                                   time.perf_counter() - self._asked_at)
+        loss, objective = gradient_step.step(
+            self.strategy, self.population, self.optimizer, outcome, asked.samples, self.generation
+        )
+        record = generation_record(
+            self.generation,
+            result,
+            asked.samples,
+            self.population.components,
+            loss,
+            objective,
+            time.perf_counter() - self._asked_at,
+        )
         if not told[0]:
             for key in ("bc_mean", "bc_std", "bc_min", "bc_max"):
                 record.pop(key)
@@ -280,10 +335,14 @@ class AskTell:
         values = validation.real_batch("lengths", lengths, (n,), "one episode length per sample")
         bad = (values < 0) | (values != np.round(values)) | (values > MAX_LENGTH)
         if bad.any():
-            raise ValueError(f"lengths must be non-negative whole numbers of steps, at most {MAX_LENGTH} (2**53), got {values[bad][0]:.6g}")
+            raise ValueError(
+                f"lengths must be non-negative whole numbers of steps, at most {MAX_LENGTH} (2**53), got {values[bad][0]:.6g}"
+            )
         if values.sum() > MAX_GENERATION_STEPS:
-            raise ValueError(f"lengths sum to {values.sum():.6g} steps, more than the {MAX_GENERATION_STEPS} a generation's "
-                             "record can count")
+            raise ValueError(
+                f"lengths sum to {values.sum():.6g} steps, more than the {MAX_GENERATION_STEPS} a generation's "
+                "record can count"
+            )
         return values.astype(np.int64)
 
     @property
@@ -294,14 +353,22 @@ class AskTell:
     # -- state -------------------------------------------------------------------------------------
     def snapshot(self) -> dict:
         """A copy of everything a generation changes, for ``restore`` to undo a failed one."""
-        return copy.deepcopy({**self.run_state(), "optimizer": self.optimizer.state_dict()["state"], "bc_dim": self.bc_dim,
-                              "generation": self.generation, "history": len(self.history), "pending": self._pending,
-                              "asked_at": self._asked_at})
+        return copy.deepcopy(
+            {
+                **self.run_state(),
+                "optimizer": self.optimizer.state_dict()["state"],
+                "bc_dim": self.bc_dim,
+                "generation": self.generation,
+                "history": len(self.history),
+                "pending": self._pending,
+                "asked_at": self._asked_at,
+            }
+        )
 
     def restore(self, snapshot: dict) -> None:
         self.load_run_state(snapshot)
         self.bc_dim, self.generation = snapshot["bc_dim"], snapshot["generation"]
-        del self.history[snapshot["history"]:]
+        del self.history[snapshot["history"] :]
         self._pending, self._asked_at = snapshot["pending"], snapshot["asked_at"]
 
     def run_state(self, optimizer_settings: bool = False) -> dict:
@@ -321,7 +388,9 @@ class AskTell:
         optimizer = state["optimizer"]
         per_parameter = optimizer["state"] if set(optimizer) == {"state", "param_groups"} else optimizer
         self.population.load_state_dict(state["population"])
-        self.optimizer.load_state_dict({"state": per_parameter, "param_groups": self.optimizer.state_dict()["param_groups"]})
+        self.optimizer.load_state_dict(
+            {"state": per_parameter, "param_groups": self.optimizer.state_dict()["param_groups"]}
+        )
         self.rng.bit_generator.state = state["rng"]
         self.strategy.load_state_dict(state["strategy_state"] or {})
 
@@ -345,9 +414,13 @@ class AskTell:
             "generation": self.generation,
             "history": list(self.history),
             "bc_dim": self.bc_dim,
-            "pending": None if pending is None else {
-                "noise_index": pending.samples.noise_index, "sign": pending.samples.sign,
-                "component": pending.samples.component, "env_seeds": pending.env_seeds,
+            "pending": None
+            if pending is None
+            else {
+                "noise_index": pending.samples.noise_index,
+                "sign": pending.samples.sign,
+                "component": pending.samples.component,
+                "env_seeds": pending.env_seeds,
             },
         }
 
@@ -359,12 +432,17 @@ class AskTell:
         given = state["population"]
         if set(given) != set(current) or any(given[k].shape != v.shape for k, v in current.items()):
             shapes = {k: tuple(v.shape) for k, v in current.items()}
-            raise ValueError(f"the field 'state.population' must hold tensors of shapes {shapes}, "
-                             f"got {({k: tuple(v.shape) for k, v in given.items()})}")
+            raise ValueError(
+                f"the field 'state.population' must hold tensors of shapes {shapes}, "
+                f"got { ({k: tuple(v.shape) for k, v in given.items()}) }"
+            )
         if state["noise"] != {"size": self.noise.size, "seed": self.noise.seed}:
-            raise ValueError(f"the field 'state.noise' {state['noise']} is not this one's (seed {self.seed}: {self.noise.seed})")
-        fields.check_optimizer_state(state["optimizer"], self.strategy, self.population.parameters(), state["generation"],
-                                     "state.optimizer")
+            raise ValueError(
+                f"the field 'state.noise' {state['noise']} is not this one's (seed {self.seed}: {self.noise.seed})"
+            )
+        fields.check_optimizer_state(
+            state["optimizer"], self.strategy, self.population.parameters(), state["generation"], "state.optimizer"
+        )
         pending = state["pending"]
         if pending is not None:
             fields.check_pending(pending, self.population, self.strategy.population_size)
@@ -372,10 +450,18 @@ class AskTell:
         self.generation = int(state["generation"])
         self.history = list(state["history"])
         self.bc_dim = state["bc_dim"]
-        self._pending = None if pending is None else Draw(
-            Samples(*(np.asarray(pending[k]).astype(np.float32 if k == "sign" else np.int64)
-                      for k in ("noise_index", "sign", "component", "env_seeds"))),
-            np.zeros(len(pending["env_seeds"]), dtype=bool),
+        self._pending = (
+            None
+            if pending is None
+            else Draw(
+                Samples(
+                    *(
+                        np.asarray(pending[k]).astype(np.float32 if k == "sign" else np.int64)
+                        for k in ("noise_index", "sign", "component", "env_seeds")
+                    )
+                ),
+                np.zeros(len(pending["env_seeds"]), dtype=bool),
+            )
         )
         self._asked_at = time.perf_counter()
 
@@ -385,7 +471,11 @@ class AskTell:
         path = validation.path("path", path)
         if not all(torch.isfinite(p).all() for p in self.population.parameters()):
             raise ValueError(f"refusing to save to {os.fspath(path)}: the population mean is not finite")
-        description = {"format": checkpoint.ASK_TELL_FORMAT, "version": VERSION, "strategy": strategy_spec(self.strategy)}
+        description = {
+            "format": checkpoint.ASK_TELL_FORMAT,
+            "version": VERSION,
+            "strategy": strategy_spec(self.strategy),
+        }
         checkpoint.save_data(path, description, self.state_dict())
 
     @classmethod
@@ -404,21 +494,30 @@ class AskTell:
             fields.check_ask_tell(state)
             spec = description.get("strategy")
             if not isinstance(spec, dict) or "pickled" in spec:
-                raise TypeError(f"the field 'strategy' must be a registered strategy's name and hyperparameters, got {spec!r:.200}")
+                raise TypeError(
+                    f"the field 'strategy' must be a registered strategy's name and hyperparameters, got {spec!r:.200}"
+                )
             strategy = checkpoint.rebuilt(spec, build_strategy, "strategy")
         except (TypeError, ValueError) as error:
             raise checkpoint.CheckpointError(path, str(error)) from None
         means = next(iter(state["population"].values()))
         try:
-            es = cls(strategy, means[0] if strategy.requires_source else means, seed=state["seed"],
-                     noise_table_size=state["noise"]["size"])
+            es = cls(
+                strategy,
+                means[0] if strategy.requires_source else means,
+                seed=state["seed"],
+                noise_table_size=state["noise"]["size"],
+            )
         except InsufficientMemoryError as error:
             raise InsufficientMemoryError(
                 f"{os.fspath(path)}: the run it describes (the field 'state.noise.size' {state['noise']['size']}, "
                 f"'strategy' population_size {strategy.population_size}, 'state.population' {tuple(means.shape)}) "
-                f"does not fit: {error}") from None
+                f"does not fit: {error}"
+            ) from None
         except (TypeError, ValueError) as error:
-            raise checkpoint.CheckpointError(path, f"the fields 'strategy' and 'state.population' do not build an AskTell: {error}") from None
+            raise checkpoint.CheckpointError(
+                path, f"the fields 'strategy' and 'state.population' do not build an AskTell: {error}"
+            ) from None
         try:
             es.load_state_dict(state)
         except (TypeError, ValueError) as error:

@@ -16,7 +16,9 @@ from evoes.util.threads import on_driver_threads
 
 
 @on_driver_threads
-def step(strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int) -> tuple[float, float]:
+def step(
+    strategy: Strategy, population, optimizer, outcome: Outcome, samples: Samples, generation: int
+) -> tuple[float, float]:
     """The strategy's update from a generation's outcome; returns (loss, objective).
 
     Args:
@@ -33,17 +35,31 @@ def step(strategy: Strategy, population, optimizer, outcome: Outcome, samples: S
     log_prob = population.log_prob(samples)
     loss = strategy.loss(outcome, log_prob)
     if not torch.isfinite(loss):
-        raise EvaluationError(f"generation {generation}: the {strategy.name} loss is not finite ({loss.item()})", generation=generation)
+        raise EvaluationError(
+            f"generation {generation}: the {strategy.name} loss is not finite ({loss.item()})", generation=generation
+        )
     objective = _objective(strategy, outcome, loss)
     optimizer.zero_grad()
     loss.backward()
-    _check_update(strategy, optimizer, generation, "gradient", [p.grad for p in population.parameters() if p.grad is not None], loss)
+    _check_update(
+        strategy,
+        optimizer,
+        generation,
+        "gradient",
+        [p.grad for p in population.parameters() if p.grad is not None],
+        loss,
+    )
     try:
         optimizer.step()
     except RuntimeError as error:  # torch's own refusals, e.g. a step size that overflows float32
-        raise EvaluationError(f"generation {generation}: the {type(optimizer).__name__} step failed under {strategy.name} "
-                              f"(lr {learning_rates(optimizer)}): {error}", generation=generation) from error
-    _check_update(strategy, optimizer, generation, "population mean", [p.detach() for p in population.parameters()], loss)
+        raise EvaluationError(
+            f"generation {generation}: the {type(optimizer).__name__} step failed under {strategy.name} "
+            f"(lr {learning_rates(optimizer)}): {error}",
+            generation=generation,
+        ) from error
+    _check_update(
+        strategy, optimizer, generation, "population mean", [p.detach() for p in population.parameters()], loss
+    )
     strategy.update(outcome)
     return loss.item(), objective
 
@@ -67,19 +83,26 @@ def check_start(population, obs_stats, optimizer, env_name: str, g: int) -> None
     """
     centers = population.centers()
     if not np.isfinite(centers).all():
-        raise EvaluationError(f"generation {g}: the population mean is not finite ({int((~np.isfinite(centers)).sum())} "
-                              f"of {centers.size} values) before evaluation", generation=g)
+        raise EvaluationError(
+            f"generation {g}: the population mean is not finite ({int((~np.isfinite(centers)).sum())} "
+            f"of {centers.size} values) before evaluation",
+            generation=g,
+        )
     for what, values in zip(("mean", "standard deviation"), obs_stats.snapshot()):
         if not np.isfinite(values).all():
             raise EvaluationError(
                 f"env {env_name}: the observation {what} (of the observations recorded so far, which normalise the "
-                f"policy's inputs) is not finite at generation {g}: {values.tolist()}", generation=g)
+                f"policy's inputs) is not finite at generation {g}: {values.tolist()}",
+                generation=g,
+            )
     for i, group in enumerate(optimizer.param_groups):
         for key in ("lr", "weight_decay", "eps", "momentum", "dampening"):
             if key in group:
                 validation.non_negative(f"optimizer param_groups[{i}]['{key}']", group[key])
         if "betas" in group:
-            validation.sequence(f"optimizer param_groups[{i}]['betas']", group["betas"], validation.probability, length=2)
+            validation.sequence(
+                f"optimizer param_groups[{i}]['betas']", group["betas"], validation.probability, length=2
+            )
 
 
 def learning_rates(optimizer) -> str:

@@ -52,7 +52,9 @@ class NoiseTable:
         """
         values = np.asarray(values)
         if values.dtype != np.float32 or values.ndim != 1 or len(values) < 1:
-            raise ValueError(f"noise values must be a non-empty 1-D float32 array, got {values.dtype} of shape {values.shape}")
+            raise ValueError(
+                f"noise values must be a non-empty 1-D float32 array, got {values.dtype} of shape {values.shape}"
+            )
         table = cls.__new__(cls)
         table.size, table.seed, table.values = len(values), int(seed), values
         return table
@@ -141,7 +143,9 @@ class NoiseTable:
         """
         dim = vectors.shape[1]
         unique, inverse = np.unique(np.asarray(indices, dtype=np.int64), return_inverse=True)
-        products = np.array([vectors @ self.values[i : i + dim] for i in unique], dtype=np.float64).reshape(len(unique), -1)
+        products = np.array([vectors @ self.values[i : i + dim] for i in unique], dtype=np.float64).reshape(
+            len(unique), -1
+        )
         return products[inverse]
 
     def __getstate__(self):

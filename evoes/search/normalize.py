@@ -10,7 +10,9 @@ def centered_ranks(x: torch.Tensor) -> torch.Tensor:
     n = x.shape[0]
     ranks = torch.empty_like(x, dtype=torch.float64)
     order = torch.argsort(x, dim=0, stable=True)
-    ranks.scatter_(0, order, torch.arange(n, dtype=torch.float64).view(-1, *([1] * (x.dim() - 1))).expand_as(x).contiguous())
+    ranks.scatter_(
+        0, order, torch.arange(n, dtype=torch.float64).view(-1, *([1] * (x.dim() - 1))).expand_as(x).contiguous()
+    )
     return ranks / max(n - 1, 1) - 0.5
 
 

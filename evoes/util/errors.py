@@ -55,7 +55,9 @@ def user_code_error(message: str, error: Exception) -> UserCodeError:
     cls = type(error)
     try:
         if cls not in _COMBINED:
-            _COMBINED[cls] = type(cls.__name__, (UserCodeError, cls), {"__module__": cls.__module__, "__qualname__": cls.__qualname__})
+            _COMBINED[cls] = type(
+                cls.__name__, (UserCodeError, cls), {"__module__": cls.__module__, "__qualname__": cls.__qualname__}
+            )
         combined = _COMBINED[cls]
         wrapped = combined.__new__(combined)
     except Exception:

@@ -137,19 +137,44 @@ def optional(check, name: str, value):
 
 #: What other libraries (SB3, evosax, EvoTorch, gymnasium) call what evoes names otherwise.
 ALIASES = {
-    "total_timesteps": "env_steps", "n_timesteps": "env_steps", "timesteps": "env_steps", "max_steps": "env_steps",
-    "num_generations": "generations", "n_generations": "generations", "iterations": "generations", "n_iter": "generations",
-    "popsize": "population_size", "pop_size": "population_size", "population": "population_size", "n_samples": "population_size",
-    "learning_rate": "lr", "lrate": "lr", "sigma_init": "sigma", "std": "sigma", "noise_std": "sigma", "stdev_init": "sigma",
-    "weight_decay": "l2", "l2_coeff": "l2", "antithetic": "mirrored",
-    "n_workers": "workers", "num_workers": "workers", "n_envs": "workers", "num_envs": "workers", "num_actors": "workers",
-    "max_episode_steps": "horizon", "episode_length": "horizon", "random_state": "seed", "rng": "seed",
-    "n_eval_episodes": "n_episodes", "num_episodes": "n_episodes", "verbose": "progress",
+    "total_timesteps": "env_steps",
+    "n_timesteps": "env_steps",
+    "timesteps": "env_steps",
+    "max_steps": "env_steps",
+    "num_generations": "generations",
+    "n_generations": "generations",
+    "iterations": "generations",
+    "n_iter": "generations",
+    "popsize": "population_size",
+    "pop_size": "population_size",
+    "population": "population_size",
+    "n_samples": "population_size",
+    "learning_rate": "lr",
+    "lrate": "lr",
+    "sigma_init": "sigma",
+    "std": "sigma",
+    "noise_std": "sigma",
+    "stdev_init": "sigma",
+    "weight_decay": "l2",
+    "l2_coeff": "l2",
+    "antithetic": "mirrored",
+    "n_workers": "workers",
+    "num_workers": "workers",
+    "n_envs": "workers",
+    "num_envs": "workers",
+    "num_actors": "workers",
+    "max_episode_steps": "horizon",
+    "episode_length": "horizon",
+    "random_state": "seed",
+    "rng": "seed",
+    "n_eval_episodes": "n_episodes",
+    "num_episodes": "n_episodes",
+    "verbose": "progress",
 }
 
 
 def suggestion(value, known: Iterable[str]) -> str:
-    """ ``"; did you mean 'x'?"`` for what another library's name is called here, or the closest
+    """``"; did you mean 'x'?"`` for what another library's name is called here, or the closest
     known names, or nothing."""
     known = [str(k) for k in known]
     alias = ALIASES.get(str(value))
@@ -171,8 +196,9 @@ def keyword_hints(function):
         for name in kwargs:
             if name not in signature.parameters:
                 owner = function.__qualname__.removesuffix(".__init__")
-                raise TypeError(f"{owner}() got an unexpected keyword argument {name!r}"
-                                f"{suggestion(name, signature.parameters)}")
+                raise TypeError(
+                    f"{owner}() got an unexpected keyword argument {name!r}{suggestion(name, signature.parameters)}"
+                )
         return function(*args, **kwargs)
 
     return checked
@@ -181,16 +207,22 @@ def keyword_hints(function):
 def unknown(kind: str, value, known: Iterable[str]) -> ValueError:
     """The error for a name that is not registered: the known names, and the closest of them."""
     known = sorted(known)
-    return ValueError(f"unknown {kind} {quoted(value)}{suggestion(value, known)} (known: {', '.join(map(repr, known)) or 'none'})")
+    return ValueError(
+        f"unknown {kind} {quoted(value)}{suggestion(value, known)} (known: {', '.join(map(repr, known)) or 'none'})"
+    )
 
 
 def one_of(name: str, value, choices: Iterable[str]) -> str:
     """One of the string ``choices``."""
     choices = tuple(choices)
     if not isinstance(value, str):
-        raise TypeError(f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)} ({type(value).__name__})")
+        raise TypeError(
+            f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)} ({type(value).__name__})"
+        )
     if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)}{suggestion(value, choices)}")
+        raise ValueError(
+            f"{name} must be one of {', '.join(map(repr, choices))}; got {quoted(value)}{suggestion(value, choices)}"
+        )
     return value
 
 
@@ -217,7 +249,9 @@ def mapping(name: str, value) -> dict:
 def path(name: str, value) -> str | os.PathLike:
     """A file-system path: a string or ``os.PathLike``."""
     if not isinstance(value, (str, os.PathLike)) or value == "":
-        raise TypeError(f"{name} must be a path (a non-empty str or os.PathLike), got {quoted(value)} ({type(value).__name__})")
+        raise TypeError(
+            f"{name} must be a path (a non-empty str or os.PathLike), got {quoted(value)} ({type(value).__name__})"
+        )
     return value
 
 
@@ -238,7 +272,9 @@ def writable_file(name: str, value) -> str:
         os.close(fd)
         os.unlink(probe)
     except OSError as error:
-        raise ValueError(f"{name} {target} cannot be written: no file can be created in {existing} ({error.strerror})") from None
+        raise ValueError(
+            f"{name} {target} cannot be written: no file can be created in {existing} ({error.strerror})"
+        ) from None
     if os.path.exists(target) and not os.access(target, os.W_OK):
         raise ValueError(f"{name} {target} is not writable")
     return target
@@ -280,15 +316,23 @@ def real_batch(name: str, value, shape: tuple, what: str = "values") -> np.ndarr
     """An array of finite real numbers of ``shape`` (``None``: any positive size), as float64:
     one row per sample for ask/tell (numpy, lists, tensors, JAX arrays). ``what`` names a row."""
     array = _numbers(name, value)
-    wanted = "(" + ", ".join("D" if size is None else str(size) for size in shape) + ("," if len(shape) == 1 else "") + ")"
-    if array.ndim != len(shape) or any(size is not None and got != size for got, size in zip(array.shape, shape)) or 0 in array.shape:
+    wanted = (
+        "(" + ", ".join("D" if size is None else str(size) for size in shape) + ("," if len(shape) == 1 else "") + ")"
+    )
+    if (
+        array.ndim != len(shape)
+        or any(size is not None and got != size for got, size in zip(array.shape, shape))
+        or 0 in array.shape
+    ):
         raise ValueError(f"{name} must have shape {wanted}, {what}, got shape {array.shape}")
     array = array.astype(np.float64)
     finite = np.isfinite(array).reshape(len(array), -1).all(axis=1)
     if not finite.all():
         bad = np.flatnonzero(~finite)
-        raise ValueError(f"{name} must be finite, got {array[bad[0]].tolist()} for sample {bad[0]} "
-                         f"({len(bad)} of {len(array)} samples not finite)")
+        raise ValueError(
+            f"{name} must be finite, got {array[bad[0]].tolist()} for sample {bad[0]} "
+            f"({len(bad)} of {len(array)} samples not finite)"
+        )
     return array
 
 
