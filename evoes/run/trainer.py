@@ -265,9 +265,9 @@ class Trainer:
         log_dir: str | os.PathLike | None = None,
         checkpoint_path: str | os.PathLike | None = None,
         checkpoint_every: int = 1,
-        callback=None,
+        callback: Any = None,
         allow_pickle: bool = False,
-        logger=None,
+        logger: Any = None,
         verbose: int = 0,
     ) -> list[dict]:
         """Train until a budget runs out and return the whole history.
@@ -295,6 +295,28 @@ class Trainer:
         ``logger`` is an ``evoes.outputs.metrics.Logger`` or a list of them (``evoes.outputs.loggers``: Weights &
         Biases, MLflow), given each record after the callbacks; ``verbose=1`` prints each
         generation's record as a table, as stable-baselines3 does.
+
+        Args:
+            generations: more generations to train.
+            env_steps: more policy steps to train.
+            seconds: more wall-clock seconds to train.
+            stop: ``stop(record) -> bool``, True to stop after that generation.
+            progress: show the progress bar and the one line that says what runs where.
+            log_dir: the run folder for history, progress.csv, TensorBoard and config.yaml.
+            checkpoint_path: where to save the trainer during and at the end of the call.
+            checkpoint_every: save at the run's generations that are multiples of this.
+            callback: a ``Callback``, a list of them, or a function of (trainer, record).
+            allow_pickle: let the checkpoint pickle objects that are not registered.
+            logger: an ``evoes.outputs.metrics.Logger`` or a list of them.
+            verbose: 1 to print each generation's record as a table.
+
+        Returns:
+            The whole history, one record per generation.
+
+        Raises:
+            TypeError, ValueError: a bad argument, before the first generation.
+            EvaluationError: an env, policy or behaviour that fails or returns what is not finite,
+                naming env, generation and sample; the trainer is as it was before that generation.
         """
         args = fit_loop.checked(
             self,
