@@ -23,6 +23,7 @@ Files of format version 1 (MLP and constant policies only, named by ``kind``) st
 
 import json
 import os
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -40,8 +41,21 @@ POLICY_BYTES = 4 * 2**30
 
 
 @validation.keyword_hints
-def export_policy(trainer, path: str | os.PathLike, component: int | None = None) -> str:
-    """Write ``trainer``'s mean policy (or mixture ``component``'s centre) to ``path``; returns the path."""
+def export_policy(trainer: Any, path: str | os.PathLike, component: int | None = None) -> str:
+    """Write ``trainer``'s mean policy (or mixture ``component``'s centre) to ``path``; returns the path.
+
+    Args:
+        trainer: the ``Trainer`` whose population's mean (and observation statistics) is written.
+        path: the ``.npz`` file to write (a folder above it must exist).
+        component: a mixture's component (default 0).
+
+    Returns:
+        The path written; ``load_policy(path)`` acts as the rollouts did, without torch.
+
+    Raises:
+        TypeError: a policy whose arguments are not JSON.
+        ValueError: a path that cannot be written, or a component the population lacks.
+    """
     validation.writable_file("path", path)
     policy, population = trainer.policy, trainer.population
     component = component_index(population, component)

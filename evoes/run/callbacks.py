@@ -14,6 +14,7 @@ import hashlib
 import json
 import math
 import os
+from typing import Any
 import re
 
 import numpy as np
@@ -240,11 +241,24 @@ class EvalCallback(Callback):
     (each policy sees the same ``episodes`` seeds), samples come from their own RNG, the
     observation statistics are read, never updated, and the rollouts run in this process with
     their own envs, so a run with this callback is the run without it, bit for bit.
+
+    Args:
+        eval_env: the env to evaluate on: an id, an instance or a factory.
+        every: evaluate at the generations that are multiples of this.
+        episodes: episodes per policy evaluated.
+        samples: fresh samples of the population evaluated beside its mean (0: the mean only).
+        seed: the episodes' and samples' seed.
+        horizon: the episodes' length (the trainer's by default).
+        env_kwargs: passed to ``gymnasium.make`` with an env id.
+
+    Raises:
+        TypeError, ValueError: a bad argument, when built; an env the policy does not fit,
+            before the first generation.
     """
 
     def __init__(
         self,
-        eval_env,
+        eval_env: Any,
         *,
         every: int = 1,
         episodes: int = 5,
@@ -364,11 +378,21 @@ class CheckpointCallback(Callback):
     The run each file belongs to (``run_id``) is kept in ``directory/{prefix}_runs.json``: the
     newest files kept are this run's own, and a file of another run (or of no known run) is
     never deleted nor overwritten: a directory that holds such files under the same prefix is
-    refused before the first generation."""
+    refused before the first generation.
+
+    Args:
+        directory: where the files go.
+        every: save at the generations that are multiples of this.
+        keep_last: how many of the newest periodic files to keep (``None``: all).
+        best_key: the record key whose best value is kept as ``{prefix}_best.ckpt`` (``None``: none).
+        best_mode: ``"max"`` or ``"min"``: which value of ``best_key`` is best.
+        prefix: the files' name prefix.
+        allow_pickle: let the files pickle objects that are not registered.
+    """
 
     def __init__(
         self,
-        directory,
+        directory: str | os.PathLike,
         *,
         every: int = 1,
         keep_last: int | None = 3,
@@ -496,7 +520,13 @@ class CheckpointCallback(Callback):
 class StopOnThreshold(Callback):
     """Stops the run once ``record[key]`` reaches ``threshold`` (``>=``; ``<=`` with
     ``below=True``): SB3's ``StopTrainingOnRewardThreshold`` for any record key, such as
-    ``"fitness_max"``, ``"eval/return_mean"`` or ``"bc_max/0"``."""
+    ``"fitness_max"``, ``"eval/return_mean"`` or ``"bc_max/0"``.
+
+    Args:
+        key: the record key, checked against the record's keys before the first generation.
+        threshold: the value that stops the run.
+        below: stop once the value falls to ``threshold`` or below instead.
+    """
 
     def __init__(self, key: str, threshold: float, *, below: bool = False):
         self.key = _key("key", key)
