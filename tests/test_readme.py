@@ -25,10 +25,10 @@ SHRINK = [
     ("trainer.fit(300)", [("trainer.fit(300)", "trainer.fit(30)")]),
     # The cluster recipe's driver: a local Ray started for the run stands in for the cluster.
     (
-        'ray_address="auto")',
+        'ray_address="auto",',
         [
             ("population_size=10000", "population_size=8"),
-            (', ray_address="auto")', ")"),
+            ('    ray_address="auto",\n', ""),
             ("trainer.fit(100,", "trainer.fit(1,"),
         ],
     ),
