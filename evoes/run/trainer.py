@@ -595,7 +595,7 @@ class Trainer:
         self._check_state(state)
         if self.search.use_noise(state["noise"]["size"], state["noise"]["seed"]):
             self.close()
-        self.search.load_run_state(state)
+        self.search.load_run_state({**state, "optimizer": state["optimizer"]["state"]})
         self.obs_stats.load_state_dict(state["obs_stats"])
         self.search.bc_dim = state["bc_dim"]
         self.history = with_totals(list(state["history"]))

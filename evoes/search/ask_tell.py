@@ -356,7 +356,6 @@ class AskTell:
         return copy.deepcopy(
             {
                 **self.run_state(),
-                "optimizer": self.optimizer.state_dict()["state"],
                 "bc_dim": self.bc_dim,
                 "generation": self.generation,
                 "history": len(self.history),
@@ -383,13 +382,11 @@ class AskTell:
         }
 
     def load_run_state(self, state: dict) -> None:
-        """The inverse of ``run_state``: the optimizer takes only the per-parameter state (its
-        settings are the strategy's)."""
-        optimizer = state["optimizer"]
-        per_parameter = optimizer["state"] if set(optimizer) == {"state", "param_groups"} else optimizer
+        """The inverse of ``run_state()``: ``state["optimizer"]`` is the per-parameter state only
+        (the optimizer's settings are the strategy's)."""
         self.population.load_state_dict(state["population"])
         self.optimizer.load_state_dict(
-            {"state": per_parameter, "param_groups": self.optimizer.state_dict()["param_groups"]}
+            {"state": state["optimizer"], "param_groups": self.optimizer.state_dict()["param_groups"]}
         )
         self.rng.bit_generator.state = state["rng"]
         self.strategy.load_state_dict(state["strategy_state"] or {})
