@@ -1,6 +1,8 @@
 """The Gaussian population's log_prob and its streamed gradient agree with a dense computation; its
 mean is a finite, detached tensor."""
 
+import pickle
+
 import numpy as np
 import pytest
 import torch
@@ -41,6 +43,17 @@ def test_mirrored_samples_come_in_antithetic_pairs():
     mean = population.mean.detach().numpy()
     assert np.allclose(z[0::2] - mean, -(z[1::2] - mean), atol=1e-6)
     assert len(set(samples.noise_index[0::2])) == 5
+
+
+def test_noise_tables_of_one_size_and_seed_share_one_read_only_draw():
+    """The cache hands every table of (size, seed) the same array, the draw a fresh generator gives."""
+    a, b, other = NoiseTable(1000, 7), pickle.loads(pickle.dumps(NoiseTable(1000, 7))), NoiseTable(1000, 8)
+    assert a.values is b.values and other.values is not a.values
+    assert np.array_equal(a.values, np.random.default_rng(7).standard_normal(1000, dtype=np.float32))
+    assert not a.values.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        a.values[0] = 0.0
+    assert np.array_equal(a.values, np.random.default_rng(7).standard_normal(1000, dtype=np.float32))
 
 
 def test_odd_population_with_mirroring_is_refused():

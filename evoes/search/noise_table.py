@@ -1,5 +1,7 @@
 """A shared table of Gaussian noise: perturbations are described by an offset into it."""
 
+from functools import lru_cache
+
 import numpy as np
 
 from evoes.util import validation
@@ -14,12 +16,23 @@ def table_size(given: int | None, num_params: int) -> int:
     return size
 
 
+@lru_cache(maxsize=2)
+def _values(size: int, seed: int) -> np.ndarray:
+    """The table's values for (``size``, ``seed``), built once a process and read-only, so every
+    table of the same (size, seed) shares one array: the default 2**25 values take 1-2 s to draw
+    and 128 MiB to hold. The two most recent tables are kept."""
+    values = np.random.default_rng(seed).standard_normal(size, dtype=np.float32)
+    values.setflags(write=False)
+    return values
+
+
 class NoiseTable:
     """``size`` standard-normal float32 values generated from ``seed``.
 
     A perturbation of dimension d is the slice ``table[index : index + d]`` (times a sign), as in
     Salimans et al.: every process that knows (seed, size) rebuilds the same table, so only
-    integers travel between the driver and the workers.
+    integers travel between the driver and the workers. ``values`` is read-only and shared by every
+    table of the same (size, seed) in the process.
 
     Args:
         size: how many values the table holds (a positive int).
@@ -33,7 +46,7 @@ class NoiseTable:
     def __init__(self, size: int, seed: int):
         self.size = validation.positive_int("noise table size", size)
         self.seed = validation.non_negative_int("noise table seed", seed)
-        self.values = np.random.default_rng(self.seed).standard_normal(self.size, dtype=np.float32)
+        self.values = _values(self.size, self.seed)
 
     @classmethod
     def from_values(cls, values: np.ndarray, seed: int) -> "NoiseTable":
