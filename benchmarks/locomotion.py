@@ -1,6 +1,7 @@
 """Figures 1, 2 and S2: Standard ES, MaxVar and MaxEnt on HalfCheetah (final x) and Ant (final x, y)."""
 
 import json
+import math
 import os
 
 import numpy as np
@@ -13,6 +14,9 @@ STRATEGIES = ("standard", "maxvar", "maxent")
 #: Run only when asked for: Standard ES trained towards -x (fitness minus the final x), the
 #: backward reach that Evolvability ES's backward side is compared with.
 BACKWARD = "standard-backward"
+#: Ant-v5's healthy torso height without its upper bound of 1.0 m: PyBullet's Ant ends an episode
+#: only when the torso falls.
+ANT_NO_UPPER_BOUND = (0.2, math.inf)
 
 
 def make_strategy(name: str, scale: suite.Scale):
@@ -28,11 +32,15 @@ def make_strategy(name: str, scale: suite.Scale):
 
 def run_settings(scale: suite.Scale) -> dict:
     """The Trainer settings a scale fixes beyond the strategy: the horizon, and the authors' code's
-    deterministic resets and observation without the absolute position where the scale asks."""
+    deterministic resets and observation without the absolute position, and Ant without its upper
+    height bound, where the scale asks."""
     settings = dict(horizon=scale.horizon, deterministic_resets=scale.deterministic_resets)
+    env_kwargs = {}
     if not scale.position_in_inputs:
-        settings["env_kwargs"] = {"exclude_current_positions_from_observation": True}
-    return settings
+        env_kwargs["exclude_current_positions_from_observation"] = True
+    if not scale.upper_height_bound:
+        env_kwargs["healthy_z_range"] = ANT_NO_UPPER_BOUND
+    return {**settings, "env_kwargs": env_kwargs} if env_kwargs else settings
 
 
 def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
@@ -226,4 +234,6 @@ def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, do
     )
     if args.figures_only:
         return redraw(experiment, two_d, scale, args.out, tuple(args.strategies))
+    if not scale.upper_height_bound and "Ant" not in args.env:
+        raise SystemExit(f"--no-upper-height-bound: only Ant's episodes end at an upper height; {args.env} has none")
     return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

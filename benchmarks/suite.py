@@ -45,6 +45,8 @@ class Scale:
     deterministic_resets: bool = False
     position_in_inputs: bool = True
     bc_normalizer: str = "whiten"
+    #: Ant-v5 ends an episode when the torso rises above 1.0 m; PyBullet's Ant has no such bound.
+    upper_height_bound: bool = True
 
 
 PAPER = dict(
@@ -146,6 +148,14 @@ def parse(
             choices=("whiten", "rank"),
             help="MaxVar/MaxEnt's BC normaliser (default whiten; the authors' code ranks)",
         )
+        parser.add_argument(
+            "--no-upper-height-bound",
+            dest="upper_height_bound",
+            action="store_false",
+            default=None,
+            help="Ant only: end an episode only when the torso falls below 0.2 m, as PyBullet's Ant does "
+            "(Ant-v5 also ends it above 1.0 m)",
+        )
     if pretrained:
         parser.add_argument("--pretrained", default=pretrained, help="where the pre-trained populations' runs are")
     if envs:
@@ -169,7 +179,10 @@ def parse(
         horizon=args.horizon,
         l2=args.l2,
         final_samples=args.final_samples,
-        **{key: getattr(args, key, None) for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer")},
+        **{
+            key: getattr(args, key, None)
+            for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer", "upper_height_bound")
+        },
     )
     return scale, args
 
