@@ -3,8 +3,11 @@ towards +x and -x against a Standard ES trained in that direction, at equal gene
 committed run folders (no training). ``python -m benchmarks run why-forward``.
 
 For each condition, at the last generation G that its Evolvability ES and Standard ES runs share:
-the forward ratio (max x of the Evolvability ES samples over max x of Standard ES's towards +x)
-and the backward ratio (-min x over -min x of Standard ES towards -x, where that run exists),
+the forward ratio (max x of the Evolvability ES samples over max x of Standard ES's towards +x, of
+the Standard ES runs with the same seeds where the condition ran fewer seeds than the baseline),
+the paper's backward measure (-min x over Standard ES's forward max x: figure 1 compares both
+directions with Standard ES travelling forwards) and the backward ratio (-min x over -min x of a
+Standard ES towards -x, only where one ran in the same env setting),
 once of the generation's training samples (the runs' ``bcs``, medians over seeds) and once of the
 evaluated final samples where both runs kept them at G (the first k of each, k the smaller count,
 so that both maxima are over as many samples). The figure draws each run's per-generation reach in
@@ -19,19 +22,22 @@ import numpy as np
 from benchmarks import suite
 
 RESULTS = "results"
-#: condition -> (the Evolvability ES runs' experiment folder, the Standard ES runs' folder).
-CONDITIONS = {
-    "baseline (60 generations)": ("cheetah", "cheetah"),
-    "100 generations": ("why-forward/like-for-like", "why-forward/like-for-like"),
-    "deterministic resets": ("why-forward/deterministic-resets", "why-forward/deterministic-resets"),
-    "no absolute position": ("why-forward/no-position", "why-forward/no-position"),
-    "horizon 330": ("why-forward/horizon-330", "why-forward/horizon-330"),
-    "rank-normalised BCs": ("why-forward/rank", "cheetah"),
-    "authors' setting on MuJoCo": ("why-forward/authors-setting", "why-forward/authors-setting"),
-    "population 100": ("why-forward/population-100", "cheetah"),
-    "population 400": ("why-forward/population-400", "cheetah"),
-}
 BACKWARD = "why-forward/backward-ceiling"
+#: condition -> (the Evolvability ES runs' experiment folder, the Standard ES runs' folder, the folder
+#: of a Standard ES trained towards -x in the same env setting, or None where none was run).
+CONDITIONS = {
+    "baseline (60 generations)": ("cheetah", "cheetah", BACKWARD),
+    "100 generations": ("why-forward/like-for-like", "why-forward/like-for-like", BACKWARD),
+    "deterministic resets": ("why-forward/deterministic-resets", "why-forward/deterministic-resets", None),
+    "no absolute position": ("why-forward/no-position", "why-forward/no-position", None),
+    "horizon 330": ("why-forward/horizon-330", "why-forward/horizon-330", None),
+    "rank-normalised BCs": ("why-forward/rank", "cheetah", BACKWARD),
+    "authors' setting on MuJoCo": ("why-forward/authors-setting", "why-forward/authors-setting", None),
+    "population 100": ("why-forward/population-100", "cheetah", BACKWARD),
+    "population 400": ("why-forward/population-400", "cheetah", BACKWARD),
+    "population 1000": ("why-forward/population-1000", "cheetah", BACKWARD),
+    "PyBullet HalfCheetah, the authors' setting": ("why-forward/bullet-cheetah", "why-forward/bullet-cheetah", None),
+}
 EVOLVABILITY = ("maxent", "maxvar")
 
 
@@ -44,6 +50,14 @@ def seeds(root: str, folder: str, strategy: str) -> list[str]:
         for s in sorted(os.listdir(path))
         if s.startswith("seed") and os.path.exists(os.path.join(path, s, "bcs"))
     ]
+
+
+def paired(reference: list[str], runs: list[str]) -> list[str]:
+    """The reference runs with the seeds of ``runs`` (same seed, same starting mean), all of them
+    where none shares a seed."""
+    names = {os.path.basename(r) for r in runs}
+    matched = [r for r in reference if os.path.basename(r) in names]
+    return matched or reference
 
 
 def reach_curves(run: str) -> tuple[np.ndarray, np.ndarray]:
@@ -95,6 +109,7 @@ def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
         "standard_forward_training": float(np.median([f[g] for f in forward_std])),
     }
     out["forward_ratio_training"] = out["forward_training"] / out["standard_forward_training"]
+    out["backward_over_standard_forward_training"] = out["backward_training"] / out["standard_forward_training"]
     if backward_std and all(len(b) > g for b in backward_std):
         out["standard_backward_training"] = float(np.median([b[g] for b in backward_std]))
         out["backward_ratio_training"] = out["backward_training"] / out["standard_backward_training"]
@@ -168,6 +183,44 @@ def figure(root: str, out: str) -> str:
     return suite.save(fig, out, "reach_curves.png")
 
 
+def conditions_figure(root: str, out: str) -> str:
+    """One row per condition that has runs: the forward and backward reach of each generation's
+    training samples, every run drawn, beside its Standard ES (and the -x Standard ES where one ran
+    in that setting)."""
+    import matplotlib.pyplot as plt
+
+    present = [(c, f) for c, f in CONDITIONS.items() if any(seeds(root, f[0], s) for s in EVOLVABILITY)]
+    fig, axes = plt.subplots(len(present), 2, figsize=(10, 2.3 * len(present)), squeeze=False)
+    colours = {"maxent": "tab:green", "maxvar": "tab:orange", "standard": "tab:blue", "standard-backward": "tab:red"}
+    for row, (condition, (folder, standard_folder, backward_folder)) in enumerate(present):
+        for side, ax in enumerate(axes[row]):
+            drawn = [(s, seeds(root, folder, s)) for s in EVOLVABILITY] + [
+                ("standard", seeds(root, standard_folder, "standard"))
+            ]
+            if side == 1 and backward_folder:
+                drawn.append(("standard-backward", seeds(root, backward_folder, "standard-backward")))
+            for strategy, runs in drawn:
+                for i, run in enumerate(runs):
+                    ax.plot(
+                        reach_curves(run)[0 if strategy == "standard" else side],
+                        color=colours[strategy],
+                        lw=1,
+                        alpha=0.8,
+                        label=f"{strategy} ({len(runs)} seed{'s' * (len(runs) > 1)})" if i == 0 else None,
+                    )
+            ax.set_title(f"{condition}: {'forward, max x' if side == 0 else 'backward, -min x'}", fontsize="small")
+            ax.set_ylabel("reach (m)" if side == 0 else None)
+            ax.legend(fontsize="x-small")
+        axes[row][1].text(
+            0.99, 0.02, "standard: its forward max x", transform=axes[row][1].transAxes, ha="right", fontsize="x-small"
+        )
+    for ax in axes[-1]:
+        ax.set_xlabel("generation")
+    fig.suptitle("Every condition's reach per generation (training samples), every run drawn")
+    fig.tight_layout()
+    return suite.save(fig, out, "reach_curves_by_condition.png")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks run why-forward",
@@ -178,12 +231,13 @@ def main(argv=None) -> int:
     parser.add_argument("--results", default=RESULTS, help="the folder holding the experiments' outputs")
     args = parser.parse_args(argv)
     root = args.results
-    backward = seeds(root, BACKWARD, "standard-backward")
     table = {}
-    for condition, (folder, standard_folder) in CONDITIONS.items():
+    for condition, (folder, standard_folder, backward_folder) in CONDITIONS.items():
         standard = seeds(root, standard_folder, "standard")
+        backward = seeds(root, backward_folder, "standard-backward") if backward_folder else []
         for strategy in EVOLVABILITY:
             runs = seeds(root, folder, strategy)
+            standard = paired(standard, runs)
             if runs and standard:
                 entry = compare(runs, standard, backward)
                 baseline = seeds(root, "cheetah", strategy), seeds(root, "cheetah", "standard")
@@ -200,7 +254,8 @@ def main(argv=None) -> int:
     summary = {
         "experiment": "why-forward",
         "conditions": table,
-        "plots": [figure(root, args.out)] if backward else [],
+        "plots": ([figure(root, args.out)] if seeds(root, BACKWARD, "standard-backward") else [])
+        + [conditions_figure(root, args.out)],
         "out": os.path.abspath(args.out),
         "command": suite.command_line(),
         "machine": suite.machine(),
