@@ -208,16 +208,16 @@ def conditions_figure(root: str, out: str) -> str:
                         alpha=0.8,
                         label=f"{strategy} ({len(runs)} seed{'s' * (len(runs) > 1)})" if i == 0 else None,
                     )
-            ax.set_title(f"{condition}: {'forward, max x' if side == 0 else 'backward, -min x'}", fontsize="small")
+            ax.set_title(
+                f"{condition}: {'forward, max x' if side == 0 else 'backward, -min x (standard: its forward max x)'}",
+                fontsize="small",
+            )
             ax.set_ylabel("reach (m)" if side == 0 else None)
             ax.legend(fontsize="x-small")
-        axes[row][1].text(
-            0.99, 0.02, "standard: its forward max x", transform=axes[row][1].transAxes, ha="right", fontsize="x-small"
-        )
     for ax in axes[-1]:
         ax.set_xlabel("generation")
     fig.suptitle("Every condition's reach per generation (training samples), every run drawn")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
     return suite.save(fig, out, "reach_curves_by_condition.png")
 
 
