@@ -1,7 +1,10 @@
 """Each experiment's smoke run at a tiny scale, and the resumable runs they are made of."""
 
 import json
+import math
 import os
+import shutil
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -190,11 +193,11 @@ def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_gene
         )
         == 0
     )
+    shutil.copytree(tmp_path / "cheetah", tmp_path / "why-forward" / "horizon-330")
     capsys.readouterr()
     assert why_forward.main(["--results", str(tmp_path), "--out", str(tmp_path / "why-forward")]) == 0
-    entry = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"][
-        "baseline (60 generations): maxent"
-    ]
+    conditions = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["conditions"]
+    entry = conditions["baseline (60 generations): maxent"]
     last = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][-1][:, 0]
     maxent, standard, backward = (
         last("cheetah/maxent"),
@@ -204,7 +207,26 @@ def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_gene
     assert entry["generations"] == entry["standard_generations"] == 2
     assert entry["forward_ratio_training"] == pytest.approx(maxent.max() / standard.max())
     assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
+    assert entry["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
     assert entry["final_samples_each"] == 16 and os.path.exists(tmp_path / "why-forward" / "reach_curves.png")
+    other_setting = conditions["horizon 330: maxent"]
+    assert "backward_ratio_training" not in other_setting and "at_standard_backward_generations" not in other_setting
+    assert other_setting["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
+    assert os.path.exists(tmp_path / "why-forward" / "reach_curves_by_condition.png")
+
+
+def test_ant_runs_can_drop_the_upper_height_bound_and_only_ant_takes_it(tmp_path):
+    from benchmarks import locomotion
+
+    scale = replace(ant.SCALES["tiny"], upper_height_bound=False, position_in_inputs=False)
+    assert locomotion.run_settings(scale)["env_kwargs"] == {
+        "exclude_current_positions_from_observation": True,
+        "healthy_z_range": (0.2, math.inf),
+    }
+    assert "env_kwargs" not in locomotion.run_settings(ant.SCALES["tiny"])
+    with pytest.raises(SystemExit, match="--no-upper-height-bound: only Ant"):
+        cheetah.main(["--scale", "tiny", "--no-upper-height-bound", "--out", str(tmp_path)])
+    assert not os.listdir(tmp_path)
 
 
 def test_a_curve_settles_where_its_running_mean_stops_moving():
