@@ -128,8 +128,9 @@ def estimate(
     """What one generation allocates at most: the driver's per-sample arrays and BCs, the
     strategy's update (``update_bytes``, e.g. MaxEnt's kernel blocks), the driver's parameters with
     Adam's state and its noise table, and per evaluating process (each worker, or with
-    ``workers=0`` the serial backend's worker in the driver) its own noise table and a block of
-    parameter vectors, and a worker's interpreter."""
+    ``workers=0`` the serial backend's worker in the driver) a block of parameter vectors, and per
+    worker its own noise table and interpreter (the serial worker shares the driver's table: one
+    table a process, ``NoiseTable``)."""
     n, p = population_size, num_params
     table, block = 4 * noise_size, 3 * 4 * block_size * p
     processes = max(workers, 1)
@@ -140,13 +141,13 @@ def estimate(
             "update": update_bytes,
             "parameters": components * p * 4 * 4 + 8 * p,
             "noise table": table,
-            f"{workers} workers" if workers else "serial worker": processes * (table + block)
-            + workers * WORKER_BASELINE,
+            f"{workers} workers" if workers else "serial worker": processes * block
+            + workers * (table + WORKER_BASELINE),
             "first use": FIRST_USE,
         },
         {
             "population_size": samples + update_bytes,
-            "noise_table_size": (1 + processes) * table,
+            "noise_table_size": (1 + workers) * table,
             "block_size": processes * block,
             "workers": workers * (WORKER_BASELINE + table),
             "the policy's size": components * p * 4 * 4 + 8 * p,
