@@ -19,12 +19,11 @@ import os
 import numpy as np
 
 from benchmarks import suite
+from benchmarks.locomotion import ANT_HEALTHY_Z as HEALTHY_Z
+from benchmarks.locomotion import ANT_NO_UPPER_BOUND
 from evoes import Trainer, checkpoint
 from evoes.run import run_folder
 from evoes.rollouts.episode import Episode
-from benchmarks.locomotion import ANT_NO_UPPER_BOUND
-
-HEALTHY_Z = (0.2, 1.0)
 
 
 def xy_length_and_height(episode: Episode) -> np.ndarray:

@@ -14,9 +14,10 @@ STRATEGIES = ("standard", "maxvar", "maxent")
 #: Run only when asked for: Standard ES trained towards -x (fitness minus the final x), the
 #: backward reach that Evolvability ES's backward side is compared with.
 BACKWARD = "standard-backward"
-#: Ant-v5's healthy torso height without its upper bound of 1.0 m: PyBullet's Ant ends an episode
-#: only when the torso falls.
-ANT_NO_UPPER_BOUND = (0.2, math.inf)
+#: Ant-v5's healthy torso height (m); an episode ends outside it.
+ANT_HEALTHY_Z = (0.2, 1.0)
+#: The same without its upper bound: PyBullet's Ant ends an episode only when the torso falls.
+ANT_NO_UPPER_BOUND = (ANT_HEALTHY_Z[0], math.inf)
 
 
 def make_strategy(name: str, scale: suite.Scale):
