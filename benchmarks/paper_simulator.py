@@ -40,6 +40,8 @@ SCALES = {
         workers=2,
         final_samples=0,
         deterministic_resets=True,
+        position_in_inputs=False,
+        bc_normalizer="rank",
     ),
     "tiny": suite.Scale(
         population=8,
@@ -53,17 +55,25 @@ SCALES = {
         workers=0,
         final_samples=0,
         deterministic_resets=True,
+        position_in_inputs=False,
+        bc_normalizer="rank",
     ),
 }
 
 
 def make_strategy(name: str, scale: suite.Scale):
+    """The authors' strategies; the scale's ``bc_normalizer`` and ``kernel_std`` are what its summary records."""
     shared = dict(population_size=scale.population, sigma=scale.sigma, lr=scale.lr, l2=scale.l2)
     if name == "standard":
         return StandardES(fitness="final_x", **shared)
     if name == "maxvar":
-        return MaxVar(bc_normalizer="rank", **shared)
-    return MaxEnt(bc_normalizer="rank", kernel="authors", kernel_std=1.0, **shared)
+        return MaxVar(bc_normalizer=scale.bc_normalizer, **shared)
+    return MaxEnt(bc_normalizer=scale.bc_normalizer, kernel="authors", kernel_std=scale.kernel_std, **shared)
+
+
+def env_settings(scale: suite.Scale) -> dict:
+    """PyBullet's observation as it is, or with the body's x appended where the scale's ``position_in_inputs`` asks."""
+    return {"env_kwargs": {"position_in_observation": True}} if scale.position_in_inputs else {}
 
 
 def curves(directory: str) -> dict:
@@ -129,6 +139,7 @@ def main(argv=None) -> int:
                     seed=seed,
                     workers=scale.workers,
                     deterministic_resets=scale.deterministic_resets,
+                    **env_settings(scale),
                 ),
                 scale.generations,
                 suite.run_dir(args.out, name, f"seed{seed}"),

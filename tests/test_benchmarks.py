@@ -459,3 +459,21 @@ def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
     assert standard["forward_ratio_vs_standard"] == [[1.0, 1.0]]
     ratios, own, reference = maxent["forward_ratio_vs_standard"][0], maxent["per_seed"][0], standard["per_seed"][0]
     assert len(ratios) == 2 and ratios[1] == pytest.approx(own["max_x"][1] / reference["max_x"][1])
+
+
+def test_paper_simulator_scale_records_what_its_runs_use():
+    """summary.json's scale is the authors' setting the strategies and env are built from: ranked BCs,
+    MaxEnt's bandwidth, and PyBullet's observation without the position unless the scale asks for it."""
+    from benchmarks import paper_simulator
+
+    for scale in paper_simulator.SCALES.values():
+        assert scale.bc_normalizer == "rank" and not scale.position_in_inputs and scale.deterministic_resets
+        described = suite.describe(scale)
+        assert (described["bc_normalizer"], described["position_in_inputs"]) == ("rank", False)
+        for name in ("maxvar", "maxent"):
+            assert paper_simulator.make_strategy(name, scale).bc_normalizer == "rank"
+        assert paper_simulator.env_settings(scale) == {}
+    whitened = replace(paper_simulator.SCALES["tiny"], bc_normalizer="whiten", kernel_std=2.0, position_in_inputs=True)
+    assert paper_simulator.make_strategy("maxent", whitened).bc_normalizer == "whiten"
+    assert paper_simulator.make_strategy("maxent", whitened).kernel_std == 2.0
+    assert paper_simulator.env_settings(whitened) == {"env_kwargs": {"position_in_observation": True}}
