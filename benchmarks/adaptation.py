@@ -99,6 +99,7 @@ def pretrained(env: str, name: str, seed: int, scale: suite.Scale, source: str, 
         lambda: Trainer(make_strategy(name, scale), env, horizon=scale.horizon, seed=seed, workers=scale.workers),
         scale.generations,
         directory,
+        workers=scale.workers,
     )
     return run_folder.checkpoint_path(directory)
 
@@ -128,6 +129,7 @@ def adapt(
         ),
         scale.adapt_generations,
         directory,
+        workers=scale.workers,
     )
     return directory
 

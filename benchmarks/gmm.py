@@ -81,6 +81,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                 ),
                 scale.generations + scale.adapt_generations,
                 vanilla,
+                workers=scale.workers,
                 final_samples=scale.final_samples,
             )
             split = suite.run_dir(out, "split", base, f"seed{seed}")
@@ -95,6 +96,7 @@ def run(domain: Domain, scale: suite.Scale, out: str, source: str, bases=BASES) 
                 ),
                 scale.adapt_generations,
                 split,
+                workers=scale.workers,
                 final_samples=scale.final_samples,
             )
             for variant, directory in (("one", os.path.dirname(one)), ("vanilla", vanilla), ("split", split)):

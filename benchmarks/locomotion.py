@@ -57,6 +57,7 @@ def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> 
                 ),
                 scale.generations,
                 directory,
+                workers=scale.workers,
                 final_samples=scale.final_samples,
             )
             runs[name].append(directory)

@@ -151,7 +151,7 @@ def run(scale: suite.Scale, out: str) -> dict:
         runs[name] = []
         for seed in range(scale.seeds):
             directory = suite.run_dir(out, name, f"seed{seed}")
-            suite.train(lambda: make_trainer(name, scale, seed), scale.generations, directory, scale.workers)
+            suite.train(lambda: make_trainer(name, scale, seed), scale.generations, directory, workers=scale.workers)
             runs[name].append(directory)
     return {
         "experiment": "novelty",

@@ -143,6 +143,7 @@ def main(argv=None) -> int:
                 ),
                 scale.generations,
                 suite.run_dir(args.out, name, f"seed{seed}"),
+                workers=scale.workers,
                 final_samples=scale.final_samples,
             )
     return suite.finish(

@@ -249,10 +249,12 @@ def run_dir(out: str, *parts) -> str:
     return path
 
 
-def train(
-    make_trainer, generations: int, directory: str, workers: int | None = None, final_samples: int = 0
-) -> Trainer:
+def train(make_trainer, generations: int, directory: str, *, workers: int | None, final_samples: int = 0) -> Trainer:
     """Train to ``generations`` in ``directory``, resuming from its checkpoint if one is there.
+
+    ``workers`` is the scale's (None: one per CPU), given again because a checkpoint keeps the run,
+    not how it was executed: without it a resumed run would take the default workers whatever
+    ``--workers`` said.
 
     Writes ``checkpoint.evoes`` (or goes on with an earlier run's ``checkpoint.pt``) after every generation and the trainer's log (``history.jsonl``,
     TensorBoard events, each generation once after a resume, and each generation's per-sample

@@ -26,14 +26,15 @@ def test_cli_lists_every_experiment(capsys):
     assert len(columns) == 1  # the descriptions start in one column
 
 
-def test_interrupted_run_resumes_to_the_same_result(tmp_path):
+def test_interrupted_run_resumes_to_the_same_result_with_the_workers_it_is_given(tmp_path):
     make = lambda: Trainer(
         MaxVar(population_size=8, sigma=0.5, lr=0.05), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
     )
-    straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"))
-    suite.train(make, 2, suite.run_dir(tmp_path, "resumed"))
-    resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"))
+    straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"), workers=0)
+    suite.train(make, 2, suite.run_dir(tmp_path, "resumed"), workers=0)
+    resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"), workers=1)
     assert resumed.population.mean.tolist() == straight.population.mean.tolist()
+    assert (resumed.backend.name, resumed.backend.workers) == ("process", 1)  # the resume's workers, not the default
     assert [r["generation"] for r in suite.load_history(tmp_path / "resumed")] == [0, 1, 2, 3]
     bcs, _ = suite.load_bcs(tmp_path / "resumed")
     assert len(bcs) == 4 and bcs[0].shape == (8, 1)

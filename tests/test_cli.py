@@ -144,7 +144,7 @@ def test_plot_reads_the_run_folders_of_the_benchmarks(tmp_path):
     make = lambda: Trainer(
         MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
     )
-    suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
+    suite.train(make, 2, suite.run_dir(tmp_path, "bench"), workers=0)
     assert main(["plot", str(tmp_path / "bench")]) == 0
     assert matplotlib.image.imread(tmp_path / "bench" / "plot.png").std() > 0
 
@@ -155,7 +155,7 @@ def test_plot_evaluates_samples_of_the_final_population(tmp_path, capsys):
     make = lambda: Trainer(
         MaxVar(population_size=4, sigma=0.5), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
     )
-    suite.train(make, 2, suite.run_dir(tmp_path, "bench"))
+    suite.train(make, 2, suite.run_dir(tmp_path, "bench"), workers=0)
     plain, sampled = tmp_path / "plain.png", tmp_path / "sampled.png"
     assert main(["plot", str(tmp_path / "bench"), "--out", str(plain)]) == 0
     assert main(["plot", str(tmp_path / "bench"), "--samples", "300", "--workers", "0", "--out", str(sampled)]) == 0
