@@ -24,6 +24,7 @@ from dataclasses import replace
 
 from benchmarks import suite
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
+from evoes.run import run_folder
 
 ENV = "evoes/HalfCheetahBullet-v0"
 STRATEGIES = ("standard", "maxvar", "maxent")
@@ -82,12 +83,17 @@ def curves(directory: str) -> dict:
     return {"max_x": [float(b[:, 0].max()) for b in bcs], "min_x": [float(b[:, 0].min()) for b in bcs]}
 
 
-def summarise(out: str, seeds: int) -> dict:
-    found = {
+def found_runs(out: str, seeds: int) -> dict:
+    """{strategy: its seeds' run folders} for every strategy with all ``seeds`` under ``out``."""
+    return {
         name: [os.path.join(out, name, f"seed{s}") for s in range(seeds)]
         for name in STRATEGIES
         if all(os.path.isdir(os.path.join(out, name, f"seed{s}", "bcs")) for s in range(seeds))
     }
+
+
+def summarise(out: str, seeds: int) -> dict:
+    found = found_runs(out, seeds)
     summary = {}
     for name, directories in found.items():
         per_seed = [curves(d) for d in directories]
@@ -109,6 +115,44 @@ def summarise(out: str, seeds: int) -> dict:
     return summary
 
 
+def figures(out: str, seeds: int) -> list[str]:
+    """Seed 0's final x per generation of each strategy as figure 1's heat-maps (one colour scale,
+    every sample drawn or counted), and every run's reach each way beside Standard ES's forward
+    reach, the paper's reference for both directions."""
+    import matplotlib.pyplot as plt
+
+    runs = found_runs(out, seeds)
+    if not runs:
+        return []
+    first = {name: run_folder.load_bcs(directories[0]) for name, directories in runs.items()}
+    fig, axes = plt.subplots(1, len(first), figsize=(4.4 * len(first) + 1, 3.8), squeeze=False, layout="constrained")
+    suite.heatmaps_1d(
+        axes[0],
+        [suite.Generations(bcs, generations, name, 0) for name, (generations, bcs, _) in first.items()],
+    )
+    fig.suptitle(f"{ENV} (the authors' setting): final x of each generation's training samples")
+    paths = [suite.save(fig, out, "heatmaps.png")]
+    colours = {"standard": "tab:blue", "maxvar": "tab:orange", "maxent": "tab:green"}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for side, ax in enumerate(axes):
+        for name, directories in runs.items():
+            for i, directory in enumerate(directories):
+                x = [b[:, 0] for b in suite.load_bcs(directory)[0]]
+                reach = [c.max() for c in x] if side == 0 or name == "standard" else [-c.min() for c in x]
+                label = f"{name} ({suite.seed_text(list(range(seeds)))})" if i == 0 else None
+                ax.plot(range(len(reach)), reach, color=colours[name], lw=2 if name == "standard" else 1, label=label)
+        ax.set(
+            xlabel="generation",
+            ylabel="reach (m)" if side == 0 else None,
+            title="forwards: max x" if side == 0 else "backwards: -min x (Standard ES: its forward max x)",
+        )
+        ax.legend(fontsize="small")
+    samples = len(next(iter(first.values()))[1][0])
+    fig.suptitle(f"{ENV}: the reach of each generation's {samples} training samples, every run drawn")
+    paths.append(suite.save(fig, out, "reach.png"))
+    return paths
+
+
 def random_resets(parser) -> None:
     parser.add_argument(
         "--random-resets",
@@ -127,6 +171,8 @@ def main(argv=None) -> int:
         out="results/why-forward/bullet-cheetah",
         extra=random_resets,
     )
+    if args.figures_only:
+        return suite.figures_finished("paper-simulator", args.out, figures(args.out, scale.seeds))
     if args.random_resets:
         scale = replace(scale, deterministic_resets=False)
     for name in args.strategies:
@@ -152,6 +198,7 @@ def main(argv=None) -> int:
             "env": ENV,
             "scale": suite.describe(scale),
             "strategies": summarise(args.out, scale.seeds),
+            "plots": figures(args.out, scale.seeds),
             "out": os.path.abspath(args.out),
             "command": suite.command_line(),
             "machine": suite.machine(),

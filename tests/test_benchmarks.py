@@ -460,6 +460,11 @@ def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
     assert standard["forward_ratio_vs_standard"] == [[1.0, 1.0]]
     ratios, own, reference = maxent["forward_ratio_vs_standard"][0], maxent["per_seed"][0], standard["per_seed"][0]
     assert len(ratios) == 2 and ratios[1] == pytest.approx(own["max_x"][1] / reference["max_x"][1])
+    assert sorted(os.path.basename(p) for p in summary["plots"]) == ["heatmaps.png", "reach.png"]
+    for name in ("heatmaps.png", "reach.png"):
+        os.utime(tmp_path / name, (0, 0))
+    assert paper_simulator.main(["--figures-only", "--out", str(tmp_path)]) == 0  # redrawn from the run folders
+    assert all(os.path.getmtime(tmp_path / name) > 0 for name in ("heatmaps.png", "reach.png"))
 
 
 def test_paper_simulator_scale_records_what_its_runs_use():
