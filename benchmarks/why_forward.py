@@ -12,6 +12,12 @@ once of the generation's training samples (the runs' ``bcs``, medians over seeds
 evaluated final samples where both runs kept them at G (the first k of each, k the smaller count,
 so that both maxima are over as many samples). The figure draws each run's per-generation reach in
 both directions beside the Standard ES trained that way.
+
+Where the reach comes from: a generation's farthest sample is its centre (median x) plus some
+multiple of its spread (standard deviation of x). Each condition also gives both for its
+Evolvability ES and its Standard ES at G, and the growth of the spread and of Standard ES's centre
+per generation over the second half of the shared generations: one mean reaches as far forwards as
+Standard ES only if its spread grows about as fast as Standard ES's centre moves.
 """
 
 import argparse
@@ -66,6 +72,35 @@ def reach_curves(run: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([b[:, 0].max() for b in bcs]), np.array([-b[:, 0].min() for b in bcs])
 
 
+def centre_and_spread(run: str) -> tuple[np.ndarray, np.ndarray]:
+    """Median x and standard deviation of x of each generation's training samples."""
+    bcs, _ = suite.load_bcs(run)
+    return np.array([np.median(b[:, 0]) for b in bcs]), np.array([b[:, 0].std() for b in bcs])
+
+
+def shape(runs: list[str], standard: list[str], g: int) -> dict:
+    """Centre and spread at generation index ``g`` (medians over seeds), and their growth per
+    generation from index ``g // 2`` to ``g``: the spread's, and Standard ES's centre's."""
+    own = [centre_and_spread(r) for r in runs]
+    reference = [centre_and_spread(r) for r in standard]
+    h = g // 2
+
+    def at(curves, which: int, generation: int) -> float:
+        return float(np.median([c[which][generation] for c in curves]))
+
+    out = {
+        "centre_training": at(own, 0, g),
+        "spread_training": at(own, 1, g),
+        "standard_centre_training": at(reference, 0, g),
+        "standard_spread_training": at(reference, 1, g),
+    }
+    if g > h:
+        out["growth_from_generation"] = h + 1
+        out["spread_growth_per_generation"] = (out["spread_training"] - at(own, 1, h)) / (g - h)
+        out["standard_centre_growth_per_generation"] = (out["standard_centre_training"] - at(reference, 0, h)) / (g - h)
+    return out
+
+
 def final_reach(run: str, generation: int, k: int | None = None) -> tuple[float, float, int] | None:
     if not os.path.exists(os.path.join(run, suite.FINAL_SAMPLES)):
         return None
@@ -109,6 +144,7 @@ def compare(runs: list[str], standard: list[str], backward: list[str]) -> dict:
         "standard_forward_training": float(np.median([f[g] for f in forward_std])),
     }
     out["forward_ratio_training"] = out["forward_training"] / out["standard_forward_training"]
+    out.update(shape(runs, standard, g))
     out["backward_over_standard_forward_training"] = out["backward_training"] / out["standard_forward_training"]
     if backward_std and all(len(b) > g for b in backward_std):
         out["standard_backward_training"] = float(np.median([b[g] for b in backward_std]))

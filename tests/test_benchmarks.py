@@ -210,6 +210,16 @@ def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_gene
     assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
     assert entry["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
     assert entry["final_samples_each"] == 16 and os.path.exists(tmp_path / "why-forward" / "reach_curves.png")
+    assert entry["centre_training"] == pytest.approx(np.median(maxent)) and entry["spread_training"] == pytest.approx(
+        maxent.std()
+    )
+    assert entry["standard_centre_training"] == pytest.approx(np.median(standard))
+    first = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][0][:, 0]  # noqa: E731  (g // 2 of g = 1)
+    assert entry["growth_from_generation"] == 1
+    assert entry["spread_growth_per_generation"] == pytest.approx(maxent.std() - first("cheetah/maxent").std())
+    assert entry["standard_centre_growth_per_generation"] == pytest.approx(
+        np.median(standard) - np.median(first("cheetah/standard"))
+    )
     other_setting = conditions["horizon 330: maxent"]
     assert "backward_ratio_training" not in other_setting and "at_standard_backward_generations" not in other_setting
     assert other_setting["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
