@@ -58,6 +58,14 @@ figures: install
 		--pretrained results/cheetah-maxvar-100 --out results/adaptation-cheetah-maxvar100
 	$(BIN)/python -m benchmarks run adaptation --domain ant --figures-only --out results/adaptation
 	$(BIN)/python -m benchmarks run gmm --domain cheetah --figures-only --out results/gmm-cheetah
+	# Issue 27's experiments (results/RESULTS.md, "Why the forward side falls short").
+	for run in backward-ceiling like-for-like deterministic-resets no-position horizon-330 rank authors-setting \
+		population-100 population-400 population-1000; do \
+		$(BIN)/python -m benchmarks run cheetah --figures-only --out results/why-forward/$$run || exit 1; done
+	$(BIN)/python -m benchmarks run symmetry --figures-only --out results/why-forward/symmetry
+	$(BIN)/python -m benchmarks run ant --figures-only --out results/why-forward/ant-unbounded-trained
+	$(BIN)/python -m benchmarks run paper-simulator --figures-only --out results/why-forward/bullet-cheetah
+	$(BIN)/python -m benchmarks run why-forward
 
 clean:
 	rm -rf $(VENV) build site *.egg-info

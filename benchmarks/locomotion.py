@@ -198,6 +198,8 @@ def existing_runs(scale: suite.Scale, out: str, strategies=STRATEGIES) -> dict:
 def redraw(experiment: str, two_d: bool, scale: suite.Scale, out: str, strategies=STRATEGIES) -> int:
     """The figures of the runs under ``out`` (``--figures-only``), the strategies that have run folders there."""
     present = tuple(name for name in strategies if os.path.isdir(os.path.join(out, name)))
+    if not present:
+        raise SystemExit(f"--figures-only: {out} holds no run folder of {', '.join(strategies)}")
     runs = existing_runs(scale, out, present)
     bands, _ = summarise(runs, two_d, scale.distance)
     with open(os.path.join(out, "summary.json")) as handle:

@@ -96,7 +96,8 @@ def parse(
 ):
     """The options every experiment takes; returns (scale, arguments). With ``strategies``, a
     ``--strategies`` option picks which of them (or of ``more_strategies``) to run (all of
-    ``strategies`` by default); with ``settings``, the options of the authors' code that the
+    ``strategies`` by default; with ``--figures-only``, those of ``more_strategies`` too, so that a
+    redraw finds every run folder there is); with ``settings``, the options of the authors' code that the
     locomotion experiments take (``--deterministic-resets``, ``--no-position``,
     ``--bc-normalizer``); with ``pretrained``, a
     ``--pretrained`` folder (that default) of the pre-trained runs; with ``domains``, ``--domain``;
@@ -126,9 +127,7 @@ def parse(
         "nothing is trained or evaluated and summary.json is left as it is",
     )
     if strategies:
-        parser.add_argument(
-            "--strategies", nargs="+", choices=(*strategies, *more_strategies), default=list(strategies)
-        )
+        parser.add_argument("--strategies", nargs="+", choices=(*strategies, *more_strategies), default=None)
     if settings:
         parser.add_argument(
             "--deterministic-resets",
@@ -167,6 +166,8 @@ def parse(
     if extra:
         extra(parser)
     args = parser.parse_args(argv)
+    if strategies and args.strategies is None:
+        args.strategies = [*strategies, *(more_strategies if args.figures_only else ())]
     if args.figures_only:
         return saved_scale(args.out), args
     scale = choose_scale(

@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import shutil
 from dataclasses import replace
 
@@ -224,6 +225,14 @@ def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_gene
     assert "backward_ratio_training" not in other_setting and "at_standard_backward_generations" not in other_setting
     assert other_setting["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
     assert os.path.exists(tmp_path / "why-forward" / "reach_curves_by_condition.png")
+    # a redraw without --strategies finds the -x run, the only one in its folder
+    backward_folder = tmp_path / "why-forward" / "backward-ceiling"
+    os.remove(backward_folder / "heatmaps.png")
+    assert cheetah.main(["--figures-only", "--out", str(backward_folder)]) == 0
+    assert os.path.exists(backward_folder / "heatmaps.png")
+    shutil.rmtree(backward_folder / "standard-backward")
+    with pytest.raises(SystemExit, match="holds no run folder of standard, maxvar, maxent, standard-backward"):
+        cheetah.main(["--figures-only", "--out", str(backward_folder)])
 
 
 def test_ant_runs_can_drop_the_upper_height_bound_and_only_ant_takes_it(tmp_path):
@@ -493,3 +502,21 @@ def test_paper_simulator_scale_records_what_its_runs_use():
     assert paper_simulator.make_strategy("maxent", whitened).bc_normalizer == "whiten"
     assert paper_simulator.make_strategy("maxent", whitened).kernel_std == 2.0
     assert paper_simulator.env_settings(whitened) == {"env_kwargs": {"position_in_observation": True}}
+
+
+def test_make_figures_redraws_committed_run_folders_only():
+    """Every folder `make figures` redraws is a committed experiment output (a summary.json that
+    names the experiment the target runs), so the target cannot point at a run that is not there."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "Makefile")) as handle:
+        target = handle.read().split("\nfigures:", 1)[1].split("\n\n", 1)[0].replace("\\\n", " ")
+    loop = re.search(r"for run in ([^;]+); do (.*?) \|\| exit 1; done", target)
+    commands = [loop.group(2).replace("$$run", name) for name in loop.group(1).split()]
+    commands += [line.strip() for line in target.splitlines() if "benchmarks run" in line and "$$run" not in line]
+    assert len(commands) > 20
+    for command in commands:
+        experiment = re.search(r"benchmarks run (\S+)", command).group(1)
+        out = re.search(r"--out (\S+)", command)
+        folder = out.group(1) if out else "results/why-forward"
+        with open(os.path.join(root, folder, "summary.json")) as handle:
+            assert json.load(handle)["experiment"] == experiment, command
