@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import shutil
 from dataclasses import replace
 
@@ -26,14 +27,15 @@ def test_cli_lists_every_experiment(capsys):
     assert len(columns) == 1  # the descriptions start in one column
 
 
-def test_interrupted_run_resumes_to_the_same_result(tmp_path):
+def test_interrupted_run_resumes_to_the_same_result_with_the_workers_it_is_given(tmp_path):
     make = lambda: Trainer(
         MaxVar(population_size=8, sigma=0.5, lr=0.05), "evoes/InterferencePattern-v0", init_params=[1.0], workers=0
     )
-    straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"))
-    suite.train(make, 2, suite.run_dir(tmp_path, "resumed"))
-    resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"))
+    straight = suite.train(make, 4, suite.run_dir(tmp_path, "straight"), workers=0)
+    suite.train(make, 2, suite.run_dir(tmp_path, "resumed"), workers=0)
+    resumed = suite.train(make, 4, suite.run_dir(tmp_path, "resumed"), workers=1)
     assert resumed.population.mean.tolist() == straight.population.mean.tolist()
+    assert (resumed.backend.name, resumed.backend.workers) == ("process", 1)  # the resume's workers, not the default
     assert [r["generation"] for r in suite.load_history(tmp_path / "resumed")] == [0, 1, 2, 3]
     bcs, _ = suite.load_bcs(tmp_path / "resumed")
     assert len(bcs) == 4 and bcs[0].shape == (8, 1)
@@ -209,10 +211,28 @@ def test_why_forward_divides_reach_by_standard_es_trained_that_way_at_equal_gene
     assert entry["backward_ratio_training"] == pytest.approx(maxent.min() / backward.min())
     assert entry["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
     assert entry["final_samples_each"] == 16 and os.path.exists(tmp_path / "why-forward" / "reach_curves.png")
+    assert entry["centre_training"] == pytest.approx(np.median(maxent)) and entry["spread_training"] == pytest.approx(
+        maxent.std()
+    )
+    assert entry["standard_centre_training"] == pytest.approx(np.median(standard))
+    first = lambda run: suite.load_bcs(tmp_path / run / "seed0")[0][0][:, 0]  # noqa: E731  (g // 2 of g = 1)
+    assert entry["growth_from_generation"] == 1
+    assert entry["spread_growth_per_generation"] == pytest.approx(maxent.std() - first("cheetah/maxent").std())
+    assert entry["standard_centre_growth_per_generation"] == pytest.approx(
+        np.median(standard) - np.median(first("cheetah/standard"))
+    )
     other_setting = conditions["horizon 330: maxent"]
     assert "backward_ratio_training" not in other_setting and "at_standard_backward_generations" not in other_setting
     assert other_setting["backward_over_standard_forward_training"] == pytest.approx(-maxent.min() / standard.max())
     assert os.path.exists(tmp_path / "why-forward" / "reach_curves_by_condition.png")
+    # a redraw without --strategies finds the -x run, the only one in its folder
+    backward_folder = tmp_path / "why-forward" / "backward-ceiling"
+    os.remove(backward_folder / "heatmaps.png")
+    assert cheetah.main(["--figures-only", "--out", str(backward_folder)]) == 0
+    assert os.path.exists(backward_folder / "heatmaps.png")
+    shutil.rmtree(backward_folder / "standard-backward")
+    with pytest.raises(SystemExit, match="holds no run folder of standard, maxvar, maxent, standard-backward"):
+        cheetah.main(["--figures-only", "--out", str(backward_folder)])
 
 
 def test_ant_runs_can_drop_the_upper_height_bound_and_only_ant_takes_it(tmp_path):
@@ -459,3 +479,44 @@ def test_paper_simulator_smoke_compares_at_equal_generations(tmp_path, capsys):
     assert standard["forward_ratio_vs_standard"] == [[1.0, 1.0]]
     ratios, own, reference = maxent["forward_ratio_vs_standard"][0], maxent["per_seed"][0], standard["per_seed"][0]
     assert len(ratios) == 2 and ratios[1] == pytest.approx(own["max_x"][1] / reference["max_x"][1])
+    assert sorted(os.path.basename(p) for p in summary["plots"]) == ["heatmaps.png", "reach.png"]
+    for name in ("heatmaps.png", "reach.png"):
+        os.utime(tmp_path / name, (0, 0))
+    assert paper_simulator.main(["--figures-only", "--out", str(tmp_path)]) == 0  # redrawn from the run folders
+    assert all(os.path.getmtime(tmp_path / name) > 0 for name in ("heatmaps.png", "reach.png"))
+
+
+def test_paper_simulator_scale_records_what_its_runs_use():
+    """summary.json's scale is the authors' setting the strategies and env are built from: ranked BCs,
+    MaxEnt's bandwidth, and PyBullet's observation without the position unless the scale asks for it."""
+    from benchmarks import paper_simulator
+
+    for scale in paper_simulator.SCALES.values():
+        assert scale.bc_normalizer == "rank" and not scale.position_in_inputs and scale.deterministic_resets
+        described = suite.describe(scale)
+        assert (described["bc_normalizer"], described["position_in_inputs"]) == ("rank", False)
+        for name in ("maxvar", "maxent"):
+            assert paper_simulator.make_strategy(name, scale).bc_normalizer == "rank"
+        assert paper_simulator.env_settings(scale) == {}
+    whitened = replace(paper_simulator.SCALES["tiny"], bc_normalizer="whiten", kernel_std=2.0, position_in_inputs=True)
+    assert paper_simulator.make_strategy("maxent", whitened).bc_normalizer == "whiten"
+    assert paper_simulator.make_strategy("maxent", whitened).kernel_std == 2.0
+    assert paper_simulator.env_settings(whitened) == {"env_kwargs": {"position_in_observation": True}}
+
+
+def test_make_figures_redraws_committed_run_folders_only():
+    """Every folder `make figures` redraws is a committed experiment output (a summary.json that
+    names the experiment the target runs), so the target cannot point at a run that is not there."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "Makefile")) as handle:
+        target = handle.read().split("\nfigures:", 1)[1].split("\n\n", 1)[0].replace("\\\n", " ")
+    loop = re.search(r"for run in ([^;]+); do (.*?) \|\| exit 1; done", target)
+    commands = [loop.group(2).replace("$$run", name) for name in loop.group(1).split()]
+    commands += [line.strip() for line in target.splitlines() if "benchmarks run" in line and "$$run" not in line]
+    assert len(commands) > 20
+    for command in commands:
+        experiment = re.search(r"benchmarks run (\S+)", command).group(1)
+        out = re.search(r"--out (\S+)", command)
+        folder = out.group(1) if out else "results/why-forward"
+        with open(os.path.join(root, folder, "summary.json")) as handle:
+            assert json.load(handle)["experiment"] == experiment, command
