@@ -19,6 +19,7 @@ from check_links import broken_links  # noqa: E402
 from package_names import exports, package_dirs  # noqa: E402
 
 PYTHON_BLOCK = re.compile(r"```python\n(.*?)```", re.S)
+IMAGE = re.compile(r"!\[[^\]]*\]\(([^)]+)\)")
 
 
 def pages() -> list[Path]:
@@ -39,8 +40,26 @@ def test_the_package_dir_sub_packages_are_found_for_the_api_reference():
     assert all((folder / "__init__.py").is_file() for folder in found.values())
 
 
+def test_every_figure_the_pages_and_results_show_is_served_by_the_site():
+    """The site's hook serves each figure under results/ that a page or RESULTS.md shows, at any depth
+    (a figure two folders down was once linked and missing from the site)."""
+    sys.path.insert(0, str(DOCS / "scripts"))
+    try:
+        from results_figures import results_files
+    finally:
+        sys.path.pop(0)
+    served = {path.relative_to(ROOT / "results").as_posix() for path in results_files()}
+    results_page = ROOT / "results" / "RESULTS.md"
+    shown = [
+        src.split("results/", 1)[1] for page in pages() for src in IMAGE.findall(page.read_text()) if "results/" in src
+    ]
+    shown += [src for src in IMAGE.findall(results_page.read_text()) if "://" not in src]
+    assert any(src.count("/") >= 2 for src in shown)
+    assert not [src for src in shown if src not in served], "figures the site would not serve"
+
+
 def test_every_figure_the_pages_show_is_committed_under_results():
-    shown = [(page, src) for page in pages() for src in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", page.read_text())]
+    shown = [(page, src) for page in pages() for src in IMAGE.findall(page.read_text())]
     assert len(shown) >= 10
     for page, src in shown:
         assert src.startswith(("results/", "../results/")), (
