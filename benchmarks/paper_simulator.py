@@ -133,12 +133,12 @@ def figures(out: str, seeds: int) -> list[str]:
     fig.suptitle(f"{ENV} (the authors' setting): final x of each generation's training samples")
     paths = [suite.save(fig, out, "heatmaps.png")]
     colours = {"standard": "tab:blue", "maxvar": "tab:orange", "maxent": "tab:green"}
+    reaches = {name: [curves(d) for d in directories] for name, directories in runs.items()}
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for side, ax in enumerate(axes):
-        for name, directories in runs.items():
-            for i, directory in enumerate(directories):
-                x = [b[:, 0] for b in suite.load_bcs(directory)[0]]
-                reach = [c.max() for c in x] if side == 0 or name == "standard" else [-c.min() for c in x]
+        for name, per_seed in reaches.items():
+            for i, curve in enumerate(per_seed):
+                reach = curve["max_x"] if side == 0 or name == "standard" else [-x for x in curve["min_x"]]
                 label = f"{name} ({suite.seed_text(list(range(seeds)))})" if i == 0 else None
                 ax.plot(range(len(reach)), reach, color=colours[name], lw=2 if name == "standard" else 1, label=label)
         ax.set(
