@@ -1,4 +1,4 @@
-"""Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper] [--env evoes/Ant-fast-v0]``.
+"""Figure 2 and S2b: Ant, BC = final (x, y). ``python -m benchmarks run ant [--scale paper] [--env evoes/Ant-fast-v0 | evoes/AntBullet-v0]``.
 
 Default scale (2 cores, 24 minutes for 3 strategies x 3 seeds with the mujoco engine): population 80,
 horizon 400, 20 generations, r = 4 (the earlier default's r = 2 at horizon 200, scaled with the
@@ -11,6 +11,9 @@ from benchmarks.locomotion import main_for
 ENV = "evoes/Ant-v5"
 #: The same Ant with MuJoCo's implicitfast integrator in place of RK4 (``--env evoes/Ant-fast-v0``).
 FAST = "evoes/Ant-fast-v0"
+#: PyBullet's Ant, the paper's simulator (``--env evoes/AntBullet-v0``, needs ``evoes[bullet]``): the
+#: position is appended to PyBullet's observation unless ``--no-position``; only falls end an episode.
+BULLET = "evoes/AntBullet-v0"
 SCALES = {
     "default": suite.Scale(
         population=80,
@@ -40,7 +43,7 @@ SCALES = {
 
 
 def main(argv=None) -> int:
-    return main_for("ant", ENV, True, SCALES, argv, __doc__, variants=(FAST,))
+    return main_for("ant", ENV, True, SCALES, argv, __doc__, variants=(FAST, BULLET))
 
 
 if __name__ == "__main__":

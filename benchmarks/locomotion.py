@@ -3,11 +3,13 @@
 import json
 import math
 import os
+from dataclasses import replace
 
 import numpy as np
 
 from benchmarks import suite
 from evoes import MaxEnt, MaxVar, StandardES, Trainer
+from evoes.envs.presets import preset_for
 from evoes.run import run_folder
 
 STRATEGIES = ("standard", "maxvar", "maxent")
@@ -31,16 +33,28 @@ def make_strategy(name: str, scale: suite.Scale):
     return MaxEnt(kernel_std=scale.kernel_std, bc_normalizer=scale.bc_normalizer, **shared)
 
 
-def run_settings(scale: suite.Scale) -> dict:
+def on_bullet(env: str) -> bool:
+    """Whether ``env`` is one of the PyBullet presets, whose observation has no position unless asked
+    for and whose Ant ends an episode only when the torso falls."""
+    preset = preset_for(env)
+    return preset is not None and preset.entry_point.startswith("evoes.envs.bullet:")
+
+
+def run_settings(scale: suite.Scale, env: str) -> dict:
     """The Trainer settings a scale fixes beyond the strategy: the horizon, and the authors' code's
     deterministic resets and observation without the absolute position, and Ant without its upper
-    height bound, where the scale asks."""
+    height bound, where the scale asks. On PyBullet the position is appended where the scale keeps
+    it (the MuJoCo presets' observation has it, PyBullet's has not), and no bound is to be dropped."""
     settings = dict(horizon=scale.horizon, deterministic_resets=scale.deterministic_resets)
     env_kwargs = {}
-    if not scale.position_in_inputs:
-        env_kwargs["exclude_current_positions_from_observation"] = True
-    if not scale.upper_height_bound:
-        env_kwargs["healthy_z_range"] = ANT_NO_UPPER_BOUND
+    if on_bullet(env):
+        if scale.position_in_inputs:
+            env_kwargs["position_in_observation"] = True
+    else:
+        if not scale.position_in_inputs:
+            env_kwargs["exclude_current_positions_from_observation"] = True
+        if not scale.upper_height_bound:
+            env_kwargs["healthy_z_range"] = ANT_NO_UPPER_BOUND
     return {**settings, "env_kwargs": env_kwargs} if env_kwargs else settings
 
 
@@ -53,7 +67,7 @@ def train_all(env: str, scale: suite.Scale, out: str, strategies=STRATEGIES) -> 
             directory = suite.run_dir(out, name, f"seed{seed}")
             suite.train(
                 lambda: Trainer(
-                    make_strategy(name, scale), env, seed=seed, workers=scale.workers, **run_settings(scale)
+                    make_strategy(name, scale), env, seed=seed, workers=scale.workers, **run_settings(scale, env)
                 ),
                 scale.generations,
                 directory,
@@ -240,4 +254,6 @@ def main_for(experiment: str, env: str, two_d: bool, scales: dict, argv=None, do
         return redraw(experiment, two_d, scale, args.out, tuple(args.strategies))
     if not scale.upper_height_bound and "Ant" not in args.env:
         raise SystemExit(f"--no-upper-height-bound: only Ant's episodes end at an upper height; {args.env} has none")
+    if on_bullet(args.env):
+        scale = replace(scale, upper_height_bound=False)
     return suite.finish(run(experiment, args.env, two_d, scale, args.out, tuple(args.strategies)))

@@ -239,14 +239,45 @@ def test_ant_runs_can_drop_the_upper_height_bound_and_only_ant_takes_it(tmp_path
     from benchmarks import locomotion
 
     scale = replace(ant.SCALES["tiny"], upper_height_bound=False, position_in_inputs=False)
-    assert locomotion.run_settings(scale)["env_kwargs"] == {
+    assert locomotion.run_settings(scale, ant.ENV)["env_kwargs"] == {
         "exclude_current_positions_from_observation": True,
         "healthy_z_range": (0.2, math.inf),
     }
-    assert "env_kwargs" not in locomotion.run_settings(ant.SCALES["tiny"])
+    assert "env_kwargs" not in locomotion.run_settings(ant.SCALES["tiny"], ant.ENV)
     with pytest.raises(SystemExit, match="--no-upper-height-bound: only Ant"):
         cheetah.main(["--scale", "tiny", "--no-upper-height-bound", "--out", str(tmp_path)])
     assert not os.listdir(tmp_path)
+
+
+def test_ant_on_pybullet_keeps_the_position_where_the_scale_does_and_records_no_upper_bound(tmp_path):
+    pytest.importorskip(
+        "pybullet_envs_gymnasium", exc_type=ImportError, reason='pybullet is not installed: pip install "evoes[bullet]"'
+    )
+    import gymnasium as gym
+
+    from benchmarks import locomotion
+
+    tiny = ant.SCALES["tiny"]
+    assert locomotion.run_settings(tiny, ant.BULLET)["env_kwargs"] == {"position_in_observation": True}
+    assert "env_kwargs" not in locomotion.run_settings(replace(tiny, position_in_inputs=False), ant.BULLET)
+    assert locomotion.run_settings(replace(tiny, upper_height_bound=False), ant.BULLET)["env_kwargs"] == {
+        "position_in_observation": True
+    }
+    with_position, without = (
+        gym.make(ant.BULLET, **locomotion.run_settings(scale, ant.BULLET).get("env_kwargs", {}))
+        for scale in (tiny, replace(tiny, position_in_inputs=False))
+    )
+    assert with_position.observation_space.shape[0] == without.observation_space.shape[0] + 2
+    with_position.close(), without.close()
+
+    out = tmp_path / "ant-bullet"
+    assert ant.main(["--scale", "tiny", "--env", ant.BULLET, "--strategies", "maxvar", "--out", str(out)]) == 0
+    with open(out / "summary.json") as handle:
+        summary = json.load(handle)
+    assert summary["env"] == ant.BULLET
+    assert summary["scale"]["position_in_inputs"] is True and summary["scale"]["upper_height_bound"] is False
+    generations, bcs, _ = run_folder.load_bcs(str(out / "maxvar" / "seed0"))
+    assert len(bcs) == tiny.generations and bcs[0].shape == (tiny.population, 2)
 
 
 def test_a_curve_settles_where_its_running_mean_stops_moving():
