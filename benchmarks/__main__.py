@@ -23,6 +23,10 @@ EXPERIMENTS = {
         "benchmarks.reset_sensitivity",
         "the same perturbations of a committed population from two start states: how much of final x is the reset's",
     ),
+    "gradient-noise": (
+        "benchmarks.gradient_noise",
+        "independent gradients of a committed run's loss at its final mean: their agreement, and the population that makes it one half",
+    ),
     "ant": ("benchmarks.ant", "figure 2, S2b: Standard ES, MaxVar, MaxEnt on Ant (final x, y)"),
     "ant-falls": (
         "benchmarks.ant_falls",

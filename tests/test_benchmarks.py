@@ -551,3 +551,54 @@ def test_make_figures_redraws_committed_run_folders_only():
         folder = out.group(1) if out else "results/why-forward"
         with open(os.path.join(root, folder, "summary.json")) as handle:
             assert json.load(handle)["experiment"] == experiment, command
+
+
+def test_gradient_noise_draws_independent_training_gradients_from_one_state(tmp_path, capsys):
+    from benchmarks import gradient_noise
+
+    make = lambda: Trainer(
+        MaxVar(population_size=8, sigma=0.05, lr=0.01), "evoes/SymmetricLine-v0", horizon=10, seed=3, workers=0
+    )
+    run = suite.run_dir(tmp_path, "run")
+    suite.train(make, 2, run, workers=0)
+    grads, about = gradient_noise.gradients(run, 3, 0)
+    assert about["generation"] == 2 and about["population"] == 8 and grads.shape == (3, about["parameters"])
+    assert not np.allclose(grads[0], grads[1]) and not np.allclose(grads[1], grads[2])
+    again, _ = gradient_noise.gradients(run, 3, 0)
+    assert np.array_equal(grads, again)
+
+    trainer = Trainer.load(run_folder.checkpoint_path(run), workers=0)
+    try:
+        assert np.array_equal(about["mean_after"], trainer.population.mean.detach().double().numpy())
+        trainer.step()  # the run's own next generation: its gradient is the first draw's
+        first = np.concatenate([p.grad.detach().double().flatten().numpy() for p in trainer.population.parameters()])
+    finally:
+        trainer.close()
+    assert np.array_equal(first, grads[0])
+
+    out = tmp_path / "out"
+    assert gradient_noise.main(["--runs", run, "--draws", "3", "--workers", "0", "--out", str(out)]) == 0
+    (entry,) = json.loads(capsys.readouterr().out.splitlines()[-1])["runs"].values()
+    assert (
+        entry["strategy"] == "maxvar" and entry["draws"] == 3 and -1 <= entry["cosine_min"] <= entry["cosine_max"] <= 1
+    )
+    with pytest.raises(SystemExit):
+        gradient_noise.main(["--runs", str(tmp_path / "nothing"), "--out", str(out)])
+    with pytest.raises(SystemExit):
+        gradient_noise.main(["--runs", run, "--draws", "1", "--out", str(out)])
+
+
+def test_gradient_agreement_recovers_the_population_of_cosine_one_half():
+    from benchmarks import gradient_noise
+
+    rng = np.random.default_rng(0)
+    signal = rng.standard_normal(20_000)
+    signal /= np.linalg.norm(signal)
+    population, half = 200, 600  # noise variance v / n with v / |g|^2 = 600
+    noise = rng.standard_normal((6, signal.size)) * np.sqrt(half / population / signal.size)
+    found = gradient_noise.agreement(signal + noise, population)
+    assert found["cosine_median"] == pytest.approx(1 / (1 + half / population), rel=0.05)
+    assert found["population_for_cosine_one_half"] == pytest.approx(half, rel=0.1)
+    assert found["cosine_predicted_at_paper_population"] == pytest.approx(1 / (1 + half / 10_000), rel=0.01)
+    pure_noise = gradient_noise.agreement(rng.standard_normal((4, 1000)), population)
+    assert abs(pure_noise["cosine_median"]) < 0.15 and abs(pure_noise["same_sign_median"] - 0.5) < 0.06
