@@ -119,6 +119,11 @@ def parse(
     parser.add_argument(
         "--final-samples", type=int, help="samples of each final population to evaluate for the figures"
     )
+    parser.add_argument(
+        "--distance",
+        type=float,
+        help="the d (1-D) or r (2-D) of the shares and coverage the summary gives, in metres",
+    )
     parser.add_argument("--out", default=out or f"results/{experiment}")
     parser.add_argument(
         "--figures-only",
@@ -166,6 +171,8 @@ def parse(
     if extra:
         extra(parser)
     args = parser.parse_args(argv)
+    if args.distance is not None and not args.distance > 0:
+        parser.error(f"--distance must be a positive number of metres, got {args.distance}")
     if strategies and args.strategies is None:
         args.strategies = [*strategies, *(more_strategies if args.figures_only else ())]
     if args.figures_only:
@@ -180,6 +187,7 @@ def parse(
         horizon=args.horizon,
         l2=args.l2,
         final_samples=args.final_samples,
+        distance=args.distance,
         **{
             key: getattr(args, key, None)
             for key in ("deterministic_resets", "position_in_inputs", "bc_normalizer", "upper_height_bound")

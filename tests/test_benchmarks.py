@@ -602,3 +602,12 @@ def test_gradient_agreement_recovers_the_population_of_cosine_one_half():
     assert found["cosine_predicted_at_paper_population"] == pytest.approx(1 / (1 + half / 10_000), rel=0.01)
     pure_noise = gradient_noise.agreement(rng.standard_normal((4, 1000)), population)
     assert abs(pure_noise["cosine_median"]) < 0.15 and abs(pure_noise["same_sign_median"] - 0.5) < 0.06
+
+
+def test_distance_of_the_statistics_is_an_option_and_must_be_positive(capsys):
+    scale, _ = suite.parse("ant", ant.SCALES, ["--scale", "tiny", "--distance", "0.5"])
+    assert scale.distance == 0.5 and suite.parse("ant", ant.SCALES, ["--scale", "tiny"])[0].distance == 0.05
+    for bad in ("0", "-1", "nan"):
+        with pytest.raises(SystemExit):
+            suite.parse("ant", ant.SCALES, ["--distance", bad])
+        assert "--distance must be a positive number of metres" in capsys.readouterr().err
