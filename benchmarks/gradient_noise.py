@@ -68,11 +68,13 @@ def agreement(grads: np.ndarray, population: int) -> dict:
     cosines = (unit @ unit.T)[pairs]
     signs = np.sign(grads)
     same_sign = np.array([np.mean(signs[i] == signs[j]) for i, j in zip(*pairs)])
-    cosine = float(np.median(cosines))
+    cosine = float(np.mean(cosines))
     half = population * (1 / cosine - 1) if cosine > 0 else None
     return {
         "draws": len(grads),
-        "cosine_median": cosine,
+        "cosine_mean": cosine,
+        "cosine_standard_error": float(cosines.std(ddof=1) / np.sqrt(len(cosines))),
+        "cosine_of_random_directions_sd": float(1 / np.sqrt(grads.shape[1])),
         "cosine_min": float(cosines.min()),
         "cosine_max": float(cosines.max()),
         "same_sign_median": float(np.median(same_sign)),

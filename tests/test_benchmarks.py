@@ -597,11 +597,15 @@ def test_gradient_agreement_recovers_the_population_of_cosine_one_half():
     population, half = 200, 600  # noise variance v / n with v / |g|^2 = 600
     noise = rng.standard_normal((6, signal.size)) * np.sqrt(half / population / signal.size)
     found = gradient_noise.agreement(signal + noise, population)
-    assert found["cosine_median"] == pytest.approx(1 / (1 + half / population), rel=0.05)
+    assert found["cosine_mean"] == pytest.approx(1 / (1 + half / population), rel=0.05)
+    assert found["cosine_standard_error"] < 0.01 and found["cosine_of_random_directions_sd"] == 1 / np.sqrt(20_000)
     assert found["population_for_cosine_one_half"] == pytest.approx(half, rel=0.1)
     assert found["cosine_predicted_at_paper_population"] == pytest.approx(1 / (1 + half / 10_000), rel=0.01)
     pure_noise = gradient_noise.agreement(rng.standard_normal((4, 1000)), population)
-    assert abs(pure_noise["cosine_median"]) < 0.15 and abs(pure_noise["same_sign_median"] - 0.5) < 0.06
+    assert (
+        abs(pure_noise["cosine_mean"]) < 4 * pure_noise["cosine_standard_error"]
+        and abs(pure_noise["same_sign_median"] - 0.5) < 0.06
+    )
 
 
 def test_distance_of_the_statistics_is_an_option_and_must_be_positive(capsys):
