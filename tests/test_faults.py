@@ -45,7 +45,9 @@ def undisturbed(tmp_path_factory):
 
 def test_lost_workers_are_replaced_and_the_run_is_unchanged(tmp_path, caplog, undisturbed):
     """Generation 1: a worker that died idle before it, and one SIGKILLed in the middle of a block;
-    generation 2: one SIGSTOPped (hung) until ``worker_timeout``. The run equals the undisturbed one."""
+    generation 2: one SIGSTOPped (hung) until ``worker_timeout``. The run equals the undisturbed one.
+    The 3-s timeout starts with the hang: a fresh worker's first blocks took longer on a loaded
+    2-core machine, and were killed as hung."""
 
     def inject(trainer, record):
         if record["generation"] == 0:
@@ -55,9 +57,10 @@ def test_lost_workers_are_replaced_and_the_run_is_unchanged(tmp_path, caplog, un
                 time.sleep(0.01)
             (tmp_path / "kill").touch()
         elif record["generation"] == 1:
+            trainer.backend.worker_timeout = 3
             (tmp_path / "stop").touch()
 
-    with caplog.at_level(logging.WARNING, logger="evoes"), _trainer(tmp_path, workers=2, worker_timeout=3) as trainer:
+    with caplog.at_level(logging.WARNING, logger="evoes"), _trainer(tmp_path, workers=2, worker_timeout=60) as trainer:
         history = trainer.fit(4, progress=False, callback=inject)
         mean = trainer.population.mean.detach().clone()
     assert _strip(history) == _strip(undisturbed[0]) and torch.equal(mean, undisturbed[1])
