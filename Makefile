@@ -64,6 +64,7 @@ figures: install
 		$(BIN)/python -m benchmarks run cheetah --figures-only --out results/why-forward/$$run || exit 1; done
 	$(BIN)/python -m benchmarks run symmetry --figures-only --out results/why-forward/symmetry
 	$(BIN)/python -m benchmarks run ant --figures-only --out results/why-forward/ant-unbounded-trained
+	$(BIN)/python -m benchmarks run ant --figures-only --out results/why-forward/ant-bullet
 	$(BIN)/python -m benchmarks run paper-simulator --figures-only --out results/why-forward/bullet-cheetah
 	$(BIN)/python -m benchmarks run why-forward
 
